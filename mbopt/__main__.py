@@ -1,0 +1,5 @@
+"""``python -m mbopt``."""
+
+from mbopt.cli import main
+
+main()

@@ -1,0 +1,5 @@
+"""Error norms and convergence measures."""
+
+from mbopt.analysis.norms import h1_distance, l2_distance, shape_error
+
+__all__ = ["l2_distance", "h1_distance", "shape_error"]

@@ -1,0 +1,18 @@
+"""Timoshenko beam: nondimensional groups, modal basis, Galerkin matrices."""
+
+from mbopt.beam.galerkin import GalerkinMatrices, galerkin_matrices, project
+from mbopt.beam.groups import Groups
+from mbopt.beam.modes import ModalBasis, axial_modes, natural_frequencies, transfer_matrix
+from mbopt.beam.quadrature import gauss_legendre
+
+__all__ = [
+    "GalerkinMatrices",
+    "Groups",
+    "ModalBasis",
+    "axial_modes",
+    "galerkin_matrices",
+    "gauss_legendre",
+    "natural_frequencies",
+    "project",
+    "transfer_matrix",
+]

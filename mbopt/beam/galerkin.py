@@ -1,0 +1,155 @@
+"""Galerkin matrices and load projections on a :class:`ModalBasis` (eq 4.7).
+
+::
+
+    M1 = int w w^T     M2 = int psi psi^T
+    K1 = int w' w'^T   K2 = int psi' psi'^T   K3 = int psi psi'^T
+    Kc = int w' psi^T
+    F_w = int w eta    F_psi = int psi eta_xx
+
+All integrals use composite Gauss-Legendre quadrature; :func:`galerkin_matrices`
+repeats the computation on twice as many panels and reports the difference,
+so the quadrature error is measured, not assumed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mbopt._validate import count, positive
+from mbopt.beam.modes import ModalBasis
+from mbopt.beam.quadrature import gauss_legendre
+from mbopt.errors import SolverError
+
+__all__ = ["GalerkinMatrices", "galerkin_matrices", "project"]
+
+
+def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class GalerkinMatrices:
+    """The matrices of eq 4.7 for one basis.
+
+    Parameters
+    ----------
+    M1, M2, K1, K2, K3, Kc : ndarray, shape (n, n)
+        See the module docstring.
+    quadrature_error : float
+        Largest change of any entry when the number of quadrature panels is
+        doubled, relative to the largest entry of its matrix (absolute for
+        matrices whose entries are all below 1, such as ``K3`` for ``n = 1``,
+        which vanishes by symmetry).
+    """
+
+    M1: NDArray[np.float64]
+    M2: NDArray[np.float64]
+    K1: NDArray[np.float64]
+    K2: NDArray[np.float64]
+    K3: NDArray[np.float64]
+    Kc: NDArray[np.float64]
+    quadrature_error: float = field(default=0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("M1", "M2", "K1", "K2", "K3", "Kc"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    @property
+    def n(self) -> int:
+        """Number of basis functions."""
+        return int(self.M1.shape[0])
+
+
+def _matrices(basis: ModalBasis, panels: int, order: int) -> dict[str, NDArray[np.float64]]:
+    x, w = gauss_legendre(panels=panels, order=order)
+    st = basis.state(x)
+    W, dW, P, dP = st[:, :, 0], st[:, :, 1], st[:, :, 2], st[:, :, 3]
+
+    def inner(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.asarray((a * w) @ b.T)
+
+    return {"M1": inner(W, W), "M2": inner(P, P), "K1": inner(dW, dW),
+            "K2": inner(dP, dP), "K3": inner(P, dP), "Kc": inner(dW, P)}
+
+
+def galerkin_matrices(basis: ModalBasis, *, panels: int | None = None, order: int = 16,
+                      tol: float = 1e-10) -> GalerkinMatrices:
+    """Compute the Galerkin matrices with a quadrature convergence check.
+
+    Parameters
+    ----------
+    basis : ModalBasis
+        The modes.
+    panels : int, optional
+        Quadrature panels; default ``max(8, n)``, so each panel holds at most
+        about one half-wave of the highest mode.
+    order : int
+        Gauss points per panel.
+    tol : float
+        Largest acceptable relative change when the panels are doubled.
+
+    Returns
+    -------
+    GalerkinMatrices
+        The matrices, with the measured quadrature error.
+
+    Raises
+    ------
+    SolverError
+        If doubling the panels changes an entry by more than ``tol``.
+    """
+    panels = count("panels", max(8, basis.size) if panels is None else panels)
+    order = count("order", order)
+    positive("tol", tol)
+    coarse = _matrices(basis, panels, order)
+    fine = _matrices(basis, 2 * panels, order)
+    err = max(float(np.abs(fine[k] - coarse[k]).max() / max(np.abs(fine[k]).max(), 1.0))
+              for k in fine)
+    if err > tol:
+        raise SolverError(f"Galerkin quadrature not converged: relative change {err:.2e} "
+                          f"> tol {tol:.1e} with {2 * panels} panels; raise panels",
+                          status="quadrature_not_converged")
+    return GalerkinMatrices(**fine, quadrature_error=err)
+
+
+def project(basis: ModalBasis, f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+            *, against: str = "W", panels: int | None = None,
+            order: int = 16) -> NDArray[np.float64]:
+    """Project a function of ``x`` on the basis: ``int phi_i(x) f(x) dx``.
+
+    Parameters
+    ----------
+    basis : ModalBasis
+        The modes.
+    f : callable
+        Vectorised function of ``x`` (for example ``eta``, its slope or curvature).
+    against : {"W", "dW", "Psi", "dPsi"}
+        Which field of the modes is the test function.
+    panels, order : int
+        Quadrature (see :func:`galerkin_matrices`).
+
+    Returns
+    -------
+    ndarray, shape (size,)
+        The projections.
+    """
+    cols = {"W": 0, "dW": 1, "Psi": 2, "dPsi": 3}
+    if against not in cols:
+        from mbopt.errors import ConfigError
+        raise ConfigError(f"against must be one of {sorted(cols)}, got {against!r}")
+    panels = max(8, basis.size) if panels is None else panels
+    x, w = gauss_legendre(panels=panels, order=order)
+    vals = np.asarray(f(x), dtype=float)
+    if vals.shape != x.shape or not np.all(np.isfinite(vals)):
+        from mbopt.errors import ConfigError
+        raise ConfigError("the function to project must return finite values of the "
+                          f"same shape as x ({x.shape}), got shape {vals.shape}")
+    phi = basis.state(x)[:, :, cols[against]]
+    return np.asarray(phi @ (w * vals))

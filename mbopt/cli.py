@@ -1,0 +1,157 @@
+"""Command-line interface: ``mbopt modes`` and ``mbopt track``.
+
+Exit codes (the contract other tools rely on): 0 success (an unstable design
+is a successful answer, ``"stable": false``); 2 bad input, with one line on
+stderr; 3 a solver failure, with its status.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import click
+
+from mbopt import __version__
+from mbopt.errors import ConfigError, SolverError
+
+__all__ = ["main", "cli"]
+
+log = logging.getLogger(__name__)
+
+
+def _fail(code: int, message: str) -> None:
+    click.echo(f"mbopt: error: {message}", err=True)
+    sys.exit(code)
+
+
+def _finite(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        raise click.BadParameter(f"must be finite, got {value}")
+    return value
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="mbopt")
+@click.option("-v", "--verbose", count=True, help="Log progress (-v info, -vv debug).")
+def cli(verbose: int) -> None:
+    """mbopt: models of a millipede-inspired Timoshenko-beam robot."""
+    level = logging.WARNING - 10 * min(verbose, 2)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+
+
+@cli.command()
+@click.option("--alpha1", type=float, default=0.1, show_default=True, callback=_finite,
+              help="kG/E.")
+@click.option("--alpha2", type=float, default=1000.0, show_default=True, callback=_finite,
+              help="A l^2 / I.")
+@click.option("--alpha3", type=float, default=0.0, show_default=True, callback=_finite,
+              help="Distributed spring stiffness of the beam.")
+@click.option("-n", "--modes", "n", type=int, default=7, show_default=True,
+              help="Number of elastic modes.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def modes(alpha1: float, alpha2: float, alpha3: float, n: int, as_json: bool) -> None:
+    """Natural frequencies of the free-free Timoshenko beam (elastic modes)."""
+    from mbopt.beam.modes import ModalBasis
+
+    basis = ModalBasis(alpha1=alpha1, alpha2=alpha2, alpha3=alpha3, n=n)
+    om = [float(w) for w in basis.elastic()]
+    if as_json:
+        click.echo(json.dumps({"omega": om, "alpha1": alpha1, "alpha2": alpha2,
+                               "alpha3": alpha3}))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"Elastic modes, alpha1={alpha1:g}, alpha2={alpha2:g}, "
+                        f"alpha3={alpha3:g}")
+    table.add_column("n", justify="right")
+    table.add_column("omega", justify="right")
+    table.add_column("symmetric about x=1/2", justify="center")
+    sym = basis.symmetric[~basis.is_rigid]
+    for i, (w, s) in enumerate(zip(om, sym, strict=True), start=1):
+        table.add_row(str(i), f"{w:.6f}", "yes" if s else "no")
+    Console().print(table)
+
+
+@cli.command()
+@click.argument("scenario", required=False, type=click.Path(dir_okay=False))
+@click.option("--profile", type=click.Choice(["valley", "valley_sin", "expression"]),
+              help="Profile kind (overrides the scenario).")
+@click.option("--expression", help="Profile eta(x, t) for --profile expression.")
+@click.option("--alpha3", type=float, callback=_finite, help="Linear leg stiffness.")
+@click.option("--alpha4", type=float, callback=_finite, help="Rotational leg stiffness.")
+@click.option("--damping", type=float, callback=_finite,
+              help="Sets alpha_w = alpha_psi = DAMPING.")
+@click.option("--omega-star", type=float, callback=_finite,
+              help="Damping frequency (default: omega_1 of the free beam).")
+@click.option("--modes", type=int, help="Number of modes.")
+@click.option("--t-end", type=float, callback=_finite, help="Horizon.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG figure.")
+def track(scenario: str | None, profile: str | None, expression: str | None,
+          alpha3: float | None, alpha4: float | None, damping: float | None,
+          omega_star: float | None, modes: int | None, t_end: float | None,
+          as_json: bool, plot: str | None) -> None:
+    """Shape tracking (model A): errors at the end of the horizon and stability."""
+    from mbopt.scenario import TrackScenario, load_scenario
+    from mbopt.track import run_tracking
+
+    sc = load_scenario(scenario) if scenario else TrackScenario(name="flags")
+    sc = sc.with_overrides(profile_kind=profile, expression=expression, alpha3=alpha3,
+                           alpha4=alpha4, alpha_w=damping, alpha_psi=damping,
+                           omega_star=omega_star, modes=modes, t_end=t_end)
+    outcome = run_tracking(sc)
+    if plot:
+        from mbopt.plotting import plot_tracking
+
+        plot_tracking(outcome, plot)
+    d = outcome.to_dict()
+    if as_json:
+        click.echo(json.dumps(d))
+        return
+    from rich.console import Console
+
+    con = Console()
+    if not outcome.stable:
+        con.print(f"[bold red]unstable[/]: largest eigenvalue real part "
+                  f"{d['max_real_eigenvalue']:.4g}; no result")
+        return
+    con.print(f"{sc.name}: eps_w = {d['eps_w']:.4e}, eps_psi = {d['eps_psi']:.4e} at "
+              f"t = {d['t_end']:g} (stable, max Re = {d['max_real_eigenvalue']:.3g})")
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Entry point: run the CLI with mbopt's exit-code contract.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default: ``sys.argv[1:]``).
+    """
+    runner: Callable[..., Any] = cli.main
+    try:
+        runner(args=list(argv) if argv is not None else None, prog_name="mbopt",
+               standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort:
+        _fail(2, "aborted")
+    except click.ClickException as exc:
+        _fail(2, exc.format_message().replace("\n", " "))
+    except ConfigError as exc:
+        _fail(2, str(exc).replace("\n", " "))
+    except SolverError as exc:
+        _fail(3, f"solver failed (status {exc.status}): {str(exc).splitlines()[0]}")
+    except OSError as exc:
+        _fail(2, f"{exc.strerror or exc}: {getattr(exc, 'filename', '')}")
+    except KeyboardInterrupt:  # pragma: no cover
+        _fail(130, "interrupted")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

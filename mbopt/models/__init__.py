@@ -1,0 +1,5 @@
+"""Reduced-order models: A (shape tracking)."""
+
+from mbopt.models.shape_tracking import GAIN_NAMES, ShapeTrackingModel
+
+__all__ = ["ShapeTrackingModel", "GAIN_NAMES"]

@@ -1,0 +1,58 @@
+"""Figures for the CLI and the studies (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+if TYPE_CHECKING:
+    from mbopt.track import TrackingOutcome
+
+__all__ = ["plot_tracking"]
+
+
+def plot_tracking(outcome: TrackingOutcome, path: str | Path) -> Path:
+    """Tracking errors over time and the final deformed shape against the profile.
+
+    Parameters
+    ----------
+    outcome : TrackingOutcome
+        Result of :func:`mbopt.track.run_tracking`.
+    path : str or Path
+        PNG file to write.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    out = Path(path)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    r = outcome.result
+    if r is None:
+        for ax in axes:
+            ax.text(0.5, 0.5, "unstable: no result", ha="center", va="center")
+            ax.set_axis_off()
+    else:
+        axes[0].plot(r.t, r.eps_w)
+        axes[0].set(xlabel="t", ylabel=r"$\|F_w - M_1 a\|$", title="deflection error")
+        axes[1].plot(r.t, r.eps_psi)
+        axes[1].set(xlabel="t", ylabel=r"$\|F_\psi - K_3 b\|$", title="curvature error")
+        xs = np.linspace(0.0, 1.0, 201)
+        w = r.fields(xs)[0][-1]
+        eta = outcome.scenario.profile().eta(xs, float(r.t[-1]))
+        axes[2].plot(xs, eta, "k--", label=r"substrate $\eta$")
+        axes[2].plot(xs, w, label="body $w$")
+        axes[2].set(xlabel="x", ylabel="w", title=f"shape at t = {r.t[-1]:g}")
+        axes[2].legend()
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

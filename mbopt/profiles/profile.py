@@ -1,0 +1,232 @@
+"""A substrate profile ``eta(x, t)`` held as a CasADi expression.
+
+The profile is symbolic so that its slope and curvature are exact derivatives
+and its Galerkin projection can be built once as a ``casadi.Function`` of
+time.  Profiles come from the thesis's scenarios (:meth:`Profile.valley`,
+eq 4.14's :meth:`Profile.valley_sin`) or from a user expression parsed by a
+whitelist parser (no ``eval``).
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mbopt._validate import real
+from mbopt.errors import ConfigError
+
+__all__ = ["Profile", "parse_expression"]
+
+_X = ca.SX.sym("x")
+_T = ca.SX.sym("t")
+
+_FUNCS: dict[str, Any] = {
+    "sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "exp": ca.exp, "log": ca.log,
+    "sqrt": ca.sqrt, "tanh": ca.tanh, "sinh": ca.sinh, "cosh": ca.cosh,
+    "atan": ca.atan, "abs": ca.fabs,
+}
+_CONSTS = {"pi": math.pi, "e": math.e}
+
+
+def parse_expression(text: str) -> ca.SX:
+    """Parse ``text`` (in ``x`` and ``t``) into a CasADi SX expression.
+
+    Allowed: numbers, ``x``, ``t``, ``pi``, ``e``, ``+ - * / **``, unary minus,
+    and the functions sin, cos, tan, exp, log, sqrt, tanh, sinh, cosh, atan, abs.
+
+    Parameters
+    ----------
+    text : str
+        The expression, for example ``"0.1*(x**2 - x)*sin(t/2)"``.
+
+    Returns
+    -------
+    casadi.SX
+        The expression in the module's symbols ``x`` and ``t``.
+
+    Raises
+    ------
+    ConfigError
+        If the text is not a valid expression of that grammar.
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise ConfigError(f"profile expression must be a non-empty string, got {text!r}")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ConfigError(f"profile expression {text!r} is not valid: {exc.msg}") from None
+
+    def ev(node: ast.AST) -> Any:
+        if isinstance(node, ast.Expression):
+            return ev(node.body)
+        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
+                and not isinstance(node.value, bool):
+            return float(node.value)
+        if isinstance(node, ast.Name):
+            if node.id == "x":
+                return _X
+            if node.id == "t":
+                return _T
+            if node.id in _CONSTS:
+                return _CONSTS[node.id]
+            raise ConfigError(f"unknown name {node.id!r} in profile expression {text!r}; "
+                              "use x, t, pi, e")
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            v = ev(node.operand)
+            return -v if isinstance(node.op, ast.USub) else v
+        if isinstance(node, ast.BinOp):
+            a, b = ev(node.left), ev(node.right)
+            ops = {ast.Add: lambda: a + b, ast.Sub: lambda: a - b, ast.Mult: lambda: a * b,
+                   ast.Div: lambda: a / b, ast.Pow: lambda: a ** b}
+            for k, fn in ops.items():
+                if isinstance(node.op, k):
+                    return fn()
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) \
+                and node.func.id in _FUNCS and len(node.args) == 1 and not node.keywords:
+            return _FUNCS[node.func.id](ev(node.args[0]))
+        raise ConfigError(f"unsupported construct {ast.dump(node)[:40]}... in profile "
+                          f"expression {text!r}")
+
+    out = ev(tree)
+    return ca.SX(out) if not isinstance(out, ca.SX) else out
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Substrate profile ``eta(x, t)`` with exact slope and curvature.
+
+    Parameters
+    ----------
+    expression : casadi.SX or str
+        Expression in the symbols ``Profile.x`` and ``Profile.t`` (or text for
+        :func:`parse_expression`).
+    name : str
+        Label used in results and plots.
+    time_varying : bool
+        Computed: whether the expression depends on ``t``.
+
+    Examples
+    --------
+    >>> p = Profile.valley(amplitude=0.1)
+    >>> float(p.eta(0.5, 0.0)[0])
+    -0.025
+    """
+
+    expression: Any
+    name: str = "custom"
+    time_varying: bool = field(init=False)
+    _fun: ca.Function = field(init=False, repr=False, compare=False)
+
+    x = _X
+    t = _T
+
+    def __post_init__(self) -> None:
+        expr = self.expression
+        if isinstance(expr, str):
+            expr = parse_expression(expr)
+        if isinstance(expr, (int, float)):
+            expr = ca.SX(float(expr))
+        if not isinstance(expr, ca.SX) or expr.shape != (1, 1):
+            raise ConfigError(f"profile expression must be a scalar casadi.SX in "
+                              f"Profile.x and Profile.t, got {type(expr).__name__}")
+        free = {s.name() for s in ca.symvar(expr)}
+        if not free <= {"x", "t"}:
+            raise ConfigError(f"profile may depend on x and t only, found {sorted(free)}")
+        ex = ca.jacobian(expr, _X)
+        exx = ca.jacobian(ex, _X)
+        fun = ca.Function("eta", [_X, _T], [expr, ex, exx], ["x", "t"],
+                          ["eta", "eta_x", "eta_xx"])
+        object.__setattr__(self, "expression", expr)
+        object.__setattr__(self, "time_varying", ca.depends_on(expr, _T))
+        object.__setattr__(self, "_fun", fun)
+        # evaluate once to catch profiles that cannot be evaluated (log(x) at 0 ...)
+        xs = np.linspace(0.0, 1.0, 11)
+        for tt in (0.0, 1.0):
+            vals = self.evaluate(xs, tt)
+            if not all(np.all(np.isfinite(v)) for v in vals):
+                raise ConfigError(f"profile {self.name!r} is not finite on [0, 1] at t = "
+                                  f"{tt:g}")
+
+    @classmethod
+    def valley(cls, *, amplitude: float = 0.1) -> Profile:
+        """Time-invariant valley ``eta = amplitude (x^2 - x)`` of chapter 4.
+
+        Parameters
+        ----------
+        amplitude : float
+            Curvature scale (thesis: 0.1).
+
+        Returns
+        -------
+        Profile
+            The profile.
+        """
+        a = real("amplitude", amplitude)
+        return cls(a * (_X**2 - _X), name="valley")
+
+    @classmethod
+    def valley_sin(cls, *, amplitude: float = 0.1, frequency: float = 0.5) -> Profile:
+        """Time-varying valley of eq 4.14: ``amplitude (x^2 - x) sin(frequency t)``.
+
+        Parameters
+        ----------
+        amplitude : float
+            Curvature scale (thesis: 0.1).
+        frequency : float
+            Nondimensional angular frequency (thesis: 1/2).
+
+        Returns
+        -------
+        Profile
+            The profile.
+        """
+        a = real("amplitude", amplitude)
+        f = real("frequency", frequency)
+        return cls(a * (_X**2 - _X) * ca.sin(f * _T), name="valley_sin")
+
+    @property
+    def function(self) -> ca.Function:
+        """``casadi.Function`` ``(x, t) -> (eta, eta_x, eta_xx)``."""
+        return self._fun
+
+    def evaluate(self, x: ArrayLike, t: float) -> tuple[NDArray[np.float64], ...]:
+        """Numerical ``(eta, eta_x, eta_xx)`` at positions ``x`` and time ``t``.
+
+        Parameters
+        ----------
+        x : array_like
+            Positions.
+        t : float
+            Time.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``eta``, its slope and its curvature, each of shape ``(len(x),)``.
+        """
+        xa = np.atleast_1d(np.asarray(x, dtype=float))
+        out = self._fun(xa[None, :], float(t))
+        return tuple(np.asarray(o).ravel() for o in out)
+
+    def eta(self, x: ArrayLike, t: float) -> NDArray[np.float64]:
+        """Profile values ``eta(x, t)``.
+
+        Parameters
+        ----------
+        x : array_like
+            Positions.
+        t : float
+            Time.
+
+        Returns
+        -------
+        ndarray
+            ``eta`` at ``x``.
+        """
+        return self.evaluate(x, t)[0]

@@ -1,0 +1,248 @@
+"""Shape-tracking scenarios (model A) read from TOML.
+
+A scenario file has four tables; every key is optional and defaults to the
+thesis's chapter-4 valley case::
+
+    [beam]
+    alpha1 = 0.1
+    alpha2 = 1000.0
+    modes = 2
+    normalization = "midpoint"      # "max", "mass"
+    antisymmetric = "end"           # "psi_mid", "max"
+    variant = "consistent"          # "compact" = eq 4.10 as printed
+
+    [gains]
+    alpha3 = 10.0
+    alpha4 = 0.0
+    alpha_w = 10.0
+    alpha_psi = 10.0
+    omega_star = "fundamental"      # omega_1 of the free beam, or a number
+
+    [profile]
+    kind = "valley"                 # "valley_sin", "expression"
+    amplitude = 0.1
+    frequency = 0.5                 # valley_sin only
+    expression = "0.1*(x**2 - x)"   # expression only
+
+    [simulation]
+    t_end = 50.0
+    dt = 0.05
+    method = "expm"                 # "cvodes"
+
+Unknown tables or keys are errors, not silently ignored.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from mbopt._validate import choice, count, nonnegative, positive, real
+from mbopt.beam.groups import Groups
+from mbopt.errors import ConfigError
+from mbopt.profiles.profile import Profile
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["TrackScenario", "load_scenario"]
+
+_KEYS: dict[str, tuple[str, ...]] = {
+    "beam": ("alpha1", "alpha2", "modes", "normalization", "antisymmetric", "variant"),
+    "gains": ("alpha3", "alpha4", "alpha_w", "alpha_psi", "omega_star"),
+    "profile": ("kind", "amplitude", "frequency", "expression"),
+    "simulation": ("t_end", "dt", "method"),
+}
+PROFILE_KINDS = ("valley", "valley_sin", "expression")
+
+
+@dataclass(frozen=True)
+class TrackScenario:
+    """A validated model-A scenario.
+
+    Parameters
+    ----------
+    groups : Groups
+        Beam groups and gains (``omega_star=None`` means the fundamental frequency).
+    modes : int
+        Number of modes.
+    normalization, antisymmetric, variant : str
+        Basis and model options (see :class:`mbopt.ShapeTrackingModel`).
+    profile_kind : str
+        ``"valley"``, ``"valley_sin"`` or ``"expression"``.
+    amplitude, frequency : float
+        Profile parameters of the built-in kinds.
+    expression : str or None
+        Profile text for ``kind = "expression"``.
+    t_end, dt : float
+        Horizon and output step.
+    method : str
+        ``"expm"`` or a CasADi integrator name.
+    name : str
+        Label, usually the file name.
+    """
+
+    groups: Groups = field(default_factory=lambda: Groups(
+        alpha1=0.1, alpha2=1000.0, alpha3=10.0, alpha4=0.0, alpha_w=10.0, alpha_psi=10.0))
+    modes: int = 2
+    normalization: str = "midpoint"
+    antisymmetric: str = "end"
+    variant: str = "consistent"
+    profile_kind: str = "valley"
+    amplitude: float = 0.1
+    frequency: float = 0.5
+    expression: str | None = None
+    t_end: float = 50.0
+    dt: float = 0.05
+    method: str = "expm"
+    name: str = "scenario"
+
+    def __post_init__(self) -> None:
+        count("modes", self.modes, minimum=1, maximum=60)
+        choice("normalization", self.normalization, ("midpoint", "max", "mass"))
+        choice("antisymmetric", self.antisymmetric, ("end", "psi_mid", "max"))
+        choice("variant", self.variant, ("consistent", "compact"))
+        choice("profile.kind", self.profile_kind, PROFILE_KINDS)
+        choice("simulation.method", self.method, ("expm", "cvodes", "idas", "rk"))
+        object.__setattr__(self, "amplitude", real("profile.amplitude", self.amplitude))
+        object.__setattr__(self, "frequency", nonnegative("profile.frequency",
+                                                          self.frequency))
+        object.__setattr__(self, "t_end", positive("simulation.t_end", self.t_end))
+        object.__setattr__(self, "dt", positive("simulation.dt", self.dt))
+        if self.dt > self.t_end:
+            raise ConfigError(f"simulation.dt must be <= t_end = {self.t_end}, got {self.dt}")
+        if self.t_end / self.dt > 1e6:
+            raise ConfigError(f"simulation.t_end/dt must be <= 1e6 steps, got "
+                              f"{self.t_end / self.dt:.3g}")
+        if self.profile_kind == "expression" and not self.expression:
+            raise ConfigError("profile.kind = 'expression' needs profile.expression")
+        self.profile()  # fail now if the profile cannot be evaluated
+
+    def profile(self) -> Profile:
+        """Build the substrate profile.
+
+        Returns
+        -------
+        Profile
+            The profile of this scenario.
+        """
+        if self.profile_kind == "valley":
+            return Profile.valley(amplitude=self.amplitude)
+        if self.profile_kind == "valley_sin":
+            return Profile.valley_sin(amplitude=self.amplitude, frequency=self.frequency)
+        return Profile(self.expression, name="expression")
+
+    def with_overrides(self, **changes: Any) -> TrackScenario:
+        """Return a copy with scenario fields or gains replaced.
+
+        Parameters
+        ----------
+        **changes
+            Scenario fields (``modes``, ``profile_kind``, ...) or gain names
+            (``alpha3``, ``alpha4``, ``alpha_w``, ``alpha_psi``, ``omega_star``);
+            ``None`` values are ignored.
+
+        Returns
+        -------
+        TrackScenario
+            A new scenario.
+        """
+        changes = {k: v for k, v in changes.items() if v is not None}
+        gains = {k: changes.pop(k) for k in list(changes) if k in _KEYS["gains"]}
+        unknown = set(changes) - set(self.__dataclass_fields__)
+        if unknown:
+            raise ConfigError(f"unknown scenario field(s) {sorted(unknown)}")
+        groups = self.groups.with_gains(**gains) if gains else self.groups
+        return replace(self, groups=groups, **changes)
+
+
+def _omega_star(value: Any) -> float | None:
+    if value == "fundamental":
+        return None
+    if isinstance(value, str):
+        raise ConfigError(f"gains.omega_star must be 'fundamental' or a number, got {value!r}")
+    return positive("gains.omega_star", value)
+
+
+def scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> TrackScenario:
+    """Validate a parsed TOML document into a :class:`TrackScenario`.
+
+    Parameters
+    ----------
+    data : dict
+        Tables ``beam``, ``gains``, ``profile``, ``simulation``.
+    name : str
+        Label of the scenario.
+
+    Returns
+    -------
+    TrackScenario
+        The scenario.
+    """
+    unknown_tables = set(data) - set(_KEYS)
+    if unknown_tables:
+        raise ConfigError(f"unknown table(s) {sorted(unknown_tables)}; expected "
+                          f"{sorted(_KEYS)}")
+    for table, keys in _KEYS.items():
+        sect = data.get(table, {})
+        if not isinstance(sect, dict):
+            raise ConfigError(f"[{table}] must be a table")
+        bad = set(sect) - set(keys)
+        if bad:
+            raise ConfigError(f"unknown key(s) {sorted(bad)} in [{table}]; expected some of "
+                              f"{list(keys)}")
+    d = TrackScenario()
+    beam, gains = data.get("beam", {}), data.get("gains", {})
+    prof, sim = data.get("profile", {}), data.get("simulation", {})
+    g0 = d.groups
+    groups = Groups(
+        alpha1=beam.get("alpha1", g0.alpha1), alpha2=beam.get("alpha2", g0.alpha2),
+        alpha3=gains.get("alpha3", g0.alpha3), alpha4=gains.get("alpha4", g0.alpha4),
+        alpha_w=gains.get("alpha_w", g0.alpha_w),
+        alpha_psi=gains.get("alpha_psi", g0.alpha_psi),
+        omega_star=_omega_star(gains.get("omega_star", "fundamental")))
+    return TrackScenario(
+        groups=groups, modes=beam.get("modes", d.modes),
+        normalization=beam.get("normalization", d.normalization),
+        antisymmetric=beam.get("antisymmetric", d.antisymmetric),
+        variant=beam.get("variant", d.variant),
+        profile_kind=prof.get("kind", d.profile_kind),
+        amplitude=prof.get("amplitude", d.amplitude),
+        frequency=prof.get("frequency", d.frequency),
+        expression=prof.get("expression", d.expression),
+        t_end=sim.get("t_end", d.t_end), dt=sim.get("dt", d.dt),
+        method=sim.get("method", d.method), name=name)
+
+
+def load_scenario(path: str | Path) -> TrackScenario:
+    """Read and validate a scenario TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    TrackScenario
+        The scenario.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, not TOML, or holds an invalid value.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read scenario {str(p)!r}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"scenario {str(p)!r} is not valid TOML: {exc}") from None
+    return scenario_from_dict(data, name=p.stem)

@@ -1,0 +1,108 @@
+"""Run a shape-tracking scenario end to end (the ``mbopt track`` job)."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mbopt.models.shape_tracking import GAIN_NAMES, ShapeTrackingModel
+from mbopt.scenario import TrackScenario
+from mbopt.sim.result import SimulationResult
+from mbopt.sim.simulate import simulate
+
+__all__ = ["TrackingOutcome", "run_tracking"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrackingOutcome:
+    """Outcome of :func:`run_tracking`.
+
+    Parameters
+    ----------
+    scenario : TrackScenario
+        What was run.
+    stable : bool
+        Whether the closed loop is asymptotically stable.
+    max_real : float
+        Largest real part of the closed-loop eigenvalues.
+    p : ndarray
+        Gains used, ``omega_star`` resolved.
+    result : SimulationResult or None
+        The simulation (``None`` when unstable: no result is returned then).
+    steady : tuple of float or None
+        Exact steady-state ``(eps_w, eps_psi)`` for time-invariant profiles.
+    """
+
+    scenario: TrackScenario
+    stable: bool
+    max_real: float
+    p: np.ndarray
+    result: SimulationResult | None
+    steady: tuple[float, float] | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (the ``mbopt track --json`` contract).
+
+        Returns
+        -------
+        dict
+            ``eps_w``, ``eps_psi`` (at ``t_end``; ``None`` when unstable),
+            ``stable``, ``t_end`` and context.
+        """
+        r = self.result
+        out: dict[str, Any] = {
+            "eps_w": None if r is None else float(r.eps_w[-1]),
+            "eps_psi": None if r is None else float(r.eps_psi[-1]),
+            "stable": self.stable,
+            "t_end": self.scenario.t_end,
+            "max_real_eigenvalue": self.max_real,
+            "eps_w_steady": None if self.steady is None else self.steady[0],
+            "eps_psi_steady": None if self.steady is None else self.steady[1],
+            "gains": dict(zip(GAIN_NAMES, map(float, self.p), strict=True)),
+            "modes": self.scenario.modes,
+            "profile": self.scenario.profile_kind,
+            "scenario": self.scenario.name,
+        }
+        return out
+
+
+def run_tracking(scenario: TrackScenario) -> TrackingOutcome:
+    """Simulate a scenario, or report it unstable without a result.
+
+    Parameters
+    ----------
+    scenario : TrackScenario
+        The scenario.
+
+    Returns
+    -------
+    TrackingOutcome
+        Stability, errors at ``t_end`` and the simulation.
+    """
+    g = scenario.groups
+    model = ShapeTrackingModel(alpha1=g.alpha1, alpha2=g.alpha2, n=scenario.modes,
+                               normalization=scenario.normalization,
+                               antisymmetric=scenario.antisymmetric,
+                               variant=scenario.variant)  # type: ignore[arg-type]
+    p = model.parameters(g)
+    lam = model.eigenvalues(p)[0]
+    stable = model.is_stable(p)
+    profile = scenario.profile()
+    if not stable:
+        log.info("unstable gains: eigenvalue %s", lam)
+        return TrackingOutcome(scenario, False, float(lam.real), p, None, None)
+    steps = int(round(scenario.t_end / scenario.dt))
+    t = np.linspace(0.0, scenario.t_end, steps + 1)
+    res = simulate(model, profile, t, p=p, method=scenario.method)  # type: ignore[arg-type]
+    steady = None
+    if not profile.time_varying:
+        u = res.u[0]
+        q = model.steady_state(p, u)
+        ew, ep = model.tracking_errors(q, u)
+        steady = (float(ew), float(ep))
+    return TrackingOutcome(scenario, True, float(lam.real), p, res, steady)
