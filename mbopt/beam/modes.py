@@ -7,13 +7,20 @@ The spatial eigenproblem (thesis sections 3.2.1 and 4.5.1, plus the spring
     Psi'' + alpha1 omega^2 Psi + alpha1 alpha2 (W' - Psi) = 0
     W'(x) - Psi(x) = 0,  Psi'(x) = 0   at x = 0 and x = 1   (free ends)
 
-It is solved as a boundary-value problem: the first-order system
-``y' = A(omega) y`` with ``y = (W, W', Psi, Psi')`` has the transfer matrix
-``expm(A x)``.  Starting from the two-dimensional family of states that
-satisfy the free-end conditions at ``x = 0``, the modes split into those
-symmetric about ``x = 1/2`` (``W'(1/2) = Psi(1/2) = 0``) and antisymmetric ones
-(``W(1/2) = Psi'(1/2) = 0``); each family has its own 2x2 determinant, whose
-sign changes are scanned on a fine grid and polished by Brent's method.  This
+It is solved as a boundary-value problem.  With the bending moment
+``M = Psi'`` and the shear force ``Q = alpha1 alpha2 (W' - Psi)`` the state
+``y = (W, Psi, M, Q)`` obeys ``y' = A(omega) y``::
+
+    W' = Psi + Q / (alpha1 alpha2)      Psi' = M
+    M' = -alpha1 omega^2 Psi - Q         Q' = -alpha1 alpha2 (omega^2 - alpha3) W
+
+(this scaling keeps ``A`` well conditioned in the Euler-Bernoulli limit
+``alpha1 alpha2 -> infinity``, where the state ``(W, W', Psi, Psi')`` is not),
+with transfer matrix ``expm(A x)``.  Free ends are ``M = Q = 0``, so the
+admissible states at ``x = 0`` are ``(W0, Psi0, 0, 0)``.  The modes split into
+those symmetric about ``x = 1/2`` (``Psi(1/2) = Q(1/2) = 0``) and antisymmetric
+ones (``W(1/2) = M(1/2) = 0``); each family has its own 2x2 determinant, whose
+sign changes are scanned on a fine grid and polished by vectorised bisection.  This
 is valid for every omega, including ``omega^2 > alpha2`` where the thesis's
 closed form (eq 3.13/4.11, which is wrong anyway: see docs/reproduction.md)
 changes form.
@@ -40,12 +47,12 @@ AntisymmetricRule = Literal["end", "psi_mid", "max"]
 _NORMALIZATIONS: tuple[str, ...] = ("midpoint", "max", "mass")
 _ANTISYM: tuple[str, ...] = ("end", "psi_mid", "max")
 
-# Initial states satisfying the free-end conditions at x = 0: y0 = P @ (W0, Psi0)
-_P0 = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 1.0], [0.0, 0.0]])
+# State y = (W, Psi, M, Q). Free-end states at x = 0: y0 = P @ (W0, Psi0)
+_P0 = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0], [0.0, 0.0]])
 # Rows picking the symmetry conditions at x = 1/2
 _ROWS = {
-    "sym": np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]]),
-    "anti": np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]),
+    "sym": np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]),
+    "anti": np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]]),
 }
 
 
@@ -53,13 +60,14 @@ def _system_matrices(omega: NDArray[np.float64], alpha1: float, alpha2: float,
                      alpha3: float) -> NDArray[np.float64]:
     """Stack of first-order system matrices A(omega), shape (len(omega), 4, 4)."""
     om2 = np.asarray(omega, dtype=float) ** 2
+    s = alpha1 * alpha2
     A = np.zeros(om2.shape + (4, 4))
     A[..., 0, 1] = 1.0
-    A[..., 1, 0] = -(om2 - alpha3)
-    A[..., 1, 3] = 1.0
-    A[..., 2, 3] = 1.0
-    A[..., 3, 1] = -alpha1 * alpha2
-    A[..., 3, 2] = alpha1 * alpha2 - alpha1 * om2
+    A[..., 0, 3] = 1.0 / s
+    A[..., 1, 2] = 1.0
+    A[..., 2, 1] = -alpha1 * om2
+    A[..., 2, 3] = -1.0
+    A[..., 3, 0] = -s * (om2 - alpha3)
     return A
 
 
@@ -89,7 +97,10 @@ def _expm_batch(A: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def transfer_matrix(omega: float, x: float, *, alpha1: float, alpha2: float,
                     alpha3: float = 0.0) -> NDArray[np.float64]:
-    """Transfer matrix ``expm(A(omega) x)`` of the state ``(W, W', Psi, Psi')``.
+    """Transfer matrix ``expm(A(omega) x)`` of the state ``(W, Psi, M, Q)``.
+
+    ``M = Psi'`` is the bending moment and ``Q = alpha1 alpha2 (W' - Psi)`` the
+    shear force, both nondimensional (see the module docstring).
 
     Parameters
     ----------
@@ -283,7 +294,13 @@ class ModalBasis:
         A = _system_matrices(omega, self.alpha1, self.alpha2, self.alpha3)
         y0 = init @ _P0.T  # (modes, 4)
         T = _expm_batch(A[:, None, :, :] * x[None, :, None, None])
-        return np.asarray(np.einsum("imjk,ik->imj", T, y0))
+        y = np.einsum("imjk,ik->imj", T, y0)  # (W, Psi, M, Q)
+        out = np.empty_like(y)
+        out[..., 0] = y[..., 0]
+        out[..., 1] = y[..., 1] + y[..., 3] / (self.alpha1 * self.alpha2)
+        out[..., 2] = y[..., 1]
+        out[..., 3] = y[..., 2]
+        return out
 
     def _normalize(self, omega: NDArray[np.float64], sym: NDArray[np.bool_],
                    init: NDArray[np.float64]) -> NDArray[np.float64]:

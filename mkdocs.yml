@@ -1,0 +1,43 @@
+site_name: mbopt
+site_description: Reduced-order models and optimal control of a millipede-inspired Timoshenko-beam robot
+docs_dir: docs
+strict: true
+
+theme:
+  name: material
+  features:
+    - content.code.copy
+    - navigation.sections
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - "Theory: Timoshenko modes": theory/modes.md
+  - "Theory: model A": theory/model-a.md
+  - CLI reference: cli.md
+  - Reproduction: reproduction.md
+  - Changelog: changelog.md
+
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+
+extra_javascript:
+  - javascripts/mathjax.js
+  # Loaded by the reader's browser; `mkdocs build` does not fetch it.
+  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn

@@ -1,0 +1,25 @@
+"""Shared test configuration: Agg backend, thesis constants."""
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+#: The beam used throughout the thesis (chapter-4 convention).
+ALPHA1 = 0.1
+ALPHA2 = 1000.0
+
+
+def truncated_match(value: float, printed: float, decimals: int) -> bool:
+    """Whether ``printed`` is ``value`` truncated (or rounded) to ``decimals``.
+
+    The thesis's printed digits are sometimes truncated rather than rounded
+    (F_w = -6.01e-3 for -6.0169e-3; 0.25e-3 for 0.2567e-3), so a printed
+    number ``p`` is reproduced when the value lies in the last-digit interval
+    that either rule maps to ``p``: ``[p - u/2, p + u)`` in magnitude, with
+    ``u = 10**-decimals``.
+    """
+    u = 10.0 ** (-decimals)
+    v, p = abs(value), abs(printed)
+    return math.copysign(1, value) == math.copysign(1, printed) and p - u / 2 <= v < p + u

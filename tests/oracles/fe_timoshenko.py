@@ -1,0 +1,118 @@
+"""Independent finite-element model of the free-free Timoshenko beam (test oracle).
+
+Nondimensional equations on ``x in [0, 1]`` (``alpha3``: distributed springs)::
+
+    w_tt = (w_x - psi)_x - alpha3 w
+    alpha1 psi_tt = psi_xx + alpha1 alpha2 (w_x - psi)
+
+Free ends carry only natural boundary conditions (``w_x - psi = 0`` and
+``psi_x = 0``), so nothing is imposed on the discrete space.  Multiplying the
+first equation by ``alpha1 alpha2`` makes the weak form symmetric: with
+``u = (w, psi)`` and test functions ``(v, phi)``, ``K u = omega^2 M u`` where::
+
+    m(u, (v, phi)) = int alpha1 alpha2 w v + alpha1 psi phi dx
+    a(u, (v, phi)) = int alpha1 alpha2 (w_x - psi)(v_x - phi) + psi_x phi_x
+                         + alpha1 alpha2 alpha3 w v dx
+
+Discretisation: ``n_elem`` equal elements, continuous Lagrange elements of
+``degree`` p on equispaced nodes for both ``w`` and ``psi`` (equal-order, so
+low p with large ``alpha2`` shows shear locking), element integrals by
+``p + 1`` point Gauss-Legendre quadrature, which is exact for the degree-``2p``
+integrands (full integration).  The dense generalised symmetric eigenproblem
+is solved by ``scipy.linalg.eigh`` for its lowest eigenvalues.  For a smooth
+mode the eigenvalue error is ``O(h^(2p))``.
+
+Only numpy and scipy are used; this module deliberately knows nothing of mbopt.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import eigh
+
+__all__ = ["FEModes", "fe_frequencies", "fe_modes"]
+
+
+def _lagrange(xi: NDArray[np.float64], degree: int) -> tuple[NDArray[np.float64],
+                                                             NDArray[np.float64]]:
+    """Lagrange shape functions on equispaced nodes of [-1, 1] and their
+    derivatives at points ``xi``; both of shape (len(xi), degree + 1)."""
+    nodes = np.linspace(-1.0, 1.0, degree + 1)
+    N = np.ones((len(xi), degree + 1))
+    dN = np.zeros((len(xi), degree + 1))
+    for i in range(degree + 1):
+        others = [j for j in range(degree + 1) if j != i]
+        denom = np.prod(nodes[i] - nodes[others])
+        factors = xi[:, None] - nodes[others][None, :]  # (len(xi), degree)
+        N[:, i] = np.prod(factors, axis=1) / denom
+        for k in range(degree):  # product rule: drop one factor at a time
+            dN[:, i] += np.prod(np.delete(factors, k, axis=1), axis=1) / denom
+    return N, dN
+
+
+@dataclass(frozen=True)
+class FEModes:
+    """Lowest FE eigenpairs. ``w``/``psi``: nodal coefficients, shape (modes, nodes)."""
+
+    omega: NDArray[np.float64]
+    w: NDArray[np.float64]
+    psi: NDArray[np.float64]
+    n_elem: int
+    degree: int
+
+    def _interp(self, coef: NDArray[np.float64], x: ArrayLike) -> NDArray[np.float64]:
+        xa = np.atleast_1d(np.asarray(x, dtype=float))
+        e = np.clip(np.floor(xa * self.n_elem).astype(int), 0, self.n_elem - 1)
+        xi = 2.0 * (xa * self.n_elem - e) - 1.0
+        N, _ = _lagrange(xi, self.degree)
+        idx = e[:, None] * self.degree + np.arange(self.degree + 1)[None, :]
+        return np.einsum("mjk,jk->mj", coef[:, idx], N)
+
+    def W(self, x: ArrayLike) -> NDArray[np.float64]:
+        """Deflection of every mode at ``x``, shape (modes, len(x))."""
+        return self._interp(self.w, x)
+
+    def Psi(self, x: ArrayLike) -> NDArray[np.float64]:
+        """Rotation of every mode at ``x``, shape (modes, len(x))."""
+        return self._interp(self.psi, x)
+
+
+def fe_modes(alpha1: float, alpha2: float, alpha3: float = 0.0, n_elem: int = 200,
+             degree: int = 3, n_modes: int = 12) -> FEModes:
+    """Lowest ``n_modes`` eigenpairs (rigid-body modes included), ascending."""
+    p = degree
+    h = 1.0 / n_elem
+    xi, wq = np.polynomial.legendre.leggauss(p + 1)
+    N, dN = _lagrange(xi, p)
+    dN = dN * (2.0 / h)  # d/dx
+    wq = wq * (h / 2.0)  # dx
+    NN = np.einsum("q,qi,qj->ij", wq, N, N)
+    DD = np.einsum("q,qi,qj->ij", wq, dN, dN)
+    DN = np.einsum("q,qi,qj->ij", wq, dN, N)  # int N_i' N_j
+    s = alpha1 * alpha2
+    # element blocks, dofs ordered (w_0..w_p, psi_0..psi_p)
+    Ke = np.block([[s * DD + s * alpha3 * NN, -s * DN], [-s * DN.T, s * NN + DD]])
+    Me = np.block([[s * NN, np.zeros_like(NN)], [np.zeros_like(NN), alpha1 * NN]])
+
+    n_nodes = n_elem * p + 1
+    K = np.zeros((2 * n_nodes, 2 * n_nodes))
+    M = np.zeros_like(K)
+    for e in range(n_elem):
+        loc = e * p + np.arange(p + 1)
+        dofs = np.concatenate([loc, n_nodes + loc])
+        K[np.ix_(dofs, dofs)] += Ke
+        M[np.ix_(dofs, dofs)] += Me
+    lam, vec = eigh(K, M, subset_by_index=[0, n_modes - 1])
+    omega = np.sqrt(np.clip(lam, 0.0, None))
+    return FEModes(omega=omega, w=vec[:n_nodes].T, psi=vec[n_nodes:].T,
+                   n_elem=n_elem, degree=p)
+
+
+def fe_frequencies(alpha1: float, alpha2: float, alpha3: float = 0.0, n_elem: int = 200,
+                   degree: int = 3, n_modes: int = 12) -> NDArray[np.float64]:
+    """Lowest ``n_modes`` FE natural frequencies, ascending; for ``alpha3 = 0``
+    the first two (rigid-body) are ~0."""
+    return fe_modes(alpha1, alpha2, alpha3, n_elem, degree, n_modes).omega
