@@ -19,7 +19,7 @@ import click
 from mbopt import __version__
 from mbopt.errors import ConfigError, SolverError
 
-__all__ = ["main", "cli"]
+__all__ = ["cli", "main"]
 
 log = logging.getLogger(__name__)
 

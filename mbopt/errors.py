@@ -7,7 +7,7 @@ also from the builtin exception a caller would naturally catch, so that
 
 from __future__ import annotations
 
-__all__ = ["MboptError", "ConfigError", "SolverError", "UnstableError"]
+__all__ = ["ConfigError", "MboptError", "SolverError", "UnstableError"]
 
 
 class MboptError(Exception):

@@ -96,7 +96,7 @@ def run_tracking(scenario: TrackScenario) -> TrackingOutcome:
     if not stable:
         log.info("unstable gains: eigenvalue %s", lam)
         return TrackingOutcome(scenario, False, float(lam.real), p, None, None)
-    steps = int(round(scenario.t_end / scenario.dt))
+    steps = round(scenario.t_end / scenario.dt)
     t = np.linspace(0.0, scenario.t_end, steps + 1)
     res = simulate(model, profile, t, p=p, method=scenario.method)  # type: ignore[arg-type]
     steady = None

@@ -2,4 +2,4 @@
 
 from mbopt.analysis.norms import h1_distance, l2_distance, shape_error
 
-__all__ = ["l2_distance", "h1_distance", "shape_error"]
+__all__ = ["h1_distance", "l2_distance", "shape_error"]

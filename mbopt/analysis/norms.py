@@ -16,7 +16,7 @@ from mbopt.beam.quadrature import gauss_legendre
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.profiles.profile import Profile
 
-__all__ = ["l2_distance", "h1_distance", "shape_error", "field_of"]
+__all__ = ["field_of", "h1_distance", "l2_distance", "shape_error"]
 
 Field = Callable[[NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
 

@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt._validate import choice, count, nonnegative, positive
 from mbopt.errors import SolverError
 
-__all__ = ["ModalBasis", "natural_frequencies", "axial_modes", "transfer_matrix"]
+__all__ = ["ModalBasis", "axial_modes", "natural_frequencies", "transfer_matrix"]
 
 log = logging.getLogger(__name__)
 
@@ -61,7 +61,7 @@ def _system_matrices(omega: NDArray[np.float64], alpha1: float, alpha2: float,
     """Stack of first-order system matrices A(omega), shape (len(omega), 4, 4)."""
     om2 = np.asarray(omega, dtype=float) ** 2
     s = alpha1 * alpha2
-    A = np.zeros(om2.shape + (4, 4))
+    A = np.zeros((*om2.shape, 4, 4))
     A[..., 0, 1] = 1.0
     A[..., 0, 3] = 1.0 / s
     A[..., 1, 2] = 1.0
@@ -150,7 +150,7 @@ def _family_roots(family: str, count_needed: int, alpha1: float, alpha2: float,
     lo = start
     chunk = 400
     while len(lows) < count_needed:
-        grid = lo + step * np.arange(chunk + 1)
+        grid = np.asarray(lo + step * np.arange(chunk + 1), dtype=np.float64)
         d = _family_det(grid, family, alpha1, alpha2, alpha3)
         idx = np.nonzero(np.sign(d[:-1]) * np.sign(d[1:]) < 0)[0]
         lows.extend(grid[idx].tolist())
@@ -349,7 +349,7 @@ class ModalBasis:
     @property
     def size(self) -> int:
         """Number of basis functions (``n``, plus 2 with ``rigid``)."""
-        return int(len(self.omega))
+        return len(self.omega)
 
     def state(self, x: ArrayLike) -> NDArray[np.float64]:
         """Evaluate ``(W, W', Psi, Psi')`` of every mode.

@@ -2,4 +2,4 @@
 
 from mbopt.models.shape_tracking import GAIN_NAMES, ShapeTrackingModel
 
-__all__ = ["ShapeTrackingModel", "GAIN_NAMES"]
+__all__ = ["GAIN_NAMES", "ShapeTrackingModel"]

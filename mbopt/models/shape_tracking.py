@@ -40,7 +40,7 @@ from mbopt.beam.quadrature import gauss_legendre
 from mbopt.errors import ConfigError, UnstableError
 from mbopt.profiles.profile import Profile
 
-__all__ = ["ShapeTrackingModel", "GAIN_NAMES"]
+__all__ = ["GAIN_NAMES", "ShapeTrackingModel"]
 
 GAIN_NAMES: tuple[str, ...] = ("alpha3", "alpha4", "alpha_w", "alpha_psi", "omega_star")
 Variant = Literal["consistent", "compact"]

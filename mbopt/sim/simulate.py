@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import logging
-from typing import Literal
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
@@ -93,16 +93,16 @@ def simulate(model: ShapeTrackingModel, profile: Profile, t: ArrayLike, *,
         raise ConfigError(f"x0 must hold {nx} finite numbers, got shape {x_init.shape}")
     ufun = model.input_function(profile)
     U = np.asarray(ufun.map(len(ta))(ta[None, :])).T
-    scheduled = isinstance(p, ca.Function)
-    if scheduled:
-        pfun = p
+    pfun: ca.Function | None = p if isinstance(p, ca.Function) else None
+    scheduled = pfun is not None
+    if pfun is not None:
         if pfun.n_in() != 1 or pfun.size1_out(0) != 5:
             raise ConfigError("a gain schedule must be a casadi.Function t -> p (5 entries)")
         P = np.asarray(pfun.map(len(ta))(ta[None, :])).T
         if not np.all(np.isfinite(P)) or np.any(P[:, :4] < 0) or np.any(P[:, 4] <= 0):
             raise ConfigError("gain schedule gives negative gains or omega_star <= 0")
     else:
-        pv = model._check_p(p)  # noqa: SLF001 - shared validation
+        pv = model._check_p(np.asarray(p, dtype=float))
         P = np.tile(pv, (len(ta), 1))
         if not allow_unstable:
             model.require_stable(pv)
@@ -125,13 +125,10 @@ def simulate(model: ShapeTrackingModel, profile: Profile, t: ArrayLike, *,
         raise ConfigError(f"method must be 'expm', 'cvodes', 'idas' or 'rk', got {method!r}")
     x = ca.SX.sym("x", nx)
     ts = ca.SX.sym("t")
-    pt = pfun(ts) if scheduled else ca.DM(P[0])
+    pt = pfun(ts) if pfun is not None else ca.DM(P[0])
     ode = model.dynamics(x, ufun(ts), pt)
-    opts: dict[str, object] = {}
-    if method != "rk":
-        opts = {"reltol": rtol, "abstol": atol}
-    else:
-        opts = {"number_of_finite_elements": 20}
+    opts: dict[str, Any] = ({"number_of_finite_elements": 20} if method == "rk"
+                            else {"reltol": rtol, "abstol": atol})
     F = ca.integrator("sim", method, {"x": x, "t": ts, "ode": ode}, float(ta[0]),
                       list(ta[1:]), opts)
     try:
