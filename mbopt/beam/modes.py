@@ -211,7 +211,7 @@ class ModalBasis:
     Examples
     --------
     >>> b = ModalBasis(alpha1=0.1, alpha2=1000.0, n=3)
-    >>> [round(w, 4) for w in b.omega]
+    >>> [round(float(w), 4) for w in b.omega]
     [2.0705, 4.9567, 8.3227]
     """
 
@@ -463,7 +463,7 @@ def natural_frequencies(alpha1: float, alpha2: float, alpha3: float = 0.0,
 
     Examples
     --------
-    >>> [round(w, 4) for w in natural_frequencies(0.1, 1000.0, 0.5, n=3)]
+    >>> [round(float(w), 4) for w in natural_frequencies(0.1, 1000.0, 0.5, n=3)]
     [2.1836, 5.0041, 8.3508]
     """
     return ModalBasis(alpha1=alpha1, alpha2=alpha2, alpha3=alpha3, n=n).elastic()
