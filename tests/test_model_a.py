@@ -171,3 +171,28 @@ def test_caller_arrays_not_mutated(model, u_valley):
     simulate(model, VALLEY, np.linspace(0, 1, 11), p=p)
     np.testing.assert_array_equal(p, p0)
     np.testing.assert_array_equal(u_valley, u0)
+
+
+def test_rigid_modes_let_the_body_reach_the_substrate(u_valley):
+    """The thesis's elastic-only basis cannot translate, so w stays offset from eta
+    (100 ||w - eta||_L2 = 1.67, Table 4.4); adding the rigid modes (translation has
+    Psi = 0 and enters the deflection basis only) cuts it by more than 10x at alpha3 = 100.
+    Without legs (alpha3 = 0) the rigid modes are undamped-free: not asymptotically stable."""
+    from mbopt.analysis import shape_error
+
+    m0 = ShapeTrackingModel(alpha1=ALPHA1, alpha2=ALPHA2, n=2)
+    m1 = ShapeTrackingModel(alpha1=ALPHA1, alpha2=ALPHA2, n=2, rigid=True)
+    assert (m1.nw, m1.npsi, m1.nx) == (4, 3, 14)
+    assert m1.omega1 == pytest.approx(m0.omega1, rel=1e-12)
+    errs = []
+    for m in (m0, m1):
+        p = m.parameters(alpha3=100.0, alpha_w=10.0, alpha_psi=10.0)
+        u = m.loads(VALLEY, [0.0])[0]
+        errs.append(shape_error(m, m.steady_state(p, u), VALLEY))
+    assert errs[0] == pytest.approx(0.016686, rel=1e-4)
+    assert errs[1] < errs[0] / 10
+    assert not m1.is_stable(m1.parameters(alpha3=0.0, alpha_w=10.0, alpha_psi=10.0))
+    # and the simulation of the rigid model settles on its equilibrium
+    p = m1.parameters(alpha3=100.0, alpha_w=10.0, alpha_psi=10.0)
+    r = simulate(m1, VALLEY, np.linspace(0, 50, 501), p=p)
+    np.testing.assert_allclose(r.x[-1, :m1.nq], m1.steady_state(p, r.u[0]), atol=1e-12)

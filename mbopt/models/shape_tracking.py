@@ -15,8 +15,8 @@ docs/reproduction.md).
 The model is written once in CasADi: :attr:`ShapeTrackingModel.dynamics` is a
 ``casadi.Function`` ``xdot = f(x, u, p)`` with
 
-* ``x = (a, b, a', b')`` (``4 n``),
-* ``u = (F_w, F_psi)`` (``2 n``), the projected profile,
+* ``x = (a, b, a', b')`` (``nx = 2 nq``, ``nq = 2 n`` or ``2 n + 3`` with rigid modes),
+* ``u = (F_w, F_psi)`` (``nq``), the projected profile,
 * ``p = (alpha3, alpha4, alpha_w, alpha_psi, omega_star)`` (``5``).
 
 Since ``p`` is symbolic, leg-stiffness schedules ``alpha3(t), alpha4(t)`` are
@@ -64,6 +64,11 @@ class ShapeTrackingModel:
         Mode normalisation, see :class:`mbopt.beam.ModalBasis`.
     variant : {"consistent", "compact"}
         Eq 4.8 as derived (default) or eq 4.10 as printed.
+    rigid : bool
+        Add the two rigid-body modes (translation, rotation) to the basis. The
+        thesis leaves them out (default ``False``, for reproduction); with them
+        the body can also translate and tilt onto the substrate, which the
+        elastic-only basis cannot (see docs/reproduction.md, Figure 4.10).
 
     Attributes
     ----------
@@ -87,22 +92,34 @@ class ShapeTrackingModel:
     normalization: str = "midpoint"
     antisymmetric: str = "end"
     variant: Variant = "consistent"
+    rigid: bool = False
     basis: ModalBasis = field(init=False, repr=False, compare=False)
     matrices: GalerkinMatrices = field(init=False, repr=False, compare=False)
     dynamics: ca.Function = field(init=False, repr=False, compare=False)
     _jac: ca.Function = field(init=False, repr=False, compare=False)
+    _ip: NDArray[np.int_] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "alpha1", positive("alpha1", self.alpha1))
         object.__setattr__(self, "alpha2", positive("alpha2", self.alpha2))
         object.__setattr__(self, "n", count("n", self.n, minimum=1, maximum=60))
         choice("variant", self.variant, ("consistent", "compact"))
-        basis = ModalBasis(alpha1=self.alpha1, alpha2=self.alpha2, n=self.n,
+        basis = ModalBasis(alpha1=self.alpha1, alpha2=self.alpha2, n=self.n, rigid=self.rigid,
                            normalization=self.normalization,  # type: ignore[arg-type]
                            antisymmetric=self.antisymmetric)  # type: ignore[arg-type]
-        mats = galerkin_matrices(basis)
+        full = galerkin_matrices(basis)
+        # the rigid translation has Psi = 0: it is a deflection basis function only
+        iw = np.arange(basis.size)
+        ip = np.array([i for i in range(basis.size)
+                       if not (basis.is_rigid[i] and basis.symmetric[i])])
+        mats = GalerkinMatrices(
+            M1=full.M1[np.ix_(iw, iw)], M2=full.M2[np.ix_(ip, ip)],
+            K1=full.K1[np.ix_(iw, iw)], K2=full.K2[np.ix_(ip, ip)],
+            K3=full.K3[np.ix_(ip, ip)], Kc=full.Kc[np.ix_(iw, ip)],
+            quadrature_error=full.quadrature_error)
         object.__setattr__(self, "basis", basis)
         object.__setattr__(self, "matrices", mats)
+        object.__setattr__(self, "_ip", ip)
         f = self._build(mats)
         object.__setattr__(self, "dynamics", f)
         x, u, p = (ca.SX.sym(s, f.size1_in(i)) for i, s in enumerate("xup"))
@@ -134,14 +151,15 @@ class ShapeTrackingModel:
 
     # ------------------------------------------------------------------ symbolic model
     def _build(self, m: GalerkinMatrices) -> ca.Function:
-        n = self.n
+        nw, nq = m.M1.shape[0], m.M2.shape[0]
+        nu = nw + nq
         a1a2 = self.alpha1 * self.alpha2
-        x = ca.SX.sym("x", 4 * n)
-        u = ca.SX.sym("u", 2 * n)
+        x = ca.SX.sym("x", 2 * nu)
+        u = ca.SX.sym("u", nu)
         p = ca.SX.sym("p", 5)
         a3, a4, aw, ap, ws = p[0], p[1], p[2], p[3], p[4]
-        a, b, ad, bd = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:]
-        Fw, Fp = u[:n], u[n:]
+        a, b, ad, bd = x[:nw], x[nw:nu], x[nu:nu + nw], x[nu + nw:]
+        Fw, Fp = u[:nw], u[nw:]
         M1i = np.linalg.inv(m.M1)
         M2i = np.linalg.inv(m.M2)
         inertia_psi = self.alpha1 if self.variant == "consistent" else 1.0
@@ -155,14 +173,29 @@ class ShapeTrackingModel:
 
     # ------------------------------------------------------------------ numerics
     @property
+    def nw(self) -> int:
+        """Number of deflection amplitudes ``a`` (``n``, plus 2 with ``rigid``)."""
+        return int(self.matrices.M1.shape[0])
+
+    @property
+    def npsi(self) -> int:
+        """Number of rotation amplitudes ``b`` (``n``, plus 1 with ``rigid``)."""
+        return int(self.matrices.M2.shape[0])
+
+    @property
+    def nq(self) -> int:
+        """Number of amplitudes ``q = (a, b)``, also the size of ``u``."""
+        return self.nw + self.npsi
+
+    @property
     def nx(self) -> int:
-        """Number of states ``4 n``."""
-        return 4 * self.n
+        """Number of states ``2 nq``: ``(a, b, a', b')``."""
+        return 2 * self.nq
 
     @property
     def omega1(self) -> float:
-        """Fundamental frequency of the free beam (default ``omega*``)."""
-        return float(self.basis.omega[0])
+        """Fundamental elastic frequency of the free beam (default ``omega*``)."""
+        return float(self.basis.elastic()[0])
 
     def parameters(self, groups: Groups | None = None, **gains: float) -> NDArray[np.float64]:
         """Numeric parameter vector ``p`` with ``omega*`` resolved.
@@ -209,7 +242,7 @@ class ShapeTrackingModel:
         Returns
         -------
         A, B : ndarray
-            Shapes ``(4n, 4n)`` and ``(4n, 2n)``.
+            Shapes ``(nx, nx)`` and ``(nx, nq)``.
         """
         pv = self._check_p(p)
         A, B = self._jac(pv)
@@ -287,15 +320,15 @@ class ShapeTrackingModel:
         Returns
         -------
         casadi.Function
-            ``u(t)`` of size ``2 n``.
+            ``u(t)`` of size ``nq``.
         """
-        xq, wq = gauss_legendre(panels=max(8, self.n) if panels is None else panels,
+        xq, wq = gauss_legendre(panels=max(8, self.basis.size) if panels is None else panels,
                                 order=order)
         st = self.basis.state(xq)
         t = ca.SX.sym("t")
         eta, _, eta_xx = profile.function(ca.DM(xq).T, t)
         Fw = ca.DM(st[:, :, 0] * wq) @ eta.T
-        Fp = ca.DM(st[:, :, 2] * wq) @ eta_xx.T
+        Fp = ca.DM(st[self._ip, :, 2] * wq) @ eta_xx.T
         return ca.Function("u_of_t", [t], [ca.vertcat(Fw, Fp)], ["t"], ["u"])
 
     def loads(self, profile: Profile, t: ArrayLike) -> NDArray[np.float64]:
@@ -310,7 +343,7 @@ class ShapeTrackingModel:
 
         Returns
         -------
-        ndarray, shape (len(t), 2 n)
+        ndarray, shape (len(t), nq)
             ``(F_w, F_psi)`` at each time.
         """
         ta = np.atleast_1d(np.asarray(t, dtype=float))
@@ -325,12 +358,12 @@ class ShapeTrackingModel:
         ----------
         p : array_like, shape (5,)
             Gains.
-        u : array_like, shape (2 n,)
+        u : array_like, shape (nq,)
             Constant ``(F_w, F_psi)``.
 
         Returns
         -------
-        ndarray, shape (2 n,)
+        ndarray, shape (nq,)
             ``(a, b)``.
 
         Raises
@@ -341,10 +374,10 @@ class ShapeTrackingModel:
         self.require_stable(p)
         A, B = self.state_space(p)
         ua = np.asarray(u, dtype=float).ravel()
-        if ua.shape != (2 * self.n,):
-            raise ConfigError(f"u must have {2 * self.n} entries, got {ua.shape}")
+        if ua.shape != (self.nq,):
+            raise ConfigError(f"u must have {self.nq} entries, got {ua.shape}")
         x = np.linalg.solve(A, -B @ ua)
-        return np.asarray(x[: 2 * self.n])
+        return np.asarray(x[: self.nq])
 
     # ------------------------------------------------------------------ errors
     def tracking_errors(self, q: ArrayLike, u: ArrayLike) -> tuple[NDArray[np.float64],
@@ -353,9 +386,9 @@ class ShapeTrackingModel:
 
         Parameters
         ----------
-        q : array_like, shape (..., >= 2 n)
+        q : array_like, shape (..., >= nq)
             Amplitudes ``(a, b, ...)``; extra trailing entries (velocities) are ignored.
-        u : array_like, shape (..., 2 n)
+        u : array_like, shape (..., nq)
             ``(F_w, F_psi)``, broadcast against ``q``.
 
         Returns
@@ -363,12 +396,12 @@ class ShapeTrackingModel:
         eps_w, eps_psi : ndarray
             Euclidean norms over the modes.
         """
-        n = self.n
+        nw, nq = self.nw, self.nq
         qa = np.asarray(q, dtype=float)
         ua = np.asarray(u, dtype=float)
-        a, b = qa[..., :n], qa[..., n:2 * n]
-        ew = ua[..., :n] - a @ self.matrices.M1.T
-        ep = ua[..., n:2 * n] - b @ self.matrices.K3.T
+        a, b = qa[..., :nw], qa[..., nw:nq]
+        ew = ua[..., :nw] - a @ self.matrices.M1.T
+        ep = ua[..., nw:nq] - b @ self.matrices.K3.T
         return np.linalg.norm(ew, axis=-1), np.linalg.norm(ep, axis=-1)
 
     def fields(self, q: ArrayLike, x: ArrayLike) -> tuple[NDArray[np.float64], ...]:
@@ -376,7 +409,7 @@ class ShapeTrackingModel:
 
         Parameters
         ----------
-        q : array_like, shape (..., >= 2 n)
+        q : array_like, shape (..., >= nq)
             Amplitudes.
         x : array_like
             Positions in ``[0, 1]``.
@@ -386,8 +419,9 @@ class ShapeTrackingModel:
         tuple of ndarray
             Each of shape ``(..., len(x))``.
         """
-        n = self.n
+        nw, nq = self.nw, self.nq
         qa = np.asarray(q, dtype=float)
         st = self.basis.state(x)
-        a, b = qa[..., :n], qa[..., n:2 * n]
-        return (a @ st[:, :, 0], a @ st[:, :, 1], b @ st[:, :, 2], b @ st[:, :, 3])
+        a, b = qa[..., :nw], qa[..., nw:nq]
+        sp = st[self._ip]
+        return (a @ st[:, :, 0], a @ st[:, :, 1], b @ sp[:, :, 2], b @ sp[:, :, 3])

@@ -26,9 +26,9 @@ class SimulationResult:
         The model simulated.
     t : ndarray, shape (N,)
         Times.
-    x : ndarray, shape (N, 4 n)
+    x : ndarray, shape (N, nx)
         States ``(a, b, a', b')``.
-    u : ndarray, shape (N, 2 n)
+    u : ndarray, shape (N, nq)
         Inputs ``(F_w, F_psi)``.
     p : ndarray, shape (N, 5)
         Gains at each time (constant rows for fixed gains).
@@ -55,13 +55,12 @@ class SimulationResult:
     @property
     def a(self) -> NDArray[np.float64]:
         """Deflection amplitudes, shape ``(N, n)``."""
-        return self.x[:, : self.model.n]
+        return self.x[:, : self.model.nw]
 
     @property
     def b(self) -> NDArray[np.float64]:
         """Rotation amplitudes, shape ``(N, n)``."""
-        n = self.model.n
-        return self.x[:, n: 2 * n]
+        return self.x[:, self.model.nw: self.model.nq]
 
     @property
     def eps_w(self) -> NDArray[np.float64]:

@@ -1,0 +1,1 @@
+"""Design-study scripts: each module is importable, cheap, and has a ``main``."""

@@ -1,0 +1,42 @@
+"""The design-study scripts are importable, cheap, resumable, and their numbers asserted."""
+
+import json
+
+import numpy as np
+from conftest import truncated_match
+
+from studies import ch4_figures, ch4_tables
+
+
+def test_ch4_tables_study(tmp_path):
+    """Tables 4.2 row alpha4 = 0 at printed digits; instability claim of section 4.7;
+    Table 4.4's L2 column (printed 1.7, one decimal: +-0.05); the log makes it resumable."""
+    res = ch4_tables.main(tmp_path)
+    g = res["grid_end"]
+    for j, printed in enumerate((4.91, 1.85, 0.25)):
+        assert truncated_match(g["eps_w"][0, j] * 1e3, printed, 2)
+    # t = 50 is the steady state: simulation equals the exact equilibrium
+    np.testing.assert_allclose(g["eps_w"], g["eps_w_steady"], rtol=1e-8)
+    g3 = res["grid_damping3"]
+    assert np.all(g3["max_real"][2, :2] > 0) and np.all(g3["max_real"][:2] < 0)
+    assert np.all(np.isnan(g3["eps_w"][2, :2]))  # unstable: no numbers
+    for n, (l2, _, _) in res["table_4_4"].items():
+        assert abs(l2 - 1.7) < 0.05, n
+    lines = (tmp_path / "grid.jsonl").read_text().splitlines()
+    assert len(lines) == 27
+    # resume: a second run computes nothing new, and a torn last line is tolerated
+    with (tmp_path / "grid.jsonl").open("a") as fh:
+        fh.write('{"key": "torn')
+    res2 = ch4_tables.main(tmp_path)
+    assert len((tmp_path / "grid.jsonl").read_text().splitlines()) == 28
+    np.testing.assert_array_equal(res2["grid_end"]["eps_w"], g["eps_w"])
+    assert json.loads(lines[0])["key"].startswith("d=10.0")
+
+
+def test_ch4_figures_study(tmp_path):
+    """All five figures are written and are real images."""
+    files = ch4_figures.main(tmp_path)
+    assert [f.name for f in files] == ["fig_4_9.png", "fig_4_11.png", "fig_4_10.png",
+                                       "fig_4_12.png", "fig_4_13.png"]
+    for f in files:
+        assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 20_000
