@@ -40,3 +40,14 @@ def test_ch4_figures_study(tmp_path):
                                        "fig_4_12.png", "fig_4_13.png"]
     for f in files:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 20_000
+
+
+def test_benchmarks_run_and_are_accurate():
+    """Benchmarks are not timed here (no wall-clock assertions); they must run and the
+    methods they compare must agree: mbopt vs a degree-5 FE reference to 1e-7."""
+    from studies.benchmarks import bench_modes, bench_simulate
+
+    r = bench_modes.main(["--n", "6", "--repeat", "1", "--ref-elements", "60"])
+    assert r["err_mbopt"] < 1e-7 and r["ratio"] > 0
+    s = bench_simulate.main()
+    assert set(s) == {"cvodes_over_expm", "scipy_over_expm"}

@@ -98,6 +98,8 @@ class ShapeTrackingModel:
     dynamics: ca.Function = field(init=False, repr=False, compare=False)
     _jac: ca.Function = field(init=False, repr=False, compare=False)
     _ip: NDArray[np.int_] = field(init=False, repr=False, compare=False)
+    _ucache: dict[tuple[str, int, int], ca.Function] = field(
+        init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "alpha1", positive("alpha1", self.alpha1))
@@ -308,7 +310,8 @@ class ShapeTrackingModel:
                        order: int = 16) -> ca.Function:
         """``casadi.Function`` ``t -> u(t) = (F_w(t), F_psi(t))`` for a profile.
 
-        Built once per profile: the Gauss quadrature is unrolled symbolically.
+        Built once per profile and quadrature, then cached on the model (the
+        Gauss quadrature is unrolled symbolically, which is the costly part).
 
         Parameters
         ----------
@@ -322,14 +325,19 @@ class ShapeTrackingModel:
         casadi.Function
             ``u(t)`` of size ``nq``.
         """
-        xq, wq = gauss_legendre(panels=max(8, self.basis.size) if panels is None else panels,
-                                order=order)
+        npan = max(8, self.basis.size) if panels is None else panels
+        key = (str(profile.expression), npan, order)
+        if key in self._ucache:
+            return self._ucache[key]
+        xq, wq = gauss_legendre(panels=npan, order=order)
         st = self.basis.state(xq)
         t = ca.SX.sym("t")
         eta, _, eta_xx = profile.function(ca.DM(xq).T, t)
         Fw = ca.DM(st[:, :, 0] * wq) @ eta.T
         Fp = ca.DM(st[self._ip, :, 2] * wq) @ eta_xx.T
-        return ca.Function("u_of_t", [t], [ca.vertcat(Fw, Fp)], ["t"], ["u"])
+        fun = ca.Function("u_of_t", [t], [ca.vertcat(Fw, Fp)], ["t"], ["u"])
+        self._ucache[key] = fun
+        return fun
 
     def loads(self, profile: Profile, t: ArrayLike) -> NDArray[np.float64]:
         """Numeric ``u(t)`` on a time grid.

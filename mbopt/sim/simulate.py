@@ -112,13 +112,20 @@ def simulate(model: ShapeTrackingModel, profile: Profile, t: ArrayLike, *,
         A, B = model.state_space(P[0])
         X = np.empty((len(ta), nx))
         X[0] = x_init
-        cache: dict[float, tuple[NDArray[np.float64], ...]] = {}
-        for k in range(len(ta) - 1):
-            dt = round(float(ta[k + 1] - ta[k]), 12)
-            if dt not in cache:
-                cache[dt] = _foh_step(A, B, dt)
-            Phi, G0, G1 = cache[dt]
-            X[k + 1] = Phi @ X[k] + G0 @ U[k] + G1 @ U[k + 1]
+        dts = np.round(np.diff(ta), 12)
+        steps: dict[float, tuple[NDArray[np.float64], ...]] = {
+            float(dt): _foh_step(A, B, float(dt)) for dt in np.unique(dts)}
+        if len(steps) == 1:  # uniform grid: input terms for all steps in two products
+            Phi, G0, G1 = next(iter(steps.values()))
+            drive = U[:-1] @ G0.T + U[1:] @ G1.T
+            PhiT = Phi.T
+            for k in range(len(ta) - 1):
+                X[k + 1] = X[k] @ PhiT + drive[k]
+        else:
+            for k in range(len(ta) - 1):
+                Phi, G0, G1 = steps[float(dts[k])]
+                X[k + 1] = Phi @ X[k] + G0 @ U[k] + G1 @ U[k + 1]
+        cache = steps
         return SimulationResult(model, ta, X, U, P, "expm", {"steps": len(ta) - 1,
                                                              "distinct_dt": len(cache)})
     if method not in ("cvodes", "idas", "rk"):

@@ -22,18 +22,41 @@ integrands (full integration).  The dense generalised symmetric eigenproblem
 is solved by ``scipy.linalg.eigh`` for its lowest eigenvalues.  For a smooth
 mode the eigenvalue error is ``O(h^(2p))``.
 
+Static shape tracking on legs (model A, thesis eqs 4.4b,c without time
+derivatives), :func:`fe_static`: with leg gains ``alpha3`` (springs on ``w``)
+and ``alpha4`` (rotational legs driven by the substrate curvature ``eta''``)::
+
+    -w'' + psi' + alpha3 w = alpha3 eta
+    -psi'' - alpha4 psi' - alpha1 alpha2 (w' - psi) = -alpha4 eta''
+
+in the weak form obtained by integrating only the second-derivative terms by
+parts, for all test functions ``(v, phi)``::
+
+    int w' v' - psi v' + alpha3 w v dx                        = int alpha3 eta v dx
+    int psi' phi' - alpha4 psi' phi + alpha1 alpha2 (psi - w') phi dx = -int alpha4 eta'' phi dx
+
+(free ends: natural conditions only, nothing imposed).  The ``alpha4 psi' phi``
+term makes the matrix non-symmetric; it is assembled sparse and solved by a
+general sparse LU.  Same elements as above; element matrices by ``p + 1``
+Gauss points (exact), load integrals by ``p + 3`` points (exact for
+polynomial ``eta`` up to degree ``p + 5``).  For a smooth solution the L2 error
+is ``O(h^(p+1))``.
+
 Only numpy and scipy are used; this module deliberately knows nothing of mbopt.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
+from scipy.sparse.linalg import spsolve
 
-__all__ = ["FEModes", "fe_frequencies", "fe_modes"]
+__all__ = ["FEModes", "FEStatic", "element_gauss", "fe_frequencies", "fe_modes", "fe_static"]
 
 
 def _lagrange(xi: NDArray[np.float64], degree: int) -> tuple[NDArray[np.float64],
@@ -116,3 +139,96 @@ def fe_frequencies(alpha1: float, alpha2: float, alpha3: float = 0.0, n_elem: in
     """Lowest ``n_modes`` FE natural frequencies, ascending; for ``alpha3 = 0``
     the first two (rigid-body) are ~0."""
     return fe_modes(alpha1, alpha2, alpha3, n_elem, degree, n_modes).omega
+
+
+# ---------------------------------------------------------------------- static legs
+
+
+@dataclass(frozen=True)
+class FEStatic:
+    """Static FE solution. ``w``/``psi``: nodal coefficients, shape (nodes,)."""
+
+    w: NDArray[np.float64]
+    psi: NDArray[np.float64]
+    n_elem: int
+    degree: int
+
+    def _eval(self, coef: NDArray[np.float64], x: ArrayLike,
+              derivative: bool) -> NDArray[np.float64]:
+        xa = np.atleast_1d(np.asarray(x, dtype=float))
+        e = np.clip(np.floor(xa * self.n_elem).astype(int), 0, self.n_elem - 1)
+        xi = 2.0 * (xa * self.n_elem - e) - 1.0
+        N, dN = _lagrange(xi, self.degree)
+        idx = e[:, None] * self.degree + np.arange(self.degree + 1)[None, :]
+        if derivative:
+            return np.einsum("jk,jk->j", coef[idx], dN) * (2.0 * self.n_elem)
+        return np.einsum("jk,jk->j", coef[idx], N)
+
+    def W(self, x: ArrayLike) -> NDArray[np.float64]:
+        """Deflection ``w`` at ``x``."""
+        return self._eval(self.w, x, False)
+
+    def dW(self, x: ArrayLike) -> NDArray[np.float64]:
+        """Slope ``w'`` at ``x`` (one-sided inside the element holding ``x``)."""
+        return self._eval(self.w, x, True)
+
+    def Psi(self, x: ArrayLike) -> NDArray[np.float64]:
+        """Rotation ``psi`` at ``x``."""
+        return self._eval(self.psi, x, False)
+
+    def dPsi(self, x: ArrayLike) -> NDArray[np.float64]:
+        """Curvature ``psi'`` at ``x`` (one-sided inside the element holding ``x``)."""
+        return self._eval(self.psi, x, True)
+
+
+def element_gauss(n_elem: int, order: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Composite Gauss-Legendre rule on ``[0, 1]`` with one panel per element.
+
+    ``order`` points per element: exact for piecewise polynomials of degree
+    ``2 order - 1`` on this mesh (and for products of FE fields of a mesh whose
+    elements nest in these).  Returns nodes (ascending) and weights.
+    """
+    t, wt = np.polynomial.legendre.leggauss(order)
+    x = ((np.arange(n_elem)[:, None] + (t[None, :] + 1.0) / 2.0) / n_elem).ravel()
+    return x, np.tile(wt / (2.0 * n_elem), n_elem)
+
+
+def fe_static(alpha1: float, alpha2: float, alpha3: float, alpha4: float,
+              eta: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+              eta_xx: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+              n_elem: int = 64, degree: int = 3) -> FEStatic:
+    """Static shape-tracking solution on the free beam (weak form in the module
+    docstring); ``eta``/``eta_xx``: vectorised substrate profile and curvature."""
+    p = degree
+    h = 1.0 / n_elem
+    xi, wq = np.polynomial.legendre.leggauss(p + 1)
+    N, dN = _lagrange(xi, p)
+    dN = dN * (2.0 / h)
+    wq = wq * (h / 2.0)
+    NN = np.einsum("q,qi,qj->ij", wq, N, N)
+    DD = np.einsum("q,qi,qj->ij", wq, dN, dN)
+    DN = np.einsum("q,qi,qj->ij", wq, dN, N)  # int N_i' N_j (test i differentiated)
+    s = alpha1 * alpha2
+    # rows: test functions (v_0..v_p, phi_0..phi_p); columns: (w_0..w_p, psi_0..psi_p)
+    Ke = np.block([[DD + alpha3 * NN, -DN],
+                   [-s * DN.T, DD - alpha4 * DN.T + s * NN]])
+    xl, wl = np.polynomial.legendre.leggauss(p + 3)
+    NL, _ = _lagrange(xl, p)
+    wl = wl * (h / 2.0)
+
+    n_nodes = n_elem * p + 1
+    rows, cols, vals = [], [], []
+    F = np.zeros(2 * n_nodes)
+    for e in range(n_elem):
+        loc = e * p + np.arange(p + 1)
+        dofs = np.concatenate([loc, n_nodes + loc])
+        rows.append(np.repeat(dofs, dofs.size))
+        cols.append(np.tile(dofs, dofs.size))
+        vals.append(Ke.ravel())
+        x = (e + (xl + 1.0) / 2.0) * h
+        F[loc] += alpha3 * (wl * np.asarray(eta(x), dtype=float)) @ NL
+        F[n_nodes + loc] -= alpha4 * (wl * np.asarray(eta_xx(x), dtype=float)) @ NL
+    K = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(2 * n_nodes, 2 * n_nodes))  # duplicates are summed
+    u = spsolve(K, F)
+    return FEStatic(w=u[:n_nodes], psi=u[n_nodes:], n_elem=n_elem, degree=p)
