@@ -26,8 +26,8 @@ refinement (:func:`test_fe_solution_meets_free_end_conditions`).  The ROM
 errors at ``N = 16`` are not concentrated at the ends either.  The largest
 error within 0.05 of an end is 1.7-2.9 times the largest error on
 ``[0.2, 0.8]`` (1.0 for the unresolved thesis-basis ``(1, 20)`` case, whose
-error is O(1) everywhere).  The one exception is ``w`` of the ``(100, 50)`` case on the
-rigid basis, at 7.1 times, where the solution has a layer of width ~0.02
+error is O(1) everywhere).  The one exception is ``w`` of the ``(100, 50)``
+case on the rigid basis, at 7.1 times, where the solution has a layer of width ~0.02
 (``psi ~ exp(-52 x)``).
 
 **What the thesis basis can represent.**  Every elastic free-beam mode has
@@ -43,15 +43,17 @@ adds the translation (``w`` only) and the rotation (``w = x - 1/2``,
 ``psi = 1``), converges to the FE solution itself.
 
 ``alpha4 > 0`` breaks the symmetry about ``x = 1/2``, and the response then
-contains a tilt ``w ~ c (x - 1/2)``.  The elastic ``W`` family reaches the tilt
-only through the shear-branch modes (``omega^2 > alpha2``, from mode 10 on),
-which is why the large-``alpha4`` cases are unresolved by 16 elastic modes
+contains a tilt ``w ~ c (x - 1/2)``.  The elastic ``W`` family picks up the tilt
+only from the modes around and above the shear cut-off ``omega^2 = alpha2``.  The
+best-approximation error of ``x - 1/2`` is 0.999 for n <= 9, 0.992 for n = 10, 11,
+0.84 for n = 12, 13, 0.45 for n = 14 and 0.149 for n = 15, 16.  That is why
+the large-``alpha4`` cases are unresolved by 16 elastic modes
 (:func:`test_large_alpha4_response_is_a_tilt_the_elastic_basis_lacks`).
 
 Errors are relative L2 norms on ``[0, 1]`` by 8-point Gauss quadrature on each
-FE element (exact for the FE fields; a wave number up to ~50, that of the
-``N = 16`` modes, sees a phase change of at most 0.8 per panel, so the rule
-error is far below 1e-10).  The degree-3 mesh is within 2e-7 relative of a
+FE element.  The rule is exact for the FE fields and resolves the ``N = 16``
+modes: going to 14 points changes every measured error by less than 3e-10 of
+its value.  The degree-3 mesh is within 2e-7 relative of a
 degree-4 mesh of 128 elements (checked below), so every ROM error asserted
 here (>= 9e-6) is truncation error of the ROM, not oracle error.
 
@@ -324,8 +326,8 @@ def test_large_alpha4_response_is_a_tilt_the_elastic_basis_lacks(a3: float, a4: 
     deflection is 0.000, 0.003, 0.999 and 0.802 for the four cases (for
     alpha4 = 0 it is zero by symmetry).  The best L2 approximation of
     ``x - 1/2`` from the elastic ``W_1..W_n`` has relative error >= 0.999 for
-    n <= 8 and 0.149 for n = 16.  The shear-branch modes, which carry the
-    tilt, enter only from n = 10.  So for the two large-alpha4 cases no
+    n <= 8 and 0.149 for n = 16.  The tilt is carried by the modes around the
+    shear cut-off, which enter from n = 10 (module docstring).  So for the two large-alpha4 cases no
     16-mode elastic expansion of ``w`` does better than 0.149 / 0.135
     (bound 0.1).  The Galerkin error must be at least that large, and the
     ``rigid=True`` basis, which contains the tilt, is accurate to 1.4e-3 /

@@ -1,6 +1,6 @@
 """Timoshenko beam: nondimensional groups, modal basis, Galerkin matrices."""
 
-from mbopt.beam.galerkin import GalerkinMatrices, galerkin_matrices, project
+from mbopt.beam.galerkin import GalerkinMatrices, field_matrices, galerkin_matrices, project
 from mbopt.beam.groups import Groups
 from mbopt.beam.modes import ModalBasis, axial_modes, natural_frequencies, transfer_matrix
 from mbopt.beam.quadrature import gauss_legendre
@@ -10,6 +10,7 @@ __all__ = [
     "Groups",
     "ModalBasis",
     "axial_modes",
+    "field_matrices",
     "galerkin_matrices",
     "gauss_legendre",
     "natural_frequencies",

@@ -25,7 +25,7 @@ from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
 from mbopt.errors import SolverError
 
-__all__ = ["GalerkinMatrices", "galerkin_matrices", "project"]
+__all__ = ["GalerkinMatrices", "field_matrices", "galerkin_matrices", "project"]
 
 
 def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -153,3 +153,40 @@ def project(basis: ModalBasis, f: Callable[[NDArray[np.float64]], NDArray[np.flo
                           f"same shape as x ({x.shape}), got shape {vals.shape}")
     phi = basis.state(x)[:, :, cols[against]]
     return np.asarray(phi @ (w * vals))
+
+
+def field_matrices(basis: ModalBasis, **quadrature: int | float) -> tuple[
+        GalerkinMatrices, NDArray[np.int_]]:
+    """Galerkin matrices with separate deflection and rotation bases.
+
+    Every mode of ``basis`` is a deflection basis function ``w_i``; its rotation
+    field ``psi_i`` is a rotation basis function unless it vanishes identically,
+    which happens for the rigid translation (``W = 1, Psi = 0``). So with rigid
+    modes there are ``n + 2`` deflection and ``n + 1`` rotation functions and
+    ``Kc`` is rectangular; without them both bases have ``n`` functions.
+
+    Parameters
+    ----------
+    basis : ModalBasis
+        The modes.
+    **quadrature : int or float
+        Passed to :func:`galerkin_matrices` (``panels``, ``order``, ``tol``).
+
+    Returns
+    -------
+    matrices : GalerkinMatrices
+        ``M1, K1`` over the deflection basis, ``M2, K2, K3`` over the rotation
+        basis, ``Kc`` deflection x rotation.
+    psi_index : ndarray of int
+        Indices of the modes whose rotation fields form the rotation basis.
+    """
+    full = galerkin_matrices(basis, **quadrature)  # type: ignore[arg-type]
+    iw = np.arange(basis.size)
+    ip = np.array([i for i in range(basis.size)
+                   if not (basis.is_rigid[i] and basis.symmetric[i])], dtype=int)
+    mats = GalerkinMatrices(
+        M1=full.M1[np.ix_(iw, iw)], M2=full.M2[np.ix_(ip, ip)],
+        K1=full.K1[np.ix_(iw, iw)], K2=full.K2[np.ix_(ip, ip)],
+        K3=full.K3[np.ix_(ip, ip)], Kc=full.Kc[np.ix_(iw, ip)],
+        quadrature_error=full.quadrature_error)
+    return mats, ip

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import choice, count, positive
-from mbopt.beam.galerkin import GalerkinMatrices, galerkin_matrices
+from mbopt.beam.galerkin import GalerkinMatrices, field_matrices
 from mbopt.beam.groups import Groups
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
@@ -109,16 +109,7 @@ class ShapeTrackingModel:
         basis = ModalBasis(alpha1=self.alpha1, alpha2=self.alpha2, n=self.n, rigid=self.rigid,
                            normalization=self.normalization,  # type: ignore[arg-type]
                            antisymmetric=self.antisymmetric)  # type: ignore[arg-type]
-        full = galerkin_matrices(basis)
-        # the rigid translation has Psi = 0: it is a deflection basis function only
-        iw = np.arange(basis.size)
-        ip = np.array([i for i in range(basis.size)
-                       if not (basis.is_rigid[i] and basis.symmetric[i])])
-        mats = GalerkinMatrices(
-            M1=full.M1[np.ix_(iw, iw)], M2=full.M2[np.ix_(ip, ip)],
-            K1=full.K1[np.ix_(iw, iw)], K2=full.K2[np.ix_(ip, ip)],
-            K3=full.K3[np.ix_(ip, ip)], Kc=full.Kc[np.ix_(iw, ip)],
-            quadrature_error=full.quadrature_error)
+        mats, ip = field_matrices(basis)
         object.__setattr__(self, "basis", basis)
         object.__setattr__(self, "matrices", mats)
         object.__setattr__(self, "_ip", ip)
