@@ -196,3 +196,12 @@ def test_rigid_modes_let_the_body_reach_the_substrate(u_valley):
     p = m1.parameters(alpha3=100.0, alpha_w=10.0, alpha_psi=10.0)
     r = simulate(m1, VALLEY, np.linspace(0, 50, 501), p=p)
     np.testing.assert_allclose(r.x[-1, :m1.nq], m1.steady_state(p, r.u[0]), atol=1e-12)
+
+
+def test_ill_conditioned_basis_refused():
+    """n = 32 would give cond(M2) ~ 3e16 and spurious unstable eigenvalues (a stable
+    alpha4 = 0 design reported unstable); it is refused at construction instead."""
+    with pytest.raises(ConfigError, match=r"cond\(M[12]\) = .* > 1e\+10"):
+        ShapeTrackingModel(alpha1=ALPHA1, alpha2=ALPHA2, n=32)
+    m = ShapeTrackingModel(alpha1=ALPHA1, alpha2=ALPHA2, n=20)
+    assert m.is_stable(m.parameters(alpha3=10.0, alpha_w=10.0, alpha_psi=10.0))

@@ -23,9 +23,15 @@ from numpy.typing import NDArray
 from mbopt._validate import count, positive
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
-from mbopt.errors import SolverError
+from mbopt.errors import ConfigError, SolverError
 
-__all__ = ["GalerkinMatrices", "field_matrices", "galerkin_matrices", "project"]
+__all__ = ["MAX_MASS_CONDITION", "GalerkinMatrices", "field_matrices", "galerkin_matrices",
+           "project"]
+
+#: Largest condition number of M1, M2 that the models accept: they invert the mass
+#: matrices, so above ~1e10 the reduced dynamics lose more than 10 of 16 digits
+#: (measured: n = 32 gives spurious unstable eigenvalues).
+MAX_MASS_CONDITION = 1e10
 
 
 def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -142,13 +148,11 @@ def project(basis: ModalBasis, f: Callable[[NDArray[np.float64]], NDArray[np.flo
     """
     cols = {"W": 0, "dW": 1, "Psi": 2, "dPsi": 3}
     if against not in cols:
-        from mbopt.errors import ConfigError
         raise ConfigError(f"against must be one of {sorted(cols)}, got {against!r}")
     panels = max(8, basis.size) if panels is None else panels
     x, w = gauss_legendre(panels=panels, order=order)
     vals = np.asarray(f(x), dtype=float)
     if vals.shape != x.shape or not np.all(np.isfinite(vals)):
-        from mbopt.errors import ConfigError
         raise ConfigError("the function to project must return finite values of the "
                           f"same shape as x ({x.shape}), got shape {vals.shape}")
     phi = basis.state(x)[:, :, cols[against]]
@@ -179,8 +183,17 @@ def field_matrices(basis: ModalBasis, **quadrature: int | float) -> tuple[
         basis, ``Kc`` deflection x rotation.
     psi_index : ndarray of int
         Indices of the modes whose rotation fields form the rotation basis.
+
+    Raises
+    ------
+    ConfigError
+        If ``M1`` or ``M2`` is too ill-conditioned to invert reliably
+        (:data:`MAX_MASS_CONDITION`): the rotation fields of many modes become
+        nearly linearly dependent (for the chapter-4 beam, ``cond(M2)`` is 8e8 at
+        ``n = 20`` and 7e10 at ``n = 24``).
     """
     full = galerkin_matrices(basis, **quadrature)  # type: ignore[arg-type]
+    # (the models call this and then invert M1 and M2: check they can)
     iw = np.arange(basis.size)
     ip = np.array([i for i in range(basis.size)
                    if not (basis.is_rigid[i] and basis.symmetric[i])], dtype=int)
@@ -189,4 +202,11 @@ def field_matrices(basis: ModalBasis, **quadrature: int | float) -> tuple[
         K1=full.K1[np.ix_(iw, iw)], K2=full.K2[np.ix_(ip, ip)],
         K3=full.K3[np.ix_(ip, ip)], Kc=full.Kc[np.ix_(iw, ip)],
         quadrature_error=full.quadrature_error)
+    for name in ("M1", "M2"):
+        cond = float(np.linalg.cond(getattr(mats, name)))
+        if not cond < MAX_MASS_CONDITION:
+            raise ConfigError(
+                f"{basis.size} modes make the basis numerically dependent: cond({name}) = "
+                f"{cond:.2e} > {MAX_MASS_CONDITION:.0e}; use fewer modes (at most 23 "
+                f"for alpha1 = 0.1, alpha2 = 1000)")
     return mats, ip
