@@ -1,0 +1,230 @@
+"""Sensor measurements: the ``t,x,w,psi`` CSV format, validation, synthetic data."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mbopt.errors import ConfigError
+from mbopt.sensing.discretize import TimeGrid, simulate_states
+from mbopt.sensing.experiment import Experiment
+
+__all__ = ["Measurements", "read_measurements", "simulate_measurements"]
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """Samples of deflection ``w`` (and optionally rotation ``psi``) at sensors.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times (>= 0).
+    x : ndarray
+        Sensor positions in ``[0, 1]``.
+    w : ndarray
+        Measured deflections.
+    psi : ndarray or None
+        Measured rotations (``None`` when not measured).
+
+    Raises
+    ------
+    ConfigError
+        For NaN or inf, times not strictly increasing per sensor, duplicate
+        ``(t, x)`` rows, sensors outside ``[0, 1]`` or negative times.
+    """
+
+    t: NDArray[np.float64]
+    x: NDArray[np.float64]
+    w: NDArray[np.float64]
+    psi: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        arrs = {"t": self.t, "x": self.x, "w": self.w}
+        if self.psi is not None:
+            arrs["psi"] = self.psi
+        n = None
+        for name, a in arrs.items():
+            arr = np.array(a, dtype=float).ravel()
+            if n is None:
+                n = arr.size
+            if arr.size != n:
+                raise ConfigError(f"column {name} has {arr.size} values, expected {n}")
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                raise ConfigError(f"column {name} has a non-finite value (NaN or inf) in data "
+                                  f"row {int(np.argmax(bad)) + 1}")
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if n == 0:
+            raise ConfigError("no measurements")
+        if np.any(self.t < 0):
+            raise ConfigError(f"times must be >= 0, got {self.t.min():g}")
+        if np.any((self.x < 0) | (self.x > 1)):
+            i = int(np.argmax((self.x < 0) | (self.x > 1)))
+            raise ConfigError(f"sensor position must be in [0, 1], got x = {self.x[i]:g} in "
+                              f"data row {i + 1}")
+        seen: dict[tuple[float, float], int] = {}
+        for i, key in enumerate(zip(self.t.tolist(), self.x.tolist(), strict=True)):
+            if key in seen:
+                raise ConfigError(f"duplicate row for t = {key[0]:g}, x = {key[1]:g} (data rows "
+                                  f"{seen[key] + 1} and {i + 1})")
+            seen[key] = i
+        for xs in np.unique(self.x):
+            ts = self.t[self.x == xs]
+            if np.any(np.diff(ts) <= 0):
+                raise ConfigError(f"times are not increasing for the sensor at x = {xs:g}")
+
+    @property
+    def size(self) -> int:
+        """Number of scalar measurements (``w`` and ``psi`` counted separately)."""
+        return int(self.w.size * (1 if self.psi is None else 2))
+
+    @property
+    def sensors(self) -> NDArray[np.float64]:
+        """Distinct sensor positions."""
+        return np.unique(self.x)
+
+    def write_csv(self, path: str | Path) -> Path:
+        """Write the ``t,x,w,psi`` CSV file.
+
+        Parameters
+        ----------
+        path : str or Path
+            Destination.
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
+        out = Path(path)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with out.open("w", newline="", encoding="utf-8") as fh:
+            wr = csv.writer(fh)
+            wr.writerow(["t", "x", "w"] + ([] if self.psi is None else ["psi"]))
+            for i in range(self.t.size):
+                row = [repr(float(self.t[i])), repr(float(self.x[i])), repr(float(self.w[i]))]
+                if self.psi is not None:
+                    row.append(repr(float(self.psi[i])))
+                wr.writerow(row)
+        return out
+
+
+def read_measurements(path: str | Path) -> Measurements:
+    """Read and validate a ``t,x,w[,psi]`` CSV file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    Measurements
+        The validated data.
+
+    Raises
+    ------
+    ConfigError
+        For a missing or unknown column, a value that is not a number, or any
+        check of :class:`Measurements`.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read data {str(p)!r}: {exc.strerror}") from None
+    rows = list(csv.reader(text.splitlines()))
+    if not rows:
+        raise ConfigError(f"data file {str(p)!r} is empty")
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in ("t", "x", "w") if c not in header]
+    if missing:
+        raise ConfigError(f"data file {str(p)!r} lacks column(s) {missing}; header must be "
+                          f"t,x,w[,psi], got {','.join(header)}")
+    unknown = [c for c in header if c not in ("t", "x", "w", "psi")]
+    if unknown or len(set(header)) != len(header):
+        raise ConfigError(f"data file {str(p)!r} has unknown or repeated column(s) "
+                          f"{unknown or header}; expected t,x,w[,psi]")
+    cols: dict[str, list[float]] = {h: [] for h in header}
+    for lineno, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != len(header):
+            raise ConfigError(f"{p.name} line {lineno}: {len(row)} fields, expected "
+                              f"{len(header)}")
+        for h, cell in zip(header, row, strict=True):
+            try:
+                cols[h].append(float(cell))
+            except ValueError:
+                raise ConfigError(f"{p.name} line {lineno}: {h} = {cell.strip()!r} is not a "
+                                  "number") from None
+    return Measurements(t=np.array(cols["t"]), x=np.array(cols["x"]), w=np.array(cols["w"]),
+                        psi=np.array(cols["psi"]) if "psi" in cols else None)
+
+
+def simulate_measurements(experiment: Experiment, *, beta1: float, beta2: float,
+                          beta_mu: float, t_end: float = 100.0, rate: float = 1.0,
+                          sensors: ArrayLike = (0.5, 0.75), noise: float = 0.04,
+                          seed: int | None = 1, with_psi: bool = True) -> Measurements:
+    """Synthetic measurements of an experiment, with the thesis's noise model.
+
+    The noise on each measured quantity (``w`` or ``psi``) is Gaussian with
+    standard deviation ``noise`` times that quantity's largest ``|signal|`` over
+    all sensors and times, so a sensor that reads zero still reads noise.
+
+    Parameters
+    ----------
+    experiment : Experiment
+        The experiment (beam, legs, load).
+    beta1, beta2, beta_mu : float
+        True substrate parameters.
+    t_end : float
+        Last sample time.
+    rate : float
+        Samples per unit time (the thesis: 1 Hz), first sample at ``1/rate``.
+    sensors : array_like
+        Sensor positions (the thesis: 0.5 and 0.75).
+    noise : float
+        Relative noise level (0.04 = 4 %).
+    seed : int or None
+        Random seed.
+    with_psi : bool
+        Whether ``psi`` is measured too.
+
+    Returns
+    -------
+    Measurements
+        Rows ordered by time, then sensor.
+    """
+    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+        raise ConfigError(f"rate must be > 0, got {rate!r}")
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end >= 1 / rate):
+        raise ConfigError(f"t_end must be >= 1/rate = {1 / rate:g}, got {t_end!r}")
+    if not (isinstance(noise, (int, float)) and math.isfinite(noise) and noise >= 0):
+        raise ConfigError(f"noise must be >= 0, got {noise!r}")
+    xs = np.atleast_1d(np.asarray(sensors, dtype=float))
+    if xs.size == 0 or np.any((xs < 0) | (xs > 1)) or len(np.unique(xs)) != xs.size:
+        raise ConfigError(f"sensors must be distinct positions in [0, 1], got {xs.tolist()}")
+    model = experiment.model()
+    p = model.parameters(**experiment.parameter_dict(beta1=beta1, beta2=beta2,
+                                                     beta_mu=beta_mu))
+    A, B = model.state_space(p)
+    times = np.arange(1, int(round(t_end * rate)) + 1) / rate
+    grid = TimeGrid(times, experiment.t_on, experiment.t_off)
+    X = simulate_states(A, B, experiment.load_vector(model), grid)[grid.index_of(times)]
+    Cw, Cp, _ = model.output_matrices(xs)
+    W = X @ Cw.T  # (times, sensors)
+    P = X @ Cp.T
+    rng = np.random.default_rng(seed)
+    W = W + noise * np.abs(W).max() * rng.standard_normal(W.shape)
+    P = P + noise * np.abs(P).max() * rng.standard_normal(P.shape)
+    tt = np.repeat(times, xs.size)
+    xx = np.tile(xs, times.size)
+    return Measurements(t=tt, x=xx, w=W.ravel(), psi=P.ravel() if with_psi else None)

@@ -1,0 +1,345 @@
+"""A sensing experiment (chapter 6) read from TOML; every key has the thesis default.
+
+::
+
+    [beam]
+    alpha1 = 0.1
+    alpha2 = 1000.0
+    modes = 2
+    basis = "elastic"            # or "with_rigid"
+    [coupling]
+    alpha3 = 10.0
+    alpha4 = 10.0
+    [damping]
+    alpha_w = 10.0
+    alpha_psi = 10.0
+    omega_star = "fundamental"   # omega_1 of the free-free beam without springs, or a number
+    [substrate]
+    depth = 1.0                  # or an expression in x, e.g. "1 + 0.5*x"
+    [input]
+    kind = "boundary_force"      # Q0 = Q1 = -amplitude; or "distributed_torque":
+                                 # p_c = -amplitude (1 - 2 H(x - 1/2))
+    amplitude = 1.0
+    t_on = 0.0
+    t_off = 20.0
+    [identify]
+    bounds = { beta1 = [0.01, 10.0], beta2 = [0.01, 10.0], beta_mu = [0.01, 100.0] }
+    unknowns = ["beta1", "beta2", "beta_mu"]   # may add "alpha3", "alpha4"
+    initial = { }                # start values (default: geometric mean of the bounds)
+    multistart = 1               # extra log-uniform random starts (seeded)
+    weighting = "scaled"         # each quantity divided by its max |measurement|; "none"
+    transcription = "multiple_shooting"        # or "single_shooting"
+    profile = false              # also compute profile-likelihood intervals
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mbopt._validate import choice, count, nonnegative, positive, real
+from mbopt.errors import ConfigError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["Experiment", "load_experiment", "experiment_from_dict"]
+
+_KEYS: dict[str, tuple[str, ...]] = {
+    "beam": ("alpha1", "alpha2", "modes", "basis"),
+    "coupling": ("alpha3", "alpha4"),
+    "damping": ("alpha_w", "alpha_psi", "omega_star"),
+    "substrate": ("depth",),
+    "input": ("kind", "amplitude", "t_on", "t_off"),
+    "identify": ("bounds", "unknowns", "initial", "multistart", "weighting", "transcription",
+                 "profile"),
+}
+ESTIMABLE = ("beta1", "beta2", "beta_mu", "alpha3", "alpha4")
+DEFAULT_BOUNDS = {"beta1": (0.01, 10.0), "beta2": (0.01, 10.0), "beta_mu": (0.01, 100.0),
+                  "alpha3": (0.01, 1000.0), "alpha4": (0.0, 1000.0)}
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A validated sensing experiment.
+
+    Parameters
+    ----------
+    alpha1, alpha2 : float
+        Beam groups.
+    modes : int
+        Elastic modes.
+    basis : str
+        ``"elastic"`` or ``"with_rigid"``.
+    alpha3, alpha4 : float
+        Leg stiffnesses.
+    alpha_w, alpha_psi : float
+        Damping factors.
+    omega_star : float or None
+        Damping frequency; ``None`` means ``omega_1`` of the free beam.
+    depth : float or str
+        Substrate depth, a number or an expression in ``x``.
+    input_kind : str
+        ``"boundary_force"`` or ``"distributed_torque"``.
+    amplitude, t_on, t_off : float
+        Load amplitude and the interval it acts on.
+    bounds : dict
+        ``name -> (lo, hi)`` for the unknowns.
+    unknowns : tuple of str
+        Parameters to estimate.
+    initial : dict
+        Start values.
+    multistart : int
+        Number of extra random starts.
+    weighting : str
+        ``"scaled"`` or ``"none"``.
+    transcription : str
+        ``"multiple_shooting"`` or ``"single_shooting"``.
+    profile : bool
+        Whether to compute profile-likelihood intervals.
+    name : str
+        Label.
+    """
+
+    alpha1: float = 0.1
+    alpha2: float = 1000.0
+    modes: int = 2
+    basis: str = "elastic"
+    alpha3: float = 10.0
+    alpha4: float = 10.0
+    alpha_w: float = 10.0
+    alpha_psi: float = 10.0
+    omega_star: float | None = None
+    depth: float | str = 1.0
+    input_kind: str = "boundary_force"
+    amplitude: float = 1.0
+    t_on: float = 0.0
+    t_off: float = 20.0
+    bounds: dict[str, tuple[float, float]] = field(
+        default_factory=lambda: {k: DEFAULT_BOUNDS[k] for k in ("beta1", "beta2", "beta_mu")})
+    unknowns: tuple[str, ...] = ("beta1", "beta2", "beta_mu")
+    initial: dict[str, float] = field(default_factory=dict)
+    multistart: int = 0
+    weighting: str = "scaled"
+    transcription: str = "multiple_shooting"
+    profile: bool = False
+    name: str = "experiment"
+
+    def __post_init__(self) -> None:
+        positive("beam.alpha1", self.alpha1)
+        positive("beam.alpha2", self.alpha2)
+        count("beam.modes", self.modes, minimum=1, maximum=20)
+        choice("beam.basis", self.basis, ("elastic", "with_rigid"))
+        for name in ("alpha3", "alpha4", "alpha_w", "alpha_psi"):
+            nonnegative(name, getattr(self, name))
+        if self.omega_star is not None:
+            positive("damping.omega_star", self.omega_star)
+        if isinstance(self.depth, str):
+            from mbopt.profiles.profile import parse_expression
+
+            parse_expression(self.depth)
+        else:
+            positive("substrate.depth", self.depth)
+        choice("input.kind", self.input_kind, ("boundary_force", "distributed_torque"))
+        real("input.amplitude", self.amplitude)
+        nonnegative("input.t_on", self.t_on)
+        real("input.t_off", self.t_off)
+        if not self.t_off > self.t_on:
+            raise ConfigError(f"input.t_off must be > t_on = {self.t_on}, got {self.t_off}")
+        unknowns = tuple(self.unknowns)
+        if not unknowns or len(set(unknowns)) != len(unknowns):
+            raise ConfigError(f"identify.unknowns must be distinct names, got {list(unknowns)}")
+        for u in unknowns:
+            choice("identify.unknowns entry", u, ESTIMABLE)
+        object.__setattr__(self, "unknowns", unknowns)
+        bounds: dict[str, tuple[float, float]] = {}
+        for k, v in self.bounds.items():
+            choice("identify.bounds key", k, ESTIMABLE)
+            if not isinstance(v, (list, tuple)) or len(v) != 2:
+                raise ConfigError(f"identify.bounds.{k} must be [lo, hi], got {v!r}")
+            lo, hi = real(f"bounds.{k}[0]", v[0]), real(f"bounds.{k}[1]", v[1])
+            if not hi > lo:
+                raise ConfigError(f"identify.bounds.{k} is inverted or empty: [{lo}, {hi}]")
+            if k in ("beta1", "beta2", "beta_mu") and lo <= 0:
+                raise ConfigError(f"identify.bounds.{k} lower bound must be > 0, got {lo}")
+            bounds[k] = (lo, hi)
+        for u in unknowns:
+            bounds.setdefault(u, DEFAULT_BOUNDS[u])
+        object.__setattr__(self, "bounds", bounds)
+        init = {}
+        for k, v in self.initial.items():
+            if k not in unknowns:
+                raise ConfigError(f"identify.initial.{k}: not an unknown ({list(unknowns)})")
+            val = real(f"identify.initial.{k}", v)
+            lo, hi = bounds[k]
+            if not lo <= val <= hi:
+                raise ConfigError(f"identify.initial.{k} = {val} is outside its bounds "
+                                  f"[{lo}, {hi}]")
+            init[k] = val
+        object.__setattr__(self, "initial", init)
+        count("identify.multistart", self.multistart, minimum=0, maximum=100)
+        choice("identify.weighting", self.weighting, ("scaled", "none"))
+        choice("identify.transcription", self.transcription,
+               ("multiple_shooting", "single_shooting"))
+        if not isinstance(self.profile, bool):
+            raise ConfigError(f"identify.profile must be true or false, got {self.profile!r}")
+
+    # ------------------------------------------------------------------ derived
+    def model(self):  # type: ignore[no-untyped-def]
+        """Build the :class:`mbopt.models.sensing.SensingModel` of this experiment.
+
+        Returns
+        -------
+        SensingModel
+            The model (cached per experiment by the caller if needed).
+        """
+        from mbopt.models.sensing import SensingModel
+
+        depth: Any = self.depth
+        if isinstance(depth, str):
+            from mbopt.profiles.profile import Profile
+
+            prof = Profile(depth, name="depth")
+
+            def depth(x: np.ndarray, _p: Any = prof) -> np.ndarray:
+                return _p.eta(x, 0.0)
+
+        return SensingModel(alpha1=self.alpha1, alpha2=self.alpha2, n=self.modes,
+                            basis=self.basis, depth=depth)  # type: ignore[arg-type]
+
+    def load_vector(self, model: Any) -> np.ndarray:
+        """Projected load ``u0`` applied while the input is on.
+
+        Parameters
+        ----------
+        model : SensingModel
+            The model of this experiment.
+
+        Returns
+        -------
+        ndarray
+            ``(F_w, F_psi)``.
+        """
+        A = self.amplitude
+        if self.input_kind == "boundary_force":
+            return np.asarray(model.boundary_load(Q0=-A, Q1=-A))
+        return np.asarray(model.distributed_load(
+            p_c=lambda x: -A * (1.0 - 2.0 * (x > 0.5))))
+
+    def parameter_dict(self, **betas: float) -> dict[str, float | None]:
+        """All model parameters, with the given ``beta``s (or unknowns) filled in.
+
+        Parameters
+        ----------
+        **betas : float
+            Values for ``beta1, beta2, beta_mu`` (and ``alpha3, alpha4`` to override).
+
+        Returns
+        -------
+        dict
+            Keyword arguments for :meth:`SensingModel.parameters`.
+        """
+        d: dict[str, float | None] = {"alpha3": self.alpha3, "alpha4": self.alpha4,
+                                      "alpha_w": self.alpha_w, "alpha_psi": self.alpha_psi,
+                                      "omega_star": self.omega_star}
+        d.update(betas)
+        return d
+
+    def start(self) -> dict[str, float]:
+        """Start values: ``initial`` where given, else the geometric mean of the bounds.
+
+        Returns
+        -------
+        dict
+            ``name -> value`` for the unknowns.
+        """
+        out = {}
+        for k in self.unknowns:
+            lo, hi = self.bounds[k]
+            out[k] = self.initial.get(k, math.sqrt(max(lo, 1e-3) * hi))
+        return out
+
+
+def experiment_from_dict(data: dict[str, Any], *, name: str = "experiment") -> Experiment:
+    """Validate a parsed TOML document into an :class:`Experiment`.
+
+    Parameters
+    ----------
+    data : dict
+        The tables of the module docstring.
+    name : str
+        Label.
+
+    Returns
+    -------
+    Experiment
+        The experiment.
+    """
+    bad_tables = set(data) - set(_KEYS)
+    if bad_tables:
+        raise ConfigError(f"unknown table(s) {sorted(bad_tables)}; expected {sorted(_KEYS)}")
+    flat: dict[str, Any] = {}
+    for table, keys in _KEYS.items():
+        sect = data.get(table, {})
+        if not isinstance(sect, dict):
+            raise ConfigError(f"[{table}] must be a table")
+        bad = set(sect) - set(keys)
+        if bad:
+            raise ConfigError(f"unknown key(s) {sorted(bad)} in [{table}]; expected some of "
+                              f"{list(keys)}")
+        for k, v in sect.items():
+            flat[f"{table}.{k}"] = v
+    kw: dict[str, Any] = {"name": name}
+    rename = {"input.kind": "input_kind", "beam.modes": "modes"}
+    for key, v in flat.items():
+        attr = rename.get(key, key.split(".", 1)[1])
+        if key == "damping.omega_star":
+            if v == "fundamental":
+                v = None
+            elif isinstance(v, str):
+                raise ConfigError(f"damping.omega_star must be 'fundamental' or a number, "
+                                  f"got {v!r}")
+        if key == "identify.unknowns":
+            if not isinstance(v, list):
+                raise ConfigError(f"identify.unknowns must be a list, got {v!r}")
+            v = tuple(v)
+        if key in ("identify.bounds", "identify.initial") and not isinstance(v, dict):
+            raise ConfigError(f"{key} must be an inline table, got {v!r}")
+        if key == "identify.bounds":
+            v = {**{k: DEFAULT_BOUNDS[k] for k in ("beta1", "beta2", "beta_mu")}, **v}
+        kw[attr] = v
+    return Experiment(**kw)
+
+
+def load_experiment(path: str | Path | None) -> Experiment:
+    """Read an experiment TOML (``None``: all thesis defaults).
+
+    Parameters
+    ----------
+    path : str or Path or None
+        The file.
+
+    Returns
+    -------
+    Experiment
+        The experiment.
+    """
+    if path is None:
+        return Experiment(name="defaults")
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read experiment {str(p)!r}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"experiment {str(p)!r} is not valid TOML: {exc}") from None
+    return experiment_from_dict(data, name=p.stem)
