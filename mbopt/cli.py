@@ -1,4 +1,4 @@
-"""Command-line interface: ``mbopt modes`` and ``mbopt track``.
+"""Command-line interface: ``mbopt modes``, ``track``, ``identify``, ``simulate-sensor``.
 
 Exit codes (the contract other tools rely on): 0 success (an unstable design
 is a successful answer, ``"stable": false``); 2 bad input, with one line on
@@ -123,6 +123,102 @@ def track(scenario: str | None, profile: str | None, expression: str | None,
         return
     con.print(f"{sc.name}: eps_w = {d['eps_w']:.4e}, eps_psi = {d['eps_psi']:.4e} at "
               f"t = {d['t_end']:g} (stable, max Re = {d['max_real_eigenvalue']:.3g})")
+
+
+@cli.command()
+@click.argument("data", type=click.Path(dir_okay=False))
+@click.option("--experiment", "experiment_path", type=click.Path(dir_okay=False),
+              help="Experiment TOML (default: the thesis's chapter-6 settings).")
+@click.option("--method", type=click.Choice(["ipopt", "nelder-mead", "least-squares"]),
+              default="ipopt", show_default=True, help="Solver.")
+@click.option("--profile/--no-profile", "do_profile", default=None,
+              help="Profile-likelihood intervals (default: the experiment's setting).")
+@click.option("--multistart", type=int, help="Extra random starts.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG of the fit.")
+def identify(data: str, experiment_path: str | None, method: str, do_profile: bool | None,
+             multistart: int | None, as_json: bool, plot: str | None) -> None:
+    """Identify the substrate parameters (beta1, beta2, beta_mu) from sensor data."""
+    from dataclasses import replace
+
+    from mbopt.sensing.data import read_measurements
+    from mbopt.sensing.experiment import load_experiment
+    from mbopt.sensing.identify import identify as run_identify
+    from mbopt.sensing.problem import SensorProblem
+
+    ex = load_experiment(experiment_path)
+    if multistart is not None:
+        ex = replace(ex, multistart=multistart)
+    meas = read_measurements(data)
+    prob = SensorProblem(ex, meas)
+    res = run_identify(ex, meas, method=method, problem=prob, profile=do_profile)
+    if plot:
+        from mbopt.plotting import plot_identification
+
+        plot_identification(prob, res, plot)
+    if as_json:
+        click.echo(json.dumps(res.to_dict()))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{ex.name}: {method} ({res.status}, {res.iterations} iterations, "
+                        f"{res.wall_s:.3f} s)")
+    for col in ("parameter", "estimate", "std. error", "95% CI (Gauss-Newton)"):
+        table.add_column(col, justify="right")
+    if res.profile_ci95 is not None:
+        table.add_column("95% CI (profile)", justify="right")
+    for i, name in enumerate(res.names):
+        row = [name, f"{res.theta[i]:.4g}", f"{res.stderr[i]:.2g}",
+               f"[{res.ci95[i, 0]:.4g}, {res.ci95[i, 1]:.4g}]"]
+        if res.profile_ci95 is not None:
+            lo, hi = res.profile_ci95[i]
+            row.append(f"[{'-' if lo != lo else f'{lo:.4g}'}, "
+                       f"{'-' if hi != hi else f'{hi:.4g}'}]")
+        table.add_row(*row)
+    con = Console()
+    con.print(table)
+    if res.identifiable:
+        con.print(f"verdict: identified (residual RMS {res.residual_rms:.3g}, "
+                  f"condition {res.condition:.2g})")
+    else:
+        con.print("verdict: [bold yellow]weakly identified[/]: " + "; ".join(res.warnings))
+
+
+@cli.command("simulate-sensor")
+@click.option("--experiment", "experiment_path", type=click.Path(dir_okay=False),
+              help="Experiment TOML (default: the thesis's chapter-6 settings).")
+@click.option("--beta1", type=float, required=True, callback=_finite)
+@click.option("--beta2", type=float, required=True, callback=_finite)
+@click.option("--beta-mu", "beta_mu", type=float, required=True, callback=_finite)
+@click.option("--noise", type=float, default=0.04, show_default=True, callback=_finite,
+              help="Noise std as a fraction of each quantity's max |signal|.")
+@click.option("--seed", type=int, default=1, show_default=True)
+@click.option("--t-end", type=float, default=100.0, show_default=True, callback=_finite)
+@click.option("--rate", type=float, default=1.0, show_default=True, callback=_finite,
+              help="Samples per unit time.")
+@click.option("--sensors", default="0.5,0.75", show_default=True,
+              help="Comma-separated sensor positions in [0, 1].")
+@click.option("--no-psi", is_flag=True, help="Measure w only.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="CSV file to write (t,x,w,psi).")
+def simulate_sensor(experiment_path: str | None, beta1: float, beta2: float, beta_mu: float,
+                    noise: float, seed: int, t_end: float, rate: float, sensors: str,
+                    no_psi: bool, output: str) -> None:
+    """Write synthetic sensor measurements for an experiment."""
+    from mbopt.sensing.data import simulate_measurements
+    from mbopt.sensing.experiment import load_experiment
+
+    try:
+        xs = [float(s) for s in sensors.split(",") if s.strip()]
+    except ValueError:
+        raise ConfigError(f"--sensors must be comma-separated numbers, got {sensors!r}") from None
+    ex = load_experiment(experiment_path)
+    meas = simulate_measurements(ex, beta1=beta1, beta2=beta2, beta_mu=beta_mu, t_end=t_end,
+                                 rate=rate, sensors=xs, noise=noise, seed=seed,
+                                 with_psi=not no_psi)
+    path = meas.write_csv(output)
+    click.echo(f"wrote {meas.t.size} rows to {path}")
 
 
 def main(argv: Sequence[str] | None = None) -> None:

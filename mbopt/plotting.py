@@ -12,9 +12,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 if TYPE_CHECKING:
+    from mbopt.sensing.identify import IdentificationResult
+    from mbopt.sensing.problem import SensorProblem
     from mbopt.track import TrackingOutcome
 
-__all__ = ["plot_tracking"]
+__all__ = ["plot_identification", "plot_tracking"]
 
 
 def plot_tracking(outcome: TrackingOutcome, path: str | Path) -> Path:
@@ -51,6 +53,53 @@ def plot_tracking(outcome: TrackingOutcome, path: str | Path) -> Path:
         axes[2].plot(xs, w, label="body $w$")
         axes[2].set(xlabel="x", ylabel="w", title=f"shape at t = {r.t[-1]:g}")
         axes[2].legend()
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_identification(problem: SensorProblem, result: IdentificationResult,
+                        path: str | Path) -> Path:
+    """Measurements (dots) against the fitted model (lines), per sensor and quantity.
+
+    Parameters
+    ----------
+    problem : SensorProblem
+        The identification problem (data, grid, model).
+    result : IdentificationResult
+        The estimate.
+    path : str or Path
+        PNG file to write.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    out = Path(path)
+    data = problem.data
+    X = problem.states(result.theta)
+    t = problem.grid.nodes
+    panels = 3 if data.psi is not None else 2
+    fig, axes = plt.subplots(1, panels, figsize=(4.6 * panels, 3.8))
+    for j, xs in enumerate(data.sensors):
+        sel = data.x == xs
+        axes[0].plot(data.t[sel], data.w[sel], ".", color=f"C{j}", ms=3)
+        axes[0].plot(t, X @ problem.Cw[j], color=f"C{j}", label=f"x = {xs:g}")
+        if data.psi is not None:
+            axes[1].plot(data.t[sel], data.psi[sel], ".", color=f"C{j}", ms=3)
+            axes[1].plot(t, X @ problem.Cp[j], color=f"C{j}")
+    axes[0].set(xlabel="t", ylabel="w", title="deflection")
+    axes[0].legend(fontsize=8)
+    if data.psi is not None:
+        axes[1].set(xlabel="t", ylabel=r"$\psi$", title="rotation")
+    eta_mid = X[:, problem.model.nw + problem.model.npsi] * -0.25  # type: ignore[union-attr]
+    axes[-1].plot(t, eta_mid, "k")
+    axes[-1].set(xlabel="t", ylabel=r"$\eta(1/2, t)$", title="substrate at x = 1/2")
+    est = ", ".join(f"{k} = {v:.3g}" for k, v in result.estimates.items())
+    fig.suptitle(f"{result.method}: {est}", fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

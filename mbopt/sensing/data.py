@@ -216,7 +216,7 @@ def simulate_measurements(experiment: Experiment, *, beta1: float, beta2: float,
     p = model.parameters(**experiment.parameter_dict(beta1=beta1, beta2=beta2,
                                                      beta_mu=beta_mu))
     A, B = model.state_space(p)
-    times = np.arange(1, int(round(t_end * rate)) + 1) / rate
+    times = np.arange(1, round(t_end * rate) + 1) / rate
     grid = TimeGrid(times, experiment.t_on, experiment.t_off)
     X = simulate_states(A, B, experiment.load_vector(model), grid)[grid.index_of(times)]
     Cw, Cp, _ = model.output_matrices(xs)

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt.errors import ConfigError
 
-__all__ = ["TimeGrid", "expm_taylor", "squarings_for", "simulate_states"]
+__all__ = ["TimeGrid", "expm_taylor", "simulate_states", "squarings_for"]
 
 #: Taylor degree of :func:`expm_taylor`; with ``||M / 2^s|| <= 1/2`` the truncation
 #: error is below ``0.5^17 / 17! ~ 2e-20`` relative.

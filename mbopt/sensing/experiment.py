@@ -30,6 +30,8 @@
     weighting = "scaled"         # each quantity divided by its max |measurement|; "none"
     transcription = "multiple_shooting"        # or "single_shooting"
     profile = false              # also compute profile-likelihood intervals
+    max_iter = 500               # solver iteration limit (Ipopt iterations; evaluations x 40
+                                 # for Nelder-Mead and least squares)
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Experiment", "load_experiment", "experiment_from_dict"]
+__all__ = ["Experiment", "experiment_from_dict", "load_experiment"]
 
 _KEYS: dict[str, tuple[str, ...]] = {
     "beam": ("alpha1", "alpha2", "modes", "basis"),
@@ -59,7 +61,7 @@ _KEYS: dict[str, tuple[str, ...]] = {
     "substrate": ("depth",),
     "input": ("kind", "amplitude", "t_on", "t_off"),
     "identify": ("bounds", "unknowns", "initial", "multistart", "weighting", "transcription",
-                 "profile"),
+                 "profile", "max_iter"),
 }
 ESTIMABLE = ("beta1", "beta2", "beta_mu", "alpha3", "alpha4")
 DEFAULT_BOUNDS = {"beta1": (0.01, 10.0), "beta2": (0.01, 10.0), "beta_mu": (0.01, 100.0),
@@ -104,6 +106,8 @@ class Experiment:
         ``"multiple_shooting"`` or ``"single_shooting"``.
     profile : bool
         Whether to compute profile-likelihood intervals.
+    max_iter : int
+        Iteration limit of the solver.
     name : str
         Label.
     """
@@ -130,6 +134,7 @@ class Experiment:
     weighting: str = "scaled"
     transcription: str = "multiple_shooting"
     profile: bool = False
+    max_iter: int = 500
     name: str = "experiment"
 
     def __post_init__(self) -> None:
@@ -173,11 +178,11 @@ class Experiment:
         for u in unknowns:
             bounds.setdefault(u, DEFAULT_BOUNDS[u])
         object.__setattr__(self, "bounds", bounds)
-        init = {}
-        for k, v in self.initial.items():
+        init: dict[str, float] = {}
+        for k, v0 in self.initial.items():
             if k not in unknowns:
                 raise ConfigError(f"identify.initial.{k}: not an unknown ({list(unknowns)})")
-            val = real(f"identify.initial.{k}", v)
+            val = real(f"identify.initial.{k}", v0)
             lo, hi = bounds[k]
             if not lo <= val <= hi:
                 raise ConfigError(f"identify.initial.{k} = {val} is outside its bounds "
@@ -188,6 +193,7 @@ class Experiment:
         choice("identify.weighting", self.weighting, ("scaled", "none"))
         choice("identify.transcription", self.transcription,
                ("multiple_shooting", "single_shooting"))
+        count("identify.max_iter", self.max_iter, minimum=1, maximum=100000)
         if not isinstance(self.profile, bool):
             raise ConfigError(f"identify.profile must be true or false, got {self.profile!r}")
 

@@ -26,13 +26,15 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import brentq, least_squares, minimize
+from scipy.stats import t as student_t
 
 from mbopt.errors import ConfigError, SolverError
 from mbopt.sensing.data import Measurements
 from mbopt.sensing.experiment import Experiment
 from mbopt.sensing.problem import SensorProblem
 
-__all__ = ["IdentificationResult", "identify", "METHODS"]
+__all__ = ["METHODS", "IdentificationResult", "identify"]
 
 log = logging.getLogger(__name__)
 
@@ -155,7 +157,7 @@ class IdentificationResult:
 
 # ---------------------------------------------------------------------- solvers
 def _rss(problem: SensorProblem, theta: NDArray[np.float64]) -> float:
-    r = np.asarray(problem.residual(theta)).ravel()
+    r = problem.r(theta)
     return float(r @ r)
 
 
@@ -173,7 +175,7 @@ def _solve_ipopt(problem: SensorProblem, x0: NDArray[np.float64], transcription:
         z0 = np.r_[x0, problem.states(x0)[1:].ravel()] if ns else x0.copy()
     if fix is not None:
         z0[fix[0]] = fix[1]
-    kw: dict[str, Any] = {"x0": z0, "lbx": lbx, "ubx": ubx}
+    kw: dict[str, Any] = {"x0": z0, "lbx": lbx, "ubx": ubx, "p": problem.pvec}
     if ns:
         kw.update(lbg=0.0, ubg=0.0)
     sol = solver(**kw)
@@ -187,28 +189,25 @@ def _solve_ipopt(problem: SensorProblem, x0: NDArray[np.float64], transcription:
 
 
 def _solve_nelder_mead(problem: SensorProblem, x0: NDArray[np.float64]) -> dict[str, Any]:
-    from scipy.optimize import minimize
-
+    limit = 40 * problem.experiment.max_iter
     def f(th: NDArray[np.float64]) -> float:
         return 0.5 * _rss(problem, th)
 
     res = minimize(f, x0, method="Nelder-Mead",
                    bounds=list(zip(problem.lower, problem.upper, strict=True)),
-                   options={"xatol": 1e-10, "fatol": 1e-14, "maxfev": 20000,
-                            "maxiter": 20000, "adaptive": True})
+                   options={"xatol": 1e-10, "fatol": 1e-14, "maxfev": limit,
+                            "maxiter": limit, "adaptive": True})
     return {"theta": np.asarray(res.x), "status": str(res.message), "success": bool(res.success),
             "iterations": int(res.nit), "nfev": int(res.nfev)}
 
 
 def _solve_least_squares(problem: SensorProblem, x0: NDArray[np.float64]) -> dict[str, Any]:
-    from scipy.optimize import least_squares
-
     def r(th: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.asarray(problem.residual(th)).ravel()
+        return problem.r(th)
 
     res = least_squares(r, x0, bounds=(problem.lower, problem.upper), method="trf",
                         jac="2-point", x_scale="jac", ftol=1e-14, xtol=1e-14, gtol=1e-14,
-                        max_nfev=5000)
+                        max_nfev=40 * problem.experiment.max_iter)
     nfev = int(res.nfev) + int(res.njev or 0) * len(x0)  # FD Jacobians cost k evals each
     return {"theta": np.asarray(res.x), "status": str(res.message),
             "success": bool(res.status > 0), "iterations": int(res.nfev), "nfev": nfev}
@@ -216,10 +215,8 @@ def _solve_least_squares(problem: SensorProblem, x0: NDArray[np.float64]) -> dic
 
 # ---------------------------------------------------------------------- uncertainty
 def _covariance(problem: SensorProblem, theta: NDArray[np.float64]) -> dict[str, Any]:
-    from scipy.stats import t as student_t
-
-    r = np.asarray(problem.residual(theta)).ravel()
-    J = np.asarray(problem.jacobian(theta))
+    r = problem.r(theta)
+    J = problem.J(theta)
     m, k = J.shape
     dof = max(m - k, 1)
     s2 = float(r @ r) / dof
@@ -285,8 +282,6 @@ def profile_intervals(problem: SensorProblem, theta: NDArray[np.float64], z: NDA
     ndarray, shape (k, 2)
         Intervals; NaN where the profile stays below the threshold up to a bound.
     """
-    from scipy.optimize import brentq
-
     r_min = _rss(problem, theta)
     thr = CHI2_1_95 * s2
 

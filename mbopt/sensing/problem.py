@@ -53,9 +53,12 @@ class SensorProblem:
     lower, upper : ndarray
         Their bounds.
     residual : casadi.Function
-        ``theta -> r`` (weighted residuals, single shooting).
+        ``(theta, y, scale) -> r``: weighted residuals by single shooting, with the
+        measurements ``y`` (w then psi, in data order) and the two weights as
+        inputs, so one problem serves every data set on the same sampling grid
+        (replicate studies rebuild nothing: :meth:`with_data`).
     jacobian : casadi.Function
-        ``theta -> dr/dtheta``.
+        ``(theta, y, scale) -> dr/dtheta``.
     """
 
     experiment: Experiment
@@ -82,16 +85,16 @@ class SensorProblem:
         self.grid = TimeGrid(self.data.t, ex.t_on, ex.t_off)
         self.u0 = ex.load_vector(m)
         sensors = self.data.sensors
+        self.Cw: NDArray[np.float64]
+        self.Cp: NDArray[np.float64]
+        self.Ce: NDArray[np.float64]
         self.Cw, self.Cp, self.Ce = m.output_matrices(sensors)
         s_idx = np.searchsorted(sensors, self.data.x)
         k_idx = self.grid.index_of(self.data.t)
         self._lin = s_idx + len(sensors) * k_idx  # column-major index into (S x nodes)
-        self.scale_w = float(np.abs(self.data.w).max()) if ex.weighting == "scaled" else 1.0
-        self.scale_p = 1.0
-        if self.data.psi is not None and ex.weighting == "scaled":
-            self.scale_p = float(np.abs(self.data.psi).max())
-        if not (self.scale_w > 0 and self.scale_p > 0):
-            raise ConfigError("the measurements are identically zero: nothing to fit")
+        self._set_numeric_data(self.data)
+        self._y = ca.MX.sym("y", self.yvec.size)
+        self._sc = ca.MX.sym("scale", 2)
         theta = ca.MX.sym("theta", len(self.names))
         self._theta = theta
         self._p = self._full_parameters(theta)
@@ -99,9 +102,82 @@ class SensorProblem:
         self._maps = self._step_maps(A, B)
         X = self._shoot()
         r = self._residual_of(X)
-        self.residual = ca.Function("residual", [theta], [r], ["theta"], ["r"])
-        self.jacobian = ca.Function("residual_jacobian", [theta], [ca.jacobian(r, theta)],
-                                    ["theta"], ["J"])
+        args = [theta, self._y, self._sc]
+        self.residual = ca.Function("residual", args, [r], ["theta", "y", "scale"], ["r"])
+        self.jacobian = ca.Function("residual_jacobian", args, [ca.jacobian(r, theta)],
+                                    ["theta", "y", "scale"], ["J"])
+
+    def _set_numeric_data(self, data: Measurements) -> None:
+        ex = self.experiment
+        sw = float(np.abs(data.w).max()) if ex.weighting == "scaled" else 1.0
+        sp = 1.0
+        if data.psi is not None and ex.weighting == "scaled":
+            sp = float(np.abs(data.psi).max())
+        if not (sw > 0 and sp > 0):
+            raise ConfigError("the measurements are identically zero: nothing to fit")
+        self.scale = np.array([sw, sp])
+        self.yvec = np.concatenate([data.w] + ([] if data.psi is None else [data.psi]))
+        self.data = data
+
+    def with_data(self, data: Measurements) -> SensorProblem:
+        """The same problem for other measurements on the same times and sensors.
+
+        The CasADi functions and solvers are shared, not rebuilt.
+
+        Parameters
+        ----------
+        data : Measurements
+            New measurements with the same ``t``, ``x`` (and ``psi`` presence).
+
+        Returns
+        -------
+        SensorProblem
+            A new problem object (this one is unchanged).
+        """
+        import copy
+
+        same = (np.array_equal(data.t, self.data.t) and np.array_equal(data.x, self.data.x)
+                and (data.psi is None) == (self.data.psi is None))
+        if not same:
+            raise ConfigError("with_data needs measurements on the same times and sensors")
+        new = copy.copy(self)
+        new._set_numeric_data(data)
+        return new
+
+    @property
+    def pvec(self) -> NDArray[np.float64]:
+        """Numeric NLP parameter ``(y, scale)`` of the current data."""
+        return np.concatenate([self.yvec, self.scale])
+
+    def r(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Weighted residuals of the current data.
+
+        Parameters
+        ----------
+        theta : ndarray
+            Unknowns.
+
+        Returns
+        -------
+        ndarray
+            Residual vector.
+        """
+        return np.asarray(self.residual(theta, self.yvec, self.scale)).ravel()
+
+    def J(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Jacobian of :meth:`r`.
+
+        Parameters
+        ----------
+        theta : ndarray
+            Unknowns.
+
+        Returns
+        -------
+        ndarray, shape (m, k)
+            ``dr/dtheta``.
+        """
+        return np.asarray(self.jacobian(theta, self.yvec, self.scale))
 
     # ------------------------------------------------------------------ building blocks
     def _full_parameters(self, theta: ca.MX) -> ca.MX:
@@ -169,11 +245,12 @@ class SensorProblem:
 
     def _residual_of(self, X: list[ca.MX]) -> ca.MX:
         Xm = ca.horzcat(*X)
+        nr = self.data.w.size
         Yw = ca.vec(ca.mtimes(ca.DM(self.Cw), Xm))
-        res = [(ca.DM(self.data.w) - Yw[self._lin.tolist()]) / self.scale_w]
+        res = [(self._y[:nr] - Yw[self._lin.tolist()]) / self._sc[0]]
         if self.data.psi is not None:
             Yp = ca.vec(ca.mtimes(ca.DM(self.Cp), Xm))
-            res.append((ca.DM(self.data.psi) - Yp[self._lin.tolist()]) / self.scale_p)
+            res.append((self._y[nr:] - Yp[self._lin.tolist()]) / self._sc[1])
         return ca.vertcat(*res)
 
     # ------------------------------------------------------------------ NLP
@@ -195,11 +272,11 @@ class SensorProblem:
         th = self._theta
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-8,
-                "ipopt.max_iter": 500}
+                "ipopt.max_iter": self.experiment.max_iter}
         if transcription == "single_shooting":
-            r = self.residual(th)
-            nlp = {"x": th, "f": 0.5 * ca.sumsqr(r)}
-            solver = ca.nlpsol("identify_ss", "ipopt", nlp, opts)
+            r = self.residual(th, self._y, self._sc)
+            nlp = {"x": th, "f": 0.5 * ca.sumsqr(r), "p": ca.vertcat(self._y, self._sc)}
+            solver = ca.nlpsol("identify_ss", "ipopt", nlp, opts)  # type: ignore[arg-type]
             out = (solver, 0)
         elif transcription == "multiple_shooting":
             nx = self.model.nx  # type: ignore[union-attr]
@@ -212,8 +289,8 @@ class SensorProblem:
                 gs.append(X[k + 1] - (ca.mtimes(Phi, X[k]) + g))
             r = self._residual_of(X)
             nlp = {"x": ca.vertcat(th, ca.vec(S)), "f": 0.5 * ca.sumsqr(r),
-                   "g": ca.vertcat(*gs)}
-            solver = ca.nlpsol("identify_ms", "ipopt", nlp, opts)
+                   "g": ca.vertcat(*gs), "p": ca.vertcat(self._y, self._sc)}
+            solver = ca.nlpsol("identify_ms", "ipopt", nlp, opts)  # type: ignore[arg-type]
             out = (solver, nx * N)
         else:
             raise ConfigError(f"transcription must be 'multiple_shooting' or "
