@@ -95,7 +95,8 @@ def plot_identification(problem: SensorProblem, result: IdentificationResult,
     axes[0].legend(fontsize=8)
     if data.psi is not None:
         axes[1].set(xlabel="t", ylabel=r"$\psi$", title="rotation")
-    eta_mid = X[:, problem.model.nw + problem.model.npsi] * -0.25  # type: ignore[union-attr]
+    Ce_mid = problem.model.output_matrices([0.5])[2][0]  # type: ignore[union-attr]
+    eta_mid = X @ Ce_mid
     axes[-1].plot(t, eta_mid, "k")
     axes[-1].set(xlabel="t", ylabel=r"$\eta(1/2, t)$", title="substrate at x = 1/2")
     est = ", ".join(f"{k} = {v:.3g}" for k, v in result.estimates.items())
