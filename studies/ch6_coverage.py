@@ -54,12 +54,12 @@ def coverage(noise: float, replicates: int, ck: Checkpoint, *,
         if not ck.done(key):
             d = simulate_measurements(ex, **betas, noise=noise, seed=10_000 + k)
             r = identify(ex, d, problem=prob.with_data(d), profile=k < profile)
-            rec = {"gn": ((r.ci95[:, 0] <= TRUTH) & (TRUTH <= r.ci95[:, 1])).tolist(),
+            rec = {"gn": ((r.ci95[:, 0] <= TRUTH) & (r.ci95[:, 1] >= TRUTH)).tolist(),
                    "weak": not r.identifiable}
             if r.profile_ci95 is not None:
                 lo = np.nan_to_num(r.profile_ci95[:, 0], nan=-np.inf)
                 hi = np.nan_to_num(r.profile_ci95[:, 1], nan=np.inf)
-                rec["profile"] = ((lo <= TRUTH) & (TRUTH <= hi)).tolist()
+                rec["profile"] = ((lo <= TRUTH) & (hi >= TRUTH)).tolist()
             ck.record(key, rec)
         rec = ck.get(key)
         gn.append(rec["gn"])

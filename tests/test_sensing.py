@@ -60,8 +60,8 @@ def test_interface_time_constant_when_legs_decouple(model):
     """With alpha3 = alpha4 = 0 the beam does not feel the substrate, and eq 6.17c alone
     gives the exact eigenvalue -beta1 (M3 + beta2 K3) / (beta_mu (M3 + (beta1+beta2) K3))
     (standard-linear-solid creep time constant; d = 1 so M3 = K3 = 1/30 exactly)."""
-    assert model.M3 == pytest.approx(1 / 30, rel=1e-14)
-    assert model.K3 == pytest.approx(1 / 30, rel=1e-14)
+    assert pytest.approx(1 / 30, rel=1e-14) == model.M3
+    assert pytest.approx(1 / 30, rel=1e-14) == model.K3
     p = model.parameters(**PH76, alpha3=0.0, alpha4=0.0, alpha_w=10.0, alpha_psi=10.0)
     ev = np.linalg.eigvals(model.state_space(p)[0])
     b1, b2, bm = TRUTH
@@ -73,7 +73,7 @@ def test_depth_profile_enters_K3():
     """A depth profile d(x) changes only K3 = int eta_bar^2 / d (d = 2: K3 = 1/60)."""
     m2 = SensingModel(alpha1=0.1, alpha2=1000.0, n=2, depth=2.0)
     mx = SensingModel(alpha1=0.1, alpha2=1000.0, n=2, depth=lambda x: 2.0 + 0 * x)
-    assert m2.K3 == pytest.approx(1 / 60, rel=1e-13) and mx.K3 == pytest.approx(m2.K3)
+    assert pytest.approx(1 / 60, rel=1e-13) == m2.K3 and pytest.approx(m2.K3) == mx.K3
     with pytest.raises(ConfigError, match="depth"):
         SensingModel(alpha1=0.1, alpha2=1000.0, n=2, depth=lambda x: x - 0.5)
 
@@ -151,7 +151,7 @@ def test_interval_coverage_small(exp_force):
     for k in range(40):
         d = simulate_measurements(ex, **PH76, noise=0.02, seed=1000 + k)
         r = identify(ex, d, problem=prob.with_data(d))
-        hits += (r.ci95[:, 0] <= TRUTH) & (TRUTH <= r.ci95[:, 1])
+        hits += (r.ci95[:, 0] <= TRUTH) & (r.ci95[:, 1] >= TRUTH)
     assert np.all(hits >= 34), hits
 
 

@@ -51,3 +51,25 @@ def test_benchmarks_run_and_are_accurate():
     assert r["err_mbopt"] < 1e-7 and r["ratio"] > 0
     s = bench_simulate.main()
     assert set(s) == {"cvodes_over_expm", "scipy_over_expm"}
+
+
+def test_identification_benchmark_quick():
+    """The identification benchmark runs (quick mode: shared-residual peers only) and
+    returns the ratios it prints; no wall-clock assertion."""
+    from studies.benchmarks import bench_identify
+
+    ratios = bench_identify.main(["--quick"])
+    assert set(ratios) == {"ipopt (multiple shooting)", "least-squares (shared residual)",
+                           "nelder-mead (shared residual)"}
+    assert all(v > 0 for v in ratios.values())
+
+
+def test_ch6_tables_study_first_row(tmp_path):
+    """The chapter-6 study runs and logs resumably (first row, 3 replicates)."""
+    from studies import ch6_tables
+
+    recs = ch6_tables.main([str(tmp_path), "--replicates", "3", "--rows", "1"])
+    assert len(recs) == 1 and recs[0]["table"] == "6.2"
+    assert (tmp_path / "table_6.md").read_text().count("\n") == 3
+    again = ch6_tables.main([str(tmp_path), "--replicates", "3", "--rows", "1"])
+    assert again == recs
