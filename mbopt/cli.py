@@ -173,8 +173,10 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
                f"[{res.ci95[i, 0]:.4g}, {res.ci95[i, 1]:.4g}]"]
         if res.profile_ci95 is not None:
             lo, hi = res.profile_ci95[i]
-            row.append(f"[{'-' if lo != lo else f'{lo:.4g}'}, "
-                       f"{'-' if hi != hi else f'{hi:.4g}'}]")
+            # NaN: the profile stays below the threshold up to the bound
+            los = f"<= {prob.lower[i]:.4g} (bound)" if lo != lo else f"{lo:.4g}"
+            his = f">= {prob.upper[i]:.4g} (bound)" if hi != hi else f"{hi:.4g}"
+            row.append(f"[{los}, {his}]")
         table.add_row(*row)
     con = Console()
     con.print(table)
