@@ -319,3 +319,22 @@ def test_cli_solver_failure_exit_3(tmp_path):
     r = run("identify", str(SENSING / "ph76_force.csv"), "--experiment", str(e))
     assert r.returncode == 3
     assert "Maximum_Iterations_Exceeded" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_sampled_time_series_input(exp_force, model):
+    """A sampled load series (a smooth ramp-and-release) through SensingModel.simulate
+    agrees with CVODES on the same linear interpolant (rtol 1e-11 -> 1e-7 of the signal)."""
+    p = model.parameters(**exp_force.parameter_dict(**PH76))
+    u0 = exp_force.load_vector(model)
+    t = np.linspace(0.0, 40.0, 801)
+    sig = np.sin(np.pi * np.clip(t / 20.0, 0, 1)) ** 2
+    X = model.simulate(p, t, sig[:, None] * u0[None, :])
+    x, ts = ca.SX.sym("x", model.nx), ca.SX.sym("t")
+    interp = ca.interpolant("sig", "linear", [t], sig)
+    F = ca.integrator("c", "cvodes", {"x": x, "t": ts,
+                                      "ode": model.dynamics(x, interp(ts) * ca.DM(u0), ca.DM(p))},
+                      0.0, list(t[1:]), {"reltol": 1e-11, "abstol": 1e-13})
+    ref = np.vstack([np.zeros(model.nx), np.asarray(F(x0=np.zeros(model.nx))["xf"]).T])
+    np.testing.assert_allclose(X, ref, atol=1e-7 * np.abs(ref).max())
+    with pytest.raises(ConfigError, match="inputs must be finite"):
+        model.simulate(p, t, np.zeros((3, model.nu)))

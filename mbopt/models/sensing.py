@@ -245,6 +245,37 @@ class SensingModel:
         A, B = self._jac(pv)
         return np.asarray(A), np.asarray(B)
 
+    def simulate(self, p: ArrayLike, t: ArrayLike, u: ArrayLike,
+                 x0: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Response to a sampled load time series (linear between samples, exact).
+
+        For steps and pulses of a fixed load shape, :class:`mbopt.sensing.experiment.
+        Experiment` and :func:`mbopt.sensing.discretize.simulate_states` handle the
+        switching times exactly; this takes any sampled ``u(t)``.
+
+        Parameters
+        ----------
+        p : array_like, shape (8,)
+            Parameters.
+        t : array_like, shape (N,)
+            Sample times, strictly increasing.
+        u : array_like, shape (N, nu)
+            Projected loads ``(F_w, F_psi)`` at those times (for example a sum of
+            :meth:`boundary_load` and :meth:`distributed_load` vectors times a
+            time signal).
+        x0 : array_like, optional
+            Initial state (default: at rest).
+
+        Returns
+        -------
+        ndarray, shape (N, nx)
+            States at the sample times.
+        """
+        from mbopt.sim.lti import simulate_foh
+
+        A, B = self.state_space(p)
+        return simulate_foh(A, B, t, u, x0)
+
     def boundary_load(self, *, Q0: float = 0.0, Q1: float = 0.0, T0: float = 0.0,
                       T1: float = 0.0) -> NDArray[np.float64]:
         """Projected end forces and torques (eq 6.18).

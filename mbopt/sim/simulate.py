@@ -7,12 +7,12 @@ from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
 from mbopt.errors import ConfigError, SolverError
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.profiles.profile import Profile
+from mbopt.sim.lti import simulate_foh
 from mbopt.sim.result import SimulationResult
 
 __all__ = ["simulate"]
@@ -27,22 +27,6 @@ def _grid(t: ArrayLike) -> NDArray[np.float64]:
     if ta.size < 2 or not np.all(np.isfinite(ta)) or np.any(np.diff(ta) <= 0):
         raise ConfigError("t must hold at least two finite, strictly increasing times")
     return ta
-
-
-def _foh_step(A: NDArray[np.float64], B: NDArray[np.float64],
-              dt: float) -> tuple[NDArray[np.float64], ...]:
-    """Exact step for an input linear in time over the step (first-order hold)."""
-    nx, nu = B.shape
-    Z = np.zeros((nx + 2 * nu, nx + 2 * nu))
-    Z[:nx, :nx] = A * dt
-    Z[:nx, nx:nx + nu] = B * dt
-    Z[nx:nx + nu, nx + nu:] = np.eye(nu)
-    E = sla.expm(Z)
-    Phi = E[:nx, :nx]
-    G1 = E[:nx, nx:nx + nu]
-    G2 = E[:nx, nx + nu:]
-    # x+ = Phi x + (G1 - G2) u_k + G2 u_{k+1}
-    return Phi, G1 - G2, G2
 
 
 def simulate(model: ShapeTrackingModel, profile: Profile, t: ArrayLike, *,
@@ -110,24 +94,10 @@ def simulate(model: ShapeTrackingModel, profile: Profile, t: ArrayLike, *,
         if scheduled:
             raise ConfigError("method 'expm' needs fixed gains; use 'cvodes' for schedules")
         A, B = model.state_space(P[0])
-        X = np.empty((len(ta), nx))
-        X[0] = x_init
-        dts = np.round(np.diff(ta), 12)
-        steps: dict[float, tuple[NDArray[np.float64], ...]] = {
-            float(dt): _foh_step(A, B, float(dt)) for dt in np.unique(dts)}
-        if len(steps) == 1:  # uniform grid: input terms for all steps in two products
-            Phi, G0, G1 = next(iter(steps.values()))
-            drive = U[:-1] @ G0.T + U[1:] @ G1.T
-            PhiT = Phi.T
-            for k in range(len(ta) - 1):
-                X[k + 1] = X[k] @ PhiT + drive[k]
-        else:
-            for k in range(len(ta) - 1):
-                Phi, G0, G1 = steps[float(dts[k])]
-                X[k + 1] = Phi @ X[k] + G0 @ U[k] + G1 @ U[k + 1]
-        cache = steps
+        X = simulate_foh(A, B, ta, U, x_init)
+        ndt = len(np.unique(np.round(np.diff(ta), 12)))
         return SimulationResult(model, ta, X, U, P, "expm", {"steps": len(ta) - 1,
-                                                             "distinct_dt": len(cache)})
+                                                             "distinct_dt": ndt})
     if method not in ("cvodes", "idas", "rk"):
         raise ConfigError(f"method must be 'expm', 'cvodes', 'idas' or 'rk', got {method!r}")
     x = ca.SX.sym("x", nx)
