@@ -34,7 +34,7 @@ _FUNCS: dict[str, Any] = {
 _CONSTS = {"pi": math.pi, "e": math.e}
 
 
-def parse_expression(text: str) -> ca.SX:
+def parse_expression(text: str, *, symbols: dict[str, ca.SX] | None = None) -> ca.SX:
     """Parse ``text`` (in ``x`` and ``t``) into a CasADi SX expression.
 
     Allowed: numbers, ``x``, ``t``, ``pi``, ``e``, ``+ - * / **``, unary minus,
@@ -44,6 +44,8 @@ def parse_expression(text: str) -> ca.SX:
     ----------
     text : str
         The expression, for example ``"0.1*(x**2 - x)*sin(t/2)"``.
+    symbols : dict, optional
+        Variable names and their symbols, replacing the default ``x`` and ``t``.
 
     Returns
     -------
@@ -62,6 +64,8 @@ def parse_expression(text: str) -> ca.SX:
     except SyntaxError as exc:
         raise ConfigError(f"profile expression {text!r} is not valid: {exc.msg}") from None
 
+    names = {"x": _X, "t": _T} if symbols is None else dict(symbols)
+
     def ev(node: ast.AST) -> Any:
         if isinstance(node, ast.Expression):
             return ev(node.body)
@@ -69,14 +73,12 @@ def parse_expression(text: str) -> ca.SX:
                 and not isinstance(node.value, bool):
             return float(node.value)
         if isinstance(node, ast.Name):
-            if node.id == "x":
-                return _X
-            if node.id == "t":
-                return _T
+            if node.id in names:
+                return names[node.id]
             if node.id in _CONSTS:
                 return _CONSTS[node.id]
-            raise ConfigError(f"unknown name {node.id!r} in profile expression {text!r}; "
-                              "use x, t, pi, e")
+            raise ConfigError(f"unknown name {node.id!r} in expression {text!r}; use "
+                              f"{', '.join(names)}, pi, e")
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
             v = ev(node.operand)
             return -v if isinstance(node.op, ast.USub) else v
