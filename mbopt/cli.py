@@ -223,6 +223,24 @@ def simulate_sensor(experiment_path: str | None, beta1: float, beta2: float, bet
     click.echo(f"wrote {meas.t.size} rows to {path}")
 
 
+@cli.command()
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def schedule(scenario: str, as_json: bool) -> None:
+    """Optimise leg-stiffness schedules alpha3(t), alpha4(t) for model A (Ipopt)."""
+    from mbopt.ocp.schedule import load_schedule, solve_schedule
+
+    res = solve_schedule(load_schedule(scenario))
+    d = res.to_dict()
+    if as_json:
+        click.echo(json.dumps(d))
+        return
+    click.echo(f"tracking cost {d['tracking_cost']:.6g} against {d['baseline_tracking_cost']:.6g}"
+               f" for the best constant gains alpha3={d['baseline_gains']['alpha3']:g}, "
+               f"alpha4={d['baseline_gains']['alpha4']:g} ({100 * d['improvement']:.1f}% lower;"
+               f" {d['status']}, {d['iterations']} iterations, {d['wall_s']:.1f} s)")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point: run the CLI with mbopt's exit-code contract.
 
