@@ -212,9 +212,9 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200) -> Schedule
     out = mapped(Xs, A, Ucat)
     gap = ca.vec(out[0] - S)
     rate = ca.vec(A[:, 1:] - A[:, :-1]) if N > 1 else ca.MX(0, 1)
-    cost = ca.sum2(out[1])
+    objective = ca.sum2(out[1])
     z = ca.vertcat(ca.vec(S), ca.vec(A))
-    nlp = {"x": z, "f": cost, "g": ca.vertcat(gap, rate)}
+    nlp = {"x": z, "f": objective, "g": ca.vertcat(gap, rate)}
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": max_iter, "ipopt.tol": 1e-10}
     solver = ca.nlpsol("schedule", "ipopt", nlp, opts)  # type: ignore[arg-type]
