@@ -45,7 +45,7 @@ class PlanarCurve:
     Examples
     --------
     >>> c = PlanarCurve.circle(radius=2.0)
-    >>> round(float(c.curvature(1.0)), 12)
+    >>> round(float(c.curvature(1.0)[0]), 12)
     0.5
     """
 
