@@ -34,20 +34,15 @@ Unknown tables or keys are errors, not silently ignored.
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from mbopt._toml import check_tables, read_toml
 from mbopt._validate import choice, count, nonnegative, positive, real
 from mbopt.beam.groups import Groups
 from mbopt.errors import ConfigError
 from mbopt.profiles.profile import Profile
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["TrackScenario", "load_scenario"]
 
@@ -183,18 +178,7 @@ def scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> Track
     TrackScenario
         The scenario.
     """
-    unknown_tables = set(data) - set(_KEYS)
-    if unknown_tables:
-        raise ConfigError(f"unknown table(s) {sorted(unknown_tables)}; expected "
-                          f"{sorted(_KEYS)}")
-    for table, keys in _KEYS.items():
-        sect = data.get(table, {})
-        if not isinstance(sect, dict):
-            raise ConfigError(f"[{table}] must be a table")
-        bad = set(sect) - set(keys)
-        if bad:
-            raise ConfigError(f"unknown key(s) {sorted(bad)} in [{table}]; expected some of "
-                              f"{list(keys)}")
+    check_tables(data, _KEYS)
     d = TrackScenario()
     beam, gains = data.get("beam", {}), data.get("gains", {})
     prof, sim = data.get("profile", {}), data.get("simulation", {})
@@ -236,13 +220,4 @@ def load_scenario(path: str | Path) -> TrackScenario:
     ConfigError
         If the file is missing, not TOML, or holds an invalid value.
     """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read scenario {str(p)!r}: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"scenario {str(p)!r} is not valid TOML: {exc}") from None
-    return scenario_from_dict(data, name=p.stem)
+    return scenario_from_dict(read_toml(path, "scenario"), name=Path(path).stem)

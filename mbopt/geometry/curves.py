@@ -29,6 +29,17 @@ __all__ = ["PlanarCurve"]
 _S = ca.SX.sym("s")
 
 
+def _curve_function(s: Any, e: Any) -> ca.Function:
+    """``s -> (eta, eta', eta'', theta, kappa, speed)`` for an SX or MX expression."""
+    d1 = ca.jacobian(e, s)
+    d2 = ca.jacobian(d1, s)
+    speed = ca.norm_2(d1)
+    theta = ca.atan2(d1[1], d1[0])
+    kappa = (d1[0] * d2[1] - d1[1] * d2[0]) / speed**3
+    return ca.Function("curve", [s], [e, d1, d2, theta, kappa, speed],
+                       ["s"], ["eta", "deta", "d2eta", "theta", "kappa", "speed"])
+
+
 @dataclass(frozen=True)
 class PlanarCurve:
     """A planar curve ``eta(s) = (X(s), Z(s))``, ``s in [s_min, s_max]``.
@@ -64,13 +75,7 @@ class PlanarCurve:
         lo, hi = real("s_min", self.s_min), real("s_max", self.s_max)
         if not hi > lo:
             raise ConfigError(f"s_max must be > s_min = {lo}, got {hi}")
-        d1 = ca.jacobian(e, _S)
-        d2 = ca.jacobian(d1, _S)
-        speed = ca.norm_2(d1)
-        theta = ca.atan2(d1[1], d1[0])
-        kappa = (d1[0] * d2[1] - d1[1] * d2[0]) / speed**3
-        f = ca.Function("curve", [_S], [e, d1, d2, theta, kappa, speed],
-                        ["s"], ["eta", "deta", "d2eta", "theta", "kappa", "speed"])
+        f = _curve_function(_S, e)
         object.__setattr__(self, "_fun", f)
         probe = np.linspace(lo, hi, 64)
         sp = np.asarray(f.map(64)(probe[None, :])[5]).ravel()
@@ -350,13 +355,7 @@ class _SplineCurve(PlanarCurve):
     def make(cls, bx: ca.Function, bz: ca.Function, length: float, name: str) -> PlanarCurve:
         s = ca.MX.sym("s")
         e = ca.vertcat(bx(s), bz(s))
-        d1 = ca.jacobian(e, s)
-        d2 = ca.jacobian(d1, s)
-        speed = ca.norm_2(d1)
-        theta = ca.atan2(d1[1], d1[0])
-        kappa = (d1[0] * d2[1] - d1[1] * d2[0]) / speed**3
-        f = ca.Function("curve", [s], [e, d1, d2, theta, kappa, speed],
-                        ["s"], ["eta", "deta", "d2eta", "theta", "kappa", "speed"])
+        f = _curve_function(s, e)
         obj = object.__new__(cls)
         object.__setattr__(obj, "expression", e)
         object.__setattr__(obj, "s_min", 0.0)

@@ -269,29 +269,15 @@ def load_schedule(path: str) -> ScheduleProblem:
     ScheduleProblem
         The OCP.
     """
-    import sys
     from pathlib import Path
 
+    from mbopt._toml import check_tables, read_toml
     from mbopt.scenario import scenario_from_dict
 
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover
-        import tomli as tomllib
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"cannot read scenario {str(p)!r}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"scenario {str(p)!r} is not valid TOML: {exc}") from None
+    data = read_toml(p, "scenario")
     sched = data.pop("schedule", {})
-    if not isinstance(sched, dict):
-        raise ConfigError("[schedule] must be a table")
-    bad = set(sched) - set(_SCHEDULE_KEYS)
-    if bad:
-        raise ConfigError(f"unknown key(s) {sorted(bad)} in [schedule]; expected some of "
-                          f"{list(_SCHEDULE_KEYS)}")
+    check_tables({"schedule": sched}, {"schedule": _SCHEDULE_KEYS})
     data.setdefault("profile", {"kind": "valley_sin"})
     sc = scenario_from_dict(data, name=p.stem)
     g = sc.groups

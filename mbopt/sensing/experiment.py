@@ -37,20 +37,15 @@
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from mbopt._toml import check_tables, read_toml
 from mbopt._validate import choice, count, nonnegative, positive, real
 from mbopt.errors import ConfigError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["Experiment", "experiment_from_dict", "load_experiment"]
 
@@ -288,20 +283,9 @@ def experiment_from_dict(data: dict[str, Any], *, name: str = "experiment") -> E
     Experiment
         The experiment.
     """
-    bad_tables = set(data) - set(_KEYS)
-    if bad_tables:
-        raise ConfigError(f"unknown table(s) {sorted(bad_tables)}; expected {sorted(_KEYS)}")
-    flat: dict[str, Any] = {}
-    for table, keys in _KEYS.items():
-        sect = data.get(table, {})
-        if not isinstance(sect, dict):
-            raise ConfigError(f"[{table}] must be a table")
-        bad = set(sect) - set(keys)
-        if bad:
-            raise ConfigError(f"unknown key(s) {sorted(bad)} in [{table}]; expected some of "
-                              f"{list(keys)}")
-        for k, v in sect.items():
-            flat[f"{table}.{k}"] = v
+    check_tables(data, _KEYS)
+    flat: dict[str, Any] = {f"{table}.{k}": v for table in _KEYS
+                            for k, v in data.get(table, {}).items()}
     kw: dict[str, Any] = {"name": name}
     rename = {"input.kind": "input_kind", "beam.modes": "modes"}
     for key, v in flat.items():
@@ -339,13 +323,4 @@ def load_experiment(path: str | Path | None) -> Experiment:
     """
     if path is None:
         return Experiment(name="defaults")
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read experiment {str(p)!r}: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"experiment {str(p)!r} is not valid TOML: {exc}") from None
-    return experiment_from_dict(data, name=p.stem)
+    return experiment_from_dict(read_toml(path, "experiment"), name=Path(path).stem)

@@ -19,7 +19,6 @@ NLP (its one-off build time is printed separately). Run
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 from typing import Any
 
@@ -29,17 +28,10 @@ from scipy.optimize import least_squares, minimize
 
 from mbopt.sensing import Experiment, identify, simulate_measurements
 from mbopt.sensing.problem import SensorProblem
+from studies.benchmarks._timing import median_time
 
 TRUTH = np.array([0.80, 0.19, 3.76])
 
-
-def _median(fn, repeat: int) -> tuple[float, Any]:  # type: ignore[no-untyped-def]
-    ts, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), out
 
 
 class OdeResidual:
@@ -140,18 +132,19 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
             t0 = time.perf_counter()
             identify(ext, d, problem=prob)  # warm-up: builds the NLP
             t_build = time.perf_counter() - t0
-            wall, r = _median(lambda ext=ext, d=d, prob=prob: identify(ext, d, problem=prob),
+            wall, r = median_time(lambda ext=ext, d=d, prob=prob: identify(ext, d, problem=prob),
                               repeat)
             rows.append((f"ipopt ({tr.replace('_', ' ')})", wall, r.nfev, r.residual_rms,
                          r.theta, t_build))
         for m in ("least-squares", "nelder-mead"):
-            wall, r = _median(lambda m=m, d=d, prob=prob: identify(ex, d, method=m,
+            wall, r = median_time(lambda m=m, d=d, prob=prob: identify(ex, d, method=m,
                                                                          problem=prob), repeat)
             rows.append((f"{m} (shared residual)", wall, r.nfev, r.residual_rms, r.theta, 0.0))
         if not args.quick:
             x0 = np.array(list(ex.start().values()))
             for m in ("least-squares", "nelder-mead"):
-                wall, o = _median(lambda m=m, prob=prob, x0=x0: _thesis_workflow(prob, x0, m), 1)
+                wall, o = median_time(
+                    lambda m=m, prob=prob, x0=x0: _thesis_workflow(prob, x0, m), 1)
                 rows.append((f"{m} (ODE per evaluation)", wall, o["nfev"], o["rms"],
                              o["theta"], 0.0))
         print(f"\nPH76 force case, {label} ({d.size} measurements; problem build "

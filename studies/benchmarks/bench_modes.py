@@ -11,26 +11,16 @@ Run: ``python -m studies.benchmarks.bench_modes [--n 30] [--repeat 5]``.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from mbopt.beam import ModalBasis
+from studies.benchmarks._timing import median_time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
 from oracles.fe_timoshenko import fe_frequencies
-
-
-def _median_time(fn, repeat: int) -> tuple[float, object]:  # type: ignore[no-untyped-def]
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
@@ -53,13 +43,13 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                     help="elements of the degree-5 FE reference")
     args = ap.parse_args(argv)
     a1, a2 = 0.1, 1000.0
-    t_tm, om = _median_time(lambda: ModalBasis(alpha1=a1, alpha2=a2, n=args.n).omega,
+    t_tm, om = median_time(lambda: ModalBasis(alpha1=a1, alpha2=a2, n=args.n).omega,
                             args.repeat)
     ref = fe_frequencies(a1, a2, n_elem=args.ref_elements, degree=5, n_modes=args.n + 2)[2:]
     err_tm = float(np.max(np.abs(np.asarray(om) - ref) / ref))
     rows = []
     for ne in (50, 100, 200) if args.ref_elements >= 200 else (25, 50):
-        t_fe, fe = _median_time(lambda ne=ne: fe_frequencies(a1, a2, n_elem=ne, degree=3,
+        t_fe, fe = median_time(lambda ne=ne: fe_frequencies(a1, a2, n_elem=ne, degree=3,
                                                              n_modes=args.n + 2)[2:],
                                 max(1, args.repeat // 2))
         rows.append((ne, t_fe, float(np.max(np.abs(np.asarray(fe) - ref) / ref))))

@@ -13,24 +13,13 @@ wall times. Run: ``python -m studies.benchmarks.bench_simulate``.
 
 from __future__ import annotations
 
-import statistics
-import time
-
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from mbopt.models import ShapeTrackingModel
 from mbopt.profiles import Profile
 from mbopt.sim import simulate
-
-
-def _time(fn, repeat: int = 3):  # type: ignore[no-untyped-def]
-    ts, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts), out
+from studies.benchmarks._timing import median_time
 
 
 def main() -> dict[str, float]:
@@ -51,9 +40,9 @@ def main() -> dict[str, float]:
         q = m.steady_state(p, u)
         A, B = m.state_space(p)
         bu = B @ u
-        t_e, r_e = _time(lambda m=m, p=p: simulate(m, prof, t, p=p, method="expm"))
-        t_c, r_c = _time(lambda m=m, p=p: simulate(m, prof, t, p=p, method="cvodes"))
-        t_s, r_s = _time(lambda A=A, bu=bu, m=m: solve_ivp(
+        t_e, r_e = median_time(lambda m=m, p=p: simulate(m, prof, t, p=p, method="expm"))
+        t_c, r_c = median_time(lambda m=m, p=p: simulate(m, prof, t, p=p, method="cvodes"))
+        t_s, r_s = median_time(lambda A=A, bu=bu, m=m: solve_ivp(
             lambda _t, x: A @ x + bu, (0.0, 50.0), np.zeros(m.nx), method="LSODA",
             t_eval=t, rtol=1e-10, atol=1e-14))
         e_e = np.abs(r_e.x[-1, :m.nq] - q).max()
