@@ -14,6 +14,8 @@ nav:
   - Getting started: getting-started.md
   - "Theory: Timoshenko modes": theory/modes.md
   - "Theory: model A": theory/model-a.md
+  - "Theory: model C": theory/model-c.md
+  - "Tutorial: identification": tutorial-identify.md
   - CLI reference: cli.md
   - Reproduction: reproduction.md
   - Changelog: changelog.md

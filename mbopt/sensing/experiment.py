@@ -26,7 +26,7 @@
     bounds = { beta1 = [0.01, 10.0], beta2 = [0.01, 10.0], beta_mu = [0.01, 100.0] }
     unknowns = ["beta1", "beta2", "beta_mu"]   # may add "alpha3", "alpha4"
     initial = { }                # start values (default: geometric mean of the bounds)
-    multistart = 1               # extra log-uniform random starts (seeded)
+    multistart = 0               # extra log-uniform random starts (seeded)
     weighting = "scaled"         # each quantity divided by its max |measurement|; "none"
     transcription = "multiple_shooting"        # or "single_shooting"
     profile = false              # also compute profile-likelihood intervals

@@ -66,13 +66,15 @@ class IdentificationResult:
     correlation : ndarray, shape (k, k)
         Correlation matrix of the estimates.
     residual_rms : float
-        RMS of the weighted residuals (each quantity divided by its max |data|).
+        RMS of the weighted residuals (each quantity divided by its max |data| with
+        ``weighting = "scaled"``, raw with ``"none"``).
     sigma : float
         Estimated noise level of the weighted residuals.
     condition : float
         Condition number of ``J^T J`` after scaling each column by its estimate.
     iterations : int
-        Solver iterations (simplex iterations for Nelder-Mead).
+        Solver iterations (simplex iterations for Nelder-Mead, Jacobian evaluations
+        for least squares).
     nfev : int
         Residual evaluations (for Ipopt: NLP objective evaluations).
     status : str
@@ -210,7 +212,8 @@ def _solve_least_squares(problem: SensorProblem, x0: NDArray[np.float64]) -> dic
                         max_nfev=40 * problem.experiment.max_iter)
     nfev = int(res.nfev) + int(res.njev or 0) * len(x0)  # FD Jacobians cost k evals each
     return {"theta": np.asarray(res.x), "status": str(res.message),
-            "success": bool(res.status > 0), "iterations": int(res.nfev), "nfev": nfev}
+            "success": bool(res.status > 0), "iterations": int(res.njev or res.nfev),
+            "nfev": nfev}
 
 
 # ---------------------------------------------------------------------- uncertainty
@@ -357,6 +360,8 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
         lo = np.log(np.maximum(prob.lower, 1e-3))
         hi = np.log(prob.upper)
         x0s.append(np.exp(rng.uniform(lo, hi)))
+    if method == "ipopt":
+        prob.nlp_solver(experiment.transcription)  # one-off build, not part of wall_s
     t0 = time.perf_counter()
     best: dict[str, Any] | None = None
     iters = nfev = 0
