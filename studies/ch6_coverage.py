@@ -52,7 +52,8 @@ def coverage(noise: float, replicates: int, ck: Checkpoint, *,
     for k in range(replicates):
         key = f"noise={noise},seed={k},profile={k < profile}"
         if not ck.done(key):
-            d = simulate_measurements(ex, **betas, noise=noise, seed=10_000 + k)
+            d = simulate_measurements(ex, **betas, noise=noise, seed=10_000 + k,
+                                      model=prob.model)
             r = identify(ex, d, problem=prob.with_data(d), profile=k < profile)
             rec = {"gn": ((r.ci95[:, 0] <= TRUTH) & (r.ci95[:, 1] >= TRUTH)).tolist(),
                    "weak": not r.identifiable}

@@ -74,7 +74,7 @@ def run_row(row: tuple[Any, ...], *, replicates: int) -> dict[str, Any]:
     r = identify(ex, d1, problem=prob)
     est = []
     for k in range(replicates):
-        d = simulate_measurements(ex, **betas, noise=noise, seed=100 + k)
+        d = simulate_measurements(ex, **betas, noise=noise, seed=100 + k, model=prob.model)
         est.append(identify(ex, d, problem=prob.with_data(d)).theta)
     E = np.array(est) if est else np.empty((0, 3))
     inside = [bool(lo <= v <= hi) for v, (lo, hi) in zip(truth, r.ci95, strict=True)]

@@ -149,7 +149,7 @@ def test_interval_coverage_small(exp_force):
     prob = SensorProblem(ex, d0)
     hits = np.zeros(3)
     for k in range(40):
-        d = simulate_measurements(ex, **PH76, noise=0.02, seed=1000 + k)
+        d = simulate_measurements(ex, **PH76, noise=0.02, seed=1000 + k, model=prob.model)
         r = identify(ex, d, problem=prob.with_data(d))
         hits += (r.ci95[:, 0] <= TRUTH) & (r.ci95[:, 1] >= TRUTH)
     assert np.all(hits >= 34), hits

@@ -35,6 +35,7 @@ from mbopt.beam.galerkin import GalerkinMatrices, field_matrices
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
 from mbopt.errors import ConfigError
+from mbopt.models._sizes import FieldSizes
 
 __all__ = ["SENSING_PARAMS", "SensingModel", "eta_bar"]
 
@@ -61,7 +62,7 @@ def eta_bar(x: ArrayLike) -> NDArray[np.float64]:
 
 
 @dataclass(frozen=True)
-class SensingModel:
+class SensingModel(FieldSizes):
     """Reduced-order model C (eq 6.17).
 
     Parameters
@@ -141,16 +142,6 @@ class SensingModel:
 
     # ------------------------------------------------------------------ sizes
     @property
-    def nw(self) -> int:
-        """Number of deflection amplitudes."""
-        return int(self.matrices.M1.shape[0])
-
-    @property
-    def npsi(self) -> int:
-        """Number of rotation amplitudes."""
-        return int(self.matrices.M2.shape[0])
-
-    @property
     def nx(self) -> int:
         """Number of states ``2 nw + 2 npsi + 1``: ``(a, b, c, a', b')``."""
         return 2 * (self.nw + self.npsi) + 1
@@ -158,7 +149,7 @@ class SensingModel:
     @property
     def nu(self) -> int:
         """Number of inputs ``nw + npsi``: ``(F_w, F_psi)``."""
-        return self.nw + self.npsi
+        return self.nq
 
     @property
     def omega1(self) -> float:

@@ -38,6 +38,7 @@ from mbopt.beam.groups import Groups
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
 from mbopt.errors import ConfigError, UnstableError
+from mbopt.models._sizes import FieldSizes
 from mbopt.profiles.profile import Profile
 
 __all__ = ["GAIN_NAMES", "ShapeTrackingModel"]
@@ -51,7 +52,7 @@ STABILITY_MARGIN = 1e-9
 
 
 @dataclass(frozen=True)
-class ShapeTrackingModel:
+class ShapeTrackingModel(FieldSizes):
     """Reduced-order model A on the free beam's elastic modes.
 
     Parameters
@@ -165,21 +166,6 @@ class ShapeTrackingModel:
         return ca.Function("shape_tracking", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
 
     # ------------------------------------------------------------------ numerics
-    @property
-    def nw(self) -> int:
-        """Number of deflection amplitudes ``a`` (``n``, plus 2 with ``rigid``)."""
-        return int(self.matrices.M1.shape[0])
-
-    @property
-    def npsi(self) -> int:
-        """Number of rotation amplitudes ``b`` (``n``, plus 1 with ``rigid``)."""
-        return int(self.matrices.M2.shape[0])
-
-    @property
-    def nq(self) -> int:
-        """Number of amplitudes ``q = (a, b)``, also the size of ``u``."""
-        return self.nw + self.npsi
-
     @property
     def nx(self) -> int:
         """Number of states ``2 nq``: ``(a, b, a', b')``."""

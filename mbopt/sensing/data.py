@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mbopt.errors import ConfigError
+from mbopt.models.sensing import SensingModel
 from mbopt.sensing.discretize import TimeGrid, simulate_states
 from mbopt.sensing.experiment import Experiment
 
@@ -172,7 +173,8 @@ def read_measurements(path: str | Path) -> Measurements:
 def simulate_measurements(experiment: Experiment, *, beta1: float, beta2: float,
                           beta_mu: float, t_end: float = 100.0, rate: float = 1.0,
                           sensors: ArrayLike = (0.5, 0.75), noise: float = 0.04,
-                          seed: int | None = 1, with_psi: bool = True) -> Measurements:
+                          seed: int | None = 1, with_psi: bool = True,
+                          model: SensingModel | None = None) -> Measurements:
     """Synthetic measurements of an experiment, with the thesis's noise model.
 
     The noise on each measured quantity (``w`` or ``psi``) is Gaussian with
@@ -197,6 +199,9 @@ def simulate_measurements(experiment: Experiment, *, beta1: float, beta2: float,
         Random seed.
     with_psi : bool
         Whether ``psi`` is measured too.
+    model : SensingModel, optional
+        The experiment's model, if already built (replicate studies pass it so that
+        the modes and the CasADi model are not rebuilt for every realisation).
 
     Returns
     -------
@@ -212,7 +217,8 @@ def simulate_measurements(experiment: Experiment, *, beta1: float, beta2: float,
     xs = np.atleast_1d(np.asarray(sensors, dtype=float))
     if xs.size == 0 or np.any((xs < 0) | (xs > 1)) or len(np.unique(xs)) != xs.size:
         raise ConfigError(f"sensors must be distinct positions in [0, 1], got {xs.tolist()}")
-    model = experiment.model()
+    if model is None:
+        model = experiment.model()
     p = model.parameters(**experiment.parameter_dict(beta1=beta1, beta2=beta2,
                                                      beta_mu=beta_mu))
     A, B = model.state_space(p)
