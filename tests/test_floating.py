@@ -50,7 +50,7 @@ def test_skew_symmetry_along_trajectory(body):
     Christoffel construction; round-off level 1e-12 relative)."""
     x0 = np.r_[0.1, -0.05, 0.2, 0.01, 0.02, -0.01, 0.0, 0.01, 0.0,
                0.3, 0.1, 0.5, 0.02, -0.05, 0.04, 0.01, 0.0, -0.02]
-    xs, ts = ca.SX.sym("x", 18), ca.SX.sym("t")
+    xs = ca.SX.sym("x", 18)
     F = ca.integrator("free", "cvodes", {"x": xs, "ode": body.dynamics(xs, np.zeros(9))},
                       0.0, [0.5, 1.0, 2.0], {"reltol": 1e-10, "abstol": 1e-12})
     X = np.asarray(F(x0=x0)["xf"]).T

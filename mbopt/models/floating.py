@@ -125,8 +125,8 @@ class FloatingFrameModel:
             chi1 = -p * e1 + e2  # coefficient of X2
             return chi0, chi1
 
-        K = 0
-        Vs = 0
+        K = ca.SX(0)
+        Vs = ca.SX(0)
         for k, X1 in enumerate(xq):
             c0, c1 = chi(k, float(X1))
             v0 = ca.jtimes(c0, z, v)
@@ -144,7 +144,7 @@ class FloatingFrameModel:
         C = ca.SX.zeros(nz, nz)
         for kk in range(nz):
             for j in range(nz):
-                acc = 0
+                acc = ca.SX(0)
                 for i in range(nz):
                     acc += 0.5 * (dM[j][kk, i] + dM[i][kk, j] - dM[j][i, kk]) * v[i]
                 C[kk, j] = acc
