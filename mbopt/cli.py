@@ -241,6 +241,31 @@ def schedule(scenario: str, as_json: bool) -> None:
                f" {d['status']}, {d['iterations']} iterations, {d['wall_s']:.1f} s)")
 
 
+@cli.command()
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--controller", type=click.Choice(["passivity"]), default="passivity",
+              show_default=True, help="Feedback law (the optimal controller is planned).")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG figure.")
+def follow(scenario: str, controller: str, as_json: bool, plot: str | None) -> None:
+    """Path following (model B core, quasi-static morphing) with the passivity law."""
+    from mbopt.control.passivity import load_follow
+
+    ctl, t_end, samples, xi0 = load_follow(scenario)
+    res = ctl.simulate(t_end, samples=samples, xi0=xi0)
+    if plot:
+        from mbopt.plotting import plot_follow
+
+        plot_follow(ctl, res, plot)
+    d = res.to_dict()
+    if as_json:
+        click.echo(json.dumps(d))
+        return
+    click.echo(f"max head error {d['max_head_error']:.4g}, rms {d['rms_head_error']:.4g}, "
+               f"max orientation error {d['max_orientation_error']:.4g}, effort "
+               f"{d['effort']:.4g}, t_end {d['t_end']:g}")
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point: run the CLI with mbopt's exit-code contract.
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from mbopt.sensing.problem import SensorProblem
     from mbopt.track import TrackingOutcome
 
-__all__ = ["plot_identification", "plot_tracking"]
+__all__ = ["plot_follow", "plot_identification", "plot_tracking"]
 
 
 def plot_tracking(outcome: TrackingOutcome, path: str | Path) -> Path:
@@ -101,6 +101,44 @@ def plot_identification(problem: SensorProblem, result: IdentificationResult,
     axes[-1].set(xlabel="t", ylabel=r"$\eta(1/2, t)$", title="substrate at x = 1/2")
     est = ", ".join(f"{k} = {v:.3g}" for k, v in result.estimates.items())
     fig.suptitle(f"{result.method}: {est}", fontsize=10)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_follow(controller: Any, result: Any, path: str | Path) -> Path:
+    """Path, head trajectory and errors of a path-following run.
+
+    Parameters
+    ----------
+    controller : PathFollowing
+        The closed loop.
+    result : PathFollowingResult
+        Its simulation.
+    path : str or Path
+        PNG file to write.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    out = Path(path)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    c = controller.curve
+    s = np.linspace(c.s_min, c.s_max, 400)
+    P = c.point(s)
+    axes[0].plot(P[:, 0], P[:, 1], "k--", label="substrate")
+    axes[0].plot(result.xi[:, 0], result.xi[:, 1], label="head (rigid)")
+    axes[0].set(xlabel="X", ylabel="Z", title="path")
+    axes[0].legend()
+    axes[1].semilogy(result.t, np.maximum(result.head_error, 1e-12), label="head error")
+    axes[1].semilogy(result.t, np.maximum(np.abs(result.orientation_error), 1e-12),
+                     label="orientation error")
+    axes[1].set(xlabel="t", title="tracking errors")
+    axes[1].legend()
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

@@ -274,8 +274,25 @@ class PlanarCurve:
         """``casadi.Function`` ``s -> (eta, eta', eta'', theta, kappa, speed)``."""
         return self._fun
 
+    def _newton(self, P: NDArray[np.float64], s: float, tol: float,
+                max_iter: int) -> float | None:
+        """Local Newton on the stationarity condition; None unless it converges."""
+        s = min(max(s, self.s_min), self.s_max)
+        for _ in range(max_iter):
+            o = self._fun(s)
+            e, d1, dd = (np.asarray(v).ravel() for v in o[:3])
+            r = e - P
+            f, fp = float(r @ d1), float(d1 @ d1 + r @ dd)
+            if fp <= 0:
+                return None
+            s_new = min(max(s - f / fp, self.s_min), self.s_max)
+            if abs(s_new - s) <= tol * max(1.0, abs(s)):
+                return s_new
+            s = s_new
+        return None
+
     def closest(self, point: ArrayLike, *, scan: int = 2001, tol: float = 1e-12,
-                max_iter: int = 50) -> float:
+                max_iter: int = 50, start: float | None = None) -> float:
         """Parameter of the closest point of the curve to ``point`` (eq 5.63's ``s_bar``).
 
         Parameters
@@ -288,6 +305,10 @@ class PlanarCurve:
             Tolerance on the Newton step.
         max_iter : int
             Newton iterations before falling back to bisection.
+        start : float, optional
+            Warm start (the previous solution along a trajectory): Newton from there,
+            accepted only if it converges to a local minimum within 0.1 of the range of
+            ``s`` from the start; otherwise the global scan runs.
 
         Returns
         -------
@@ -302,6 +323,10 @@ class PlanarCurve:
         P = np.asarray(point, dtype=float).ravel()
         if P.shape != (2,) or not np.all(np.isfinite(P)):
             raise ConfigError(f"point must be 2 finite numbers, got {point!r}")
+        if start is not None:
+            s_w = self._newton(P, float(start), tol, max_iter)
+            if s_w is not None and abs(s_w - start) <= 0.1 * (self.s_max - self.s_min):
+                return s_w
         grid = np.linspace(self.s_min, self.s_max, scan)
         ev = self.evaluate(grid)
         d2 = np.sum((ev["eta"] - P) ** 2, axis=1)

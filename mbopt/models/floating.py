@@ -82,6 +82,10 @@ class FloatingFrameModel:
     dynamics: ca.Function = field(init=False, repr=False, compare=False)
     energy: ca.Function = field(init=False, repr=False, compare=False)
     pointwise_mass: ca.Function = field(init=False, repr=False, compare=False)
+    nodes: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    weights: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    shapes: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    stiffness: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         positive("alpha1", self.alpha1)
@@ -138,6 +142,11 @@ class FloatingFrameModel:
             Vs += 0.5 * wq[k] * (self.alpha1 * up**2 + shear**2
                                  + self.alpha1 * self.alpha2 * curv**2)
         Mz = ca.hessian(K, v)[0]
+        Kq = np.asarray(ca.Function("Kq", [z], [ca.hessian(Vs, z)[0]])(np.zeros(self.nz)))
+        object.__setattr__(self, "nodes", xq)
+        object.__setattr__(self, "weights", wq)
+        object.__setattr__(self, "shapes", np.stack([U, W, P]))  # (3, n, nodes)
+        object.__setattr__(self, "stiffness", Kq[3:, 3:])
         # Christoffel: C_kj = sum_i c_kij v_i, c_kij = 1/2 (dM_kj/dz_i + dM_ki/dz_j - dM_ij/dz_k)
         nz = self.nz
         dM = [ca.jacobian(Mz[:, j], z) for j in range(nz)]  # dM[j][k, i] = dM_kj / dz_i

@@ -1,0 +1,322 @@
+"""Path following with the passivity-based law of chapter 5 (eqs 5.62-5.76).
+
+In the quasi-static limit ``epsilon -> 0`` the deformation follows the substrate
+statically, ``(K_bar + alpha3 H) q = alpha3 f_q(q^d)`` (eq 5.76), with the desired
+deflection ``q^d = (0, (eta(s_bar(X1)) - p(X1)) . e2, 0)`` measured from the undeformed
+axis ``p(X1) = d + (X1 - delta) e1`` to the closest point of the substrate (eq 5.63), and
+the rigid coordinates ``xi = (d1, d2, theta)`` obey ``mu_Mx xi'' + mu_Cx xi' = F``
+(eq 5.68) with the 3x3 rigid blocks of :class:`mbopt.models.floating.FloatingFrameModel`.
+The law (eq 5.72)::
+
+    F = mu_Mx (xi_d'' + Lambda gamma') + mu_Cx (xi_d' + Lambda gamma) + L (gamma' + Lambda gamma)
+
+with ``gamma = xi_d - xi`` gives the error dynamics of eq 5.75. This module uses the
+consistent variant: ``d`` and the target ``xi_d = (eta(s*), theta_eta(s*))`` in the fixed
+frame (the thesis writes ``xi_d`` in the rotating basis). The closed loop is stiff
+(rates ``L / mu_M`` up to about 60 with the thesis's gains), so it is integrated by
+an implicit BDF method.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from mbopt._validate import positive
+from mbopt.beam.groups import Groups
+from mbopt.beam.modes import ModalBasis
+from mbopt.beam.quadrature import gauss_legendre
+from mbopt.errors import ConfigError, SolverError
+from mbopt.geometry.curves import PlanarCurve
+from mbopt.models.floating import FloatingFrameModel
+
+__all__ = ["PathFollowing", "PathFollowingResult"]
+
+
+@dataclass(frozen=True)
+class PathFollowingResult:
+    """Closed-loop trajectory and its error measures.
+
+    Parameters
+    ----------
+    t : ndarray
+        Times.
+    xi : ndarray, shape (N, 3)
+        Rigid coordinates ``(d1, d2, theta)``.
+    head_error : ndarray
+        ``|eta(s*) - head|`` (head: the deformed axis point at ``X1 = delta = 1``).
+    orientation_error : ndarray
+        ``theta_eta(s*) - theta``.
+    force : ndarray, shape (N, 3)
+        Head forces and torque ``F`` of eq 5.72.
+    lyapunov : ndarray
+        Eq 5.77 along the run.
+    """
+
+    t: NDArray[np.float64]
+    xi: NDArray[np.float64]
+    head_error: NDArray[np.float64]
+    orientation_error: NDArray[np.float64]
+    force: NDArray[np.float64]
+    lyapunov: NDArray[np.float64]
+
+    @property
+    def effort(self) -> float:
+        """``int |F|^2 dt`` (trapezoid rule on the output grid)."""
+        return float(np.trapezoid(np.sum(self.force**2, axis=1), self.t))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``mbopt follow`` JSON contract.
+
+        Returns
+        -------
+        dict
+            ``max_head_error, rms_head_error, max_orientation_error, effort, t_end,
+            status``.
+        """
+        return {"max_head_error": float(self.head_error.max()),
+                "rms_head_error": float(np.sqrt(np.mean(self.head_error**2))),
+                "max_orientation_error": float(np.abs(self.orientation_error).max()),
+                "effort": self.effort, "t_end": float(self.t[-1]), "status": "ok"}
+
+
+@dataclass(frozen=True)
+class PathFollowing:
+    """The thesis's path-following scenario with the passivity-based law.
+
+    Parameters
+    ----------
+    model : FloatingFrameModel
+        Model B core (``frame="fixed"``, ``delta = 1``: the head leads).
+    curve : PlanarCurve
+        Substrate.
+    speed : float
+        ``s*' = v`` (thesis: 0.005 or 0.03).
+    alpha3 : float
+        Leg stiffness of the quasi-static morphing (thesis: 20 or 0.5).
+    Lambda, L : array_like, shape (3, 3)
+        Gains (thesis: identity and diag(4, 10, 20)).
+    s0 : float
+        Start of the target on the path.
+    nodes : int
+        Gauss points for the projection of the desired deflection.
+    """
+
+    model: FloatingFrameModel
+    curve: PlanarCurve
+    speed: float = 0.03
+    alpha3: float = 20.0
+    Lambda: Any = field(default_factory=lambda: np.eye(3))
+    L: Any = field(default_factory=lambda: np.diag([4.0, 10.0, 20.0]))
+    s0: float = 0.0
+    nodes: int = 8
+    _aux: dict[str, Any] = field(init=False, repr=False, compare=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.model.frame != "fixed":
+            raise ConfigError("PathFollowing uses the consistent fixed-frame variant: "
+                              "build FloatingFrameModel(frame='fixed')")
+        positive("speed", self.speed)
+        positive("alpha3", self.alpha3)
+        for name in ("Lambda", "L"):
+            G = np.asarray(getattr(self, name), dtype=float)
+            if G.shape != (3, 3) or not np.allclose(G, G.T) or \
+                    np.min(np.linalg.eigvalsh(G)) <= 0:
+                raise ConfigError(f"{name} must be a symmetric positive definite 3x3 matrix")
+            object.__setattr__(self, name, G)
+        m = self.model
+        g4 = Groups.from_chapter5(m.alpha1, m.alpha2)
+        basis = ModalBasis(alpha1=g4.alpha1, alpha2=g4.alpha2, alpha3=m.alpha3, n=m.n,
+                           normalization="max")
+        xq, wq = gauss_legendre(panels=1, order=self.nodes)
+        U, W, P = m.shapes
+        n = m.n
+        H = np.zeros((3 * n, 3 * n))
+        for j, Phi in enumerate((U, W, P)):
+            H[j * n:(j + 1) * n, j * n:(j + 1) * n] = (Phi * m.weights) @ Phi.T
+        self._aux.update(x=xq, w=wq, W=basis.W(xq), W1=basis.W([1.0])[:, 0],
+                         A=np.linalg.inv(m.stiffness + self.alpha3 * H))
+
+    # ------------------------------------------------------------------ pieces
+    def target(self, t: float) -> tuple[NDArray[np.float64], ...]:
+        """Desired rigid state and its derivatives (eqs 5.63, 5.73, 5.74, fixed frame).
+
+        Parameters
+        ----------
+        t : float
+            Time.
+
+        Returns
+        -------
+        xi_d, xi_d', xi_d'' : ndarray
+            Target position and tangent angle, and their time derivatives.
+        """
+        s = self.s0 + self.speed * t
+        h = 1e-4
+        ev = self.curve.evaluate([s - h, s, s + h])
+        th = np.unwrap(ev["theta"])
+        d2 = np.asarray(self.curve.function(s)[2]).ravel()
+        v = self.speed
+        return (np.r_[ev["eta"][1], th[1]],
+                np.r_[v * ev["deta"][1], v * (th[2] - th[0]) / (2 * h)],
+                np.r_[v**2 * d2, v**2 * (th[2] - 2 * th[1] + th[0]) / h**2])
+
+    def deformation(self, xi: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Quasi-static deformation of eq 5.76 for rigid coordinates ``xi``.
+
+        Parameters
+        ----------
+        xi : ndarray
+            ``(d1, d2, theta)``.
+
+        Returns
+        -------
+        ndarray
+            Amplitudes ``(q_u, q_w, q_psi)``.
+        """
+        m, aux = self.model, self._aux
+        th = xi[2]
+        e1 = np.array([np.cos(th), np.sin(th)])
+        e2 = np.array([-np.sin(th), np.cos(th)])
+        P = xi[:2][None, :] + (aux["x"] - m.delta)[:, None] * e1[None, :]
+        guess = aux.get("s_bar")
+        s_bar = np.array([self.curve.closest(p, start=None if guess is None else float(g))
+                          for p, g in zip(P, guess if guess is not None else P[:, 0],
+                                          strict=True)])
+        aux["s_bar"] = s_bar
+        wd = (self.curve.point(s_bar) - P) @ e2
+        f = np.zeros(3 * m.n)
+        f[m.n:2 * m.n] = aux["W"] @ (aux["w"] * wd)
+        return np.asarray(aux["A"] @ (self.alpha3 * f))
+
+    def _rhs(self, t: float, y: NDArray[np.float64]) -> tuple[Any, ...]:
+        m = self.model
+        xi, dxi = y[:3], y[3:]
+        q = self.deformation(xi)
+        z = np.r_[xi, q]
+        Mx = np.asarray(m.mass(z))[:3, :3]
+        Cx = np.asarray(m.coriolis(z, np.r_[dxi, np.zeros(3 * m.n)]))[:3, :3]
+        xd, dxd, ddxd = self.target(t)
+        g, dg = xd - xi, dxd - dxi
+        g[2] = (g[2] + np.pi) % (2 * np.pi) - np.pi
+        F = (Mx @ (ddxd + self.Lambda @ dg) + Cx @ (dxd + self.Lambda @ g)
+             + self.L @ (dg + self.Lambda @ g))
+        ddxi = np.linalg.solve(Mx, F - Cx @ dxi)
+        beta = dg + self.Lambda @ g
+        V = 0.5 * beta @ Mx @ beta + g @ self.Lambda @ self.L @ g
+        return np.r_[dxi, ddxi], F, q, g, V
+
+    def simulate(self, t_end: float, *, samples: int = 201,
+                 xi0: NDArray[np.float64] | None = None, rtol: float = 1e-7
+                 ) -> PathFollowingResult:
+        """Closed-loop simulation from rest.
+
+        Parameters
+        ----------
+        t_end : float
+            Horizon.
+        samples : int
+            Output times.
+        xi0 : ndarray, optional
+            Initial rigid coordinates (default: on the target).
+        rtol : float
+            Integrator tolerance.
+
+        Returns
+        -------
+        PathFollowingResult
+            Trajectory, errors and forces.
+
+        Raises
+        ------
+        SolverError
+            If the integrator fails.
+        """
+        positive("t_end", t_end)
+        xi = self.target(0.0)[0] if xi0 is None else np.asarray(xi0, dtype=float)
+        self._aux.pop("s_bar", None)
+        ts = np.linspace(0.0, t_end, samples)
+        sol = solve_ivp(lambda t, y: self._rhs(t, y)[0], (0.0, t_end), np.r_[xi, 0, 0, 0],
+                        method="BDF", t_eval=ts, rtol=rtol, atol=rtol * 1e-2)
+        if not sol.success:
+            raise SolverError(f"closed-loop integration failed: {sol.message}",
+                              status="integrator_failed")
+        self._aux.pop("s_bar", None)
+        rows = [self._rhs(t, y) for t, y in zip(sol.t, sol.y.T, strict=True)]
+        he, oe = [], []
+        for (_, _, q, g, _), t, y in zip(rows, sol.t, sol.y.T, strict=True):
+            th = y[2]
+            e1 = np.array([np.cos(th), np.sin(th)])
+            e2 = np.array([-np.sin(th), np.cos(th)])
+            n = self.model.n
+            u1 = np.cos(np.arange(1, n + 1) * np.pi) @ q[:n]
+            head = y[:2] + u1 * e1 + (self._aux["W1"] @ q[n:2 * n]) * e2
+            he.append(float(np.linalg.norm(self.target(float(t))[0][:2] - head)))
+            oe.append(float(g[2]))
+        return PathFollowingResult(t=sol.t, xi=sol.y[:3].T, head_error=np.array(he),
+                                   orientation_error=np.array(oe),
+                                   force=np.array([r[1] for r in rows]),
+                                   lyapunov=np.array([r[4] for r in rows]))
+
+
+_FOLLOW_KEYS: dict[str, tuple[str, ...]] = {
+    "beam": ("alpha1", "alpha2", "modes"),
+    "legs": ("alpha3",),
+    "path": ("kind", "s_end"),
+    "motion": ("speed", "s0"),
+    "gains": ("Lambda", "L"),
+    "simulation": ("t_end", "samples"),
+    "initial": ("offset",),
+}
+
+
+def load_follow(path: str) -> tuple[PathFollowing, float, int, NDArray[np.float64]]:
+    """Read a path-following scenario (``problems/locomotion/*.toml``).
+
+    Groups are in mbopt's (chapter 4) convention and converted to chapter 5's.
+    ``[path] kind = "thesis"`` is eq 5.80; ``[initial] offset`` is added to the
+    target's rigid state at ``t = 0`` (``[dx, dy, dtheta]``).
+
+    Parameters
+    ----------
+    path : str
+        The TOML file.
+
+    Returns
+    -------
+    controller, t_end, samples, xi0
+        The closed loop, horizon, output count and initial rigid state.
+    """
+    from mbopt._toml import check_tables, read_toml
+    from mbopt._validate import count
+
+    data = read_toml(path, "scenario")
+    check_tables(data, _FOLLOW_KEYS)
+    beam, legs = data.get("beam", {}), data.get("legs", {})
+    pth, mot = data.get("path", {}), data.get("motion", {})
+    gains, sim = data.get("gains", {}), data.get("simulation", {})
+    g = Groups(alpha1=beam.get("alpha1", 0.1), alpha2=beam.get("alpha2", 1000.0))
+    a1, a2 = g.to_chapter5()
+    a3 = positive("legs.alpha3", legs.get("alpha3", 20.0))
+    if pth.get("kind", "thesis") != "thesis":
+        raise ConfigError(f"path.kind must be 'thesis' (eq 5.80), got {pth.get('kind')!r}")
+    s_end = positive("path.s_end", pth.get("s_end", 15.0))
+    model = FloatingFrameModel(alpha1=a1, alpha2=a2, alpha3=a3,
+                               n=count("beam.modes", beam.get("modes", 1), maximum=7),
+                               frame="fixed")
+    speed = positive("motion.speed", mot.get("speed", 0.03))
+    s0 = float(mot.get("s0", 0.0))
+    lam = np.diag(np.asarray(gains.get("Lambda", [1.0, 1.0, 1.0]), dtype=float))
+    L = np.diag(np.asarray(gains.get("L", [4.0, 10.0, 20.0]), dtype=float))
+    ctl = PathFollowing(model=model, curve=PlanarCurve.thesis_path(s_max=s_end + 2.0),
+                        speed=speed, alpha3=a3, Lambda=lam, L=L, s0=s0)
+    t_end = positive("simulation.t_end", sim.get("t_end", (s_end - s0) / speed))
+    samples = count("simulation.samples", sim.get("samples", 301), minimum=2)
+    off = np.asarray(data.get("initial", {}).get("offset", [0.0, 0.0, 0.0]), dtype=float)
+    if off.shape != (3,) or not np.all(np.isfinite(off)):
+        raise ConfigError(f"initial.offset must be 3 finite numbers, got {off.tolist()}")
+    return ctl, t_end, samples, ctl.target(0.0)[0] + off

@@ -1,0 +1,89 @@
+"""Path following with the passivity law (model B core, quasi-static morphing)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mbopt.control import PathFollowing
+from mbopt.errors import ConfigError
+from mbopt.geometry import PlanarCurve
+from mbopt.models.floating import FloatingFrameModel
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def run():
+    m = FloatingFrameModel(n=1, frame="fixed", alpha3=20.0)
+    pf = PathFollowing(model=m, curve=PlanarCurve.thesis_path(), speed=0.03, alpha3=20.0)
+    xi0 = pf.target(0.0)[0] + np.array([0.1, -0.2, 0.1])
+    return pf, pf.simulate(30.0, samples=61, xi0=xi0)
+
+
+def test_lyapunov_function_decreases(run):
+    """Eq 5.77 is non-increasing along the closed loop (Proposition 1; BDF tolerance 1e-7)
+    and the rigid-body error goes to zero: orientation error below 1e-5 after t = 10."""
+    _, r = run
+    assert np.all(np.diff(r.lyapunov) <= 1e-7 * r.lyapunov[0])
+    assert r.lyapunov[-1] < 1e-8 * r.lyapunov[0]
+    assert np.abs(r.orientation_error[r.t > 10]).max() < 1e-5
+
+
+def test_head_error_is_the_static_deformation(run):
+    """At t = 0 the head error is the initial offset |(0.1, -0.2)| (5 %: the deformation
+    adds to it); once the rigid error has decayed what is left is the quasi-static
+    deflection of the head, below 1e-2 on the parabola."""
+    _, r = run
+    late = r.t > 10
+    assert r.head_error[late].max() < 1e-2
+    assert r.head_error[0] == pytest.approx(np.hypot(0.1, 0.2), rel=0.05)
+
+
+def test_json_contract(run):
+    """The follow JSON keys, effort = int |F|^2 dt > 0."""
+    _, r = run
+    d = r.to_dict()
+    assert set(d) == {"max_head_error", "rms_head_error", "max_orientation_error", "effort",
+                      "t_end", "status"}
+    assert d["effort"] > 0 and d["t_end"] == pytest.approx(30.0)
+
+
+def test_quasi_static_deformation_matches_substrate():
+    """On a straight substrate at the body's height the desired deflection is zero, so the
+    quasi-static deformation vanishes; 0.1 below it the body bends towards it."""
+    m = FloatingFrameModel(n=1, frame="fixed", alpha3=20.0)
+    pf = PathFollowing(model=m, curve=PlanarCurve.line(slope=0.0, s_max=5.0), speed=0.01)
+    q0 = pf.deformation(np.array([2.0, 0.0, 0.0]))
+    assert np.abs(q0).max() < 1e-12
+    q1 = pf.deformation(np.array([2.0, 0.1, 0.0]))
+    assert q1[1] != 0 and abs(q1[0]) < 1e-12
+
+
+def test_validation():
+    """Non-SPD gains and the body-frame variant are refused."""
+    m = FloatingFrameModel(n=1, frame="fixed")
+    with pytest.raises(ConfigError, match="positive definite"):
+        PathFollowing(model=m, curve=PlanarCurve.line(), L=-np.eye(3))
+    with pytest.raises(ConfigError, match="fixed-frame"):
+        PathFollowing(model=FloatingFrameModel(n=1, frame="body"), curve=PlanarCurve.line())
+
+
+def test_cli_follow(tmp_path):
+    """mbopt follow on a shortened thesis scenario: JSON contract; bad key exit 2."""
+    sc = tmp_path / "f.toml"
+    sc.write_text((ROOT / "problems/locomotion/a3_20_v0.03.toml").read_text()
+                  .replace("samples = 301", "samples = 21\nt_end = 20.0"))
+    r = subprocess.run([sys.executable, "-m", "mbopt", "follow", str(sc), "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["status"] == "ok" and d["t_end"] == 20.0
+    bad = tmp_path / "b.toml"
+    bad.write_text("[legs]\nalpha9 = 1\n")
+    r = subprocess.run([sys.executable, "-m", "mbopt", "follow", str(bad)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
