@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 from conftest import truncated_match
 
 from studies import ch4_figures, ch4_tables
@@ -73,3 +74,21 @@ def test_ch6_tables_study_first_row(tmp_path):
     assert (tmp_path / "table_6.md").read_text().count("\n") == 3
     again = ch6_tables.main([str(tmp_path), "--replicates", "3", "--rows", "1"])
     assert again == recs
+
+
+def test_ch5_study_fast(tmp_path):
+    """The chapter-5 study runs (short horizons) and logs resumably; every scenario's
+    orientation error is bounded by its initial offset (0.1) and the effort is finite."""
+    from studies import ch5_figures
+
+    res = ch5_figures.main([str(tmp_path), "--fast", "--modes", "1,3"])
+    assert len(res["scenarios"]) == 4
+    for d in res["scenarios"].values():
+        assert d["max_orientation_error"] == pytest.approx(0.1, rel=1e-6)
+        assert 0 < d["effort"] < 1e3
+    assert len((tmp_path / "runs.jsonl").read_text().splitlines()) == 4
+    assert set(res["convergence"]) == {1, 3}
+    # the elastic-only basis cannot reach the substrate's offset: no convergence to 0
+    # (docs/reproduction.md); the error changes by less than 1 % from n = 1 to 3
+    e1, e3 = np.array(res["convergence"][1]), np.array(res["convergence"][3])
+    np.testing.assert_allclose(e3, e1, rtol=1e-2)
