@@ -19,6 +19,14 @@ if TYPE_CHECKING:
 __all__ = ["plot_follow", "plot_identification", "plot_tracking"]
 
 
+def _save(fig: Any, out: Path) -> None:
+    """Lay out, write as PNG (creating the folder) and close a figure."""
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
 def plot_tracking(outcome: TrackingOutcome, path: str | Path) -> Path:
     """Tracking errors over time and the final deformed shape against the profile.
 
@@ -53,10 +61,7 @@ def plot_tracking(outcome: TrackingOutcome, path: str | Path) -> Path:
         axes[2].plot(xs, w, label="body $w$")
         axes[2].set(xlabel="x", ylabel="w", title=f"shape at t = {r.t[-1]:g}")
         axes[2].legend()
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    _save(fig, out)
     return out
 
 
@@ -101,10 +106,7 @@ def plot_identification(problem: SensorProblem, result: IdentificationResult,
     axes[-1].set(xlabel="t", ylabel=r"$\eta(1/2, t)$", title="substrate at x = 1/2")
     est = ", ".join(f"{k} = {v:.3g}" for k, v in result.estimates.items())
     fig.suptitle(f"{result.method}: {est}", fontsize=10)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    _save(fig, out)
     return out
 
 
@@ -139,8 +141,5 @@ def plot_follow(controller: Any, result: Any, path: str | Path) -> Path:
                      label="orientation error")
     axes[1].set(xlabel="t", title="tracking errors")
     axes[1].legend()
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    _save(fig, out)
     return out

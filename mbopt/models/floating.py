@@ -86,6 +86,7 @@ class FloatingFrameModel:
     weights: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     shapes: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     stiffness: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _mdot: ca.Function = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         positive("alpha1", self.alpha1)
@@ -163,6 +164,8 @@ class FloatingFrameModel:
         x = ca.vertcat(z, v)
         self_set = object.__setattr__
         self_set(self, "mass", ca.Function("mu_M", [z], [Mz], ["z"], ["M"]))
+        self_set(self, "_mdot", ca.Function("mu_M_dot", [z, v], [ca.jtimes(Mz, z, v)],
+                                            ["z", "v"], ["Mdot"]))
         self_set(self, "coriolis", ca.Function("mu_C", [z, v], [C], ["z", "v"], ["C"]))
         self_set(self, "dynamics", ca.Function("floating", [x, tau], [ca.vertcat(v, vdot)],
                                                ["x", "tau"], ["xdot"]))
@@ -197,9 +200,7 @@ class FloatingFrameModel:
         float
             ``max |sym(dM/dt - 2C)|`` relative to ``max |dM/dt|``.
         """
-        zs = ca.SX.sym("z", self.nz)
-        vs = ca.SX.sym("v", self.nz)
-        Mdot = ca.Function("Mdot", [zs, vs], [ca.jtimes(self.mass(zs), zs, vs)])
-        D = np.asarray(Mdot(z, v)) - 2 * np.asarray(self.coriolis(z, v))
+        Md = np.asarray(self._mdot(z, v))
+        D = Md - 2 * np.asarray(self.coriolis(z, v))
         S = 0.5 * (D + D.T)
-        return float(np.abs(S).max() / max(np.abs(np.asarray(Mdot(z, v))).max(), 1e-300))
+        return float(np.abs(S).max() / max(np.abs(Md).max(), 1e-300))
