@@ -47,9 +47,25 @@ def test_json_contract(run):
     """The follow JSON keys, effort = int |F|^2 dt > 0."""
     _, r = run
     d = r.to_dict()
-    assert set(d) == {"max_head_error", "rms_head_error", "max_orientation_error", "effort",
-                      "t_end", "status"}
+    assert {"max_head_error", "rms_head_error", "max_orientation_error", "effort",
+            "t_end", "status"} <= set(d)
     assert d["effort"] > 0 and d["t_end"] == pytest.approx(30.0)
+    assert d["controller"] == "passivity"
+
+
+def test_integrals_match_dense_trapezoid(run):
+    """Effort and integrated squared head error are integrated with the state; a second
+    method (trapezoid on closed-loop samples of the same run, 2.5e-4 apart in the
+    transient t < 0.5 where |F| decays at rates up to L3 / mu_M33 ~ 60, 0.015 after)
+    agrees to 1e-4 (the trapezoid error h^2/12 |f''| at those spacings)."""
+    pf, r = run
+    xi0 = r.xi[0]
+    tt = np.unique(np.r_[np.linspace(0, 0.5, 2001), np.linspace(0.5, 30, 2001)])
+    dense = pf.simulate(30.0, t_eval=tt, xi0=xi0)
+    E = np.trapezoid(np.sum(dense.force**2, axis=1), dense.t)
+    ise = np.trapezoid(dense.head_error**2, dense.t)
+    assert r.effort == pytest.approx(E, rel=1e-4)
+    assert r.integrated_head_error == pytest.approx(ise, rel=1e-4)
 
 
 def test_quasi_static_deformation_matches_substrate():

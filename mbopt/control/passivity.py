@@ -19,14 +19,15 @@ an implicit BDF method.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from mbopt._validate import positive
+from mbopt._validate import count, positive
 from mbopt.beam.groups import Groups
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
@@ -55,6 +56,12 @@ class PathFollowingResult:
         Head forces and torque ``F`` of eq 5.72.
     lyapunov : ndarray
         Eq 5.77 along the run.
+    effort : float
+        ``int |F|^2 dt``, integrated with the state (not from the output samples).
+    integrated_head_error : float
+        ``int |e_head|^2 dt``, integrated with the state.
+    controller : str
+        ``"passivity"`` or ``"optimal"`` (open-loop replay of optimised forces).
     """
 
     t: NDArray[np.float64]
@@ -63,11 +70,9 @@ class PathFollowingResult:
     orientation_error: NDArray[np.float64]
     force: NDArray[np.float64]
     lyapunov: NDArray[np.float64]
-
-    @property
-    def effort(self) -> float:
-        """``int |F|^2 dt`` (trapezoid rule on the output grid)."""
-        return float(np.trapezoid(np.sum(self.force**2, axis=1), self.t))
+    effort: float
+    integrated_head_error: float
+    controller: str = "passivity"
 
     def to_dict(self) -> dict[str, Any]:
         """The ``mbopt follow`` JSON contract.
@@ -76,12 +81,14 @@ class PathFollowingResult:
         -------
         dict
             ``max_head_error, rms_head_error, max_orientation_error, effort, t_end,
-            status``.
+            status``, plus ``integrated_head_error`` and ``controller``.
         """
         return {"max_head_error": float(self.head_error.max()),
                 "rms_head_error": float(np.sqrt(np.mean(self.head_error**2))),
                 "max_orientation_error": float(np.abs(self.orientation_error).max()),
-                "effort": self.effort, "t_end": float(self.t[-1]), "status": "ok"}
+                "effort": self.effort, "t_end": float(self.t[-1]), "status": "ok",
+                "integrated_head_error": self.integrated_head_error,
+                "controller": self.controller}
 
 
 @dataclass(frozen=True)
@@ -193,9 +200,33 @@ class PathFollowing:
         f[m.n:2 * m.n] = aux["W"] @ (aux["w"] * wd)
         return np.asarray(aux["A"] @ (self.alpha3 * f))
 
-    def _rhs(self, t: float, y: NDArray[np.float64]) -> tuple[Any, ...]:
+    def head(self, xi: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Head position: the deformed axis point at ``X1 = delta``.
+
+        Parameters
+        ----------
+        xi : ndarray
+            ``(d1, d2, theta)``.
+        q : ndarray
+            Deformation amplitudes.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            ``d + u(1) e1 + w(1) e2``.
+        """
+        th, n = xi[2], self.model.n
+        e1 = np.array([np.cos(th), np.sin(th)])
+        e2 = np.array([-np.sin(th), np.cos(th)])
+        u1 = np.cos(np.arange(1, n + 1) * np.pi) @ q[:n]
+        return np.asarray(xi[:2] + u1 * e1 + (self._aux["W1"] @ q[n:2 * n]) * e2)
+
+    def _rhs(self, t: float, y: NDArray[np.float64],
+             force: Callable[[float], NDArray[np.float64]] | None = None
+             ) -> tuple[Any, ...]:
+        """Plant (eq 5.68 with eq 5.76) under the law 5.72 or given forces."""
         m = self.model
-        xi, dxi = y[:3], y[3:]
+        xi, dxi = y[:3], y[3:6]
         q = self.deformation(xi)
         z = np.r_[xi, q]
         Mx = np.asarray(m.mass(z))[:3, :3]
@@ -203,16 +234,33 @@ class PathFollowing:
         xd, dxd, ddxd = self.target(t)
         g, dg = xd - xi, dxd - dxi
         g[2] = (g[2] + np.pi) % (2 * np.pi) - np.pi
-        F = (Mx @ (ddxd + self.Lambda @ dg) + Cx @ (dxd + self.Lambda @ g)
-             + self.L @ (dg + self.Lambda @ g))
+        if force is None:
+            F = (Mx @ (ddxd + self.Lambda @ dg) + Cx @ (dxd + self.Lambda @ g)
+                 + self.L @ (dg + self.Lambda @ g))
+        else:
+            F = np.asarray(force(t), dtype=float).ravel()
         ddxi = np.linalg.solve(Mx, F - Cx @ dxi)
         beta = dg + self.Lambda @ g
         V = 0.5 * beta @ Mx @ beta + g @ self.Lambda @ self.L @ g
-        return np.r_[dxi, ddxi], F, q, g, V
+        eh = float(np.linalg.norm(xd[:2] - self.head(xi, q)))
+        return np.r_[dxi, ddxi, F @ F, eh**2], F, q, g, V, eh
+
+    def _collect(self, ts: NDArray[np.float64], Y: NDArray[np.float64],
+                 force: Callable[[float], NDArray[np.float64]] | None,
+                 controller: str) -> PathFollowingResult:
+        self._aux.pop("s_bar", None)
+        rows = [self._rhs(float(t), y, force) for t, y in zip(ts, Y, strict=True)]
+        return PathFollowingResult(t=ts, xi=Y[:, :3], head_error=np.array([r[5] for r in rows]),
+                                   orientation_error=np.array([r[3][2] for r in rows]),
+                                   force=np.array([r[1] for r in rows]),
+                                   lyapunov=np.array([r[4] for r in rows]),
+                                   effort=float(Y[-1, 6]),
+                                   integrated_head_error=float(Y[-1, 7]),
+                                   controller=controller)
 
     def simulate(self, t_end: float, *, samples: int = 201,
-                 xi0: NDArray[np.float64] | None = None, rtol: float = 1e-7
-                 ) -> PathFollowingResult:
+                 xi0: NDArray[np.float64] | None = None, rtol: float = 1e-7,
+                 t_eval: ArrayLike | None = None) -> PathFollowingResult:
         """Closed-loop simulation from rest.
 
         Parameters
@@ -220,16 +268,19 @@ class PathFollowing:
         t_end : float
             Horizon.
         samples : int
-            Output times.
+            Output times (equally spaced), unless ``t_eval`` is given.
         xi0 : ndarray, optional
             Initial rigid coordinates (default: on the target).
         rtol : float
             Integrator tolerance.
+        t_eval : array_like, optional
+            Output times in ``[0, t_end]`` (increasing, starting at 0).
 
         Returns
         -------
         PathFollowingResult
-            Trajectory, errors and forces.
+            Trajectory, errors and forces; the effort and the integrated squared head
+            error are integrated with the state.
 
         Raises
         ------
@@ -238,29 +289,95 @@ class PathFollowing:
         """
         positive("t_end", t_end)
         xi = self.target(0.0)[0] if xi0 is None else np.asarray(xi0, dtype=float)
+        ts = self._output_times(t_end, samples, t_eval)
         self._aux.pop("s_bar", None)
-        ts = np.linspace(0.0, t_end, samples)
-        sol = solve_ivp(lambda t, y: self._rhs(t, y)[0], (0.0, t_end), np.r_[xi, 0, 0, 0],
-                        method="BDF", t_eval=ts, rtol=rtol, atol=rtol * 1e-2)
+        sol = solve_ivp(lambda t, y: self._rhs(t, y)[0], (0.0, t_end),
+                        np.r_[xi, 0, 0, 0, 0, 0], method="BDF", t_eval=ts, rtol=rtol,
+                        atol=rtol * 1e-2)
         if not sol.success:
             raise SolverError(f"closed-loop integration failed: {sol.message}",
                               status="integrator_failed")
+        return self._collect(sol.t, sol.y.T, None, "passivity")
+
+    @staticmethod
+    def _output_times(t_end: float, samples: int, t_eval: ArrayLike | None
+                      ) -> NDArray[np.float64]:
+        if t_eval is None:
+            return np.linspace(0.0, t_end, count("samples", samples, minimum=2))
+        ts = np.asarray(t_eval, dtype=float).ravel()
+        if ts.size < 2 or ts[0] != 0.0 or np.any(np.diff(ts) <= 0) or ts[-1] > t_end * (
+                1 + 1e-12):
+            raise ConfigError("t_eval must increase from 0 and stay within t_end")
+        return ts
+
+    def replay(self, mesh: ArrayLike, forces: ArrayLike, *,
+               xi0: NDArray[np.float64] | None = None, samples: int = 201,
+               rtol: float = 1e-9, t_eval: ArrayLike | None = None) -> PathFollowingResult:
+        """Open-loop simulation of the plant under piecewise-constant forces.
+
+        The plant is the one :meth:`simulate` closes the loop on (numerical closest
+        points, eq 5.76), integrated mesh interval by mesh interval with an explicit
+        Runge-Kutta method, so an optimised force schedule is scored exactly as the
+        passivity law is.
+
+        Parameters
+        ----------
+        mesh : array_like, shape (N + 1,)
+            Interval boundaries, from 0.
+        forces : array_like, shape (N, 3)
+            ``(f1, f2, f3)`` on each interval.
+        xi0 : ndarray, optional
+            Initial rigid coordinates (default: on the target), at rest.
+        samples : int
+            Output times (equally spaced), unless ``t_eval`` is given.
+        rtol : float
+            Integrator tolerance.
+        t_eval : array_like, optional
+            Output times.
+
+        Returns
+        -------
+        PathFollowingResult
+            Trajectory and errors (``controller = "optimal"``).
+
+        Raises
+        ------
+        SolverError
+            If the integrator fails.
+        """
+        tm = np.asarray(mesh, dtype=float).ravel()
+        Fk = np.asarray(forces, dtype=float)
+        if tm.size < 2 or tm[0] != 0.0 or np.any(np.diff(tm) <= 0):
+            raise ConfigError("mesh must increase from 0")
+        if Fk.shape != (tm.size - 1, 3) or not np.all(np.isfinite(Fk)):
+            raise ConfigError(f"forces must be finite with shape ({tm.size - 1}, 3), "
+                              f"got {Fk.shape}")
+        ts = self._output_times(float(tm[-1]), samples, t_eval)
+        y = np.r_[self.target(0.0)[0] if xi0 is None else np.asarray(xi0, dtype=float),
+                  0, 0, 0, 0, 0]
         self._aux.pop("s_bar", None)
-        rows = [self._rhs(t, y) for t, y in zip(sol.t, sol.y.T, strict=True)]
-        he, oe = [], []
-        for (_, _, q, g, _), t, y in zip(rows, sol.t, sol.y.T, strict=True):
-            th = y[2]
-            e1 = np.array([np.cos(th), np.sin(th)])
-            e2 = np.array([-np.sin(th), np.cos(th)])
-            n = self.model.n
-            u1 = np.cos(np.arange(1, n + 1) * np.pi) @ q[:n]
-            head = y[:2] + u1 * e1 + (self._aux["W1"] @ q[n:2 * n]) * e2
-            he.append(float(np.linalg.norm(self.target(float(t))[0][:2] - head)))
-            oe.append(float(g[2]))
-        return PathFollowingResult(t=sol.t, xi=sol.y[:3].T, head_error=np.array(he),
-                                   orientation_error=np.array(oe),
-                                   force=np.array([r[1] for r in rows]),
-                                   lyapunov=np.array([r[4] for r in rows]))
+        out = np.empty((ts.size, y.size))
+        out[0] = y
+
+        def piecewise(t: float) -> NDArray[np.float64]:
+            k = int(np.clip(np.searchsorted(tm, t, side="right") - 1, 0, Fk.shape[0] - 1))
+            return np.asarray(Fk[k])
+
+        for k in range(Fk.shape[0]):
+            a, b = tm[k], tm[k + 1]
+            inside = ts[(ts > a) & (ts <= b)]
+            fk = Fk[k]
+            sol = solve_ivp(lambda t, yy, f=fk: self._rhs(t, yy, lambda _t: f)[0], (a, b), y,
+                            method="DOP853", t_eval=np.unique(np.r_[inside, b]), rtol=rtol,
+                            atol=rtol * 1e-3)
+            if not sol.success:
+                raise SolverError(f"open-loop replay failed on [{a:g}, {b:g}]: "
+                                  f"{sol.message}", status="integrator_failed")
+            if inside.size:
+                idx = np.searchsorted(ts, inside)
+                out[idx] = sol.y.T[:inside.size]
+            y = sol.y[:, -1]
+        return self._collect(ts, out, piecewise, "optimal")
 
 
 _FOLLOW_KEYS: dict[str, tuple[str, ...]] = {
@@ -292,7 +409,6 @@ def load_follow(path: str) -> tuple[PathFollowing, float, int, NDArray[np.float6
         The closed loop, horizon, output count and initial rigid state.
     """
     from mbopt._toml import check_tables, read_toml
-    from mbopt._validate import count
 
     data = read_toml(path, "scenario")
     check_tables(data, _FOLLOW_KEYS)

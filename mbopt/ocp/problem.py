@@ -1,0 +1,247 @@
+"""A continuous-time optimal control problem, independent of how it is transcribed.
+
+The problem declares the dynamics, the running cost and the constraints; a
+transcription (:class:`mbopt.ocp.shooting.MultipleShooting`,
+:class:`mbopt.ocp.collocation.Collocation`) turns it into an NLP and a solver backend
+(:func:`mbopt.ocp.ipopt.solve_ocp`) solves it, in the spirit of rockit::
+
+    minimise   int_{t_0}^{t_N} l(x, u, t) dt
+    subject to x' = f(x, u, t),  x(t_0) = x0,
+               u piecewise constant on the mesh, u_lo <= u <= u_hi,
+               |u_{k+1} - u_k| <= rate (t_{k+2} - t_k) / 2,
+               int_{t_0}^{t_N} c(x, u, t) dt <= c_max.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mbopt.errors import ConfigError
+
+__all__ = ["OptimalControlProblem", "geometric_mesh"]
+
+
+def _vector(name: str, value: ArrayLike | None, size: int, fill: float) -> NDArray[np.float64]:
+    if value is None:
+        return np.full(size, fill)
+    a = np.array(value, dtype=float).ravel()
+    if a.size == 1:
+        a = np.full(size, float(a[0]))
+    if a.shape != (size,) or np.any(np.isnan(a)):
+        raise ConfigError(f"{name} must be {size} numbers, got {np.asarray(value).tolist()}")
+    return a
+
+
+def _check_function(name: str, f: ca.Function, sizes: tuple[int, ...],
+                    out: int | None) -> None:
+    if not isinstance(f, ca.Function):
+        raise ConfigError(f"{name} must be a casadi.Function, got {type(f).__name__}")
+    if f.n_in() != len(sizes):
+        raise ConfigError(f"{name} must take {len(sizes)} inputs (x, u, t), "
+                          f"got {f.n_in()}")
+    for i, s in enumerate(sizes):
+        if f.size_in(i) != (s, 1):
+            raise ConfigError(f"{name} input {f.name_in(i)!r} must be {s}x1, "
+                              f"got {f.size_in(i)}")
+    if out is not None and f.size_out(0) != (out, 1):
+        raise ConfigError(f"{name} output must be {out}x1, got {f.size_out(0)}")
+
+
+@dataclass(frozen=True)
+class OptimalControlProblem:
+    """Dynamics, cost and constraints of an OCP with piecewise-constant controls.
+
+    Parameters
+    ----------
+    dynamics : casadi.Function
+        ``(x, u, t) -> x'``.
+    running_cost : casadi.Function
+        ``(x, u, t) -> l`` (scalar).
+    mesh : array_like
+        Increasing times ``t_0 < ... < t_N``; the controls are constant between them.
+    x0 : array_like
+        Initial state.
+    u_lower, u_upper : array_like, optional
+        Control bounds (default unbounded).
+    u_rate : array_like, optional
+        Largest ``|du/dt|`` between neighbouring intervals (default unbounded).
+    integrals : casadi.Function, optional
+        ``(x, u, t) -> c`` whose integrals are bounded above by ``integral_upper``.
+    integral_upper : array_like, optional
+        Upper bounds of the integrals.
+    x_lower, x_upper : array_like, optional
+        State bounds at the mesh points after ``t_0`` (default unbounded).
+    xf_lower, xf_upper : array_like, optional
+        Bounds on the final state (default: the state bounds).
+    name : str
+        Label used in solver messages.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> x, u, t = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("t")
+    >>> f = ca.Function("f", [x, u, t], [u])
+    >>> l = ca.Function("l", [x, u, t], [(x - 1) ** 2 + u**2])
+    >>> ocp = OptimalControlProblem(dynamics=f, running_cost=l, mesh=[0, 1, 2], x0=[0])
+    >>> ocp.nx, ocp.nu, ocp.intervals
+    (1, 1, 2)
+    """
+
+    dynamics: ca.Function
+    running_cost: ca.Function
+    mesh: Any
+    x0: Any
+    u_lower: Any = None
+    u_upper: Any = None
+    u_rate: Any = None
+    integrals: ca.Function | None = None
+    integral_upper: Any = None
+    x_lower: Any = None
+    x_upper: Any = None
+    xf_lower: Any = None
+    xf_upper: Any = None
+    name: str = "ocp"
+    nx: int = field(init=False)
+    nu: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        f = self.dynamics
+        if not isinstance(f, ca.Function) or f.n_in() != 3:
+            raise ConfigError("dynamics must be a casadi.Function (x, u, t) -> x'")
+        nx, nu = f.size1_in(0), f.size1_in(1)
+        object.__setattr__(self, "nx", nx)
+        object.__setattr__(self, "nu", nu)
+        _check_function("dynamics", f, (nx, nu, 1), nx)
+        _check_function("running_cost", self.running_cost, (nx, nu, 1), 1)
+        mesh = np.array(self.mesh, dtype=float).ravel()
+        if mesh.size < 2 or not np.all(np.isfinite(mesh)) or np.any(np.diff(mesh) <= 0):
+            raise ConfigError("mesh must be at least 2 finite, strictly increasing times")
+        object.__setattr__(self, "mesh", mesh)
+        x0 = np.array(self.x0, dtype=float).ravel()
+        if x0.shape != (nx,) or not np.all(np.isfinite(x0)):
+            raise ConfigError(f"x0 must be {nx} finite numbers, got {x0.tolist()}")
+        object.__setattr__(self, "x0", x0)
+        lo = _vector("u_lower", self.u_lower, nu, -np.inf)
+        hi = _vector("u_upper", self.u_upper, nu, np.inf)
+        if np.any(lo > hi):
+            raise ConfigError(f"u_lower must not exceed u_upper: {lo.tolist()} > {hi.tolist()}")
+        object.__setattr__(self, "u_lower", lo)
+        object.__setattr__(self, "u_upper", hi)
+        rate = _vector("u_rate", self.u_rate, nu, np.inf)
+        if np.any(rate <= 0):
+            raise ConfigError(f"u_rate must be positive, got {rate.tolist()}")
+        object.__setattr__(self, "u_rate", rate)
+        xlo = _vector("x_lower", self.x_lower, nx, -np.inf)
+        xhi = _vector("x_upper", self.x_upper, nx, np.inf)
+        flo = xlo if self.xf_lower is None else _vector("xf_lower", self.xf_lower, nx, 0.0)
+        fhi = xhi if self.xf_upper is None else _vector("xf_upper", self.xf_upper, nx, 0.0)
+        for lo_name, lo_x, hi_x in (("x", xlo, xhi), ("xf", flo, fhi)):
+            if np.any(lo_x > hi_x):
+                raise ConfigError(f"{lo_name}_lower must not exceed {lo_name}_upper: "
+                                  f"{lo_x.tolist()} > {hi_x.tolist()}")
+        for nm, val in (("x_lower", xlo), ("x_upper", xhi), ("xf_lower", flo),
+                        ("xf_upper", fhi)):
+            object.__setattr__(self, nm, val)
+        if self.integrals is None:
+            if self.integral_upper is not None:
+                raise ConfigError("integral_upper given without integrals")
+            object.__setattr__(self, "integral_upper", np.zeros(0))
+        else:
+            _check_function("integrals", self.integrals, (nx, nu, 1), None)
+            m = self.integrals.size1_out(0)
+            object.__setattr__(self, "integral_upper",
+                               _vector("integral_upper", self.integral_upper, m, np.inf))
+
+    @property
+    def intervals(self) -> int:
+        """Number of control intervals."""
+        return int(self.mesh.size - 1)
+
+    @property
+    def n_integrals(self) -> int:
+        """Number of bounded integrals."""
+        return int(self.integral_upper.size)
+
+    def quadrature_integrand(self) -> ca.Function:
+        """``(x, u, t) -> (l, c)``: the running cost stacked on the bounded integrands.
+
+        Returns
+        -------
+        casadi.Function
+            One function for both quadratures, so transcriptions integrate them together.
+        """
+        x = ca.MX.sym("x", self.nx)
+        u = ca.MX.sym("u", self.nu)
+        t = ca.MX.sym("t")
+        c = self.integrals(x, u, t) if self.integrals is not None else ca.MX(0, 1)
+        return ca.Function("integrand", [x, u, t], [ca.vertcat(self.running_cost(x, u, t), c)],
+                           ["x", "u", "t"], ["q"])
+
+    def with_mesh(self, mesh: ArrayLike) -> OptimalControlProblem:
+        """The same problem on another mesh.
+
+        Parameters
+        ----------
+        mesh : array_like
+            New interval boundaries.
+
+        Returns
+        -------
+        OptimalControlProblem
+            A new problem (this one is unchanged).
+        """
+        return OptimalControlProblem(
+            dynamics=self.dynamics, running_cost=self.running_cost, mesh=mesh, x0=self.x0,
+            u_lower=self.u_lower, u_upper=self.u_upper, u_rate=self.u_rate,
+            integrals=self.integrals,
+            integral_upper=self.integral_upper if self.integrals is not None else None,
+            x_lower=self.x_lower, x_upper=self.x_upper, xf_lower=self.xf_lower,
+            xf_upper=self.xf_upper, name=self.name)
+
+
+def geometric_mesh(t_end: float, *, dt_max: float, dt_min: float | None = None,
+                   growth: float = 1.15) -> NDArray[np.float64]:
+    """A mesh refined at ``t = 0``: steps grow geometrically from ``dt_min`` to ``dt_max``.
+
+    Parameters
+    ----------
+    t_end : float
+        Horizon.
+    dt_max : float
+        Largest step (the uniform part).
+    dt_min : float, optional
+        First step (default ``dt_max``: a uniform mesh).
+    growth : float
+        Ratio of consecutive steps in the refined part (> 1).
+
+    Returns
+    -------
+    ndarray
+        ``0 = t_0 < ... < t_N = t_end``.
+
+    Examples
+    --------
+    >>> geometric_mesh(1.0, dt_max=0.25).tolist()
+    [0.0, 0.25, 0.5, 0.75, 1.0]
+    """
+    from mbopt._validate import positive
+
+    positive("t_end", t_end)
+    positive("dt_max", dt_max)
+    dt0 = dt_max if dt_min is None else min(positive("dt_min", dt_min), dt_max)
+    if not growth > 1.0:
+        raise ConfigError(f"growth must be > 1, got {growth}")
+    steps: list[float] = []
+    dt = dt0
+    while dt < dt_max and sum(steps) + dt < t_end:
+        steps.append(dt)
+        dt *= growth
+    rest = t_end - sum(steps)
+    n = max(1, int(np.ceil(rest / dt_max - 1e-9)))
+    t = np.r_[0.0, np.cumsum(steps)]
+    return np.r_[t, t[-1] + rest * np.arange(1, n + 1) / n]
