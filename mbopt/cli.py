@@ -1,4 +1,5 @@
-"""Command-line interface: ``mbopt modes``, ``track``, ``identify``, ``simulate-sensor``.
+"""Command-line interface: ``mbopt modes``, ``track``, ``identify``, ``simulate-sensor``,
+``schedule``, ``follow``.
 
 Exit codes (the contract other tools rely on): 0 success (an unstable design
 is a successful answer, ``"stable": false``); 2 bad input, with one line on
@@ -243,27 +244,59 @@ def schedule(scenario: str, as_json: bool) -> None:
 
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
-@click.option("--controller", type=click.Choice(["passivity"]), default="passivity",
-              show_default=True, help="Feedback law (the optimal controller is planned).")
+@click.option("--controller", type=click.Choice(["passivity", "optimal"]),
+              default="passivity", show_default=True,
+              help="Passivity law (eq 5.72) or Ipopt-optimised head forces.")
+@click.option("--transcription", type=click.Choice(["multiple-shooting", "collocation"]),
+              default=None, help="OCP transcription (default: the scenario's [optimal]).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG figure.")
-def follow(scenario: str, controller: str, as_json: bool, plot: str | None) -> None:
-    """Path following (model B core, quasi-static morphing) with the passivity law."""
+def follow(scenario: str, controller: str, transcription: str | None, as_json: bool,
+           plot: str | None) -> None:
+    """Path following (model B core, quasi-static morphing): passivity law or optimal forces.
+
+    With --controller optimal the head forces are optimised over the horizon
+    (tracking error + effort, effort at most the passivity law's), warm-started
+    from the passivity run, and replayed open loop on the same plant; both runs'
+    numbers are reported.
+    """
     from mbopt.control.passivity import load_follow
 
     ctl, t_end, samples, xi0 = load_follow(scenario)
-    res = ctl.simulate(t_end, samples=samples, xi0=xi0)
+    if controller == "passivity":
+        res = ctl.simulate(t_end, samples=samples, xi0=xi0)
+        base = None
+        d = res.to_dict()
+    else:
+        from mbopt.control.optimal import load_optimal
+        from mbopt.ocp import Collocation, MultipleShooting
+
+        ocp, method, solver = load_optimal(scenario, ctl, t_end)
+        if transcription == "collocation" and not isinstance(method, Collocation):
+            method = Collocation()
+        elif transcription == "multiple-shooting" and not isinstance(method,
+                                                                      MultipleShooting):
+            method = MultipleShooting()
+        out = ocp.solve(xi0, method=method, solver=solver, samples=samples)
+        res, base = out.replay, out.passivity
+        d = out.to_dict()
     if plot:
         from mbopt.plotting import plot_follow
 
-        plot_follow(ctl, res, plot)
-    d = res.to_dict()
+        plot_follow(ctl, res, plot, baseline=base)
     if as_json:
         click.echo(json.dumps(d))
         return
-    click.echo(f"max head error {d['max_head_error']:.4g}, rms {d['rms_head_error']:.4g}, "
+    click.echo(f"{d['controller']}: max head error {d['max_head_error']:.4g}, rms "
+               f"{d['rms_head_error']:.4g}, int |e|^2 dt {d['integrated_head_error']:.4g}, "
                f"max orientation error {d['max_orientation_error']:.4g}, effort "
                f"{d['effort']:.4g}, t_end {d['t_end']:g}")
+    if "passivity" in d:
+        b = d["passivity"]
+        click.echo(f"passivity: max head error {b['max_head_error']:.4g}, rms "
+                   f"{b['rms_head_error']:.4g}, int |e|^2 dt "
+                   f"{b['integrated_head_error']:.4g}, effort {b['effort']:.4g} "
+                   f"({d['status']}, {d['iterations']} iterations, {d['solve_s']:.1f} s)")
 
 
 def main(argv: Sequence[str] | None = None) -> None:

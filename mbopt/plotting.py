@@ -110,7 +110,8 @@ def plot_identification(problem: SensorProblem, result: IdentificationResult,
     return out
 
 
-def plot_follow(controller: Any, result: Any, path: str | Path) -> Path:
+def plot_follow(controller: Any, result: Any, path: str | Path, *,
+                baseline: Any = None) -> Path:
     """Path, head trajectory and errors of a path-following run.
 
     Parameters
@@ -121,6 +122,8 @@ def plot_follow(controller: Any, result: Any, path: str | Path) -> Path:
         Its simulation.
     path : str or Path
         PNG file to write.
+    baseline : PathFollowingResult, optional
+        A second run drawn for comparison (the passivity law under optimal forces).
 
     Returns
     -------
@@ -139,7 +142,13 @@ def plot_follow(controller: Any, result: Any, path: str | Path) -> Path:
     axes[1].semilogy(result.t, np.maximum(result.head_error, 1e-12), label="head error")
     axes[1].semilogy(result.t, np.maximum(np.abs(result.orientation_error), 1e-12),
                      label="orientation error")
-    axes[1].set(xlabel="t", title="tracking errors")
+    if baseline is not None:
+        axes[0].plot(baseline.xi[:, 0], baseline.xi[:, 1], ":",
+                     label=f"head (rigid), {baseline.controller}")
+        axes[1].semilogy(baseline.t, np.maximum(baseline.head_error, 1e-12), ":",
+                         label=f"head error, {baseline.controller}")
+        axes[0].legend()
+    axes[1].set(xlabel="t", title=f"tracking errors ({result.controller})")
     axes[1].legend()
     _save(fig, out)
     return out

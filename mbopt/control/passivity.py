@@ -20,7 +20,7 @@ an implicit BDF method.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -73,6 +73,24 @@ class PathFollowingResult:
     effort: float
     integrated_head_error: float
     controller: str = "passivity"
+
+    def subset(self, index: ArrayLike) -> PathFollowingResult:
+        """The same run at a subset of its output times (integrals unchanged).
+
+        Parameters
+        ----------
+        index : array_like of int
+            Output indices to keep.
+
+        Returns
+        -------
+        PathFollowingResult
+            A new result.
+        """
+        i = np.asarray(index, dtype=int)
+        return replace(self, t=self.t[i], xi=self.xi[i], head_error=self.head_error[i],
+                       orientation_error=self.orientation_error[i], force=self.force[i],
+                       lyapunov=self.lyapunov[i])
 
     def to_dict(self) -> dict[str, Any]:
         """The ``mbopt follow`` JSON contract.
@@ -388,6 +406,10 @@ _FOLLOW_KEYS: dict[str, tuple[str, ...]] = {
     "gains": ("Lambda", "L"),
     "simulation": ("t_end", "samples"),
     "initial": ("offset",),
+    "gait": ("omega", "radius", "legs_per_wave", "wavelength"),
+    "optimal": ("transcription", "substeps", "degree", "dt_max", "dt_min", "growth",
+                "force_bound", "force_rate", "weight_orientation", "weight_effort",
+                "effort_budget", "newton_steps", "max_iter"),
 }
 
 
@@ -396,7 +418,10 @@ def load_follow(path: str) -> tuple[PathFollowing, float, int, NDArray[np.float6
 
     Groups are in mbopt's (chapter 4) convention and converted to chapter 5's.
     ``[path] kind = "thesis"`` is eq 5.80; ``[initial] offset`` is added to the
-    target's rigid state at ``t = 0`` (``[dx, dy, dtheta]``).
+    target's rigid state at ``t = 0`` (``[dx, dy, dtheta]``). The target moves at
+    ``[motion] speed``, or at the forward speed ``v = omega r`` of a ``[gait]``
+    (``omega, radius, legs_per_wave, wavelength``; eqs 2.1-2.4), not both.
+    ``[optimal]`` is read by :func:`mbopt.control.optimal.load_optimal`.
 
     Parameters
     ----------
@@ -424,7 +449,18 @@ def load_follow(path: str) -> tuple[PathFollowing, float, int, NDArray[np.float6
     model = FloatingFrameModel(alpha1=a1, alpha2=a2, alpha3=a3,
                                n=count("beam.modes", beam.get("modes", 1), maximum=7),
                                frame="fixed")
-    speed = positive("motion.speed", mot.get("speed", 0.03))
+    gait = data.get("gait")
+    if gait is not None:
+        from mbopt.geometry.gait import Gait
+
+        if "speed" in mot:
+            raise ConfigError("give either motion.speed or a [gait], not both")
+        try:
+            speed = Gait(**gait).speed
+        except TypeError as exc:  # missing omega or radius
+            raise ConfigError(f"[gait] needs omega and radius: {exc}") from None
+    else:
+        speed = positive("motion.speed", mot.get("speed", 0.03))
     s0 = float(mot.get("s0", 0.0))
     lam = np.diag(np.asarray(gains.get("Lambda", [1.0, 1.0, 1.0]), dtype=float))
     L = np.diag(np.asarray(gains.get("L", [4.0, 10.0, 20.0]), dtype=float))

@@ -184,6 +184,56 @@ class FloatingFrameModel:
                  ca.Function("M_pointwise", [zz, X1s], [ca.hessian(Kp, vv)[0]],
                              ["z", "X1"], ["M"]))
 
+    def rigid_blocks(self) -> ca.Function:
+        """Compact rigid blocks ``(z, xi') -> (mu_Mx, mu_Cx)`` at rest deformation rates.
+
+        With the deformation rates zero (the quasi-static limit) and ``d`` in the fixed
+        frame, the kinetic energy of the rigid motion is
+        ``1/2 (|d'|^2 + 2 theta' d' . R J a_bar + theta'^2 (int |a|^2 + alpha2 |b|^2))``
+        with ``a = (X1 - delta + u, w)``, ``b = (-psi, 1)`` and ``R' = R J``, so the rigid
+        block needs only a few modal integrals; the Christoffel matrix follows by
+        differentiation in ``theta``. This is a second derivation of the 3x3 blocks of
+        :attr:`mass` and :attr:`coriolis` (the tests compare them) and a much smaller
+        graph for optimal control.
+
+        Returns
+        -------
+        casadi.Function
+            ``(z, dxi) -> (Mx, Cx)``.
+
+        Raises
+        ------
+        ConfigError
+            For ``frame = "body"``.
+        """
+        from mbopt.errors import ConfigError
+
+        if self.frame != "fixed":
+            raise ConfigError("rigid_blocks is derived for frame='fixed'")
+        n, w, x = self.n, self.weights, self.nodes - self.delta
+        U, W, P = self.shapes
+        z = ca.SX.sym("z", self.nz)
+        dxi = ca.SX.sym("dxi", 3)
+        th = z[2]
+        qu, qw, qp = z[3:3 + n], z[3 + n:3 + 2 * n], z[3 + 2 * n:]
+        a_bar = ca.vertcat(float(w @ x) + ca.dot(ca.DM(U @ w), qu), ca.dot(ca.DM(W @ w), qw))
+        G = {k: ca.DM((S * w) @ S.T) for k, S in (("U", U), ("W", W), ("P", P))}
+        a2 = (float(w @ x**2) + 2 * ca.dot(ca.DM(U @ (w * x)), qu)
+              + ca.bilin(G["U"], qu, qu) + ca.bilin(G["W"], qw, qw))
+        m_th = a2 + self.alpha2 * (ca.bilin(G["P"], qp, qp) + float(w.sum()))
+        c, s = ca.cos(th), ca.sin(th)
+        RJ = ca.vertcat(ca.horzcat(-s, -c), ca.horzcat(c, -s))
+        m = ca.mtimes(RJ, a_bar)
+        Mx = ca.vertcat(ca.horzcat(float(w.sum()) * ca.SX.eye(2), m), ca.horzcat(m.T, m_th))
+        xi = z[:3]
+        dM = [ca.jacobian(Mx[:, j], xi) for j in range(3)]
+        C = ca.SX.zeros(3, 3)
+        for k in range(3):
+            for j in range(3):
+                C[k, j] = sum(0.5 * (dM[j][k, i] + dM[i][k, j] - dM[j][i, k]) * dxi[i]
+                              for i in range(3))
+        return ca.Function("rigid_blocks", [z, dxi], [Mx, C], ["z", "dxi"], ["Mx", "Cx"])
+
     def skew_defect(self, z: NDArray[np.float64], v: NDArray[np.float64],
                     vdot: NDArray[np.float64]) -> float:
         """Largest entry of the symmetric part of ``dM/dt - 2 C`` (0 for a Christoffel C).

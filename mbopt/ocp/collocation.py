@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt._validate import choice, count
-from mbopt.ocp.nlp import TranscribedNLP, assemble
+from mbopt.ocp.nlp import TranscribedNLP, assemble, expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem
 
 __all__ = ["Collocation"]
@@ -111,9 +111,9 @@ class Collocation:
             eqs.append(h * f(Xc[:, j - 1], u, tj) - xp)
             q = q + B[j] * h * qf(Xc[:, j - 1], u, tj)
         x_end = ca.mtimes(Xall, ca.DM(D))
-        return ca.Function("collocation_interval", [x0, Xc, u, t0, h],
-                           [ca.vertcat(*eqs), x_end, q],
-                           ["x0", "Xc", "u", "t0", "h"], ["defects", "x_end", "q"])
+        return expand_if_possible(ca.Function(
+            "collocation_interval", [x0, Xc, u, t0, h], [ca.vertcat(*eqs), x_end, q],
+            ["x0", "Xc", "u", "t0", "h"], ["defects", "x_end", "q"]))
 
     def transcribe(self, problem: OptimalControlProblem) -> TranscribedNLP:
         """The NLP of ``problem``.

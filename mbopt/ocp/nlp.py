@@ -18,7 +18,26 @@ from numpy.typing import NDArray
 
 from mbopt.ocp.problem import OptimalControlProblem
 
-__all__ = ["TranscribedNLP", "assemble"]
+__all__ = ["TranscribedNLP", "assemble", "expand_if_possible"]
+
+
+def expand_if_possible(fun: ca.Function) -> ca.Function:
+    """``fun`` as an SX function (cheaper exact derivatives) when it can be expanded.
+
+    Parameters
+    ----------
+    fun : casadi.Function
+        An MX function.
+
+    Returns
+    -------
+    casadi.Function
+        The expanded function, or ``fun`` if it calls MX-only primitives.
+    """
+    try:
+        return fun.expand()
+    except RuntimeError:  # pragma: no cover - MX-only primitives (e.g. interpolants)
+        return fun
 
 
 @dataclass(frozen=True)

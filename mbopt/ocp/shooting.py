@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt._validate import count
-from mbopt.ocp.nlp import TranscribedNLP, assemble
+from mbopt.ocp.nlp import TranscribedNLP, assemble, expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem
 
 __all__ = ["MultipleShooting"]
@@ -83,8 +83,8 @@ class MultipleShooting:
             k4, l4 = rhs(x + dt * k3, t + dt)
             x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             q = q + dt / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
-        return ca.Function("rk4_interval", [x0, u, t0, h], [x, q],
-                           ["x0", "u", "t0", "h"], ["xf", "q"])
+        return expand_if_possible(ca.Function("rk4_interval", [x0, u, t0, h], [x, q],
+                                              ["x0", "u", "t0", "h"], ["xf", "q"]))
 
     def transcribe(self, problem: OptimalControlProblem) -> TranscribedNLP:
         """The NLP of ``problem``.

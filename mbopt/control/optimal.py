@@ -1,0 +1,345 @@
+"""Optimal head forces for path following: trajectory optimisation with Ipopt.
+
+The plant is the one the passivity law of :mod:`mbopt.control.passivity` acts on: the
+rigid coordinates ``xi = (d1, d2, theta)`` obey ``mu_Mx xi'' + mu_Cx xi' = F`` with
+the quasi-static deformation of eq 5.76 in the mass matrix and in the head position.
+Here the deformation is written symbolically: the closest points ``s_bar(X1)`` of the
+quadrature nodes are ``newton_steps`` safeguarded Newton iterations on
+``(eta(s) - P) . eta'(s) = 0`` started from the target ``s*(t)`` shifted back along
+the body, so Ipopt sees exact derivatives of the head error with respect to the frame.
+The OCP::
+
+    minimise   int_0^T |eta(s*) - head|^2 + w_theta (theta_eta(s*) - theta)^2
+                       + rho |F|^2 dt
+    subject to the plant, rest at t = 0 at the scenario's initial placement,
+               |F_i| <= F_max,i, |dF_i/dt| <= rate_i,
+               int_0^T |F|^2 dt <= budget
+
+with ``F`` piecewise constant on a mesh refined at ``t = 0`` (the initial error
+decays on the passivity loop's time scale). The default budget is the passivity
+controller's effort on the same scenario, so the optimum has equal or lower effort by
+construction; the forces are then replayed open loop on the numerical plant
+(:meth:`PathFollowing.replay`) and scored exactly as the passivity law is. The solver
+starts from the passivity trajectory.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from mbopt._validate import count, nonnegative, positive
+from mbopt.control.passivity import PathFollowing, PathFollowingResult
+from mbopt.errors import ConfigError
+from mbopt.ocp.collocation import Collocation
+from mbopt.ocp.ipopt import Ipopt, Transcription, solve_ocp
+from mbopt.ocp.nlp import expand_if_possible
+from mbopt.ocp.problem import OptimalControlProblem, geometric_mesh
+from mbopt.ocp.result import OcpResult
+from mbopt.ocp.shooting import MultipleShooting
+
+__all__ = ["HeadForceOCP", "OptimalFollowResult", "load_optimal", "quasi_static_function"]
+
+log = logging.getLogger(__name__)
+
+
+def quasi_static_function(follow: PathFollowing, *, newton_steps: int = 6) -> ca.Function:
+    """Symbolic quasi-static deformation and head position, ``(xi, s*) -> (q, head)``.
+
+    Parameters
+    ----------
+    follow : PathFollowing
+        Scenario (model, curve, leg stiffness, quadrature nodes).
+    newton_steps : int
+        Newton iterations for each closest point, from ``s* + (X1 - delta) / |eta'|``.
+
+    Returns
+    -------
+    casadi.Function
+        ``q`` (amplitudes ``(q_u, q_w, q_psi)``, eq 5.76) and the head position.
+    """
+    count("newton_steps", newton_steps, minimum=1, maximum=50)
+    m, aux, curve = follow.model, follow._aux, follow.curve
+    n = m.n
+    xi = ca.MX.sym("xi", 3)
+    s_star = ca.MX.sym("s_star")
+    th = xi[2]
+    e1 = ca.vertcat(ca.cos(th), ca.sin(th))
+    e2 = ca.vertcat(-ca.sin(th), ca.cos(th))
+    speed = curve.function(s_star)[5]
+    wd = []
+    for X1 in aux["x"]:
+        P = xi[:2] + (float(X1) - m.delta) * e1
+        s = s_star + (float(X1) - m.delta) / speed
+        for _ in range(newton_steps):
+            e, d1, d2 = curve.function(s)[:3]
+            r = e - P
+            s = s - ca.dot(r, d1) / (ca.dot(d1, d1) + ca.dot(r, d2))
+            s = ca.fmin(ca.fmax(s, curve.s_min), curve.s_max)
+        wd.append(ca.dot(curve.function(s)[0] - P, e2))
+    fw = ca.mtimes(ca.DM(aux["W"]), ca.DM(aux["w"]) * ca.vertcat(*wd))
+    f = ca.vertcat(ca.MX.zeros(n), fw, ca.MX.zeros(n))
+    q = ca.mtimes(ca.DM(aux["A"]), follow.alpha3 * f)
+    u1 = ca.dot(ca.DM(np.cos(np.arange(1, n + 1) * np.pi)), q[:n])
+    w1 = ca.dot(ca.DM(aux["W1"]), q[n:2 * n])
+    head = xi[:2] + u1 * e1 + w1 * e2
+    return expand_if_possible(ca.Function("quasi_static", [xi, s_star], [q, head],
+                                 ["xi", "s_star"], ["q", "head"]))
+
+
+@dataclass(frozen=True)
+class OptimalFollowResult:
+    """Optimised forces, their open-loop replay and the passivity baseline.
+
+    Parameters
+    ----------
+    replay : PathFollowingResult
+        The plant under the optimised forces (``controller = "optimal"``).
+    passivity : PathFollowingResult
+        The passivity law on the same scenario (warm start and baseline).
+    ocp : OcpResult
+        Solver output: mesh, node states, forces, status, iterations, time.
+    budget : float
+        The effort bound used.
+    replay_defect : float
+        Largest ``|xi|`` difference between the OCP's mesh states and the replay at the
+        mesh times (the transcription's error as seen by the plant).
+    """
+
+    replay: PathFollowingResult
+    passivity: PathFollowingResult
+    ocp: OcpResult
+    budget: float
+    replay_defect: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``mbopt follow --controller optimal`` JSON.
+
+        Returns
+        -------
+        dict
+            The follow contract for the optimised forces, the solver status, and the
+            passivity baseline's numbers under ``"passivity"``.
+        """
+        d = self.replay.to_dict()
+        d["status"] = self.ocp.status
+        base = self.passivity.to_dict()
+        d.update(passivity={k: base[k] for k in ("max_head_error", "rms_head_error",
+                                                  "max_orientation_error", "effort",
+                                                  "integrated_head_error")},
+                 effort_budget=self.budget, transcription=self.ocp.method,
+                 intervals=len(self.ocp.u), iterations=self.ocp.iterations,
+                 solve_s=self.ocp.wall_s, replay_defect=self.replay_defect)
+        return d
+
+
+@dataclass(frozen=True)
+class HeadForceOCP:
+    """Head-force trajectory optimisation on a path-following scenario.
+
+    Parameters
+    ----------
+    follow : PathFollowing
+        Scenario and plant.
+    t_end : float
+        Horizon.
+    dt_max : float
+        Longest control interval.
+    dt_min : float
+        First control interval (the mesh grows geometrically from it).
+    growth : float
+        Ratio of consecutive intervals in the refined part.
+    force_bound : array_like, optional
+        ``F_max`` per component (default: the passivity run's peak ``|F_i|``).
+    force_rate : array_like, optional
+        Largest ``|dF_i/dt|`` (default unbounded).
+    weight_orientation : float
+        ``w_theta``.
+    weight_effort : float
+        ``rho``.
+    effort_budget : float, optional
+        Bound on ``int |F|^2 dt`` (default: the passivity run's effort).
+    newton_steps : int
+        Closest-point iterations in the symbolic deformation.
+    """
+
+    follow: PathFollowing
+    t_end: float
+    dt_max: float = 2.5
+    dt_min: float = 0.02
+    growth: float = 1.2
+    force_bound: Any = None
+    force_rate: Any = None
+    weight_orientation: float = 0.1
+    weight_effort: float = 1e-3
+    effort_budget: float | None = None
+    newton_steps: int = 6
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.follow, PathFollowing):
+            raise ConfigError("follow must be a PathFollowing scenario")
+        positive("t_end", self.t_end)
+        positive("dt_max", self.dt_max)
+        positive("dt_min", self.dt_min)
+        nonnegative("weight_orientation", self.weight_orientation)
+        nonnegative("weight_effort", self.weight_effort)
+        if self.effort_budget is not None:
+            positive("effort_budget", self.effort_budget)
+        count("newton_steps", self.newton_steps, minimum=1, maximum=50)
+        for name in ("force_bound", "force_rate"):
+            v = getattr(self, name)
+            if v is not None:
+                a = np.array(v, dtype=float).ravel()
+                if a.size == 1:
+                    a = np.full(3, a[0])
+                if a.shape != (3,) or np.any(~(a > 0)):
+                    raise ConfigError(f"{name} must be 3 positive numbers, got {v!r}")
+                object.__setattr__(self, name, a)
+
+    @property
+    def mesh(self) -> NDArray[np.float64]:
+        """Control mesh, refined at ``t = 0``."""
+        return geometric_mesh(self.t_end, dt_max=self.dt_max, dt_min=self.dt_min,
+                              growth=self.growth)
+
+    def problem(self, xi0: NDArray[np.float64], *, force_bound: NDArray[np.float64],
+                budget: float) -> OptimalControlProblem:
+        """The OCP from rest at ``xi0``.
+
+        Parameters
+        ----------
+        xi0 : ndarray
+            Initial rigid coordinates.
+        force_bound : ndarray
+            ``F_max``.
+        budget : float
+            Effort bound.
+
+        Returns
+        -------
+        OptimalControlProblem
+            Dynamics ``(xi, xi') -> (xi', xi'')``, cost and effort integral.
+        """
+        fl, m = self.follow, self.follow.model
+        qs = quasi_static_function(fl, newton_steps=self.newton_steps)
+        x = ca.MX.sym("x", 6)
+        F = ca.MX.sym("F", 3)
+        t = ca.MX.sym("t")
+        xi, dxi = x[:3], x[3:]
+        s_star = fl.s0 + fl.speed * t
+        q, head = qs(xi, s_star)
+        z = ca.vertcat(xi, q)
+        Mx, Cx = m.rigid_blocks()(z, dxi)
+        ddxi = ca.solve(Mx, F - ca.mtimes(Cx, dxi), "symbolicqr")
+        ev = fl.curve.function(s_star)
+        cost = (ca.sumsqr(ev[0] - head) + self.weight_orientation * (ev[3] - xi[2]) ** 2
+                + self.weight_effort * ca.sumsqr(F))
+        dyn = expand_if_possible(ca.Function("plant", [x, F, t], [ca.vertcat(dxi, ddxi)],
+                                    ["x", "u", "t"], ["xdot"]))
+        run = expand_if_possible(ca.Function("cost", [x, F, t], [cost], ["x", "u", "t"], ["l"]))
+        eff = expand_if_possible(ca.Function("effort", [x, F, t], [ca.sumsqr(F)], ["x", "u", "t"],
+                                    ["e"]))
+        return OptimalControlProblem(
+            dynamics=dyn, running_cost=run, mesh=self.mesh, x0=np.r_[xi0, 0, 0, 0],
+            u_lower=-force_bound, u_upper=force_bound, u_rate=self.force_rate,
+            integrals=eff, integral_upper=[budget], name="head_forces")
+
+    def solve(self, xi0: NDArray[np.float64] | None = None, *,
+              method: Transcription | None = None, solver: Ipopt | None = None,
+              samples: int = 301) -> OptimalFollowResult:
+        """Run the passivity baseline, optimise the forces from it, replay them.
+
+        Parameters
+        ----------
+        xi0 : ndarray, optional
+            Initial rigid coordinates (default on the target), at rest.
+        method : MultipleShooting or Collocation, optional
+            Transcription (default Radau collocation of degree 3: on the full
+            a3_20_v0.03 scenario it solves in 7 s against 47 s for shooting with 4
+            RK4 steps, because each shooting interval nests 16 evaluations of the
+            symbolic closest points).
+        solver : Ipopt, optional
+            Options.
+        samples : int
+            Output times of both runs.
+
+        Returns
+        -------
+        OptimalFollowResult
+            Optimised and baseline trajectories and numbers.
+
+        Raises
+        ------
+        SolverError
+            If Ipopt or an integrator fails (status and the violated constraint group).
+        """
+        fl = self.follow
+        x0 = fl.target(0.0)[0] if xi0 is None else np.asarray(xi0, dtype=float)
+        method = method or Collocation()
+        mesh = self.mesh
+        out_t = np.linspace(0.0, self.t_end, count("samples", samples, minimum=2))
+        t_all = np.union1d(out_t, mesh)
+        base = fl.simulate(self.t_end, xi0=x0, t_eval=t_all)
+        bound = self.force_bound if self.force_bound is not None else \
+            np.abs(base.force).max(axis=0)
+        budget = float(self.effort_budget if self.effort_budget is not None
+                       else base.effort)
+        ocp = self.problem(x0, force_bound=bound, budget=budget)
+        # warm start: the passivity trajectory at the mesh and its interval-mean force
+        idx = np.searchsorted(t_all, mesh)
+        Xg = np.c_[base.xi[idx], np.gradient(base.xi, t_all, axis=0)[idx]]
+        Xg[0, 3:] = 0.0
+        Ug = 0.5 * (base.force[idx[:-1]] + base.force[idx[1:]])
+        log.info("head-force OCP: %d intervals, %s", len(mesh) - 1, method.name)
+        res = solve_ocp(ocp, method, guess=(Xg, Ug), solver=solver)
+        replay = fl.replay(res.t, res.u, xi0=x0, t_eval=t_all)
+        defect = float(np.abs(replay.xi[idx] - res.x[:, :3]).max())
+        keep = np.searchsorted(t_all, out_t)
+        return OptimalFollowResult(replay=replay.subset(keep), passivity=base.subset(keep),
+                                   ocp=res, budget=budget, replay_defect=defect)
+
+
+def load_optimal(path: str, follow: PathFollowing, t_end: float
+                 ) -> tuple[HeadForceOCP, Transcription, Ipopt]:
+    """Read the ``[optimal]`` table of a path-following scenario.
+
+    Keys: ``transcription`` (``"collocation"``, the default, or ``"multiple-shooting"``),
+    ``substeps`` (shooting), ``degree`` (collocation), ``dt_max, dt_min, growth``
+    (mesh), ``force_bound, force_rate`` (3 numbers or one), ``weight_orientation,
+    weight_effort, effort_budget, newton_steps, max_iter``.
+
+    Parameters
+    ----------
+    path : str
+        The TOML file (already checked by :func:`mbopt.control.passivity.load_follow`).
+    follow : PathFollowing
+        The scenario.
+    t_end : float
+        Horizon.
+
+    Returns
+    -------
+    ocp, transcription, solver
+        The head-force OCP, the transcription and the Ipopt options.
+    """
+    from mbopt._toml import read_toml
+
+    opt = dict(read_toml(path, "scenario").get("optimal", {}))
+    kind = opt.pop("transcription", "collocation")
+    substeps = opt.pop("substeps", 4)
+    degree = opt.pop("degree", 3)
+    max_iter = opt.pop("max_iter", 500)
+    method: Transcription
+    if kind == "multiple-shooting":
+        method = MultipleShooting(substeps=substeps)
+    elif kind == "collocation":
+        method = Collocation(degree=degree)
+    else:
+        raise ConfigError("optimal.transcription must be 'multiple-shooting' or "
+                          f"'collocation', got {kind!r}")
+    return HeadForceOCP(follow=follow, t_end=t_end, **opt), method, Ipopt(max_iter=max_iter)

@@ -1,0 +1,138 @@
+"""Head-force trajectory optimisation against the passivity law (chapter-5 scenario)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mbopt.control import PathFollowing
+from mbopt.control.optimal import HeadForceOCP, quasi_static_function
+from mbopt.errors import ConfigError
+from mbopt.geometry import PlanarCurve
+from mbopt.models.floating import FloatingFrameModel
+from mbopt.ocp import Collocation, MultipleShooting
+
+ROOT = Path(__file__).resolve().parents[1]
+OFFSET = np.array([0.1, -0.2, 0.1])  # problems/locomotion/*.toml [initial]
+
+
+@pytest.fixture(scope="module")
+def follow():
+    m = FloatingFrameModel(n=1, frame="fixed", alpha3=20.0)
+    return PathFollowing(model=m, curve=PlanarCurve.thesis_path(), speed=0.03, alpha3=20.0)
+
+
+@pytest.fixture(scope="module")
+def solved(follow):
+    xi0 = follow.target(0.0)[0] + OFFSET
+    ocp = HeadForceOCP(follow=follow, t_end=12.0, dt_max=1.0)
+    return {m.name: ocp.solve(xi0, method=m, samples=61)
+            for m in (MultipleShooting(), Collocation())}
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_compact_rigid_blocks_match_the_lagrangian(n):
+    """The closed-form rigid blocks (modal integrals, Christoffel in theta) equal the 3x3
+    blocks of mu_M and mu_C derived from the full kinetic energy, to rounding, at
+    random configurations and rigid velocities."""
+    m = FloatingFrameModel(n=n, frame="fixed", alpha3=20.0)
+    f = m.rigid_blocks()
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        z = 0.1 * rng.normal(size=m.nz)
+        z[2] = rng.uniform(-3, 3)
+        v = rng.normal(size=3)
+        Mx, Cx = (np.asarray(a) for a in f(z, v))
+        assert Mx == pytest.approx(np.asarray(m.mass(z))[:3, :3], abs=1e-13)
+        C = np.asarray(m.coriolis(z, np.r_[v, np.zeros(3 * n)]))[:3, :3]
+        assert Cx == pytest.approx(C, abs=1e-13)
+    with pytest.raises(ConfigError, match="fixed"):
+        FloatingFrameModel(n=1, frame="body").rigid_blocks()
+
+
+def test_symbolic_deformation_matches_numerical_closest_points(follow):
+    """The unrolled Newton closest points of the OCP give the same quasi-static
+    deformation and head as the plant's scan-and-polish projection, to 1e-12, along
+    a closed-loop run that starts 0.2 off the path."""
+    qs = quasi_static_function(follow)
+    r = follow.simulate(20.0, samples=41, xi0=follow.target(0.0)[0] + OFFSET)
+    for t, xi in zip(r.t, r.xi, strict=True):
+        follow._aux.pop("s_bar", None)
+        qn = follow.deformation(xi)
+        q, head = qs(xi, follow.s0 + follow.speed * t)
+        assert np.asarray(q).ravel() == pytest.approx(qn, abs=1e-12)
+        assert np.asarray(head).ravel() == pytest.approx(follow.head(xi, qn), abs=1e-12)
+
+
+@pytest.mark.parametrize("name", ["multiple-shooting", "collocation-radau-3"])
+def test_optimal_forces_beat_passivity_at_equal_effort(solved, name):
+    """The acceptance criterion: on the same scenario and plant, the optimised forces
+    (replayed open loop) have a lower integrated squared head error than the passivity
+    law, at an effort no larger than the law's (the budget, to Ipopt's 1e-8)."""
+    r = solved[name]
+    d = r.to_dict()
+    assert d["status"] == "Solve_Succeeded"
+    assert d["effort"] <= d["passivity"]["effort"] * (1 + 1e-6)
+    assert d["integrated_head_error"] < 0.85 * d["passivity"]["integrated_head_error"]
+    assert d["rms_head_error"] < d["passivity"]["rms_head_error"]
+    # the replay follows the OCP's own trajectory (transcription error only)
+    assert r.replay_defect < 1e-4
+    assert np.all(np.abs(r.ocp.u).max(axis=0)
+                  <= np.abs(r.passivity.force).max(axis=0) * (1 + 1e-6))
+
+
+def test_transcriptions_agree(solved):
+    """Shooting (RK4) and Radau collocation are different discretisations of the same
+    OCP: their replayed integrated head errors agree to 1e-3 relative."""
+    a = solved["multiple-shooting"].replay.integrated_head_error
+    b = solved["collocation-radau-3"].replay.integrated_head_error
+    assert a == pytest.approx(b, rel=1e-3)
+
+
+def test_validation(follow):
+    """Bad options are refused at construction."""
+    with pytest.raises(ConfigError, match="force_bound"):
+        HeadForceOCP(follow=follow, t_end=1.0, force_bound=[1.0, -1.0, 1.0])
+    with pytest.raises(ConfigError, match="t_end"):
+        HeadForceOCP(follow=follow, t_end=-1.0)
+    with pytest.raises(ConfigError, match="PathFollowing"):
+        HeadForceOCP(follow=None, t_end=1.0)  # type: ignore[arg-type]
+
+
+def _scenario(tmp_path, extra=""):
+    sc = tmp_path / "f.toml"
+    sc.write_text((ROOT / "problems/locomotion/a3_20_v0.03.toml").read_text()
+                  .replace("samples = 301", "samples = 31\nt_end = 8.0") + extra)
+    return sc
+
+
+def test_cli_follow_optimal(tmp_path):
+    """mbopt follow --controller optimal: the JSON contract with both runs' numbers."""
+    sc = _scenario(tmp_path, "\n[optimal]\ndt_max = 1.0\n")
+    r = subprocess.run([sys.executable, "-m", "mbopt", "follow", str(sc), "--controller",
+                        "optimal", "--json"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert {"max_head_error", "rms_head_error", "max_orientation_error", "effort", "t_end",
+            "status"} <= set(d)
+    assert d["controller"] == "optimal" and d["status"] == "Solve_Succeeded"
+    assert d["integrated_head_error"] < d["passivity"]["integrated_head_error"]
+    assert d["effort"] <= d["passivity"]["effort"] * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("extra,code,needle", [
+    ("\n[optimal]\ntranscription = \"euler\"\n", 2, "transcription"),
+    ("\n[optimal]\nforce_bound = [1, 0, 1]\n", 2, "force_bound"),
+    ("\n[optimal]\nmax_iter = 2\n", 3, "Maximum_Iterations_Exceeded"),
+    ("\n[gait]\nomega = 0.3\nradius = 0.1\n", 2, "not both"),
+])
+def test_cli_follow_optimal_errors(tmp_path, extra, code, needle):
+    """Bad [optimal] input: one line, exit 2; Ipopt stopped early: exit 3 with status."""
+    sc = _scenario(tmp_path, extra)
+    r = subprocess.run([sys.executable, "-m", "mbopt", "follow", str(sc), "--controller",
+                        "optimal"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == code, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr
