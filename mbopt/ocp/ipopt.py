@@ -33,7 +33,18 @@ class Transcription(Protocol):
         """Transcription name."""
 
     def transcribe(self, problem: OptimalControlProblem) -> TranscribedNLP:
-        """Build the NLP."""
+        """Build the NLP.
+
+        Parameters
+        ----------
+        problem : OptimalControlProblem
+            The OCP.
+
+        Returns
+        -------
+        TranscribedNLP
+            Variables, constraints and bounds.
+        """
 
 
 @dataclass(frozen=True)
