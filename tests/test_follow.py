@@ -84,7 +84,7 @@ def test_validation():
     m = FloatingFrameModel(n=1, frame="fixed")
     with pytest.raises(ConfigError, match="positive definite"):
         PathFollowing(model=m, curve=PlanarCurve.line(), L=-np.eye(3))
-    with pytest.raises(ConfigError, match="fixed-frame"):
+    with pytest.raises(ConfigError, match="frame='fixed'"):
         PathFollowing(model=FloatingFrameModel(n=1, frame="body"), curve=PlanarCurve.line())
 
 
@@ -103,3 +103,25 @@ def test_cli_follow(tmp_path):
     r = subprocess.run([sys.executable, "-m", "mbopt", "follow", str(bad)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_thesis_variant_loses_the_lyapunov_decrease():
+    """The faithful variant (d in the body frame, target derivatives by eqs 5.73-5.74,
+    which do not differentiate the rotating basis) against the consistent one on the
+    parabola from s = 5, where |eta| ~ 5.5 and the dropped theta' e_perp terms are of
+    size theta' |eta|: the consistent loop keeps eq 5.77 non-increasing (BDF tolerance)
+    and leaves only the quasi-static head deflection (< 5e-3 after t = 15); the thesis
+    loop's V increases somewhere and its late head error is more than 5x larger."""
+    runs = {}
+    for variant, frame in (("consistent", "fixed"), ("thesis", "body")):
+        m = FloatingFrameModel(n=1, frame=frame, alpha3=20.0)
+        pf = PathFollowing(model=m, curve=PlanarCurve.thesis_path(), speed=0.03,
+                           alpha3=20.0, variant=variant, s0=5.0)
+        runs[variant] = pf.simulate(30.0, samples=61,
+                                    xi0=pf.target(0.0)[0] + np.array([0.1, -0.2, 0.1]))
+    c, t = runs["consistent"], runs["thesis"]
+    late = c.t > 15
+    assert np.diff(c.lyapunov).max() <= 1e-7 * c.lyapunov[0]
+    assert np.diff(t.lyapunov).max() > 1e-3
+    assert c.head_error[late].max() < 5e-3
+    assert t.head_error[late].max() > 5 * c.head_error[late].max()

@@ -183,6 +183,9 @@ class HeadForceOCP:
     def __post_init__(self) -> None:
         if not isinstance(self.follow, PathFollowing):
             raise ConfigError("follow must be a PathFollowing scenario")
+        if self.follow.variant != "consistent":
+            raise ConfigError("the head-force OCP is built on the consistent (fixed-frame) "
+                              f"plant, got variant {self.follow.variant!r}")
         positive("t_end", self.t_end)
         positive("dt_max", self.dt_max)
         positive("dt_min", self.dt_min)

@@ -129,6 +129,13 @@ class PathFollowing:
         Start of the target on the path.
     nodes : int
         Gauss points for the projection of the desired deflection.
+    variant : {"consistent", "thesis"}
+        ``"consistent"``: ``d`` and the target in the fixed frame, exact target
+        derivatives (eq 5.75 holds, so eq 5.77 decreases). ``"thesis"``: as printed,
+        ``d`` in the body frame (``FloatingFrameModel(frame="body")``), the target
+        ``xi_d = ((eta(s*) - g) . e1, (eta(s*) - g) . e2, theta_eta)`` with ``g = 0``
+        and its derivatives by eqs 5.73-5.74, which differentiate ``eta`` but not the
+        rotating basis ``e_i`` (the ``theta' e_perp`` terms are dropped).
     """
 
     model: FloatingFrameModel
@@ -139,12 +146,18 @@ class PathFollowing:
     L: Any = field(default_factory=lambda: np.diag([4.0, 10.0, 20.0]))
     s0: float = 0.0
     nodes: int = 8
+    variant: str = "consistent"
     _aux: dict[str, Any] = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.model.frame != "fixed":
-            raise ConfigError("PathFollowing uses the consistent fixed-frame variant: "
-                              "build FloatingFrameModel(frame='fixed')")
+        from mbopt._validate import choice
+
+        choice("variant", self.variant, ("consistent", "thesis"))
+        want = "fixed" if self.variant == "consistent" else "body"
+        if self.model.frame != want:
+            raise ConfigError(f"the {self.variant} variant needs "
+                              f"FloatingFrameModel(frame={want!r}), got frame="
+                              f"{self.model.frame!r}")
         positive("speed", self.speed)
         positive("alpha3", self.alpha3)
         for name in ("Lambda", "L"):
@@ -167,13 +180,17 @@ class PathFollowing:
                          A=np.linalg.inv(m.stiffness + self.alpha3 * H))
 
     # ------------------------------------------------------------------ pieces
-    def target(self, t: float) -> tuple[NDArray[np.float64], ...]:
-        """Desired rigid state and its derivatives (eqs 5.63, 5.73, 5.74, fixed frame).
+    def target(self, t: float, theta: float | None = None
+               ) -> tuple[NDArray[np.float64], ...]:
+        """Desired rigid state and its derivatives (eqs 5.63, 5.73, 5.74).
 
         Parameters
         ----------
         t : float
             Time.
+        theta : float, optional
+            Current orientation: the ``"thesis"`` variant projects the target on the
+            body basis ``e_i(theta)`` (default: the path's tangent angle).
 
         Returns
         -------
@@ -186,9 +203,31 @@ class PathFollowing:
         th = np.unwrap(ev["theta"])
         d2 = np.asarray(self.curve.function(s)[2]).ravel()
         v = self.speed
-        return (np.r_[ev["eta"][1], th[1]],
-                np.r_[v * ev["deta"][1], v * (th[2] - th[0]) / (2 * h)],
-                np.r_[v**2 * d2, v**2 * (th[2] - 2 * th[1] + th[0]) / h**2])
+        pos, vel, acc = ev["eta"][1], v * ev["deta"][1], v**2 * d2
+        if self.variant == "thesis":
+            a = th[1] if theta is None else float(theta)
+            R = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])  # rows e1, e2
+            pos, vel, acc = R @ pos, R @ vel, R @ acc
+        return (np.r_[pos, th[1]], np.r_[vel, v * (th[2] - th[0]) / (2 * h)],
+                np.r_[acc, v**2 * (th[2] - 2 * th[1] + th[0]) / h**2])
+
+    def position(self, xi: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Fixed-frame position of the frame origin ``d``.
+
+        Parameters
+        ----------
+        xi : ndarray
+            ``(d1, d2, theta)`` in the variant's components.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            ``d`` (for the ``"thesis"`` variant ``d1 e1 + d2 e2``).
+        """
+        if self.variant == "consistent":
+            return np.asarray(xi[:2], dtype=float)
+        c, s = np.cos(xi[2]), np.sin(xi[2])
+        return np.array([c * xi[0] - s * xi[1], s * xi[0] + c * xi[1]])
 
     def deformation(self, xi: NDArray[np.float64]) -> NDArray[np.float64]:
         """Quasi-static deformation of eq 5.76 for rigid coordinates ``xi``.
@@ -207,7 +246,7 @@ class PathFollowing:
         th = xi[2]
         e1 = np.array([np.cos(th), np.sin(th)])
         e2 = np.array([-np.sin(th), np.cos(th)])
-        P = xi[:2][None, :] + (aux["x"] - m.delta)[:, None] * e1[None, :]
+        P = self.position(xi)[None, :] + (aux["x"] - m.delta)[:, None] * e1[None, :]
         guess = aux.get("s_bar")
         s_bar = np.array([self.curve.closest(p, start=None if guess is None else float(g))
                           for p, g in zip(P, guess if guess is not None else P[:, 0],
@@ -237,7 +276,7 @@ class PathFollowing:
         e1 = np.array([np.cos(th), np.sin(th)])
         e2 = np.array([-np.sin(th), np.cos(th)])
         u1 = np.cos(np.arange(1, n + 1) * np.pi) @ q[:n]
-        return np.asarray(xi[:2] + u1 * e1 + (self._aux["W1"] @ q[n:2 * n]) * e2)
+        return np.asarray(self.position(xi) + u1 * e1 + (self._aux["W1"] @ q[n:2 * n]) * e2)
 
     def _rhs(self, t: float, y: NDArray[np.float64],
              force: Callable[[float], NDArray[np.float64]] | None = None
@@ -249,7 +288,7 @@ class PathFollowing:
         z = np.r_[xi, q]
         Mx = np.asarray(m.mass(z))[:3, :3]
         Cx = np.asarray(m.coriolis(z, np.r_[dxi, np.zeros(3 * m.n)]))[:3, :3]
-        xd, dxd, ddxd = self.target(t)
+        xd, dxd, ddxd = self.target(t, theta=xi[2])
         g, dg = xd - xi, dxd - dxi
         g[2] = (g[2] + np.pi) % (2 * np.pi) - np.pi
         if force is None:
@@ -260,7 +299,8 @@ class PathFollowing:
         ddxi = np.linalg.solve(Mx, F - Cx @ dxi)
         beta = dg + self.Lambda @ g
         V = 0.5 * beta @ Mx @ beta + g @ self.Lambda @ self.L @ g
-        eh = float(np.linalg.norm(xd[:2] - self.head(xi, q)))
+        eta = self.curve.point([self.s0 + self.speed * t])[0]
+        eh = float(np.linalg.norm(eta - self.head(xi, q)))
         return np.r_[dxi, ddxi, F @ F, eh**2], F, q, g, V, eh
 
     def _collect(self, ts: NDArray[np.float64], Y: NDArray[np.float64],
@@ -407,6 +447,7 @@ _FOLLOW_KEYS: dict[str, tuple[str, ...]] = {
     "simulation": ("t_end", "samples"),
     "initial": ("offset",),
     "gait": ("omega", "radius", "legs_per_wave", "wavelength"),
+    "controller": ("variant",),
     "optimal": ("transcription", "substeps", "degree", "dt_max", "dt_min", "growth",
                 "force_bound", "force_rate", "weight_orientation", "weight_effort",
                 "effort_budget", "newton_steps", "max_iter"),
@@ -446,9 +487,10 @@ def load_follow(path: str) -> tuple[PathFollowing, float, int, NDArray[np.float6
     if pth.get("kind", "thesis") != "thesis":
         raise ConfigError(f"path.kind must be 'thesis' (eq 5.80), got {pth.get('kind')!r}")
     s_end = positive("path.s_end", pth.get("s_end", 15.0))
+    variant = data.get("controller", {}).get("variant", "consistent")
     model = FloatingFrameModel(alpha1=a1, alpha2=a2, alpha3=a3,
                                n=count("beam.modes", beam.get("modes", 1), maximum=7),
-                               frame="fixed")
+                               frame="body" if variant == "thesis" else "fixed")
     gait = data.get("gait")
     if gait is not None:
         from mbopt.geometry.gait import Gait
@@ -465,7 +507,8 @@ def load_follow(path: str) -> tuple[PathFollowing, float, int, NDArray[np.float6
     lam = np.diag(np.asarray(gains.get("Lambda", [1.0, 1.0, 1.0]), dtype=float))
     L = np.diag(np.asarray(gains.get("L", [4.0, 10.0, 20.0]), dtype=float))
     ctl = PathFollowing(model=model, curve=PlanarCurve.thesis_path(s_max=s_end + 2.0),
-                        speed=speed, alpha3=a3, Lambda=lam, L=L, s0=s0)
+                        speed=speed, alpha3=a3, Lambda=lam, L=L, s0=s0,
+                        variant=variant)
     t_end = positive("simulation.t_end", sim.get("t_end", (s_end - s0) / speed))
     samples = count("simulation.samples", sim.get("samples", 301), minimum=2)
     off = np.asarray(data.get("initial", {}).get("offset", [0.0, 0.0, 0.0]), dtype=float)
