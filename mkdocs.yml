@@ -14,8 +14,10 @@ nav:
   - Getting started: getting-started.md
   - "Theory: Timoshenko modes": theory/modes.md
   - "Theory: model A": theory/model-a.md
+  - "Theory: model B": theory/model-b.md
   - "Theory: model C": theory/model-c.md
   - "Tutorial: identification": tutorial-identify.md
+  - "Tutorial: optimal control": tutorial-optimal-control.md
   - CLI reference: cli.md
   - Reproduction: reproduction.md
   - Changelog: changelog.md

@@ -1,6 +1,6 @@
 """Chapter 5: path-following scenarios and the convergence of the morphing in n.
 
-Run ``python -m studies.ch5_figures [OUTDIR] [--fast]`` (default ``out/ch5``).
+Run ``python -m studies.ch5_figures [OUTDIR] [--fast] [--optimal]`` (default ``out/ch5``).
 
 * For the four scenarios of ``problems/locomotion/`` (alpha3 in {20, 0.5},
   v in {0.005, 0.03}; head from s = 0 to 15 on eq 5.80): a figure of the path and
@@ -8,6 +8,10 @@ Run ``python -m studies.ch5_figures [OUTDIR] [--fast]`` (default ``out/ch5``).
   table; each finished scenario is logged to ``runs.jsonl`` (a rerun resumes).
 * The quasi-static morphing error ``||eta . e2 - w*||_L2`` (eq 5.81) at several points
   of the path for n = 1, 3, 5, 7 modes (the thesis's convergence study).
+
+* With ``--optimal``, the head forces optimised by Ipopt (``[optimal]`` of each
+  scenario; effort at most the passivity law's) against the passivity law: integrated
+  squared head error and effort of both, and a figure with both error histories.
 
 ``--fast`` shortens every horizon to 40 time units (for tests).
 """
@@ -89,10 +93,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("outdir", nargs="?", default="out/ch5")
     ap.add_argument("--fast", action="store_true")
     ap.add_argument("--modes", default="1,3,5,7", help="mode counts of the convergence study")
+    ap.add_argument("--optimal", action="store_true", help="also optimise the head forces")
     args = ap.parse_args(argv)
     out = Path(args.outdir)
     ck = Checkpoint(out / "runs.jsonl")
-    summaries = {}
+    summaries: dict[str, Any] = {}
+    optimal: dict[str, Any] = {}
     for name in SCENARIOS:
         ctl, t_end, samples, xi0 = load_follow(str(ROOT / "problems/locomotion" /
                                                    f"{name}.toml"))
@@ -119,6 +125,20 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             plt.close(fig)
             ck.record(key, r.to_dict())
         summaries[name] = ck.get(key)
+        if args.optimal:
+            okey = f"{name}|optimal|t_end={t_end}"
+            if not ck.done(okey):
+                from mbopt.control.optimal import load_optimal
+                from mbopt.plotting import plot_follow
+
+                ocp, method, solver = load_optimal(
+                    str(ROOT / "problems/locomotion" / f"{name}.toml"), ctl, t_end)
+                res = ocp.solve(xi0, method=method, solver=solver, samples=samples)
+                out.mkdir(parents=True, exist_ok=True)
+                plot_follow(ctl, res.replay, out / f"optimal_{name}.png",
+                            baseline=res.passivity)
+                ck.record(okey, res.to_dict())
+            optimal[name] = ck.get(okey)
     conv = {}
     for n in (int(k) for k in args.modes.split(",")):
         m = FloatingFrameModel(n=n, frame="fixed", alpha3=20.0)
@@ -129,12 +149,24 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         lines.append(f"| {name} | {d['max_head_error']:.3g} | {d['rms_head_error']:.3g} | "
                      f"{d['max_orientation_error']:.3g} | {d['effort']:.3g} | "
                      f"{d['t_end']:g} |")
+    if optimal:
+        lines += ["", "| scenario | controller | int e^2 dt | rms head error | max orientation "
+                      "error | effort | solve s |", "|---|---|---|---|---|---|---|"]
+        for name, d in optimal.items():
+            b = d["passivity"]
+            lines.append(f"| {name} | passivity | {b['integrated_head_error']:.4g} | "
+                         f"{b['rms_head_error']:.4g} | {b['max_orientation_error']:.3g} | "
+                         f"{b['effort']:.4g} | |")
+            lines.append(f"| {name} | optimal ({d['transcription']}, {d['intervals']} "
+                         f"intervals) | {d['integrated_head_error']:.4g} | "
+                         f"{d['rms_head_error']:.4g} | {d['max_orientation_error']:.3g} | "
+                         f"{d['effort']:.4g} | {d['solve_s']:.1f} |")
     lines += ["", "| n | L2 morphing error, head at s = 2, 5, 8 (alpha3 = 20) |", "|---|---|"]
     for n, vals in conv.items():
         lines.append(f"| {n} | {', '.join(f'{v:.3e}' for v in vals)} |")
     out.mkdir(parents=True, exist_ok=True)
     (out / "ch5.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return {"scenarios": summaries, "convergence": conv}
+    return {"scenarios": summaries, "optimal": optimal, "convergence": conv}
 
 
 if __name__ == "__main__":

@@ -92,3 +92,17 @@ def test_ch5_study_fast(tmp_path):
     # (docs/reproduction.md); the error changes by less than 1 % from n = 1 to 3
     e1, e3 = np.array(res["convergence"][1]), np.array(res["convergence"][3])
     np.testing.assert_allclose(e3, e1, rtol=1e-2)
+
+
+def test_ocp_benchmark_quick():
+    """The OCP benchmark runs (quick: half a time unit) and the peer is a second method:
+    SciPy's SLSQP on the same NLP reaches Ipopt's objective to 1e-6 relative (both
+    converge to 1e-8 or tighter on a strictly feasible, regular problem)."""
+    from studies.benchmarks import bench_ocp
+
+    rows = bench_ocp.main(["--quick"])
+    ref = rows["ipopt, exact Hessian"]
+    assert ref["status"] == "Solve_Succeeded"
+    for r in rows.values():
+        assert r["objective"] == pytest.approx(ref["objective"], rel=1e-6)
+        assert r["violation"] < 1e-7
