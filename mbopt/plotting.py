@@ -131,7 +131,7 @@ def plot_follow(controller: Any, result: Any, path: str | Path, *,
         The file written.
     """
     out = Path(path)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4))
     c = controller.curve
     s = np.linspace(c.s_min, c.s_max, 400)
     P = c.point(s)
@@ -148,6 +148,14 @@ def plot_follow(controller: Any, result: Any, path: str | Path, *,
         axes[1].semilogy(baseline.t, np.maximum(baseline.head_error, 1e-12), ":",
                          label=f"head error, {baseline.controller}")
         axes[0].legend()
+    # morphing snapshots: deflection against the substrate's offset, in the body frame
+    for k in np.linspace(0, len(result.t) - 1, 5).astype(int)[1:]:
+        snap = controller.snapshot(result.xi[k])
+        line = axes[2].plot(snap["X1"], snap["w"], label=f"w, t = {result.t[k]:.0f}")
+        axes[2].plot(snap["X1"], snap["w_desired"], "--", color=line[0].get_color())
+    axes[2].set(xlabel="X1", ylabel="deflection", title="snapshots: w (solid), substrate "
+                "offset (dashed)")
+    axes[2].legend(fontsize=7)
     axes[1].set(xlabel="t", title=f"tracking errors ({result.controller})")
     axes[1].legend()
     _save(fig, out)

@@ -176,8 +176,10 @@ class PathFollowing:
         H = np.zeros((3 * n, 3 * n))
         for j, Phi in enumerate((U, W, P)):
             H[j * n:(j + 1) * n, j * n:(j + 1) * n] = (Phi * m.weights) @ Phi.T
+        xs = np.linspace(0.0, 1.0, 41)
         self._aux.update(x=xq, w=wq, W=basis.W(xq), W1=basis.W([1.0])[:, 0],
-                         A=np.linalg.inv(m.stiffness + self.alpha3 * H))
+                         A=np.linalg.inv(m.stiffness + self.alpha3 * H), xs=xs,
+                         Ws=basis.W(xs))
 
     # ------------------------------------------------------------------ pieces
     def target(self, t: float, theta: float | None = None
@@ -228,6 +230,35 @@ class PathFollowing:
             return np.asarray(xi[:2], dtype=float)
         c, s = np.cos(xi[2]), np.sin(xi[2])
         return np.array([c * xi[0] - s * xi[1], s * xi[0] + c * xi[1]])
+
+    def snapshot(self, xi: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """Body shape at one placement: deflection and desired deflection along the axis.
+
+        Parameters
+        ----------
+        xi : ndarray
+            ``(d1, d2, theta)``.
+
+        Returns
+        -------
+        dict
+            ``X1`` (41 points), ``w`` (quasi-static deflection), ``w_desired`` (the
+            substrate's offset from the undeformed axis, eq 5.63) and ``centreline``
+            (fixed-frame points of the deformed axis, shape (41, 2)).
+        """
+        m, aux = self.model, self._aux
+        q = self.deformation(xi)
+        n, th = m.n, xi[2]
+        e1 = np.array([np.cos(th), np.sin(th)])
+        e2 = np.array([-np.sin(th), np.cos(th)])
+        xs = aux["xs"]
+        P = self.position(xi)[None, :] + (xs - m.delta)[:, None] * e1[None, :]
+        s_bar = np.array([self.curve.closest(p) for p in P])
+        wd = (self.curve.point(s_bar) - P) @ e2
+        w = aux["Ws"].T @ q[n:2 * n]
+        u = np.cos(np.outer(xs, np.arange(1, n + 1)) * np.pi) @ q[:n]
+        line = P + u[:, None] * e1[None, :] + w[:, None] * e2[None, :]
+        return {"X1": xs, "w": w, "w_desired": wd, "centreline": line}
 
     def deformation(self, xi: NDArray[np.float64]) -> NDArray[np.float64]:
         """Quasi-static deformation of eq 5.76 for rigid coordinates ``xi``.
