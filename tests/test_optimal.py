@@ -28,9 +28,11 @@ def follow():
 @pytest.fixture(scope="module")
 def solved(follow):
     xi0 = follow.target(0.0)[0] + OFFSET
-    ocp = HeadForceOCP(follow=follow, t_end=12.0, dt_max=1.0)
-    return {m.name: ocp.solve(xi0, method=m, samples=61)
-            for m in (MultipleShooting(), Collocation())}
+    out = {}
+    for m, ex in ((MultipleShooting(), "open-loop"), (Collocation(), "tracking")):
+        ocp = HeadForceOCP(follow=follow, t_end=12.0, dt_max=1.0, execution=ex)
+        out[m.name] = ocp.solve(xi0, method=m, samples=61)
+    return out
 
 
 @pytest.mark.parametrize("n", [1, 3])
@@ -70,12 +72,15 @@ def test_symbolic_deformation_matches_numerical_closest_points(follow):
 @pytest.mark.parametrize("name", ["multiple-shooting", "collocation-radau-3"])
 def test_optimal_forces_beat_passivity_at_equal_effort(solved, name):
     """The acceptance criterion: on the same scenario and plant, the optimised forces
-    (replayed open loop) have a lower integrated squared head error than the passivity
-    law, at an effort no larger than the law's (the budget, to Ipopt's 1e-8)."""
+    (open loop after shooting, tracked by the passivity law around the plan after
+    collocation) have a lower integrated squared head error than the passivity law, at
+    an effort no larger than the law's (budget 0.999 of it; Ipopt's tolerance 1e-8 and
+    the tracking feedback, which vanishes on the plan, stay inside the margin)."""
     r = solved[name]
     d = r.to_dict()
     assert d["status"] == "Solve_Succeeded"
-    assert d["effort"] <= d["passivity"]["effort"] * (1 + 1e-6)
+    assert d["effort"] <= d["passivity"]["effort"]
+    assert d["effort_budget"] == pytest.approx(0.999 * d["passivity"]["effort"])
     assert d["integrated_head_error"] < 0.85 * d["passivity"]["integrated_head_error"]
     assert d["rms_head_error"] < d["passivity"]["rms_head_error"]
     # the replay follows the OCP's own trajectory (transcription error only)
@@ -86,10 +91,12 @@ def test_optimal_forces_beat_passivity_at_equal_effort(solved, name):
 
 def test_transcriptions_agree(solved):
     """Shooting (RK4) and Radau collocation are different discretisations of the same
-    OCP: their replayed integrated head errors agree to 1e-3 relative."""
+    OCP: their executed integrated head errors agree to 1e-3 relative; the tracked run
+    stays closer to its plan than the open-loop one."""
     a = solved["multiple-shooting"].replay.integrated_head_error
     b = solved["collocation-radau-3"].replay.integrated_head_error
     assert a == pytest.approx(b, rel=1e-3)
+    assert solved["collocation-radau-3"].replay_defect < solved["multiple-shooting"].replay_defect
 
 
 def test_validation(follow):
@@ -100,18 +107,32 @@ def test_validation(follow):
         HeadForceOCP(follow=follow, t_end=-1.0)
     with pytest.raises(ConfigError, match="PathFollowing"):
         HeadForceOCP(follow=None, t_end=1.0)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="execution"):
+        HeadForceOCP(follow=follow, t_end=1.0, execution="closed")
+    with pytest.raises(ConfigError, match="effort_margin"):
+        HeadForceOCP(follow=follow, t_end=1.0, effort_margin=1.0)
 
 
 def _scenario(tmp_path, extra=""):
+    """The shipped scenario, shortened; ``extra`` is added to its [optimal] table
+    (or appended, when it opens a table of its own)."""
+    text = ((ROOT / "problems/locomotion/a3_20_v0.03.toml").read_text()
+            .replace("samples = 301", "samples = 31\nt_end = 8.0")
+            .replace("dt_max = 2.5", "dt_max = 1.0"))
+    if isinstance(extra, tuple):
+        text = text.replace(*extra)
+    elif extra.lstrip().startswith("["):
+        text += extra
+    else:
+        text = text.replace("[optimal]\n", "[optimal]\n" + extra)
     sc = tmp_path / "f.toml"
-    sc.write_text((ROOT / "problems/locomotion/a3_20_v0.03.toml").read_text()
-                  .replace("samples = 301", "samples = 31\nt_end = 8.0") + extra)
+    sc.write_text(text)
     return sc
 
 
 def test_cli_follow_optimal(tmp_path):
     """mbopt follow --controller optimal: the JSON contract with both runs' numbers."""
-    sc = _scenario(tmp_path, "\n[optimal]\ndt_max = 1.0\n")
+    sc = _scenario(tmp_path)
     r = subprocess.run([sys.executable, "-m", "mbopt", "follow", str(sc), "--controller",
                         "optimal", "--json"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
@@ -120,13 +141,14 @@ def test_cli_follow_optimal(tmp_path):
             "status"} <= set(d)
     assert d["controller"] == "optimal" and d["status"] == "Solve_Succeeded"
     assert d["integrated_head_error"] < d["passivity"]["integrated_head_error"]
-    assert d["effort"] <= d["passivity"]["effort"] * (1 + 1e-6)
+    assert d["effort"] <= d["passivity"]["effort"] and d["execution"] == "tracking"
 
 
 @pytest.mark.parametrize("extra,code,needle", [
-    ("\n[optimal]\ntranscription = \"euler\"\n", 2, "transcription"),
-    ("\n[optimal]\nforce_bound = [1, 0, 1]\n", 2, "force_bound"),
-    ("\n[optimal]\nmax_iter = 2\n", 3, "Maximum_Iterations_Exceeded"),
+    ("solver = \"euler\"\n", 2, "solver"),
+    (("transcription = \"collocation\"", "transcription = \"euler\""), 2, "transcription"),
+    ("force_bound = [1, 0, 1]\n", 2, "force_bound"),
+    ("max_iter = 2\n", 3, "Maximum_Iterations_Exceeded"),
     ("\n[gait]\nomega = 0.3\nradius = 0.1\n", 2, "not both"),
 ])
 def test_cli_follow_optimal_errors(tmp_path, extra, code, needle):

@@ -99,7 +99,8 @@ class OptimalFollowResult:
     Parameters
     ----------
     replay : PathFollowingResult
-        The plant under the optimised forces (``controller = "optimal"``).
+        The plant under the optimised forces (``controller = "optimal"``), tracked or
+        open loop (``execution``).
     passivity : PathFollowingResult
         The passivity law on the same scenario (warm start and baseline).
     ocp : OcpResult
@@ -107,8 +108,10 @@ class OptimalFollowResult:
     budget : float
         The effort bound used.
     replay_defect : float
-        Largest ``|xi|`` difference between the OCP's mesh states and the replay at the
-        mesh times (the transcription's error as seen by the plant).
+        Largest ``|xi|`` difference between the OCP's mesh states and the executed run
+        at the mesh times.
+    execution : str
+        ``"tracking"`` or ``"open-loop"``.
     """
 
     replay: PathFollowingResult
@@ -116,6 +119,7 @@ class OptimalFollowResult:
     ocp: OcpResult
     budget: float
     replay_defect: float
+    execution: str = "tracking"
 
     def to_dict(self) -> dict[str, Any]:
         """The ``mbopt follow --controller optimal`` JSON.
@@ -134,7 +138,8 @@ class OptimalFollowResult:
                                                   "integrated_head_error")},
                  effort_budget=self.budget, transcription=self.ocp.method,
                  intervals=len(self.ocp.u), iterations=self.ocp.iterations,
-                 solve_s=self.ocp.wall_s, replay_defect=self.replay_defect)
+                 solve_s=self.ocp.wall_s, replay_defect=self.replay_defect,
+                 execution=self.execution)
         return d
 
 
@@ -166,6 +171,14 @@ class HeadForceOCP:
         Bound on ``int |F|^2 dt`` (default: the passivity run's effort).
     newton_steps : int
         Closest-point iterations in the symbolic deformation.
+    execution : {"tracking", "open-loop"}
+        How the optimised forces are applied to the plant: as feedforward with the
+        passivity law around the optimal trajectory (:meth:`PathFollowing.track`; the
+        feedback vanishes on the plan and removes the drift of an open-loop run), or
+        open loop (:meth:`PathFollowing.replay`).
+    effort_margin : float
+        The default budget is ``(1 - effort_margin)`` times the passivity effort, which
+        leaves room for the tracking feedback.
     """
 
     follow: PathFollowing
@@ -179,8 +192,16 @@ class HeadForceOCP:
     weight_effort: float = 1e-3
     effort_budget: float | None = None
     newton_steps: int = 6
+    execution: str = "tracking"
+    effort_margin: float = 1e-3
 
     def __post_init__(self) -> None:
+        from mbopt._validate import choice, real
+
+        choice("execution", self.execution, ("tracking", "open-loop"))
+        real("effort_margin", self.effort_margin, minimum=0.0)
+        if self.effort_margin >= 1.0:
+            raise ConfigError(f"effort_margin must be below 1, got {self.effort_margin}")
         if not isinstance(self.follow, PathFollowing):
             raise ConfigError("follow must be a PathFollowing scenario")
         if self.follow.variant != "consistent":
@@ -291,7 +312,7 @@ class HeadForceOCP:
         bound = self.force_bound if self.force_bound is not None else \
             np.abs(base.force).max(axis=0)
         budget = float(self.effort_budget if self.effort_budget is not None
-                       else base.effort)
+                       else (1.0 - self.effort_margin) * base.effort)
         ocp = self.problem(x0, force_bound=bound, budget=budget)
         # warm start: the passivity trajectory at the mesh and its interval-mean force
         idx = np.searchsorted(t_all, mesh)
@@ -300,11 +321,15 @@ class HeadForceOCP:
         Ug = 0.5 * (base.force[idx[:-1]] + base.force[idx[1:]])
         log.info("head-force OCP: %d intervals, %s", len(mesh) - 1, method.name)
         res = solve_ocp(ocp, method, guess=(Xg, Ug), solver=solver)
-        replay = fl.replay(res.t, res.u, xi0=x0, t_eval=t_all)
+        if self.execution == "tracking":
+            replay = fl.track(res.t, res.x, res.u, xi0=x0, t_eval=t_all)
+        else:
+            replay = fl.replay(res.t, res.u, xi0=x0, t_eval=t_all)
         defect = float(np.abs(replay.xi[idx] - res.x[:, :3]).max())
         keep = np.searchsorted(t_all, out_t)
         return OptimalFollowResult(replay=replay.subset(keep), passivity=base.subset(keep),
-                                   ocp=res, budget=budget, replay_defect=defect)
+                                   ocp=res, budget=budget, replay_defect=defect,
+                                   execution=self.execution)
 
 
 def load_optimal(path: str, follow: PathFollowing, t_end: float

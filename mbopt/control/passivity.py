@@ -37,6 +37,9 @@ from mbopt.models.floating import FloatingFrameModel
 
 __all__ = ["PathFollowing", "PathFollowingResult"]
 
+#: A force law ``(t, xi, xi', mu_Mx, mu_Cx) -> F``.
+Law = Callable[[float, Any, Any, Any, Any], Any]
+
 
 @dataclass(frozen=True)
 class PathFollowingResult:
@@ -309,10 +312,9 @@ class PathFollowing:
         u1 = np.cos(np.arange(1, n + 1) * np.pi) @ q[:n]
         return np.asarray(self.position(xi) + u1 * e1 + (self._aux["W1"] @ q[n:2 * n]) * e2)
 
-    def _rhs(self, t: float, y: NDArray[np.float64],
-             force: Callable[[float], NDArray[np.float64]] | None = None
+    def _rhs(self, t: float, y: NDArray[np.float64], force: Law | None = None
              ) -> tuple[Any, ...]:
-        """Plant (eq 5.68 with eq 5.76) under the law 5.72 or given forces."""
+        """Plant (eq 5.68 with eq 5.76) under the law 5.72 or another ``force`` law."""
         m = self.model
         xi, dxi = y[:3], y[3:6]
         q = self.deformation(xi)
@@ -326,7 +328,7 @@ class PathFollowing:
             F = (Mx @ (ddxd + self.Lambda @ dg) + Cx @ (dxd + self.Lambda @ g)
                  + self.L @ (dg + self.Lambda @ g))
         else:
-            F = np.asarray(force(t), dtype=float).ravel()
+            F = np.asarray(force(t, xi, dxi, Mx, Cx), dtype=float).ravel()
         ddxi = np.linalg.solve(Mx, F - Cx @ dxi)
         beta = dg + self.Lambda @ g
         V = 0.5 * beta @ Mx @ beta + g @ self.Lambda @ self.L @ g
@@ -335,8 +337,7 @@ class PathFollowing:
         return np.r_[dxi, ddxi, F @ F, eh**2], F, q, g, V, eh
 
     def _collect(self, ts: NDArray[np.float64], Y: NDArray[np.float64],
-                 force: Callable[[float], NDArray[np.float64]] | None,
-                 controller: str) -> PathFollowingResult:
+                 force: Law | None, controller: str) -> PathFollowingResult:
         self._aux.pop("s_bar", None)
         rows = [self._rhs(float(t), y, force) for t, y in zip(ts, Y, strict=True)]
         return PathFollowingResult(t=ts, xi=Y[:, :3], head_error=np.array([r[5] for r in rows]),
@@ -434,6 +435,76 @@ class PathFollowing:
         SolverError
             If the integrator fails.
         """
+        tm, Fk = self._check_schedule(mesh, forces)
+
+        def law(k: int) -> Law:
+            return lambda t, xi, dxi, Mx, Cx: Fk[k]
+
+        return self._run_schedule(tm, law, xi0=xi0, samples=samples, rtol=rtol,
+                                  t_eval=t_eval, method="DOP853", name="optimal")
+
+    def track(self, mesh: ArrayLike, states: ArrayLike, forces: ArrayLike, *,
+              xi0: NDArray[np.float64] | None = None, samples: int = 201,
+              rtol: float = 1e-8, t_eval: ArrayLike | None = None) -> PathFollowingResult:
+        """Feedforward forces plus the passivity law around a reference trajectory.
+
+        ``F = F_ff + mu_Mx Lambda gamma' + mu_Cx Lambda gamma + L (gamma' + Lambda gamma)``
+        with ``gamma = xi_r - xi``: eq 5.72 with the target replaced by the reference
+        ``xi_r(t)`` (cubic Hermite through the reference's mesh states and rates) and
+        its inversion ``mu_Mx xi_r'' + mu_Cx xi_r'`` replaced by the feedforward
+        ``F_ff``. On the reference the feedback vanishes, so the effort is the
+        feedforward's; off it, the error obeys eq 5.75's structure and decays.
+
+        Parameters
+        ----------
+        mesh : array_like, shape (N + 1,)
+            Interval boundaries, from 0.
+        states : array_like, shape (N + 1, 6)
+            Reference ``(xi, xi')`` at the mesh points (an OCP's node states).
+        forces : array_like, shape (N, 3)
+            Feedforward on each interval.
+        xi0 : ndarray, optional
+            Initial rigid coordinates (default: on the target), at rest.
+        samples : int
+            Output times (equally spaced), unless ``t_eval`` is given.
+        rtol : float
+            Integrator tolerance.
+        t_eval : array_like, optional
+            Output times.
+
+        Returns
+        -------
+        PathFollowingResult
+            Trajectory and errors (``controller = "optimal"``).
+
+        Raises
+        ------
+        SolverError
+            If the integrator fails.
+        """
+        from scipy.interpolate import CubicHermiteSpline
+
+        tm, Fk = self._check_schedule(mesh, forces)
+        X = np.asarray(states, dtype=float)
+        if X.shape != (tm.size, 6) or not np.all(np.isfinite(X)):
+            raise ConfigError(f"states must be finite with shape ({tm.size}, 6), "
+                              f"got {X.shape}")
+        ref = CubicHermiteSpline(tm, X[:, :3], X[:, 3:])
+        dref = ref.derivative()
+        lam, L = self.Lambda, self.L
+
+        def law(k: int) -> Law:
+            def f(t: float, xi: Any, dxi: Any, Mx: Any, Cx: Any) -> Any:
+                g, dg = ref(t) - xi, dref(t) - dxi
+                return Fk[k] + Mx @ (lam @ dg) + Cx @ (lam @ g) + L @ (dg + lam @ g)
+            return f
+
+        return self._run_schedule(tm, law, xi0=xi0, samples=samples, rtol=rtol,
+                                  t_eval=t_eval, method="BDF", name="optimal")
+
+    @staticmethod
+    def _check_schedule(mesh: ArrayLike, forces: ArrayLike
+                        ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         tm = np.asarray(mesh, dtype=float).ravel()
         Fk = np.asarray(forces, dtype=float)
         if tm.size < 2 or tm[0] != 0.0 or np.any(np.diff(tm) <= 0):
@@ -441,32 +512,39 @@ class PathFollowing:
         if Fk.shape != (tm.size - 1, 3) or not np.all(np.isfinite(Fk)):
             raise ConfigError(f"forces must be finite with shape ({tm.size - 1}, 3), "
                               f"got {Fk.shape}")
+        return tm, Fk
+
+    def _run_schedule(self, tm: NDArray[np.float64], law: Callable[[int], Law], *,
+                      xi0: NDArray[np.float64] | None, samples: int, rtol: float,
+                      t_eval: ArrayLike | None, method: str, name: str
+                      ) -> PathFollowingResult:
+        """Integrate interval by interval (the forces jump at the mesh points)."""
         ts = self._output_times(float(tm[-1]), samples, t_eval)
         y = np.r_[self.target(0.0)[0] if xi0 is None else np.asarray(xi0, dtype=float),
                   0, 0, 0, 0, 0]
         self._aux.pop("s_bar", None)
         out = np.empty((ts.size, y.size))
         out[0] = y
-
-        def piecewise(t: float) -> NDArray[np.float64]:
-            k = int(np.clip(np.searchsorted(tm, t, side="right") - 1, 0, Fk.shape[0] - 1))
-            return np.asarray(Fk[k])
-
-        for k in range(Fk.shape[0]):
+        for k in range(tm.size - 1):
             a, b = tm[k], tm[k + 1]
             inside = ts[(ts > a) & (ts <= b)]
-            fk = Fk[k]
-            sol = solve_ivp(lambda t, yy, f=fk: self._rhs(t, yy, lambda _t: f)[0], (a, b), y,
-                            method="DOP853", t_eval=np.unique(np.r_[inside, b]), rtol=rtol,
+            fk = law(k)
+            sol = solve_ivp(lambda t, yy, f=fk: self._rhs(t, yy, f)[0], (a, b), y,
+                            method=method, t_eval=np.unique(np.r_[inside, b]), rtol=rtol,
                             atol=rtol * 1e-3)
             if not sol.success:
-                raise SolverError(f"open-loop replay failed on [{a:g}, {b:g}]: "
-                                  f"{sol.message}", status="integrator_failed")
+                raise SolverError(f"simulation under the force schedule failed on "
+                                  f"[{a:g}, {b:g}]: {sol.message}",
+                                  status="integrator_failed")
             if inside.size:
-                idx = np.searchsorted(ts, inside)
-                out[idx] = sol.y.T[:inside.size]
+                out[np.searchsorted(ts, inside)] = sol.y.T[:inside.size]
             y = sol.y[:, -1]
-        return self._collect(ts, out, piecewise, "optimal")
+
+        def whole(t: float, xi: Any, dxi: Any, Mx: Any, Cx: Any) -> Any:
+            k = int(np.clip(np.searchsorted(tm, t, side="right") - 1, 0, tm.size - 2))
+            return law(k)(t, xi, dxi, Mx, Cx)
+
+        return self._collect(ts, out, whole, name)
 
 
 _FOLLOW_KEYS: dict[str, tuple[str, ...]] = {
@@ -481,7 +559,8 @@ _FOLLOW_KEYS: dict[str, tuple[str, ...]] = {
     "controller": ("variant",),
     "optimal": ("transcription", "substeps", "degree", "dt_max", "dt_min", "growth",
                 "force_bound", "force_rate", "weight_orientation", "weight_effort",
-                "effort_budget", "newton_steps", "max_iter"),
+                "effort_budget", "newton_steps", "max_iter", "execution",
+                "effort_margin"),
 }
 
 
