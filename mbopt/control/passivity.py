@@ -183,6 +183,8 @@ class PathFollowing:
         self._aux.update(x=xq, w=wq, W=basis.W(xq), W1=basis.W([1.0])[:, 0],
                          A=np.linalg.inv(m.stiffness + self.alpha3 * H), xs=xs,
                          Ws=basis.W(xs))
+        if self.variant == "consistent":
+            self._aux["blocks"] = m.rigid_blocks()
 
     # ------------------------------------------------------------------ pieces
     def target(self, t: float, theta: float | None = None
@@ -319,8 +321,11 @@ class PathFollowing:
         xi, dxi = y[:3], y[3:6]
         q = self.deformation(xi)
         z = np.r_[xi, q]
-        Mx = np.asarray(m.mass(z))[:3, :3]
-        Cx = np.asarray(m.coriolis(z, np.r_[dxi, np.zeros(3 * m.n)]))[:3, :3]
+        if self.variant == "consistent":  # the compact blocks (equal to rounding, tested)
+            Mx, Cx = (np.asarray(a) for a in self._aux["blocks"](z, dxi))
+        else:
+            Mx = np.asarray(m.mass(z))[:3, :3]
+            Cx = np.asarray(m.coriolis(z, np.r_[dxi, np.zeros(3 * m.n)]))[:3, :3]
         xd, dxd, ddxd = self.target(t, theta=xi[2])
         g, dg = xd - xi, dxd - dxi
         g[2] = (g[2] + np.pi) % (2 * np.pi) - np.pi
