@@ -226,12 +226,20 @@ def simulate_sensor(experiment_path: str | None, beta1: float, beta2: float, bet
 
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--transcription", type=click.Choice(["exact", "collocation"]),
+              default="exact", show_default=True,
+              help="Shooting on the exact discretisation, or Radau collocation.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def schedule(scenario: str, as_json: bool) -> None:
+def schedule(scenario: str, transcription: str, as_json: bool) -> None:
     """Optimise leg-stiffness schedules alpha3(t), alpha4(t) for model A (Ipopt)."""
     from mbopt.ocp.schedule import load_schedule, solve_schedule
 
-    res = solve_schedule(load_schedule(scenario))
+    if transcription == "collocation":
+        from mbopt.ocp import Collocation
+
+        res = solve_schedule(load_schedule(scenario), method=Collocation())
+    else:
+        res = solve_schedule(load_schedule(scenario))
     d = res.to_dict()
     if as_json:
         click.echo(json.dumps(d))

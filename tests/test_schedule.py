@@ -80,6 +80,24 @@ def test_schedule_beats_best_constant_gains(model):
     assert d["improvement"] > 0.05 and len(d["alpha3"]) == 12
 
 
+def test_collocation_reaches_the_same_optimum(model):
+    """A second method: the same OCP declared generically (model A's casadi dynamics,
+    the profile's load as a function of time) and transcribed by Radau collocation
+    reaches the exact-discretisation shooting's optimum. Both costs are re-simulated
+    with the exact discretisation; they agree to 1e-3 relative (the two transcriptions
+    integrate the running cost differently: Simpson on 8 sub-steps against Radau
+    quadrature, O(h^4) apart) and both beat the baseline."""
+    from mbopt.ocp import Collocation
+
+    pb = _small(model, alpha3_rate=50.0, alpha4_rate=20.0)
+    a = solve_schedule(pb)
+    b = solve_schedule(pb, method=Collocation())
+    assert b.status == "Solve_Succeeded"
+    assert b.tracking_cost == pytest.approx(a.tracking_cost, rel=1e-3)
+    assert b.tracking_cost < 0.95 * b.baseline_tracking_cost
+    assert np.all(np.abs(np.diff(b.alpha4)) <= 20.0 * pb.h * (1 + 1e-6))
+
+
 def test_schedule_validation(model):
     """Inverted bounds and odd sub-step counts are refused."""
     with pytest.raises(ConfigError, match="inverted"):

@@ -9,11 +9,16 @@ proportional gains of chapter 4 can vary in time. For a time-varying substrate
     subject to model A (eq 4.8), rest at t = 0,
                alpha_lo <= alpha(t) <= alpha_hi, |alpha_{k+1} - alpha_k| <= rate h
 
-transcribed by direct multiple shooting (:mod:`mbopt.ocp.multiple_shooting`). The
-baseline is the best constant pair of the chapter-4 grid (alpha3 in {1, 10, 100},
-alpha4 in {0, 20, 50}), evaluated with the same integrator, and the solver starts from
-it, so the schedule can only be better or equal; a failure is raised with Ipopt's
-status and the violated constraints, never returned as a result.
+transcribed by default by direct multiple shooting on the exact discretisation
+(:mod:`mbopt.ocp.multiple_shooting`); ``method=Collocation()`` (or any generic
+transcription of :mod:`mbopt.ocp`) solves the same problem declared as an
+:class:`mbopt.ocp.problem.OptimalControlProblem` instead, a second method for the same
+optimum. In both cases the reported cost is that of the optimum re-simulated with the
+exact discretisation, as for the baseline. The baseline is the best constant pair of
+the chapter-4 grid (alpha3 in {1, 10, 100}, alpha4 in {0, 20, 50}), evaluated with
+the same integrator, and the solver starts from it, so the schedule can only be better
+or equal; a failure is raised with Ipopt's status and the violated constraints, never
+returned as a result.
 """
 
 from __future__ import annotations
@@ -31,10 +36,13 @@ from numpy.typing import NDArray
 from mbopt._validate import count, nonnegative, positive
 from mbopt.errors import ConfigError, SolverError
 from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.ocp.ipopt import Ipopt, Transcription, solve_ocp
 from mbopt.ocp.multiple_shooting import interval_function, rollout
+from mbopt.ocp.nlp import expand_if_possible
+from mbopt.ocp.problem import OptimalControlProblem
 from mbopt.profiles.profile import Profile
 
-__all__ = ["ScheduleProblem", "ScheduleResult", "load_schedule", "solve_schedule"]
+__all__ = ["ScheduleProblem", "ScheduleResult", "as_ocp", "load_schedule", "solve_schedule"]
 
 log = logging.getLogger(__name__)
 
@@ -159,7 +167,44 @@ class ScheduleResult:
                 "t": self.t.tolist()}
 
 
-def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200) -> ScheduleResult:
+def as_ocp(problem: ScheduleProblem) -> OptimalControlProblem:
+    """The scheduling problem as a generic :class:`OptimalControlProblem`.
+
+    Parameters
+    ----------
+    problem : ScheduleProblem
+        The OCP.
+
+    Returns
+    -------
+    OptimalControlProblem
+        State: model A's; controls ``(alpha3, alpha4)``; the profile's load enters
+        through :meth:`ShapeTrackingModel.input_function` of time.
+    """
+    m = problem.model
+    x = ca.MX.sym("x", m.nx)
+    a = ca.MX.sym("alpha", 2)
+    t = ca.MX.sym("t")
+    u = m.input_function(problem.profile)(t)
+    p = ca.vertcat(a, problem.alpha_w, problem.alpha_psi, problem.omega_star)
+    M1, K3 = ca.DM(m.matrices.M1), ca.DM(m.matrices.K3)
+    nw, nq = m.nw, m.nq
+    cost = (ca.sumsqr(u[:nw] - ca.mtimes(M1, x[:nw]))
+            + problem.weight_psi * ca.sumsqr(u[nw:nq] - ca.mtimes(K3, x[nw:nq])))
+    f = expand_if_possible(ca.Function("model_a", [x, a, t], [m.dynamics(x, u, p)]))
+    lf = expand_if_possible(ca.Function("tracking", [x, a, t], [cost]))
+    lo = [problem.alpha3_bounds[0], problem.alpha4_bounds[0]]
+    hi = [problem.alpha3_bounds[1], problem.alpha4_bounds[1]]
+    return OptimalControlProblem(
+        dynamics=f, running_cost=lf, mesh=np.linspace(0.0, problem.t_end,
+                                                      problem.intervals + 1),
+        x0=np.zeros(m.nx), u_lower=lo, u_upper=hi,
+        u_rate=[problem.alpha3_rate or np.inf, problem.alpha4_rate or np.inf],
+        name="schedule")
+
+
+def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
+                   method: Transcription | None = None) -> ScheduleResult:
     """Solve the scheduling OCP, warm-started from the best constant gains.
 
     Parameters
@@ -168,6 +213,9 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200) -> Schedule
         The OCP.
     max_iter : int
         Ipopt iteration limit.
+    method : Transcription, optional
+        A generic transcription (``Collocation()``, ``MultipleShooting(...)``) of
+        :func:`as_ocp` instead of the default exact-discretisation shooting.
 
     Returns
     -------
@@ -204,6 +252,16 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200) -> Schedule
     base_cost, base_gains, _ = best
     g3 = float(np.clip(base_gains[0], lo3, hi3))
     g4 = float(np.clip(base_gains[1], lo4, hi4))
+    if method is not None:
+        ctrl0 = np.tile([g3, g4], (N, 1))
+        X0, _ = rollout(step, x_init, ctrl0, loads)
+        res = solve_ocp(as_ocp(problem), method, guess=(X0, ctrl0),
+                        solver=Ipopt(max_iter=max_iter, tol=1e-10))
+        X, cost_val = rollout(step, x_init, res.u, loads)
+        return ScheduleResult(t=res.t, alpha3=res.u[:, 0], alpha4=res.u[:, 1],
+                              tracking_cost=cost_val, baseline_tracking_cost=base_cost,
+                              baseline_gains=base_gains, status=res.status,
+                              iterations=res.iterations, wall_s=res.wall_s, states=X)
     # NLP
     S = ca.MX.sym("S", m.nx, N)  # states at the ends of the intervals
     A = ca.MX.sym("A", 2, N)  # controls
