@@ -137,8 +137,8 @@ def test_problem_validation():
         OptimalControlProblem(**{**ok, "x0": [0]})
     with pytest.raises(ConfigError, match="u_lower must not exceed"):
         OptimalControlProblem(**ok, u_lower=1, u_upper=0)
-    with pytest.raises(ConfigError, match="u_rate must be positive"):
-        OptimalControlProblem(**ok, u_rate=0)
+    with pytest.raises(ConfigError, match="u_rate must be >= 0"):
+        OptimalControlProblem(**ok, u_rate=-1)
     with pytest.raises(ConfigError, match="running_cost output"):
         OptimalControlProblem(**{**ok, "running_cost": ca.Function("l", [x, u, t], [x])})
     with pytest.raises(ConfigError, match="integral_upper given"):

@@ -67,7 +67,8 @@ def test_discretisation_converges_to_cvodes(model):
 def test_schedule_beats_best_constant_gains(model):
     """On the eq 4.14 profile the schedule's tracking cost is below the best constant pair
     of the chapter-4 grid (alpha3 = 100, alpha4 = 0), within the same bounds, and it
-    respects the bounds and rate limits (Ipopt's constraint tolerance 1e-8)."""
+    respects the bounds (the controls are projected back after Ipopt's 1e-8 relative
+    bound relaxation) and the rate limits (to that same 1e-8 relative relaxation)."""
     pb = _small(model, alpha3_rate=50.0, alpha4_rate=20.0)
     r = solve_schedule(pb)
     assert r.status == "Solve_Succeeded"
@@ -75,7 +76,7 @@ def test_schedule_beats_best_constant_gains(model):
     assert r.tracking_cost < 0.95 * r.baseline_tracking_cost
     assert np.all((r.alpha3 >= 1.0 - 1e-8) & (r.alpha3 <= 100.0 + 1e-8))
     assert np.all((r.alpha4 >= -1e-8) & (r.alpha4 <= 50.0 + 1e-8))
-    assert np.all(np.abs(np.diff(r.alpha4)) <= 20.0 * pb.h + 1e-7)
+    assert np.all(np.abs(np.diff(r.alpha4)) <= 20.0 * pb.h * (1 + 2e-8))
     d = r.to_dict()
     assert d["improvement"] > 0.05 and len(d["alpha3"]) == 12
 

@@ -61,18 +61,23 @@ class Ipopt:
         Exact second derivatives (CasADi) or L-BFGS.
     print_level : int
         Ipopt's verbosity (0-12).
+    objective_scale : float
+        Ipopt's ``obj_scaling_factor``: set it to about ``1 / |cost|`` when the cost is
+        far from unit size, so that ``tol`` means what it says.
     """
 
     max_iter: int = 500
     tol: float = 1e-8
     hessian: Literal["exact", "limited-memory"] = "exact"
     print_level: int = 0
+    objective_scale: float = 1.0
 
     def __post_init__(self) -> None:
         count("max_iter", self.max_iter, minimum=1)
         positive("tol", self.tol)
         choice("hessian", self.hessian, ("exact", "limited-memory"))
         count("print_level", self.print_level, minimum=0, maximum=12)
+        positive("objective_scale", self.objective_scale)
 
     def options(self) -> dict[str, Any]:
         """Options for ``casadi.nlpsol``.
@@ -84,7 +89,8 @@ class Ipopt:
         """
         return {"ipopt.print_level": self.print_level, "print_time": False,
                 "ipopt.sb": "yes", "ipopt.max_iter": self.max_iter, "ipopt.tol": self.tol,
-                "ipopt.hessian_approximation": self.hessian}
+                "ipopt.hessian_approximation": self.hessian,
+                "ipopt.obj_scaling_factor": self.objective_scale}
 
 
 def solve_ocp(problem: OptimalControlProblem, method: Transcription, *,
@@ -160,6 +166,8 @@ def solve_ocp(problem: OptimalControlProblem, method: Transcription, *,
                           status=status)
     zs = np.asarray(sol["x"]).ravel()
     X, U = tr.unpack(zs)
+    # Ipopt relaxes bounds by 1e-8 relative (bound_relax_factor): project the controls back
+    U = np.clip(U, problem.u_lower, problem.u_upper)
     cost, ints = tr.quadratures(zs)
     return OcpResult(t=problem.mesh.copy(), x=X, u=U, cost=float(cost),
                      integrals=np.asarray(ints).ravel(), status=status,

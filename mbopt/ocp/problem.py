@@ -69,7 +69,8 @@ class OptimalControlProblem:
     u_lower, u_upper : array_like, optional
         Control bounds (default unbounded).
     u_rate : array_like, optional
-        Largest ``|du/dt|`` between neighbouring intervals (default unbounded).
+        Largest ``|du/dt|`` between neighbouring intervals (default unbounded; 0 holds
+        the control constant).
     integrals : casadi.Function, optional
         ``(x, u, t) -> c`` whose integrals are bounded above by ``integral_upper``.
     integral_upper : array_like, optional
@@ -133,8 +134,9 @@ class OptimalControlProblem:
         object.__setattr__(self, "u_lower", lo)
         object.__setattr__(self, "u_upper", hi)
         rate = _vector("u_rate", self.u_rate, nu, np.inf)
-        if np.any(rate <= 0):
-            raise ConfigError(f"u_rate must be positive, got {rate.tolist()}")
+        if np.any(rate < 0):
+            raise ConfigError(f"u_rate must be >= 0 (0 holds the control constant), got "
+                              f"{rate.tolist()}")
         object.__setattr__(self, "u_rate", rate)
         xlo = _vector("x_lower", self.x_lower, nx, -np.inf)
         xhi = _vector("x_upper", self.x_upper, nx, np.inf)

@@ -199,7 +199,7 @@ def as_ocp(problem: ScheduleProblem) -> OptimalControlProblem:
         dynamics=f, running_cost=lf, mesh=np.linspace(0.0, problem.t_end,
                                                       problem.intervals + 1),
         x0=np.zeros(m.nx), u_lower=lo, u_upper=hi,
-        u_rate=[problem.alpha3_rate or np.inf, problem.alpha4_rate or np.inf],
+        u_rate=[problem.alpha3_rate, problem.alpha4_rate],
         name="schedule")
 
 
@@ -256,7 +256,8 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
         ctrl0 = np.tile([g3, g4], (N, 1))
         X0, _ = rollout(step, x_init, ctrl0, loads)
         res = solve_ocp(as_ocp(problem), method, guess=(X0, ctrl0),
-                        solver=Ipopt(max_iter=max_iter, tol=1e-10))
+                        solver=Ipopt(max_iter=max_iter, tol=1e-10,
+                                     objective_scale=1.0 / base_cost))
         X, cost_val = rollout(step, x_init, res.u, loads)
         return ScheduleResult(t=res.t, alpha3=res.u[:, 0], alpha4=res.u[:, 1],
                               tracking_cost=cost_val, baseline_tracking_cost=base_cost,
@@ -274,7 +275,8 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
     z = ca.vertcat(ca.vec(S), ca.vec(A))
     nlp = {"x": z, "f": objective, "g": ca.vertcat(gap, rate)}
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.max_iter": max_iter, "ipopt.tol": 1e-10}
+            "ipopt.max_iter": max_iter, "ipopt.tol": 1e-10,
+            "ipopt.obj_scaling_factor": 1.0 / base_cost}  # cost ~ 1e-5: scale to O(1)
     solver = ca.nlpsol("schedule", "ipopt", nlp, opts)  # type: ignore[arg-type]
     ng = gap.shape[0]
     r = np.tile([problem.alpha3_rate * h, problem.alpha4_rate * h], max(N - 1, 0))
@@ -291,7 +293,8 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
     st = solver.stats()
     status = str(st.get("return_status", "unknown"))
     zs = np.asarray(sol["x"]).ravel()
-    ctrl = zs[m.nx * N:].reshape(N, 2)
+    # Ipopt relaxes bounds by 1e-8 relative (bound_relax_factor): project back
+    ctrl = np.clip(zs[m.nx * N:].reshape(N, 2), [lo3, lo4], [hi3, hi4])
     g = np.asarray(sol["g"]).ravel()
     viol = float(np.max(np.maximum(lbg - g, g - ubg), initial=0.0))
     if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
