@@ -150,6 +150,7 @@ def test_cli_follow_optimal(tmp_path):
     ("force_bound = [1, 0, 1]\n", 2, "force_bound"),
     ("max_iter = 2\n", 3, "Maximum_Iterations_Exceeded"),
     ("\n[gait]\nomega = 0.3\nradius = 0.1\n", 2, "not both"),
+    ("\n[controller]\nvariant = \"thesis\"\n", 2, "consistent"),
 ])
 def test_cli_follow_optimal_errors(tmp_path, extra, code, needle):
     """Bad [optimal] input: one line, exit 2; Ipopt stopped early: exit 3 with status."""
