@@ -90,3 +90,24 @@ def test_gait_kinematics():
                                atol=1e-12)
     with pytest.raises(ConfigError, match="legs_per_wave"):
         Gait(omega=1.0, radius=1.0, legs_per_wave=1)
+
+
+def test_vectorised_warm_started_projection_matches_the_scalar_one():
+    """closest_many (one mapped Newton for all points) gives the scalar closest's answer
+    to 1e-12 on the thesis path and on a circle, from good warm starts and from starts
+    on the wrong branch or out of range, which fall back to the global scan."""
+    rng = np.random.default_rng(3)
+    path = PlanarCurve.thesis_path()
+    P = np.c_[rng.uniform(0.5, 15.0, 40), rng.uniform(-0.3, 0.3, 40)]
+    P[:, 1] += np.where(P[:, 0] < 10, 0.1 * (P[:, 0] - 10) ** 2, 0.0)
+    exact = np.array([path.closest(p) for p in P])
+    good = path.closest_many(P, start=exact + 0.05)
+    assert good == pytest.approx(exact, abs=1e-12)
+    far = path.closest_many(P, start=np.full(40, 19.5))  # beyond 0.1 of the range
+    assert far == pytest.approx(exact, abs=1e-12)
+    circ = PlanarCurve.circle(radius=1.0)
+    Q = np.array([[2.0, 0.1], [0.0, -3.0], [-0.5, 0.5]])
+    s_exact = np.array([circ.closest(q) for q in Q])
+    assert circ.closest_many(Q, start=s_exact - 0.02) == pytest.approx(s_exact, abs=1e-12)
+    with pytest.raises(ConfigError, match="one start per point"):
+        path.closest_many(P, start=[1.0])

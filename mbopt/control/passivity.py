@@ -284,9 +284,10 @@ class PathFollowing:
         e2 = np.array([-np.sin(th), np.cos(th)])
         P = self.position(xi)[None, :] + (aux["x"] - m.delta)[:, None] * e1[None, :]
         guess = aux.get("s_bar")
-        s_bar = np.array([self.curve.closest(p, start=None if guess is None else float(g))
-                          for p, g in zip(P, guess if guess is not None else P[:, 0],
-                                          strict=True)])
+        if guess is None:
+            s_bar = np.array([self.curve.closest(p) for p in P])
+        else:
+            s_bar = self.curve.closest_many(P, start=guess)
         aux["s_bar"] = s_bar
         wd = (self.curve.point(s_bar) - P) @ e2
         f = np.zeros(3 * m.n)

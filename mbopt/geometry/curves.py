@@ -219,10 +219,19 @@ class PlanarCurve:
             ``eta`` (N, 2), ``deta`` (N, 2), ``theta`` (N,), ``kappa`` (N,), ``speed`` (N,).
         """
         sa = np.atleast_1d(np.asarray(s, dtype=float))
-        out = self._fun.map(sa.size)(sa[None, :])
+        out = self._mapped(sa.size)(sa[None, :])
         return {"eta": np.asarray(out[0]).T, "deta": np.asarray(out[1]).T,
                 "theta": np.asarray(out[3]).ravel(), "kappa": np.asarray(out[4]).ravel(),
                 "speed": np.asarray(out[5]).ravel()}
+
+    def _mapped(self, k: int) -> ca.Function:
+        """``function`` mapped over ``k`` parameters, built once per ``k`` and cached."""
+        maps: dict[int, ca.Function] = self.__dict__.setdefault("_maps", {})
+        if k not in maps:
+            if len(maps) > 64:  # many distinct sizes (grids): do not grow without bound
+                maps.clear()
+            maps[k] = self._fun.map(k)
+        return maps[k]
 
     def point(self, s: ArrayLike) -> NDArray[np.float64]:
         """Points ``eta(s)``, shape (N, 2).
@@ -290,6 +299,57 @@ class PlanarCurve:
                 return s_new
             s = s_new
         return None
+
+    def closest_many(self, points: ArrayLike, *, start: ArrayLike, tol: float = 1e-12,
+                     max_iter: int = 50) -> NDArray[np.float64]:
+        """Warm-started closest points of many points at once (vectorised Newton).
+
+        Every point runs Newton from its own start in one mapped CasADi call per
+        iteration; a point whose iteration does not converge to a local minimum within
+        0.1 of the parameter range of its start falls back to :meth:`closest` (global
+        scan), exactly as a warm-started :meth:`closest` would.
+
+        Parameters
+        ----------
+        points : array_like, shape (k, 2)
+            The points.
+        start : array_like, shape (k,)
+            Warm starts (the previous solutions along a trajectory).
+        tol : float
+            Tolerance on the Newton step.
+        max_iter : int
+            Newton iterations.
+
+        Returns
+        -------
+        ndarray, shape (k,)
+            ``s_bar`` for every point.
+        """
+        P = np.asarray(points, dtype=float).reshape(-1, 2)
+        s0 = np.asarray(start, dtype=float).ravel()
+        if s0.shape != (P.shape[0],) or not np.all(np.isfinite(P)):
+            raise ConfigError("closest_many needs finite points and one start per point")
+        k = P.shape[0]
+        fm = self._mapped(k)
+        s = np.clip(s0, self.s_min, self.s_max)
+        conv = np.zeros(k, dtype=bool)
+        bad = np.zeros(k, dtype=bool)
+        for _ in range(max_iter):
+            e, d1, dd = (np.asarray(v) for v in fm(s)[:3])
+            r = e - P.T
+            g = np.sum(r * d1, axis=0)
+            gp = np.sum(d1 * d1, axis=0) + np.sum(r * dd, axis=0)
+            bad |= gp <= 0
+            step = np.where(bad, 0.0, -g / np.where(gp > 0, gp, 1.0))
+            s_new = np.clip(s + step, self.s_min, self.s_max)
+            conv = np.abs(s_new - s) <= tol * np.maximum(1.0, np.abs(s))
+            s = s_new
+            if np.all(conv | bad):
+                break
+        good = conv & ~bad & (np.abs(s - s0) <= 0.1 * (self.s_max - self.s_min))
+        for i in np.flatnonzero(~good):
+            s[i] = self.closest(P[i])
+        return s
 
     def closest(self, point: ArrayLike, *, scan: int = 2001, tol: float = 1e-12,
                 max_iter: int = 50, start: float | None = None) -> float:
