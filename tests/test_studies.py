@@ -106,3 +106,13 @@ def test_ocp_benchmark_quick():
     for r in rows.values():
         assert r["objective"] == pytest.approx(ref["objective"], rel=1e-6)
         assert r["violation"] < 1e-7
+
+
+def test_mpc_benchmark_quick():
+    """The MPC benchmark runs; the hand-built OSQP QP and the parametrised cvxpy QP apply
+    the same inputs (1e-6, both solvers' tolerances) along the closed loop."""
+    from studies.benchmarks import bench_mpc
+
+    out = bench_mpc.main(["--steps", "5", "--horizon", "20"])
+    assert out["max_input_difference"] < 1e-6
+    assert out["osqp_ms"] > 0 and out["cvxpy_ms"] > 0
