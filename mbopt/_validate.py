@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from numbers import Real
+from typing import Any
 
 from mbopt.errors import ConfigError
 
@@ -122,3 +123,26 @@ def choice(name: str, value: object, options: tuple[str, ...]) -> str:
     if value not in options:
         raise ConfigError(f"{name} must be one of {', '.join(map(repr, options))}, got {value!r}")
     return str(value)
+
+
+def float_array(name: str, value: object) -> Any:
+    """Return ``value`` as a float ndarray, or raise :class:`ConfigError` if it is not numeric.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name used in the message.
+    value : object
+        Number, sequence or array.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new float array (the caller's data is not aliased).
+    """
+    import numpy as np
+
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be numeric, got {value!r}") from None

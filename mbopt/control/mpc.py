@@ -23,7 +23,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
-from mbopt._validate import count, positive
+from mbopt._validate import count, float_array, positive
 from mbopt.errors import ConfigError, SolverError
 
 __all__ = ["LinearMPC", "MpcSolution"]
@@ -55,7 +55,7 @@ class MpcSolution:
 
 
 def _matrix(name: str, value: ArrayLike, shape: tuple[int, int]) -> NDArray[np.float64]:
-    a = np.array(value, dtype=float)
+    a = float_array(name, value)
     if a.shape != shape or not np.all(np.isfinite(a)):
         raise ConfigError(f"{name} must be a finite {shape[0]}x{shape[1]} matrix, got shape "
                           f"{a.shape}")
@@ -106,11 +106,11 @@ class LinearMPC:
     _qp: dict[str, Any] = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
-        A = np.array(self.A, dtype=float)
+        A = float_array("A", self.A)
         if A.ndim != 2 or A.shape[0] != A.shape[1]:
             raise ConfigError(f"A must be square, got shape {A.shape}")
         nx = A.shape[0]
-        B = np.array(self.B, dtype=float)
+        B = float_array("B", self.B)
         if B.ndim != 2 or B.shape[0] != nx:
             raise ConfigError(f"B must have {nx} rows, got shape {B.shape}")
         nu = B.shape[1]
@@ -127,10 +127,10 @@ class LinearMPC:
                                   f"eigenvalue {ev.min():.3g}")
         N = count("horizon", self.horizon, minimum=1, maximum=10000)
         positive("eps", self.eps)
-        lo = np.full(nu, -np.inf) if self.u_lower is None else np.array(
-            self.u_lower, dtype=float).ravel()
-        hi = np.full(nu, np.inf) if self.u_upper is None else np.array(
-            self.u_upper, dtype=float).ravel()
+        lo = np.full(nu, -np.inf) if self.u_lower is None else float_array(
+            "u_lower", self.u_lower).ravel()
+        hi = np.full(nu, np.inf) if self.u_upper is None else float_array(
+            "u_upper", self.u_upper).ravel()
         if lo.shape != (nu,) or hi.shape != (nu,) or np.any(lo > hi):
             raise ConfigError(f"u_lower, u_upper must be {nu} numbers with lower <= upper")
         for name, v in (("A", A), ("B", B), ("Q", Q), ("R", R), ("P", P), ("u_lower", lo),
@@ -158,14 +158,14 @@ class LinearMPC:
             The controller.
         """
         positive("dt", dt)
-        Ac = np.array(Ac, dtype=float)
-        Bc = np.array(Bc, dtype=float)
-        if Ac.ndim != 2 or Bc.ndim != 2 or Ac.shape[0] != Ac.shape[1] or \
-                Bc.shape[0] != Ac.shape[0]:
+        Am: NDArray[np.float64] = float_array("Ac", Ac)
+        Bm: NDArray[np.float64] = float_array("Bc", Bc)
+        if Am.ndim != 2 or Bm.ndim != 2 or Am.shape[0] != Am.shape[1] or \
+                Bm.shape[0] != Am.shape[0]:
             raise ConfigError(f"Ac must be square and Bc have as many rows, got "
-                              f"{Ac.shape}, {Bc.shape}")
-        nx, nu = Bc.shape
-        E = expm(np.block([[Ac, Bc], [np.zeros((nu, nx + nu))]]) * dt)
+                              f"{Am.shape}, {Bm.shape}")
+        nx, nu = Bm.shape
+        E = expm(np.block([[Am, Bm], [np.zeros((nu, nx + nu))]]) * dt)
         return cls(A=E[:nx, :nx], B=E[:nx, nx:], **kwargs)
 
     @property
@@ -201,7 +201,7 @@ class LinearMPC:
         N = self._qp["N"]
         if reference is None:
             return np.zeros((N + 1, self.nx))
-        r = np.array(reference, dtype=float)
+        r = float_array("reference", reference)
         if r.shape == (self.nx,):
             r = np.tile(r, (N + 1, 1))
         if r.shape != (N + 1, self.nx) or not np.all(np.isfinite(r)):
@@ -210,7 +210,7 @@ class LinearMPC:
         return r
 
     def _x0(self, x0: ArrayLike) -> NDArray[np.float64]:
-        x = np.array(x0, dtype=float).ravel()
+        x = float_array("x0", x0).ravel()
         if x.shape != (self.nx,) or not np.all(np.isfinite(x)):
             raise ConfigError(f"x0 must be {self.nx} finite numbers, got {x.tolist()}")
         return x

@@ -33,7 +33,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from mbopt._validate import count, nonnegative, positive
+from mbopt._validate import count, float_array, nonnegative, positive
 from mbopt.control.passivity import PathFollowing, PathFollowingResult
 from mbopt.errors import ConfigError
 from mbopt.ocp.collocation import Collocation
@@ -218,7 +218,7 @@ class HeadForceOCP:
         for name in ("force_bound", "force_rate"):
             v = getattr(self, name)
             if v is not None:
-                a = np.array(v, dtype=float).ravel()
+                a = float_array(name, v).ravel()
                 if a.size == 1:
                     a = np.full(3, a[0])
                 if a.shape != (3,) or np.any(~(a > 0)):
@@ -362,11 +362,12 @@ def load_optimal(path: str, follow: PathFollowing, t_end: float
     substeps = opt.pop("substeps", 4)
     degree = opt.pop("degree", 3)
     max_iter = opt.pop("max_iter", 500)
+    shooting, collocation = MultipleShooting(substeps=substeps), Collocation(degree=degree)
     method: Transcription
     if kind == "multiple-shooting":
-        method = MultipleShooting(substeps=substeps)
+        method = shooting
     elif kind == "collocation":
-        method = Collocation(degree=degree)
+        method = collocation
     else:
         raise ConfigError("optimal.transcription must be 'multiple-shooting' or "
                           f"'collocation', got {kind!r}")

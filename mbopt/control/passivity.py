@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from mbopt._validate import count, positive
+from mbopt._validate import count, float_array, positive
 from mbopt.beam.groups import Groups
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
@@ -164,7 +164,7 @@ class PathFollowing:
         positive("speed", self.speed)
         positive("alpha3", self.alpha3)
         for name in ("Lambda", "L"):
-            G = np.asarray(getattr(self, name), dtype=float)
+            G = float_array(name, getattr(self, name))
             if G.shape != (3, 3) or not np.allclose(G, G.T) or \
                     np.min(np.linalg.eigvalsh(G)) <= 0:
                 raise ConfigError(f"{name} must be a symmetric positive definite 3x3 matrix")
@@ -620,14 +620,14 @@ def load_follow(path: str) -> tuple[PathFollowing, float, int, NDArray[np.float6
     else:
         speed = positive("motion.speed", mot.get("speed", 0.03))
     s0 = float(mot.get("s0", 0.0))
-    lam = np.diag(np.asarray(gains.get("Lambda", [1.0, 1.0, 1.0]), dtype=float))
-    L = np.diag(np.asarray(gains.get("L", [4.0, 10.0, 20.0]), dtype=float))
+    lam = np.diag(float_array("gains.Lambda", gains.get("Lambda", [1.0, 1.0, 1.0])).ravel())
+    L = np.diag(float_array("gains.L", gains.get("L", [4.0, 10.0, 20.0])).ravel())
     ctl = PathFollowing(model=model, curve=PlanarCurve.thesis_path(s_max=s_end + 2.0),
                         speed=speed, alpha3=a3, Lambda=lam, L=L, s0=s0,
                         variant=variant)
     t_end = positive("simulation.t_end", sim.get("t_end", (s_end - s0) / speed))
     samples = count("simulation.samples", sim.get("samples", 301), minimum=2)
-    off = np.asarray(data.get("initial", {}).get("offset", [0.0, 0.0, 0.0]), dtype=float)
+    off = float_array("initial.offset", data.get("initial", {}).get("offset", [0.0, 0.0, 0.0]))
     if off.shape != (3,) or not np.all(np.isfinite(off)):
         raise ConfigError(f"initial.offset must be 3 finite numbers, got {off.tolist()}")
     return ctl, t_end, samples, ctl.target(0.0)[0] + off

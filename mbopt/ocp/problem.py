@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mbopt._validate import float_array
 from mbopt.errors import ConfigError
 
 __all__ = ["OptimalControlProblem", "geometric_mesh"]
@@ -29,7 +30,7 @@ __all__ = ["OptimalControlProblem", "geometric_mesh"]
 def _vector(name: str, value: ArrayLike | None, size: int, fill: float) -> NDArray[np.float64]:
     if value is None:
         return np.full(size, fill)
-    a = np.array(value, dtype=float).ravel()
+    a = float_array(name, value).ravel()
     if a.size == 1:
         a = np.full(size, float(a[0]))
     if a.shape != (size,) or np.any(np.isnan(a)):
@@ -119,11 +120,11 @@ class OptimalControlProblem:
         object.__setattr__(self, "nu", nu)
         _check_function("dynamics", f, (nx, nu, 1), nx)
         _check_function("running_cost", self.running_cost, (nx, nu, 1), 1)
-        mesh = np.array(self.mesh, dtype=float).ravel()
+        mesh = float_array("mesh", self.mesh).ravel()
         if mesh.size < 2 or not np.all(np.isfinite(mesh)) or np.any(np.diff(mesh) <= 0):
             raise ConfigError("mesh must be at least 2 finite, strictly increasing times")
         object.__setattr__(self, "mesh", mesh)
-        x0 = np.array(self.x0, dtype=float).ravel()
+        x0 = float_array("x0", self.x0).ravel()
         if x0.shape != (nx,) or not np.all(np.isfinite(x0)):
             raise ConfigError(f"x0 must be {nx} finite numbers, got {x0.tolist()}")
         object.__setattr__(self, "x0", x0)
