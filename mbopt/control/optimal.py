@@ -64,7 +64,7 @@ def quasi_static_function(follow: PathFollowing, *, newton_steps: int = 6) -> ca
         ``q`` (amplitudes ``(q_u, q_w, q_psi)``, eq 5.76) and the head position.
     """
     count("newton_steps", newton_steps, minimum=1, maximum=50)
-    m, aux, curve = follow.model, follow._aux, follow.curve
+    m, aux, curve = follow.model, follow.projection, follow.curve
     n = m.n
     xi = ca.MX.sym("xi", 3)
     s_star = ca.MX.sym("s_star")

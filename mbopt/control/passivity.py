@@ -218,6 +218,19 @@ class PathFollowing:
         return (np.r_[pos, th[1]], np.r_[vel, v * (th[2] - th[0]) / (2 * h)],
                 np.r_[acc, v**2 * (th[2] - 2 * th[1] + th[0]) / h**2])
 
+    @property
+    def projection(self) -> dict[str, NDArray[np.float64]]:
+        """Data of the quasi-static projection (copies).
+
+        Returns
+        -------
+        dict
+            ``x``, ``w``: Gauss nodes and weights of the desired deflection; ``W``: the
+            deflection modes at the nodes; ``W1``: at the head; ``A``:
+            ``(K_bar + alpha3 H)^-1`` of eq 5.76.
+        """
+        return {k: np.array(self._aux[k]) for k in ("x", "w", "W", "W1", "A")}
+
     def position(self, xi: NDArray[np.float64]) -> NDArray[np.float64]:
         """Fixed-frame position of the frame origin ``d``.
 
