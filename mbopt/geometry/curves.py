@@ -283,22 +283,32 @@ class PlanarCurve:
         """``casadi.Function`` ``s -> (eta, eta', eta'', theta, kappa, speed)``."""
         return self._fun
 
-    def _newton(self, P: NDArray[np.float64], s: float, tol: float,
-                max_iter: int) -> float | None:
-        """Local Newton on the stationarity condition; None unless it converges."""
-        s = min(max(s, self.s_min), self.s_max)
+    def _newton_many(self, P: NDArray[np.float64], s0: NDArray[np.float64], tol: float,
+                     max_iter: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Local Newton on the stationarity condition for every row of ``P`` at once.
+
+        Returns the iterates and which of them converged to a local minimum within 0.1
+        of the parameter range of their start (the others must use the global scan).
+        """
+        k = P.shape[0]
+        fm = self._mapped(k)
+        s = np.clip(s0, self.s_min, self.s_max)
+        conv = np.zeros(k, dtype=bool)
+        bad = np.zeros(k, dtype=bool)
         for _ in range(max_iter):
-            o = self._fun(s)
-            e, d1, dd = (np.asarray(v).ravel() for v in o[:3])
-            r = e - P
-            f, fp = float(r @ d1), float(d1 @ d1 + r @ dd)
-            if fp <= 0:
-                return None
-            s_new = min(max(s - f / fp, self.s_min), self.s_max)
-            if abs(s_new - s) <= tol * max(1.0, abs(s)):
-                return s_new
+            e, d1, dd = (np.asarray(v) for v in fm(s)[:3])
+            r = e - P.T
+            g = np.sum(r * d1, axis=0)
+            gp = np.sum(d1 * d1, axis=0) + np.sum(r * dd, axis=0)
+            bad |= gp <= 0
+            step = np.where(bad, 0.0, -g / np.where(gp > 0, gp, 1.0))
+            s_new = np.clip(s + step, self.s_min, self.s_max)
+            conv = np.abs(s_new - s) <= tol * np.maximum(1.0, np.abs(s))
             s = s_new
-        return None
+            if np.all(conv | bad):
+                break
+        good = conv & ~bad & (np.abs(s - s0) <= 0.1 * (self.s_max - self.s_min))
+        return s, good
 
     def closest_many(self, points: ArrayLike, *, start: ArrayLike, tol: float = 1e-12,
                      max_iter: int = 50) -> NDArray[np.float64]:
@@ -329,24 +339,7 @@ class PlanarCurve:
         s0 = np.asarray(start, dtype=float).ravel()
         if s0.shape != (P.shape[0],) or not np.all(np.isfinite(P)):
             raise ConfigError("closest_many needs finite points and one start per point")
-        k = P.shape[0]
-        fm = self._mapped(k)
-        s = np.clip(s0, self.s_min, self.s_max)
-        conv = np.zeros(k, dtype=bool)
-        bad = np.zeros(k, dtype=bool)
-        for _ in range(max_iter):
-            e, d1, dd = (np.asarray(v) for v in fm(s)[:3])
-            r = e - P.T
-            g = np.sum(r * d1, axis=0)
-            gp = np.sum(d1 * d1, axis=0) + np.sum(r * dd, axis=0)
-            bad |= gp <= 0
-            step = np.where(bad, 0.0, -g / np.where(gp > 0, gp, 1.0))
-            s_new = np.clip(s + step, self.s_min, self.s_max)
-            conv = np.abs(s_new - s) <= tol * np.maximum(1.0, np.abs(s))
-            s = s_new
-            if np.all(conv | bad):
-                break
-        good = conv & ~bad & (np.abs(s - s0) <= 0.1 * (self.s_max - self.s_min))
+        s, good = self._newton_many(P, s0, tol, max_iter)
         for i in np.flatnonzero(~good):
             s[i] = self.closest(P[i])
         return s
@@ -384,9 +377,9 @@ class PlanarCurve:
         if P.shape != (2,) or not np.all(np.isfinite(P)):
             raise ConfigError(f"point must be 2 finite numbers, got {point!r}")
         if start is not None:
-            s_w = self._newton(P, float(start), tol, max_iter)
-            if s_w is not None and abs(s_w - start) <= 0.1 * (self.s_max - self.s_min):
-                return s_w
+            s_w, good = self._newton_many(P[None, :], np.array([float(start)]), tol, max_iter)
+            if good[0]:
+                return float(s_w[0])
         grid = np.linspace(self.s_min, self.s_max, scan)
         ev = self.evaluate(grid)
         d2 = np.sum((ev["eta"] - P) ** 2, axis=1)
