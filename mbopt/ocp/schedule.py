@@ -252,12 +252,12 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
     base_cost, base_gains, _ = best
     g3 = float(np.clip(base_gains[0], lo3, hi3))
     g4 = float(np.clip(base_gains[1], lo4, hi4))
+    # the cost is ~1e-5: scale Ipopt's objective to O(1) so that tol means what it says
+    ipopt = Ipopt(max_iter=max_iter, tol=1e-10, objective_scale=1.0 / base_cost)
+    ctrl0 = np.tile([g3, g4], (N, 1))
+    X0, _ = rollout(step, x_init, ctrl0, loads)
     if method is not None:
-        ctrl0 = np.tile([g3, g4], (N, 1))
-        X0, _ = rollout(step, x_init, ctrl0, loads)
-        res = solve_ocp(as_ocp(problem), method, guess=(X0, ctrl0),
-                        solver=Ipopt(max_iter=max_iter, tol=1e-10,
-                                     objective_scale=1.0 / base_cost))
+        res = solve_ocp(as_ocp(problem), method, guess=(X0, ctrl0), solver=ipopt)
         X, cost_val = rollout(step, x_init, res.u, loads)
         return ScheduleResult(t=res.t, alpha3=res.u[:, 0], alpha4=res.u[:, 1],
                               tracking_cost=cost_val, baseline_tracking_cost=base_cost,
@@ -274,18 +274,13 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
     objective = ca.sum2(out[1])
     z = ca.vertcat(ca.vec(S), ca.vec(A))
     nlp = {"x": z, "f": objective, "g": ca.vertcat(gap, rate)}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.max_iter": max_iter, "ipopt.tol": 1e-10,
-            "ipopt.obj_scaling_factor": 1.0 / base_cost}  # cost ~ 1e-5: scale to O(1)
-    solver = ca.nlpsol("schedule", "ipopt", nlp, opts)  # type: ignore[arg-type]
+    solver = ca.nlpsol("schedule", "ipopt", nlp, ipopt.options())  # type: ignore[arg-type]
     ng = gap.shape[0]
     r = np.tile([problem.alpha3_rate * h, problem.alpha4_rate * h], max(N - 1, 0))
     lbg = np.r_[np.zeros(ng), -r]
     ubg = np.r_[np.zeros(ng), r]
     lbx = np.r_[np.full(m.nx * N, -np.inf), np.tile([lo3, lo4], N)]
     ubx = np.r_[np.full(m.nx * N, np.inf), np.tile([hi3, hi4], N)]
-    ctrl0 = np.tile([g3, g4], (N, 1))
-    X0, _ = rollout(step, x_init, ctrl0, loads)
     z0 = np.r_[X0[1:].T.ravel(order="F"), ctrl0.T.ravel(order="F")]
     t_start = time.perf_counter()
     sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
