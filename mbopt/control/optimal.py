@@ -43,7 +43,8 @@ from mbopt.ocp.problem import OptimalControlProblem, geometric_mesh
 from mbopt.ocp.result import OcpResult
 from mbopt.ocp.shooting import MultipleShooting
 
-__all__ = ["HeadForceOCP", "OptimalFollowResult", "load_optimal", "quasi_static_function"]
+__all__ = ["HeadForceOCP", "OptimalFollowResult", "load_optimal", "passivity_guess",
+           "quasi_static_function"]
 
 log = logging.getLogger(__name__)
 
@@ -90,6 +91,29 @@ def quasi_static_function(follow: PathFollowing, *, newton_steps: int = 6) -> ca
     head = xi[:2] + u1 * e1 + w1 * e2
     return expand_if_possible(ca.Function("quasi_static", [xi, s_star], [q, head],
                                  ["xi", "s_star"], ["q", "head"]))
+
+
+def passivity_guess(base: PathFollowingResult, mesh: NDArray[np.float64]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Initial guess for the head-force OCP from a passivity run.
+
+    Parameters
+    ----------
+    base : PathFollowingResult
+        The passivity run; its output times must contain the mesh.
+    mesh : ndarray
+        Control mesh.
+
+    Returns
+    -------
+    X, U : ndarray
+        States ``(xi, xi')`` at the mesh (rates by finite differences, rest at t = 0)
+        and the interval-mean forces.
+    """
+    idx = np.searchsorted(base.t, mesh)
+    X = np.c_[base.xi[idx], np.gradient(base.xi, base.t, axis=0)[idx]]
+    X[0, 3:] = 0.0
+    return X, 0.5 * (base.force[idx[:-1]] + base.force[idx[1:]])
 
 
 @dataclass(frozen=True)
@@ -316,9 +340,7 @@ class HeadForceOCP:
         ocp = self.problem(x0, force_bound=bound, budget=budget)
         # warm start: the passivity trajectory at the mesh and its interval-mean force
         idx = np.searchsorted(t_all, mesh)
-        Xg = np.c_[base.xi[idx], np.gradient(base.xi, t_all, axis=0)[idx]]
-        Xg[0, 3:] = 0.0
-        Ug = 0.5 * (base.force[idx[:-1]] + base.force[idx[1:]])
+        Xg, Ug = passivity_guess(base, mesh)
         log.info("head-force OCP: %d intervals, %s", len(mesh) - 1, method.name)
         res = solve_ocp(ocp, method, guess=(Xg, Ug), solver=solver)
         if self.execution == "tracking":

@@ -22,7 +22,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
-from mbopt.control.optimal import HeadForceOCP
+from mbopt.control.optimal import HeadForceOCP, passivity_guess
 from mbopt.control.passivity import load_follow
 from mbopt.ocp import Collocation, Ipopt
 
@@ -36,10 +36,7 @@ def _setup(t_end: float, dt_max: float) -> tuple[Any, ...]:
     base = follow.simulate(t_end, xi0=xi0, t_eval=mesh)
     ocp = hf.problem(xi0, force_bound=np.abs(base.force).max(axis=0), budget=base.effort)
     tr = Collocation().transcribe(ocp)
-    Xg = np.c_[base.xi, np.gradient(base.xi, mesh, axis=0)]
-    Xg[0, 3:] = 0.0
-    Ug = 0.5 * (base.force[:-1] + base.force[1:])
-    return tr, tr.pack(Xg, Ug)
+    return tr, tr.pack(*passivity_guess(base, mesh))
 
 
 def _ipopt(tr: Any, z0: np.ndarray, hessian: str) -> dict[str, Any]:
