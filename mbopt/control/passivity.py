@@ -204,6 +204,10 @@ class PathFollowing:
         xi_d, xi_d', xi_d'' : ndarray
             Target position and tangent angle, and their time derivatives.
         """
+        return self._target(t, theta)[:3]
+
+    def _target(self, t: float, theta: float | None) -> tuple[NDArray[np.float64], ...]:
+        """:meth:`target` and the fixed-frame target point ``eta(s*)``, one evaluation."""
         s = self.s0 + self.speed * t
         h = 1e-4
         ev = self.curve.evaluate([s - h, s, s + h])
@@ -216,7 +220,7 @@ class PathFollowing:
             R = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])  # rows e1, e2
             pos, vel, acc = R @ pos, R @ vel, R @ acc
         return (np.r_[pos, th[1]], np.r_[vel, v * (th[2] - th[0]) / (2 * h)],
-                np.r_[acc, v**2 * (th[2] - 2 * th[1] + th[0]) / h**2])
+                np.r_[acc, v**2 * (th[2] - 2 * th[1] + th[0]) / h**2], ev["eta"][1])
 
     @property
     def projection(self) -> dict[str, NDArray[np.float64]]:
@@ -340,7 +344,7 @@ class PathFollowing:
         else:
             Mx = np.asarray(m.mass(z))[:3, :3]
             Cx = np.asarray(m.coriolis(z, np.r_[dxi, np.zeros(3 * m.n)]))[:3, :3]
-        xd, dxd, ddxd = self.target(t, theta=xi[2])
+        xd, dxd, ddxd, eta = self._target(t, xi[2])
         g, dg = xd - xi, dxd - dxi
         g[2] = (g[2] + np.pi) % (2 * np.pi) - np.pi
         if force is None:
@@ -351,7 +355,6 @@ class PathFollowing:
         ddxi = np.linalg.solve(Mx, F - Cx @ dxi)
         beta = dg + self.Lambda @ g
         V = 0.5 * beta @ Mx @ beta + g @ self.Lambda @ self.L @ g
-        eta = self.curve.point([self.s0 + self.speed * t])[0]
         eh = float(np.linalg.norm(eta - self.head(xi, q)))
         return np.r_[dxi, ddxi, F @ F, eh**2], F, q, g, V, eh
 
