@@ -195,7 +195,8 @@ class LinearMPC:
         solver.setup(H, np.zeros(nX + N * nu), Acon, lo, hi, verbose=False,
                      eps_abs=self.eps, eps_rel=self.eps, warm_starting=True,
                      polishing=True, max_iter=20000)
-        self._qp.update(solver=solver, H=H, lo=lo, hi=hi, nX=nX, N=N)
+        W = np.vstack([np.tile(self.Q, (N, 1, 1)), self.P[None]])  # stage weights of r_k
+        self._qp.update(solver=solver, H=H, lo=lo, hi=hi, nX=nX, N=N, W=W)
 
     def _reference(self, reference: ArrayLike | None) -> NDArray[np.float64]:
         N = self._qp["N"]
@@ -239,8 +240,7 @@ class LinearMPC:
         r = self._reference(reference)
         qp = self._qp
         N, nX = qp["N"], qp["nX"]
-        W = np.vstack([np.tile(self.Q, (N, 1, 1)), self.P[None]])
-        q = np.r_[-2.0 * np.einsum("kij,kj->ki", W, r).ravel(), np.zeros(N * self.nu)]
+        q = np.r_[-2.0 * np.einsum("kij,kj->ki", qp["W"], r).ravel(), np.zeros(N * self.nu)]
         lo, hi = qp["lo"].copy(), qp["hi"].copy()
         lo[:self.nx] = -x
         hi[:self.nx] = -x
