@@ -142,10 +142,10 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
     """Identify the substrate parameters (beta1, beta2, beta_mu) from sensor data."""
     from dataclasses import replace
 
-    from mbopt.sensing.data import read_measurements
-    from mbopt.sensing.experiment import load_experiment
-    from mbopt.sensing.identify import identify as run_identify
-    from mbopt.sensing.problem import SensorProblem
+    from mbopt.identification.data import read_measurements
+    from mbopt.identification.experiment import load_experiment
+    from mbopt.identification.identify import identify as run_identify
+    from mbopt.identification.problem import SensorProblem
 
     ex = load_experiment(experiment_path)
     if multistart is not None:
@@ -209,8 +209,8 @@ def simulate_sensor(experiment_path: str | None, beta1: float, beta2: float, bet
                     noise: float, seed: int, t_end: float, rate: float, sensors: str,
                     no_psi: bool, output: str) -> None:
     """Write synthetic sensor measurements for an experiment."""
-    from mbopt.sensing.data import simulate_measurements
-    from mbopt.sensing.experiment import load_experiment
+    from mbopt.identification.data import simulate_measurements
+    from mbopt.identification.experiment import load_experiment
 
     try:
         xs = [float(s) for s in sensors.split(",") if s.strip()]

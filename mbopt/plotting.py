@@ -12,8 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 if TYPE_CHECKING:
-    from mbopt.sensing.identify import IdentificationResult
-    from mbopt.sensing.problem import SensorProblem
+    from mbopt.identification.identify import IdentificationResult
+    from mbopt.identification.problem import SensorProblem
     from mbopt.track import TrackingOutcome
 
 __all__ = ["plot_follow", "plot_identification", "plot_tracking"]

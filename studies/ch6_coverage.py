@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 
 from mbopt.checkpoint import Checkpoint
-from mbopt.sensing import Experiment, identify, simulate_measurements
-from mbopt.sensing.problem import SensorProblem
+from mbopt.identification import Experiment, identify, simulate_measurements
+from mbopt.identification.problem import SensorProblem
 
 TRUTH = np.array([0.80, 0.19, 3.76])
 

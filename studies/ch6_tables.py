@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 
 from mbopt.checkpoint import Checkpoint
-from mbopt.sensing import Experiment, identify, simulate_measurements
-from mbopt.sensing.problem import SensorProblem
+from mbopt.identification import Experiment, identify, simulate_measurements
+from mbopt.identification.problem import SensorProblem
 
 SPECIMENS = {"PH45": (0.68, 0.39, 2.14), "PH56": (0.56, 0.48, 5.54),
              "PH76": (0.80, 0.19, 3.76)}

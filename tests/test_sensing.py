@@ -12,7 +12,7 @@ import pytest
 
 from mbopt.errors import ConfigError, SolverError
 from mbopt.models.sensing import SensingModel
-from mbopt.sensing import (
+from mbopt.identification import (
     Experiment,
     Measurements,
     identify,
@@ -20,8 +20,8 @@ from mbopt.sensing import (
     read_measurements,
     simulate_measurements,
 )
-from mbopt.sensing.discretize import TimeGrid, simulate_states
-from mbopt.sensing.problem import SensorProblem
+from mbopt.identification.discretize import TimeGrid, simulate_states
+from mbopt.identification.problem import SensorProblem
 
 ROOT = Path(__file__).resolve().parents[1]
 SENSING = ROOT / "problems" / "sensing"

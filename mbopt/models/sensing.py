@@ -240,8 +240,8 @@ class SensingModel(FieldSizes):
                  x0: ArrayLike | None = None) -> NDArray[np.float64]:
         """Response to a sampled load time series (linear between samples, exact).
 
-        For steps and pulses of a fixed load shape, :class:`mbopt.sensing.experiment.
-        Experiment` and :func:`mbopt.sensing.discretize.simulate_states` handle the
+        For steps and pulses of a fixed load shape, :class:`mbopt.identification.experiment.
+        Experiment` and :func:`mbopt.identification.discretize.simulate_states` handle the
         switching times exactly; this takes any sampled ``u(t)``.
 
         Parameters

@@ -4,7 +4,7 @@ Each control interval of length ``h`` is split into ``m`` sub-steps. On a sub-st
 profile's projected load is interpolated linearly (first-order hold) and the state maps
 exactly, ``x+ = Phi(alpha) x + G0(alpha) u_j + G1(alpha) u_{j+1}``, with the matrices read
 off one matrix exponential written symbolically in CasADi
-(:func:`mbopt.sensing.discretize.expm_taylor`), so the gains enter with exact
+(:func:`mbopt.numerics.expm.expm_taylor`), so the gains enter with exact
 derivatives and the stiff rotation modes need no small steps. The running cost is
 integrated by composite Simpson's rule on the sub-steps. One interval is one
 ``casadi.Function``; ``Function.map`` evaluates all intervals at once, so the NLP
@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.models.shape_tracking import ShapeTrackingModel
-from mbopt.sensing.discretize import expm_taylor, squarings_for
+from mbopt.numerics.expm import expm_taylor, squarings_for
 
 __all__ = ["interval_function", "rollout"]
 

@@ -26,8 +26,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares, minimize
 
-from mbopt.sensing import Experiment, identify, simulate_measurements
-from mbopt.sensing.problem import SensorProblem
+from mbopt.identification import Experiment, identify, simulate_measurements
+from mbopt.identification.problem import SensorProblem
 from studies.benchmarks._timing import median_time
 
 TRUTH = np.array([0.80, 0.19, 3.76])

@@ -12,8 +12,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt.errors import ConfigError
 from mbopt.models.sensing import SensingModel
-from mbopt.sensing.discretize import TimeGrid, simulate_states
-from mbopt.sensing.experiment import Experiment
+from mbopt.identification.discretize import TimeGrid, simulate_states
+from mbopt.identification.experiment import Experiment
 
 __all__ = ["Measurements", "read_measurements", "simulate_measurements"]
 

@@ -1,6 +1,6 @@
 """Identify the substrate parameters (beta1, beta2, beta_mu) from sensor data.
 
-Three methods share one problem (:class:`mbopt.sensing.problem.SensorProblem`),
+Three methods share one problem (:class:`mbopt.identification.problem.SensorProblem`),
 so they minimise the same weighted residual ``R = 1/2 ||r(theta)||^2``:
 
 * ``ipopt``: an NLP with exact CasADi derivatives (multiple shooting by default);
@@ -30,9 +30,9 @@ from scipy.optimize import brentq, least_squares, minimize
 from scipy.stats import t as student_t
 
 from mbopt.errors import ConfigError, SolverError
-from mbopt.sensing.data import Measurements
-from mbopt.sensing.experiment import Experiment
-from mbopt.sensing.problem import SensorProblem
+from mbopt.identification.data import Measurements
+from mbopt.identification.experiment import Experiment
+from mbopt.identification.problem import SensorProblem
 
 __all__ = ["METHODS", "IdentificationResult", "identify"]
 

@@ -3,72 +3,21 @@
 The load is piecewise constant (on in ``[t_on, t_off)``), so on every grid
 interval of length ``h`` the state maps exactly as ``x+ = Phi x + g`` with
 ``[Phi g; 0 1] = expm([A h, B u h; 0 0])``.  The symbolic version
-(:func:`expm_taylor`) writes the matrix exponential as scaling and squaring of a
+(:func:`mbopt.numerics.expm.expm_taylor`) writes the matrix exponential as scaling and squaring of a
 Taylor polynomial in CasADi operations, so Ipopt gets exact derivatives of the
 exact discretisation with respect to the parameters.
 """
 
 from __future__ import annotations
 
-import math
 
-import casadi as ca
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
 from mbopt.errors import ConfigError
 
-__all__ = ["TimeGrid", "expm_taylor", "simulate_states", "squarings_for"]
-
-#: Taylor degree of :func:`expm_taylor`; with ``||M / 2^s|| <= 1/2`` the truncation
-#: error is below ``0.5^17 / 17! ~ 2e-20`` relative.
-TAYLOR_DEGREE = 16
-
-
-def squarings_for(norm: float) -> int:
-    """Number of squarings ``s`` so that ``norm / 2^s <= 1/2``.
-
-    Parameters
-    ----------
-    norm : float
-        An upper bound of ``||A h||_1``.
-
-    Returns
-    -------
-    int
-        ``s >= 0``.
-    """
-    return max(0, math.ceil(math.log2(max(norm, 1e-300) / 0.5)))
-
-
-def expm_taylor(M: ca.MX, squarings: int, degree: int = TAYLOR_DEGREE) -> ca.MX:
-    """Symbolic matrix exponential by scaling, Taylor polynomial and squaring.
-
-    Parameters
-    ----------
-    M : casadi.MX
-        Square matrix expression.
-    squarings : int
-        ``s``; must satisfy ``||M|| / 2^s <= 1/2`` for every value ``M`` takes.
-    degree : int
-        Taylor degree.
-
-    Returns
-    -------
-    casadi.MX
-        ``expm(M)``.
-    """
-    n = M.shape[0]
-    eye = ca.MX.eye(n)
-    B = M / (2.0**squarings)
-    T = eye
-    for k in range(degree, 0, -1):
-        T = eye + ca.mtimes(B, T) / k
-    for _ in range(squarings):
-        T = ca.mtimes(T, T)
-    return T
-
+__all__ = ["TimeGrid", "simulate_states"]
 
 class TimeGrid:
     """Simulation nodes: 0, the load switches and every measurement time.

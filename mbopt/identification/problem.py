@@ -3,7 +3,7 @@
 For an experiment and a data set this builds, from one symbolic graph:
 
 * the exact discretisation of model C on the measurement grid (matrix
-  exponentials by :func:`mbopt.sensing.discretize.expm_taylor`, one per
+  exponentials by :func:`mbopt.numerics.expm.expm_taylor`, one per
   distinct step and load state), as functions of the unknowns ``theta``;
 * the weighted residual ``r(theta)`` by single shooting and its Jacobian
   (used by all methods, and for the Gauss-Newton covariance);
@@ -24,9 +24,10 @@ from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError
 from mbopt.models.sensing import SENSING_PARAMS, SensingModel
-from mbopt.sensing.data import Measurements
-from mbopt.sensing.discretize import TimeGrid, expm_taylor, simulate_states, squarings_for
-from mbopt.sensing.experiment import Experiment
+from mbopt.identification.data import Measurements
+from mbopt.identification.discretize import TimeGrid, simulate_states
+from mbopt.numerics.expm import expm_taylor, squarings_for
+from mbopt.identification.experiment import Experiment
 
 __all__ = ["SensorProblem"]
 

@@ -1,0 +1,1 @@
+"""Generic numerical building blocks (no model-specific code)."""
