@@ -1,39 +1,64 @@
 """Command-line interface: ``mbopt modes``, ``track``, ``identify``, ``simulate-sensor``,
 ``schedule``, ``follow``.
 
-Exit codes (the contract other tools rely on): 0 success (an unstable design
-is a successful answer, ``"stable": false``); 2 bad input, with one line on
-stderr; 3 a solver failure, with its status.
+The CLI only parses arguments and prints: each command loads its job's scenario
+(:mod:`mbopt.jobs`), runs it and prints the result. The contract other tools rely on
+(:mod:`mbopt._contract`): exit 0 on success (an unstable design is an answer,
+``"stable": false``); 2 for bad input, with one line on stderr, before any
+computation; 3 for a solver failure, with its status; 130 on Ctrl-C. With ``--json``
+stdout holds one strict-JSON object with ``mbopt_version``, ``command`` and
+``status`` (``ok``, ``failed``, ``interrupted``) whatever happens after the input
+was accepted.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import math
-import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import click
 
 from mbopt import __version__
-from mbopt.errors import ConfigError, SolverError
+from mbopt._contract import JobContext, run_cli
+from mbopt.errors import ConfigError
 
 __all__ = ["cli", "main"]
 
 log = logging.getLogger(__name__)
 
-
-def _fail(code: int, message: str) -> None:
-    click.echo(f"mbopt: error: {message}", err=True)
-    sys.exit(code)
+FIGURES = (".png", ".pdf", ".svg")
 
 
 def _finite(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         raise click.BadParameter(f"must be finite, got {value}")
     return value
+
+
+def _plot_path(plot: str | None, *inputs: str | None) -> Path | None:
+    from mbopt.io.atomic import check_output
+
+    return None if plot is None else check_output(plot, option="--plot", suffixes=FIGURES,
+                                                  inputs=inputs)
+
+
+def _console() -> Any:
+    """A rich console that never hard-wraps (piped output keeps whole lines)."""
+    from rich.console import Console
+
+    return Console(soft_wrap=True)
+
+
+def _print_table(table: Any) -> None:
+    from rich.console import Console
+
+    con = Console()
+    if not con.is_terminal:  # piped: as wide as the table needs, no wrapping
+        con = Console(width=max(160, con.width), soft_wrap=True)
+    con.print(table)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -54,29 +79,39 @@ def cli(verbose: int) -> None:
               help="Distributed spring stiffness of the beam.")
 @click.option("-n", "--modes", "n", type=int, default=7, show_default=True,
               help="Number of elastic modes.")
+@click.option("--all", "show_all", is_flag=True,
+              help="List every root, rigid-like ones too, with its rigid-body share.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def modes(alpha1: float, alpha2: float, alpha3: float, n: int, as_json: bool) -> None:
+def modes(alpha1: float, alpha2: float, alpha3: float, n: int, show_all: bool,
+          as_json: bool) -> None:
     """Natural frequencies of the free-free Timoshenko beam (elastic modes)."""
-    from mbopt.beam.modes import ModalBasis
+    from mbopt.jobs.modes.run import run_modes
+    from mbopt.jobs.modes.scenario import ModesScenario
 
-    basis = ModalBasis(alpha1=alpha1, alpha2=alpha2, alpha3=alpha3, n=n)
-    om = [float(w) for w in basis.elastic()]
-    if as_json:
-        click.echo(json.dumps({"omega": om, "alpha1": alpha1, "alpha2": alpha2,
-                               "alpha3": alpha3}))
-        return
-    from rich.console import Console
-    from rich.table import Table
+    with JobContext("modes", as_json=as_json) as job:
+        sc = ModesScenario(alpha1=alpha1, alpha2=alpha2, alpha3=alpha3, n=n,
+                           show_all=show_all)
+        job.accepted()
+        res = run_modes(sc)
+        if job.emit(res.to_dict()):
+            return
+        from rich.table import Table
 
-    table = Table(title=f"Elastic modes, alpha1={alpha1:g}, alpha2={alpha2:g}, "
-                        f"alpha3={alpha3:g}")
-    table.add_column("n", justify="right")
-    table.add_column("omega", justify="right")
-    table.add_column("symmetric about x=1/2", justify="center")
-    sym = basis.symmetric[~basis.is_rigid]
-    for i, (w, s) in enumerate(zip(om, sym, strict=True), start=1):
-        table.add_row(str(i), f"{w:.6f}", "yes" if s else "no")
-    Console().print(table)
+        table = Table(title=f"Modes, alpha1={alpha1:g}, alpha2={alpha2:g}, "
+                            f"alpha3={alpha3:g}")
+        if show_all and res.roots:
+            for col in ("root", "omega", "symmetric about x=1/2", "rigid share", "kind"):
+                table.add_column(col, justify="right")
+            for i, r in enumerate(res.roots, start=1):
+                table.add_row(str(i), f"{r['omega']:.6f}", "yes" if r["symmetric"] else "no",
+                              f"{r['rigid_share']:.4f}", str(r["kind"]))
+        else:
+            table.add_column("n", justify="right")
+            table.add_column("omega", justify="right")
+            table.add_column("symmetric about x=1/2", justify="center")
+            for i, (w, s) in enumerate(zip(res.omega, res.symmetric, strict=True), start=1):
+                table.add_row(str(i), f"{w:.6f}", "yes" if s else "no")
+        _print_table(table)
 
 
 @cli.command()
@@ -93,37 +128,36 @@ def modes(alpha1: float, alpha2: float, alpha3: float, n: int, as_json: bool) ->
 @click.option("--modes", type=int, help="Number of modes.")
 @click.option("--t-end", type=float, callback=_finite, help="Horizon.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-@click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG figure.")
+@click.option("--plot", help="Write a figure (.png, .pdf or .svg).")
 def track(scenario: str | None, profile: str | None, expression: str | None,
           alpha3: float | None, alpha4: float | None, damping: float | None,
           omega_star: float | None, modes: int | None, t_end: float | None,
           as_json: bool, plot: str | None) -> None:
     """Shape tracking (model A): errors at the end of the horizon and stability."""
-    from mbopt.scenario import TrackScenario, load_scenario
-    from mbopt.track import run_tracking
+    from mbopt.jobs.track.run import run_tracking
+    from mbopt.jobs.track.scenario import TrackScenario, load_scenario
 
-    sc = load_scenario(scenario) if scenario else TrackScenario(name="flags")
-    sc = sc.with_overrides(profile_kind=profile, expression=expression, alpha3=alpha3,
-                           alpha4=alpha4, alpha_w=damping, alpha_psi=damping,
-                           omega_star=omega_star, modes=modes, t_end=t_end)
-    outcome = run_tracking(sc)
-    if plot:
-        from mbopt.plotting import plot_tracking
+    with JobContext("track", as_json=as_json) as job:
+        plot_path = _plot_path(plot, scenario)
+        sc = load_scenario(scenario) if scenario else TrackScenario(name="flags")
+        sc = sc.with_overrides(profile_kind=profile, expression=expression, alpha3=alpha3,
+                               alpha4=alpha4, alpha_w=damping, alpha_psi=damping,
+                               omega_star=omega_star, modes=modes, t_end=t_end)
+        job.accepted()
+        outcome = run_tracking(sc)
+        if plot_path is not None:
+            from mbopt.plotting import plot_tracking
 
-        plot_tracking(outcome, plot)
-    d = outcome.to_dict()
-    if as_json:
-        click.echo(json.dumps(d))
-        return
-    from rich.console import Console
-
-    con = Console()
-    if not outcome.stable:
-        con.print(f"[bold red]unstable[/]: largest eigenvalue real part "
-                  f"{d['max_real_eigenvalue']:.4g}; no result")
-        return
-    con.print(f"{sc.name}: eps_w = {d['eps_w']:.4e}, eps_psi = {d['eps_psi']:.4e} at "
-              f"t = {d['t_end']:g} (stable, max Re = {d['max_real_eigenvalue']:.3g})")
+            plot_tracking(outcome, plot_path)
+        d = outcome.to_dict()
+        if job.emit(d):
+            return
+        if not outcome.stable:
+            click.echo(f"unstable: largest eigenvalue real part "
+                       f"{d['max_real_eigenvalue']:.4g}; no result")
+            return
+        click.echo(f"{sc.name}: eps_w = {d['eps_w']:.4e}, eps_psi = {d['eps_psi']:.4e} at "
+                   f"t = {d['t_end']:g} (stable, max Re = {d['max_real_eigenvalue']:.3g})")
 
 
 @cli.command()
@@ -134,58 +168,56 @@ def track(scenario: str | None, profile: str | None, expression: str | None,
               default="ipopt", show_default=True, help="Solver.")
 @click.option("--profile/--no-profile", "do_profile", default=None,
               help="Profile-likelihood intervals (default: the experiment's setting).")
-@click.option("--multistart", type=int, help="Extra random starts.")
+@click.option("--multistart", type=int, help="Extra starts (overrides the experiment).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-@click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG of the fit.")
+@click.option("--plot", help="Write a figure of the fit (.png, .pdf or .svg).")
 def identify(data: str, experiment_path: str | None, method: str, do_profile: bool | None,
              multistart: int | None, as_json: bool, plot: str | None) -> None:
     """Identify the substrate parameters (beta1, beta2, beta_mu) from sensor data."""
-    from dataclasses import replace
-
     from mbopt.identification.data import read_measurements
-    from mbopt.identification.experiment import load_experiment
-    from mbopt.identification.identify import identify as run_identify
-    from mbopt.identification.problem import SensorProblem
+    from mbopt.jobs.identify.run import run_identify
+    from mbopt.jobs.identify.scenario import load_experiment
 
-    ex = load_experiment(experiment_path)
-    if multistart is not None:
-        ex = replace(ex, multistart=multistart)
-    meas = read_measurements(data)
-    prob = SensorProblem(ex, meas)
-    res = run_identify(ex, meas, method=method, problem=prob, profile=do_profile)
-    if plot:
-        from mbopt.plotting import plot_identification
+    with JobContext("identify", as_json=as_json) as job:
+        plot_path = _plot_path(plot, data, experiment_path)
+        ex = load_experiment(experiment_path)
+        meas = read_measurements(data)
+        if multistart is not None and not 0 <= multistart <= 100:
+            raise ConfigError(f"--multistart must be in [0, 100], got {multistart}")
+        job.accepted()
+        out = run_identify(ex, meas, method=method, profile=do_profile,
+                           multistart=multistart)
+        res, prob = out.result, out.problem
+        if plot_path is not None:
+            from mbopt.plotting import plot_identification
 
-        plot_identification(prob, res, plot)
-    if as_json:
-        click.echo(json.dumps(res.to_dict()))
-        return
-    from rich.console import Console
-    from rich.table import Table
+            plot_identification(prob, res, plot_path)
+        if job.emit(out.to_dict()):
+            return
+        from rich.table import Table
 
-    table = Table(title=f"{ex.name}: {method} ({res.status}, {res.iterations} iterations, "
-                        f"{res.wall_s:.3f} s)")
-    for col in ("parameter", "estimate", "std. error", "95% CI (Gauss-Newton)"):
-        table.add_column(col, justify="right")
-    if res.profile_ci95 is not None:
-        table.add_column("95% CI (profile)", justify="right")
-    for i, name in enumerate(res.names):
-        row = [name, f"{res.theta[i]:.4g}", f"{res.stderr[i]:.2g}",
-               f"[{res.ci95[i, 0]:.4g}, {res.ci95[i, 1]:.4g}]"]
+        table = Table(title=f"{ex.name}: {method} ({res.status}, {res.iterations} "
+                            f"iterations, {res.wall_s:.3f} s)")
+        for col in ("parameter", "estimate", "std. error", "95% CI (Gauss-Newton)"):
+            table.add_column(col, justify="right")
         if res.profile_ci95 is not None:
-            lo, hi = res.profile_ci95[i]
-            # NaN: the profile stays below the threshold up to the bound
-            los = f"<= {prob.lower[i]:.4g} (bound)" if lo != lo else f"{lo:.4g}"
-            his = f">= {prob.upper[i]:.4g} (bound)" if hi != hi else f"{hi:.4g}"
-            row.append(f"[{los}, {his}]")
-        table.add_row(*row)
-    con = Console()
-    con.print(table)
-    if res.identifiable:
-        con.print(f"verdict: identified (residual RMS {res.residual_rms:.3g}, "
-                  f"condition {res.condition:.2g})")
-    else:
-        con.print("verdict: [bold yellow]weakly identified[/]: " + "; ".join(res.warnings))
+            table.add_column("95% CI (profile)", justify="right")
+        for i, name in enumerate(res.names):
+            row = [name, f"{res.theta[i]:.4g}", f"{res.stderr[i]:.2g}",
+                   f"[{res.ci95[i, 0]:.4g}, {res.ci95[i, 1]:.4g}]"]
+            if res.profile_ci95 is not None:
+                lo, hi = res.profile_ci95[i]
+                # NaN: the profile stays below the threshold up to the bound
+                los = f"<= {prob.lower[i]:.4g} (bound)" if lo != lo else f"{lo:.4g}"
+                his = f">= {prob.upper[i]:.4g} (bound)" if hi != hi else f"{hi:.4g}"
+                row.append(f"[{los}, {his}]")
+            table.add_row(*row)
+        _print_table(table)
+        if res.identifiable:
+            click.echo(f"verdict: identified (residual RMS {res.residual_rms:.3g}, "
+                       f"condition {res.condition:.2g})")
+        else:
+            click.echo("verdict: weakly identified: " + "; ".join(res.warnings))
 
 
 @cli.command("simulate-sensor")
@@ -196,58 +228,74 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
 @click.option("--beta-mu", "beta_mu", type=float, required=True, callback=_finite)
 @click.option("--noise", type=float, default=0.04, show_default=True, callback=_finite,
               help="Noise std as a fraction of each quantity's max |signal|.")
-@click.option("--seed", type=int, default=1, show_default=True)
+@click.option("--seed", type=int, default=1, show_default=True, help="In [0, 2^32 - 1].")
 @click.option("--t-end", type=float, default=100.0, show_default=True, callback=_finite)
 @click.option("--rate", type=float, default=1.0, show_default=True, callback=_finite,
               help="Samples per unit time.")
 @click.option("--sensors", default="0.5,0.75", show_default=True,
               help="Comma-separated sensor positions in [0, 1].")
 @click.option("--no-psi", is_flag=True, help="Measure w only.")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="CSV file to write (t,x,w,psi).")
+@click.option("-o", "--output", required=True, help="CSV file to write (t,x,w,psi).")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def simulate_sensor(experiment_path: str | None, beta1: float, beta2: float, beta_mu: float,
                     noise: float, seed: int, t_end: float, rate: float, sensors: str,
-                    no_psi: bool, output: str) -> None:
+                    no_psi: bool, output: str, as_json: bool) -> None:
     """Write synthetic sensor measurements for an experiment."""
-    from mbopt.identification.data import simulate_measurements
-    from mbopt.identification.experiment import load_experiment
+    from mbopt.io.atomic import check_output
+    from mbopt.jobs.identify.scenario import load_experiment
+    from mbopt.jobs.simulate_sensor.run import run_simulate_sensor
+    from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
 
-    try:
-        xs = [float(s) for s in sensors.split(",") if s.strip()]
-    except ValueError:
-        raise ConfigError(f"--sensors must be comma-separated numbers, got {sensors!r}") from None
-    ex = load_experiment(experiment_path)
-    meas = simulate_measurements(ex, beta1=beta1, beta2=beta2, beta_mu=beta_mu, t_end=t_end,
-                                 rate=rate, sensors=xs, noise=noise, seed=seed,
-                                 with_psi=not no_psi)
-    path = meas.write_csv(output)
-    click.echo(f"wrote {meas.t.size} rows to {path}")
+    with JobContext("simulate-sensor", as_json=as_json) as job:
+        out = check_output(output, option="--output", inputs=(experiment_path,))
+        try:
+            xs = tuple(float(s) for s in sensors.split(",") if s.strip())
+        except ValueError:
+            raise ConfigError(f"--sensors must be comma-separated numbers, got "
+                              f"{sensors!r}") from None
+        sim = SensorSimulation(beta1=beta1, beta2=beta2, beta_mu=beta_mu, noise=noise,
+                               seed=seed, t_end=t_end, rate=rate, sensors=xs,
+                               with_psi=not no_psi)
+        ex = load_experiment(experiment_path)
+        job.accepted()
+        res = run_simulate_sensor(ex, sim, output=out)
+        if job.emit(res.to_dict()):
+            return
+        click.echo(f"wrote {res.data.t.size} rows to {res.path}")
 
 
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
-@click.option("--transcription", type=click.Choice(["exact", "collocation"]),
-              default="exact", show_default=True,
-              help="Shooting on the exact discretisation, or Radau collocation.")
+@click.option("--transcription", type=click.Choice(["collocation", "exact"]),
+              default="collocation", show_default=True,
+              help="Radau collocation, or shooting on the exact discretisation (same "
+                   "optimum to 3e-5, about 14x slower).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def schedule(scenario: str, transcription: str, as_json: bool) -> None:
+@click.option("--plot", help="Write a figure of the schedules (.png, .pdf or .svg).")
+def schedule(scenario: str, transcription: str, as_json: bool, plot: str | None) -> None:
     """Optimise leg-stiffness schedules alpha3(t), alpha4(t) for model A (Ipopt)."""
-    from mbopt.ocp.schedule import load_schedule, solve_schedule
+    from mbopt.jobs.schedule.scenario import load_schedule
+    from mbopt.jobs.schedule.solve import solve_schedule
 
-    if transcription == "collocation":
-        from mbopt.ocp import Collocation
+    with JobContext("schedule", as_json=as_json) as job:
+        plot_path = _plot_path(plot, scenario)
+        pb = load_schedule(scenario)
+        job.accepted()
+        res = solve_schedule(pb, method=transcription)
+        if plot_path is not None:
+            from mbopt.plotting import plot_schedule
 
-        res = solve_schedule(load_schedule(scenario), method=Collocation())
-    else:
-        res = solve_schedule(load_schedule(scenario))
-    d = res.to_dict()
-    if as_json:
-        click.echo(json.dumps(d))
-        return
-    click.echo(f"tracking cost {d['tracking_cost']:.6g} against {d['baseline_tracking_cost']:.6g}"
-               f" for the best constant gains alpha3={d['baseline_gains']['alpha3']:g}, "
-               f"alpha4={d['baseline_gains']['alpha4']:g} ({100 * d['improvement']:.1f}% lower;"
-               f" {d['status']}, {d['iterations']} iterations, {d['wall_s']:.1f} s)")
+            plot_schedule(res, plot_path)
+        d = res.to_dict()
+        d["transcription"] = transcription
+        if job.emit(d):
+            return
+        click.echo(f"tracking cost {d['tracking_cost']:.6g} against "
+                   f"{d['baseline_tracking_cost']:.6g} for the best constant gains "
+                   f"alpha3={d['baseline_gains']['alpha3']:g}, "
+                   f"alpha4={d['baseline_gains']['alpha4']:g} "
+                   f"({100 * d['improvement']:.1f}% lower; {d['solver_status']}, "
+                   f"{d['iterations']} iterations, {d['wall_s']:.1f} s)")
 
 
 @cli.command()
@@ -258,53 +306,45 @@ def schedule(scenario: str, transcription: str, as_json: bool) -> None:
 @click.option("--transcription", type=click.Choice(["multiple-shooting", "collocation"]),
               default=None, help="OCP transcription (default: the scenario's [optimal]).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-@click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG figure.")
+@click.option("--plot", help="Write a figure (.png, .pdf or .svg).")
 def follow(scenario: str, controller: str, transcription: str | None, as_json: bool,
            plot: str | None) -> None:
     """Path following (model B core, quasi-static morphing): passivity law or optimal forces.
 
     With --controller optimal the head forces are optimised over the horizon
     (tracking error + effort, effort at most the passivity law's), warm-started
-    from the passivity run, and replayed open loop on the same plant; both runs'
-    numbers are reported.
+    from the passivity run, and executed on the same plant: by default as a
+    feedforward tracked by the passivity law (``[optimal] execution =
+    "tracking"``), or open loop (``execution = "open-loop"``). Both runs' numbers
+    are reported.
     """
-    from mbopt.control.passivity import load_follow
+    from mbopt.jobs.follow.run import run_follow
+    from mbopt.jobs.follow.scenario import load_follow
 
-    ctl, t_end, samples, xi0 = load_follow(scenario)
-    if controller == "passivity":
-        res = ctl.simulate(t_end, samples=samples, xi0=xi0)
-        base = None
-        d = res.to_dict()
-    else:
-        from mbopt.control.optimal import load_optimal
-        from mbopt.ocp import Collocation, MultipleShooting
+    with JobContext("follow", as_json=as_json) as job:
+        plot_path = _plot_path(plot, scenario)
+        sc = load_follow(scenario)
+        job.accepted()
+        out = run_follow(sc, controller=controller, transcription=transcription)
+        if plot_path is not None:
+            from mbopt.plotting import plot_follow
 
-        ocp, method, solver = load_optimal(scenario, ctl, t_end)
-        if transcription == "collocation" and not isinstance(method, Collocation):
-            method = Collocation()
-        elif transcription == "multiple-shooting" and not isinstance(method,
-                                                                      MultipleShooting):
-            method = MultipleShooting()
-        out = ocp.solve(xi0, method=method, solver=solver, samples=samples)
-        res, base = out.replay, out.passivity
+            plot_follow(sc.controller, out.result, plot_path, baseline=out.baseline)
         d = out.to_dict()
-    if plot:
-        from mbopt.plotting import plot_follow
-
-        plot_follow(ctl, res, plot, baseline=base)
-    if as_json:
-        click.echo(json.dumps(d))
-        return
-    click.echo(f"{d['controller']}: max head error {d['max_head_error']:.4g}, rms "
-               f"{d['rms_head_error']:.4g}, int |e|^2 dt {d['integrated_head_error']:.4g}, "
-               f"max orientation error {d['max_orientation_error']:.4g}, effort "
-               f"{d['effort']:.4g}, t_end {d['t_end']:g}")
-    if "passivity" in d:
-        b = d["passivity"]
-        click.echo(f"passivity: max head error {b['max_head_error']:.4g}, rms "
-                   f"{b['rms_head_error']:.4g}, int |e|^2 dt "
-                   f"{b['integrated_head_error']:.4g}, effort {b['effort']:.4g} "
-                   f"({d['status']}, {d['iterations']} iterations, {d['solve_s']:.1f} s)")
+        if job.emit(d, solver_status=out.solver_status):
+            return
+        click.echo(f"{d['controller']}: max head error {d['max_head_error']:.4g}, rms "
+                   f"{d['rms_head_error']:.4g}, int |e|^2 dt "
+                   f"{d['integrated_head_error']:.4g}, max orientation error "
+                   f"{d['max_orientation_error']:.4g}, effort {d['effort']:.4g}, t_end "
+                   f"{d['t_end']:g}")
+        if "passivity" in d:
+            b = d["passivity"]
+            click.echo(f"passivity: max head error {b['max_head_error']:.4g}, rms "
+                       f"{b['rms_head_error']:.4g}, int |e|^2 dt "
+                       f"{b['integrated_head_error']:.4g}, effort {b['effort']:.4g} "
+                       f"({out.solver_status}, {d['iterations']} iterations, "
+                       f"{d['solve_s']:.1f} s)")
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -315,24 +355,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     argv : sequence of str, optional
         Arguments (default: ``sys.argv[1:]``).
     """
-    runner: Callable[..., Any] = cli.main
-    try:
-        runner(args=list(argv) if argv is not None else None, prog_name="mbopt",
-               standalone_mode=False)
-    except click.exceptions.Exit as exc:
-        sys.exit(exc.exit_code)
-    except click.exceptions.Abort:
-        _fail(2, "aborted")
-    except click.ClickException as exc:
-        _fail(2, exc.format_message().replace("\n", " "))
-    except ConfigError as exc:
-        _fail(2, str(exc).replace("\n", " "))
-    except SolverError as exc:
-        _fail(3, f"solver failed (status {exc.status}): {str(exc).splitlines()[0]}")
-    except OSError as exc:
-        _fail(2, f"{exc.strerror or exc}: {getattr(exc, 'filename', '')}")
-    except KeyboardInterrupt:  # pragma: no cover
-        _fail(130, "interrupted")
+    run_cli(cli, argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -14,17 +14,21 @@ import numpy as np
 if TYPE_CHECKING:
     from mbopt.identification.identify import IdentificationResult
     from mbopt.identification.problem import SensorProblem
-    from mbopt.track import TrackingOutcome
+    from mbopt.jobs.schedule.solve import ScheduleResult
+    from mbopt.jobs.track.run import TrackingOutcome
 
-__all__ = ["plot_follow", "plot_identification", "plot_tracking"]
+__all__ = ["plot_follow", "plot_identification", "plot_schedule", "plot_tracking"]
 
 
 def _save(fig: Any, out: Path) -> None:
-    """Lay out, write as PNG (creating the folder) and close a figure."""
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    """Lay out, write atomically in the suffix's format (PNG, PDF, SVG) and close."""
+    from mbopt.io.atomic import save_figure
+
+    try:
+        fig.tight_layout()
+        save_figure(fig, out, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def plot_tracking(outcome: TrackingOutcome, path: str | Path) -> Path:
@@ -33,7 +37,7 @@ def plot_tracking(outcome: TrackingOutcome, path: str | Path) -> Path:
     Parameters
     ----------
     outcome : TrackingOutcome
-        Result of :func:`mbopt.track.run_tracking`.
+        Result of :func:`mbopt.jobs.track.run.run_tracking`.
     path : str or Path
         PNG file to write.
 
@@ -158,5 +162,36 @@ def plot_follow(controller: Any, result: Any, path: str | Path, *,
     axes[2].legend(fontsize=7)
     axes[1].set(xlabel="t", title=f"tracking errors ({result.controller})")
     axes[1].legend()
+    _save(fig, out)
+    return out
+
+
+def plot_schedule(result: ScheduleResult, path: str | Path) -> Path:
+    """Optimised leg-stiffness schedules against the best constant gains.
+
+    Parameters
+    ----------
+    result : ScheduleResult
+        Output of :func:`mbopt.jobs.schedule.solve.solve_schedule`.
+    path : str or Path
+        Figure to write (``.png``, ``.pdf`` or ``.svg``).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    out = Path(path)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    t = result.t
+    for ax, name, base in ((axes[0], "alpha3", result.baseline_gains[0]),
+                           (axes[1], "alpha4", result.baseline_gains[1])):
+        vals = getattr(result, name)
+        ax.step(t, np.r_[vals, vals[-1]], where="post", label="schedule")
+        ax.axhline(base, color="k", ls="--", label="best constant")
+        ax.set(xlabel="t", ylabel=name, title=f"{name}(t)")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"tracking cost {result.tracking_cost:.4g} against "
+                 f"{result.baseline_tracking_cost:.4g} (constant)", fontsize=10)
     _save(fig, out)
     return out

@@ -24,6 +24,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from mbopt.io.atomic import save_figure
 from mbopt.models import ShapeTrackingModel
 from mbopt.profiles import Profile
 from mbopt.sim import simulate
@@ -81,7 +82,7 @@ def _fig_errors(hist: dict[tuple[float, float], object], title: str, path: Path)
                      fontsize=8, color="C3")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -146,7 +147,7 @@ def main(outdir: str | Path = "out/ch4") -> list[Path]:
     fig.suptitle("Deformed shapes, alpha_w = alpha_psi = 10 (Fig. 4.10)")
     fig.tight_layout()
     files.append(out / "fig_4_10.png")
-    fig.savefig(files[-1], dpi=110)
+    save_figure(fig, files[-1], dpi=110)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -158,7 +159,7 @@ def main(outdir: str | Path = "out/ch4") -> list[Path]:
     ax.legend()
     fig.tight_layout()
     files.append(out / "fig_4_12.png")
-    fig.savefig(files[-1], dpi=110)
+    save_figure(fig, files[-1], dpi=110)
     plt.close(fig)
 
     m = _model()
@@ -175,10 +176,12 @@ def main(outdir: str | Path = "out/ch4") -> list[Path]:
     ax.legend(fontsize=8)
     fig.tight_layout()
     files.append(out / "fig_4_13.png")
-    fig.savefig(files[-1], dpi=110)
+    save_figure(fig, files[-1], dpi=110)
     plt.close(fig)
     return files
 
 
 if __name__ == "__main__":
-    print("\n".join(str(p) for p in main(sys.argv[1] if len(sys.argv) > 1 else "out/ch4")))
+    from mbopt._contract import run_main
+
+    run_main(lambda argv: main(*argv))

@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from mbopt.analysis.norms import field_of, h1_distance, shape_error
-from mbopt.checkpoint import Checkpoint
+from mbopt.io.atomic import atomic_write_text
+from mbopt.io.checkpoint import Checkpoint
 from mbopt.models import ShapeTrackingModel
 from mbopt.profiles import Profile
 from mbopt.sim import simulate
@@ -153,7 +154,7 @@ def main(outdir: str | Path = "out/ch4") -> dict[str, object]:
     text.append("\n".join(f"alpha4 = {a4:g}: " + ", ".join(
         f"alpha3={a3:g}: {g3['max_real'][i, j]:+.4f}" for j, a3 in enumerate(ALPHA3))
         for i, a4 in enumerate(ALPHA4)) + "\n")
-    (out / "table_4_2_4_3.md").write_text("\n".join(text), encoding="utf-8")
+    atomic_write_text(out / "table_4_2_4_3.md", "\n".join(text))
     conv = convergence_table()
     res["table_4_4"] = conv
     lines = ["| n | 100 L2(w_n - eta) | 100 H1(w_n - w_n-2) | 100 H1(psi_n - psi_n-2) |",
@@ -161,9 +162,11 @@ def main(outdir: str | Path = "out/ch4") -> dict[str, object]:
     for n, (l2, hw, hp) in conv.items():
         th = THESIS_4_4[n]
         lines.append(f"| {n} | {l2:.3f} ({th[0]}) | {hw:.3f} ({th[1]}) | {hp:.3f} ({th[2]}) |")
-    (out / "table_4_4.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic_write_text(out / "table_4_4.md", "\n".join(lines) + "\n")
     return res
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "out/ch4")
+    from mbopt._contract import run_main
+
+    run_main(lambda argv: main(*argv))

@@ -19,6 +19,7 @@ Run ``python -m studies.ch5_figures [OUTDIR] [--fast] [--optimal]`` (default ``o
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -31,9 +32,11 @@ import numpy as np
 from mbopt.beam.groups import Groups
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
-from mbopt.checkpoint import Checkpoint
-from mbopt.control.passivity import PathFollowing, load_follow
+from mbopt.control.passivity import PathFollowing
 from mbopt.geometry import PlanarCurve
+from mbopt.io.atomic import atomic_write_text, save_figure
+from mbopt.io.checkpoint import Checkpoint
+from mbopt.jobs.follow import load_follow, run_follow
 from mbopt.models.floating import FloatingFrameModel
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -100,10 +103,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     summaries: dict[str, Any] = {}
     optimal: dict[str, Any] = {}
     for name in SCENARIOS:
-        ctl, t_end, samples, xi0 = load_follow(str(ROOT / "problems/locomotion" /
-                                                   f"{name}.toml"))
+        sc = load_follow(ROOT / "problems/locomotion" / f"{name}.toml")
         if args.fast:
-            t_end, samples = 40.0, 81
+            sc = dataclasses.replace(sc, t_end=40.0, samples=81)
+        ctl, t_end, samples, xi0 = sc.controller, sc.t_end, sc.samples, sc.xi0
         key = f"{name}|t_end={t_end}"
         if not ck.done(key):
             r = ctl.simulate(t_end, samples=samples, xi0=xi0)
@@ -121,23 +124,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             ax[1].legend()
             fig.tight_layout()
             out.mkdir(parents=True, exist_ok=True)
-            fig.savefig(out / f"follow_{name}.png", dpi=100)
+            save_figure(fig, out / f"follow_{name}.png", dpi=100)
             plt.close(fig)
             ck.record(key, r.to_dict())
         summaries[name] = ck.get(key)
         if args.optimal:
             okey = f"{name}|optimal|t_end={t_end}"
             if not ck.done(okey):
-                from mbopt.control.optimal import load_optimal
                 from mbopt.plotting import plot_follow
 
-                ocp, method, solver = load_optimal(
-                    str(ROOT / "problems/locomotion" / f"{name}.toml"), ctl, t_end)
-                res = ocp.solve(xi0, method=method, solver=solver, samples=samples)
-                out.mkdir(parents=True, exist_ok=True)
-                plot_follow(ctl, res.replay, out / f"optimal_{name}.png",
-                            baseline=res.passivity)
-                ck.record(okey, res.to_dict())
+                res = run_follow(sc, controller="optimal")
+                plot_follow(ctl, res.result, out / f"optimal_{name}.png",
+                            baseline=res.baseline)
+                ck.record(okey, {**res.to_dict(), "solver_status": res.solver_status})
             optimal[name] = ck.get(okey)
     conv = {}
     for n in (int(k) for k in args.modes.split(",")):
@@ -165,9 +164,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for n, vals in conv.items():
         lines.append(f"| {n} | {', '.join(f'{v:.3e}' for v in vals)} |")
     out.mkdir(parents=True, exist_ok=True)
-    (out / "ch5.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic_write_text(out / "ch5.md", "\n".join(lines) + "\n")
     return {"scenarios": summaries, "optimal": optimal, "convergence": conv}
 
 
 if __name__ == "__main__":
-    main()
+    from mbopt._contract import run_main
+
+    run_main(main)

@@ -17,9 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from mbopt.checkpoint import Checkpoint
 from mbopt.identification import Experiment, identify, simulate_measurements
 from mbopt.identification.problem import SensorProblem
+from mbopt.io.atomic import atomic_write_text
+from mbopt.io.checkpoint import Checkpoint
 
 TRUTH = np.array([0.80, 0.19, 3.76])
 
@@ -100,11 +101,13 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     ck = Checkpoint(out / "coverage.jsonl")
     res = [coverage(float(n), args.replicates, ck, profile=args.profile)
            for n in args.noise.split(",")]
-    (out / "coverage.json").write_text(json.dumps(res, indent=1), encoding="utf-8")
+    atomic_write_text(out / "coverage.json", json.dumps(res, indent=1))
     for r in res:
         print(json.dumps(r))
     return res
 
 
 if __name__ == "__main__":
-    main()
+    from mbopt._contract import run_main
+
+    run_main(main)

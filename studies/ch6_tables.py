@@ -22,9 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from mbopt.checkpoint import Checkpoint
 from mbopt.identification import Experiment, identify, simulate_measurements
 from mbopt.identification.problem import SensorProblem
+from mbopt.io.atomic import atomic_write_text
+from mbopt.io.checkpoint import Checkpoint
 
 SPECIMENS = {"PH45": (0.68, 0.39, 2.14), "PH56": (0.56, 0.48, 5.54),
              "PH76": (0.80, 0.19, 3.76)}
@@ -145,9 +146,11 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
         if not ck.done(key):
             ck.record(key, run_row(row, replicates=args.replicates))
         records.append(ck.get(key))
-    (out / "table_6.md").write_text(markdown(records), encoding="utf-8")
+    atomic_write_text(out / "table_6.md", markdown(records))
     return records
 
 
 if __name__ == "__main__":
-    main()
+    from mbopt._contract import run_main
+
+    run_main(main)

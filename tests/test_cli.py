@@ -29,7 +29,9 @@ def test_modes_json_contract():
     r = run("modes", "--alpha1", "0.1", "--alpha2", "1000", "-n", "7", "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
-    assert set(d) == {"omega", "alpha1", "alpha2", "alpha3"}
+    assert set(d) == {"omega", "symmetric", "alpha1", "alpha2", "alpha3", "mbopt_version",
+                      "command", "status", "solver_status"}
+    assert d["status"] == "ok" and d["command"] == "modes"
     assert [float(f"{w:.3g}") for w in d["omega"]] == [2.07, 4.96, 8.32, 11.8, 15.3, 18.7,
                                                        22.0]
     r = run("modes", "--alpha3", "0.5", "-n", "3", "--json")
@@ -83,7 +85,7 @@ def test_track_time_varying():
 
 @pytest.mark.parametrize("args, needle", [
     (("modes", "--alpha1", "nan"), "finite"),
-    (("modes", "--alpha2", "-1"), "alpha2 must be > 0"),
+    (("modes", "--alpha2", "-1"), "alpha2 must be in (0, inf)"),
     (("modes", "-n", "0"), "n must be in"),
     (("modes", "--bogus"), "No such option"),
     (("track", "/does/not/exist.toml"), "cannot read scenario"),
@@ -106,8 +108,8 @@ def test_bad_input_one_line_exit_2(args, needle):
     ("[gains]\nalpha5 = 1\n", "unknown key(s) ['alpha5'] in [gains]"),
     ("[solver]\nx = 1\n", "unknown table"),
     ("[gains]\nalpha3 = nan\n", "alpha3 must be finite"),
-    ("[gains]\nalpha3 = 'ten'\n", "alpha3 must be a real number"),
-    ("[gains]\nomega_star = 'slow'\n", "omega_star must be 'fundamental' or a number"),
+    ("[gains]\nalpha3 = 'ten'\n", "alpha3 must be a number"),
+    ("[gains]\nomega_star = 'slow'\n", "omega_star must be a number or one of 'fundamental'"),
     ("[beam]\nmodes = 0\n", "modes must be in"),
     ("[simulation]\ndt = 100.0\n", "dt must be <="),
     ("[profile]\nkind = 'expression'\n", "needs profile.expression"),

@@ -48,7 +48,7 @@ def test_json_contract(run):
     _, r = run
     d = r.to_dict()
     assert {"max_head_error", "rms_head_error", "max_orientation_error", "effort",
-            "t_end", "status"} <= set(d)
+            "t_end", "integrated_head_error"} <= set(d)
     assert d["effort"] > 0 and d["t_end"] == pytest.approx(30.0)
     assert d["controller"] == "passivity"
 

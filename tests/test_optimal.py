@@ -78,7 +78,7 @@ def test_optimal_forces_beat_passivity_at_equal_effort(solved, name):
     the tracking feedback, which vanishes on the plan, stay inside the margin)."""
     r = solved[name]
     d = r.to_dict()
-    assert d["status"] == "Solve_Succeeded"
+    assert d["solver_status"] == "Solve_Succeeded"
     assert d["effort"] <= d["passivity"]["effort"]
     assert d["effort_budget"] == pytest.approx(0.999 * d["passivity"]["effort"])
     assert d["integrated_head_error"] < 0.85 * d["passivity"]["integrated_head_error"]
@@ -139,7 +139,8 @@ def test_cli_follow_optimal(tmp_path):
     d = json.loads(r.stdout)
     assert {"max_head_error", "rms_head_error", "max_orientation_error", "effort", "t_end",
             "status"} <= set(d)
-    assert d["controller"] == "optimal" and d["status"] == "Solve_Succeeded"
+    assert d["controller"] == "optimal" and d["status"] == "ok"
+    assert d["solver_status"] == "Solve_Succeeded"
     assert d["integrated_head_error"] < d["passivity"]["integrated_head_error"]
     assert d["effort"] <= d["passivity"]["effort"] and d["execution"] == "tracking"
 

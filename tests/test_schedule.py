@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from mbopt.errors import ConfigError
+from mbopt.jobs.schedule import ScheduleProblem, solve_schedule
+from mbopt.jobs.schedule.exact import interval_function, rollout
 from mbopt.models import ShapeTrackingModel
-from mbopt.ocp import ScheduleProblem, solve_schedule
-from mbopt.ocp.multiple_shooting import interval_function, rollout
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -91,7 +91,7 @@ def test_collocation_reaches_the_same_optimum(model):
     from mbopt.ocp import Collocation
 
     pb = _small(model, alpha3_rate=50.0, alpha4_rate=20.0)
-    a = solve_schedule(pb)
+    a = solve_schedule(pb, method="exact")
     b = solve_schedule(pb, method=Collocation())
     assert b.status == "Solve_Succeeded"
     assert b.tracking_cost == pytest.approx(a.tracking_cost, rel=1e-3)

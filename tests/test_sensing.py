@@ -11,17 +11,17 @@ import numpy as np
 import pytest
 
 from mbopt.errors import ConfigError, SolverError
-from mbopt.models.sensing import SensingModel
 from mbopt.identification import (
     Experiment,
     Measurements,
     identify,
-    load_experiment,
     read_measurements,
     simulate_measurements,
 )
 from mbopt.identification.discretize import TimeGrid, simulate_states
 from mbopt.identification.problem import SensorProblem
+from mbopt.jobs.identify.scenario import load_experiment
+from mbopt.models.sensing import SensingModel
 
 ROOT = Path(__file__).resolve().parents[1]
 SENSING = ROOT / "problems" / "sensing"
@@ -231,9 +231,9 @@ def test_too_few_samples(exp_force):
 
 
 @pytest.mark.parametrize("text, msg", [
-    ("[identify]\nbounds = { beta1 = [1.0, 0.5] }\n", "inverted"),
+    ("[identify]\nbounds = { beta1 = [1.0, 0.5] }\n", "must have lo < hi"),
     ("[identify]\nbounds = { beta1 = [0.0, 0.5] }\n", "lower bound must be > 0"),
-    ("[identify]\nunknowns = ['beta9']\n", "unknowns entry must be one of"),
+    ("[identify]\nunknowns = ['beta9']\n", "must be one of 'beta1'"),
     ("[input]\nkind = 'push'\n", "input.kind must be one of"),
     ("[input]\nt_on = 5.0\nt_off = 1.0\n", "t_off must be > t_on"),
     ("[coupling]\nalpha5 = 1\n", "unknown key"),
@@ -270,7 +270,8 @@ def test_cli_identify_json(tmp_path):
     assert {"estimates", "stderr", "ci95", "residual_rms", "iterations", "status", "method",
             "wall_s"} <= set(d)
     assert set(d["estimates"]) == {"beta1", "beta2", "beta_mu"}
-    assert d["method"] == "ipopt" and d["status"] == "Solve_Succeeded"
+    assert d["method"] == "ipopt" and d["status"] == "ok"
+    assert d["solver_status"] == "Solve_Succeeded" and d["command"] == "identify"
     for k, (lo, hi) in d["ci95"].items():
         assert lo < d["estimates"][k] < hi
     assert png.stat().st_size > 20_000
@@ -299,9 +300,9 @@ def test_cli_simulate_sensor_roundtrip(tmp_path):
     (("identify", "/no/such.csv"), 2, "cannot read data"),
     (("identify", str(SENSING / "force.toml")), 2, "lacks column"),
     (("simulate-sensor", "--beta1", "1", "--beta2", "1", "--beta-mu", "1", "--sensors",
-      "0.5,2", "-o", "/tmp/mbopt_x.csv"), 2, "sensors must be"),
+      "0.5,2", "-o", "/tmp/mbopt_x.csv"), 2, "sensors[1] must be in [0, 1]"),
     (("simulate-sensor", "--beta1", "-1", "--beta2", "1", "--beta-mu", "1", "-o",
-      "/tmp/mbopt_x.csv"), 2, "beta1 must be > 0"),
+      "/tmp/mbopt_x.csv"), 2, "beta1 must be in (0, 1000]"),
     (("simulate-sensor", "--beta1", "1", "--beta2", "1", "--beta-mu", "1", "--sensors",
       "a,b", "-o", "/tmp/mbopt_x.csv"), 2, "comma-separated"),
 ])

@@ -41,10 +41,8 @@ from mbopt.ocp.ipopt import Ipopt, Transcription, solve_ocp
 from mbopt.ocp.nlp import expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem, geometric_mesh
 from mbopt.ocp.result import OcpResult
-from mbopt.ocp.shooting import MultipleShooting
 
-__all__ = ["HeadForceOCP", "OptimalFollowResult", "load_optimal", "passivity_guess",
-           "quasi_static_function"]
+__all__ = ["HeadForceOCP", "OptimalFollowResult", "passivity_guess", "quasi_static_function"]
 
 log = logging.getLogger(__name__)
 
@@ -155,7 +153,7 @@ class OptimalFollowResult:
             passivity baseline's numbers under ``"passivity"``.
         """
         d = self.replay.to_dict()
-        d["status"] = self.ocp.status
+        d["solver_status"] = self.ocp.status
         base = self.passivity.to_dict()
         d.update(passivity={k: base[k] for k in ("max_head_error", "rms_head_error",
                                                   "max_orientation_error", "effort",
@@ -352,45 +350,3 @@ class HeadForceOCP:
         return OptimalFollowResult(replay=replay.subset(keep), passivity=base.subset(keep),
                                    ocp=res, budget=budget, replay_defect=defect,
                                    execution=self.execution)
-
-
-def load_optimal(path: str, follow: PathFollowing, t_end: float
-                 ) -> tuple[HeadForceOCP, Transcription, Ipopt]:
-    """Read the ``[optimal]`` table of a path-following scenario.
-
-    Keys: ``transcription`` (``"collocation"``, the default, or ``"multiple-shooting"``),
-    ``substeps`` (shooting), ``degree`` (collocation), ``dt_max, dt_min, growth``
-    (mesh), ``force_bound, force_rate`` (3 numbers or one), ``weight_orientation,
-    weight_effort, effort_budget, newton_steps, max_iter``.
-
-    Parameters
-    ----------
-    path : str
-        The TOML file (already checked by :func:`mbopt.control.passivity.load_follow`).
-    follow : PathFollowing
-        The scenario.
-    t_end : float
-        Horizon.
-
-    Returns
-    -------
-    ocp, transcription, solver
-        The head-force OCP, the transcription and the Ipopt options.
-    """
-    from mbopt._toml import read_toml
-
-    opt = dict(read_toml(path, "scenario").get("optimal", {}))
-    kind = opt.pop("transcription", "collocation")
-    substeps = opt.pop("substeps", 4)
-    degree = opt.pop("degree", 3)
-    max_iter = opt.pop("max_iter", 500)
-    shooting, collocation = MultipleShooting(substeps=substeps), Collocation(degree=degree)
-    method: Transcription
-    if kind == "multiple-shooting":
-        method = shooting
-    elif kind == "collocation":
-        method = collocation
-    else:
-        raise ConfigError("optimal.transcription must be 'multiple-shooting' or "
-                          f"'collocation', got {kind!r}")
-    return HeadForceOCP(follow=follow, t_end=t_end, **opt), method, Ipopt(max_iter=max_iter)

@@ -101,13 +101,13 @@ class PathFollowingResult:
         Returns
         -------
         dict
-            ``max_head_error, rms_head_error, max_orientation_error, effort, t_end,
-            status``, plus ``integrated_head_error`` and ``controller``.
+            ``max_head_error, rms_head_error, max_orientation_error, effort, t_end``,
+            plus ``integrated_head_error`` and ``controller``.
         """
         return {"max_head_error": float(self.head_error.max()),
                 "rms_head_error": float(np.sqrt(np.mean(self.head_error**2))),
                 "max_orientation_error": float(np.abs(self.orientation_error).max()),
-                "effort": self.effort, "t_end": float(self.t[-1]), "status": "ok",
+                "effort": self.effort, "t_end": float(self.t[-1]),
                 "integrated_head_error": self.integrated_head_error,
                 "controller": self.controller}
 
@@ -567,83 +567,3 @@ class PathFollowing:
             return law(k)(t, xi, dxi, Mx, Cx)
 
         return self._collect(ts, out, whole, name)
-
-
-_FOLLOW_KEYS: dict[str, tuple[str, ...]] = {
-    "beam": ("alpha1", "alpha2", "modes"),
-    "legs": ("alpha3",),
-    "path": ("kind", "s_end"),
-    "motion": ("speed", "s0"),
-    "gains": ("Lambda", "L"),
-    "simulation": ("t_end", "samples"),
-    "initial": ("offset",),
-    "gait": ("omega", "radius", "legs_per_wave", "wavelength"),
-    "controller": ("variant",),
-    "optimal": ("transcription", "substeps", "degree", "dt_max", "dt_min", "growth",
-                "force_bound", "force_rate", "weight_orientation", "weight_effort",
-                "effort_budget", "newton_steps", "max_iter", "execution",
-                "effort_margin"),
-}
-
-
-def load_follow(path: str) -> tuple[PathFollowing, float, int, NDArray[np.float64]]:
-    """Read a path-following scenario (``problems/locomotion/*.toml``).
-
-    Groups are in mbopt's (chapter 4) convention and converted to chapter 5's.
-    ``[path] kind = "thesis"`` is eq 5.80; ``[initial] offset`` is added to the
-    target's rigid state at ``t = 0`` (``[dx, dy, dtheta]``). The target moves at
-    ``[motion] speed``, or at the forward speed ``v = omega r`` of a ``[gait]``
-    (``omega, radius, legs_per_wave, wavelength``; eqs 2.1-2.4), not both.
-    ``[optimal]`` is read by :func:`mbopt.control.optimal.load_optimal`.
-
-    Parameters
-    ----------
-    path : str
-        The TOML file.
-
-    Returns
-    -------
-    controller, t_end, samples, xi0
-        The closed loop, horizon, output count and initial rigid state.
-    """
-    from mbopt._toml import check_tables, read_toml
-
-    data = read_toml(path, "scenario")
-    check_tables(data, _FOLLOW_KEYS)
-    beam, legs = data.get("beam", {}), data.get("legs", {})
-    pth, mot = data.get("path", {}), data.get("motion", {})
-    gains, sim = data.get("gains", {}), data.get("simulation", {})
-    g = Groups(alpha1=beam.get("alpha1", 0.1), alpha2=beam.get("alpha2", 1000.0))
-    a1, a2 = g.to_chapter5()
-    a3 = positive("legs.alpha3", legs.get("alpha3", 20.0))
-    if pth.get("kind", "thesis") != "thesis":
-        raise ConfigError(f"path.kind must be 'thesis' (eq 5.80), got {pth.get('kind')!r}")
-    s_end = positive("path.s_end", pth.get("s_end", 15.0))
-    variant = data.get("controller", {}).get("variant", "consistent")
-    model = FloatingFrameModel(alpha1=a1, alpha2=a2, alpha3=a3,
-                               n=count("beam.modes", beam.get("modes", 1), maximum=7),
-                               frame="body" if variant == "thesis" else "fixed")
-    gait = data.get("gait")
-    if gait is not None:
-        from mbopt.geometry.gait import Gait
-
-        if "speed" in mot:
-            raise ConfigError("give either motion.speed or a [gait], not both")
-        try:
-            speed = Gait(**gait).speed
-        except TypeError as exc:  # missing omega or radius
-            raise ConfigError(f"[gait] needs omega and radius: {exc}") from None
-    else:
-        speed = positive("motion.speed", mot.get("speed", 0.03))
-    s0 = float(mot.get("s0", 0.0))
-    lam = np.diag(float_array("gains.Lambda", gains.get("Lambda", [1.0, 1.0, 1.0])).ravel())
-    L = np.diag(float_array("gains.L", gains.get("L", [4.0, 10.0, 20.0])).ravel())
-    ctl = PathFollowing(model=model, curve=PlanarCurve.thesis_path(s_max=s_end + 2.0),
-                        speed=speed, alpha3=a3, Lambda=lam, L=L, s0=s0,
-                        variant=variant)
-    t_end = positive("simulation.t_end", sim.get("t_end", (s_end - s0) / speed))
-    samples = count("simulation.samples", sim.get("samples", 301), minimum=2)
-    off = float_array("initial.offset", data.get("initial", {}).get("offset", [0.0, 0.0, 0.0]))
-    if off.shape != (3,) or not np.all(np.isfinite(off)):
-        raise ConfigError(f"initial.offset must be 3 finite numbers, got {off.tolist()}")
-    return ctl, t_end, samples, ctl.target(0.0)[0] + off

@@ -1,7 +1,7 @@
 """Identification of the substrate from model C's measured deflections: data, the NLP, estimates."""
 
 from mbopt.identification.data import Measurements, read_measurements, simulate_measurements
-from mbopt.identification.experiment import Experiment, load_experiment
+from mbopt.identification.experiment import Experiment
 from mbopt.identification.identify import IdentificationResult, identify
 
 __all__ = [
@@ -9,7 +9,6 @@ __all__ = [
     "IdentificationResult",
     "Measurements",
     "identify",
-    "load_experiment",
     "read_measurements",
     "simulate_measurements",
 ]

@@ -11,11 +11,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mbopt.errors import ConfigError
-from mbopt.models.sensing import SensingModel
 from mbopt.identification.discretize import TimeGrid, simulate_states
 from mbopt.identification.experiment import Experiment
+from mbopt.models.sensing import SensingModel
 
 __all__ = ["Measurements", "read_measurements", "simulate_measurements"]
+
+
+#: Largest measurement time accepted (nondimensional; the thesis's runs end at 100).
+MAX_TIME = 1e6
+#: Largest |w| or |psi| accepted (the beam's deflection is nondimensional).
+MAX_VALUE = 1e6
 
 
 @dataclass(frozen=True)
@@ -66,6 +72,14 @@ class Measurements:
             raise ConfigError("no measurements")
         if np.any(self.t < 0):
             raise ConfigError(f"times must be >= 0, got {self.t.min():g}")
+        if np.any(self.t > MAX_TIME):
+            i = int(np.argmax(self.t > MAX_TIME))
+            raise ConfigError(f"times must be <= {MAX_TIME:g} (nondimensional), got t = "
+                              f"{self.t[i]:g} in data row {i + 1}")
+        big = {k: float(np.abs(v).max()) for k, v in arrs.items() if k in ("w", "psi")}
+        for k, m in big.items():
+            if m > MAX_VALUE:
+                raise ConfigError(f"column {k} must stay within +-{MAX_VALUE:g}, got {m:g}")
         if np.any((self.x < 0) | (self.x > 1)):
             i = int(np.argmax((self.x < 0) | (self.x > 1)))
             raise ConfigError(f"sensor position must be in [0, 1], got x = {self.x[i]:g} in "
@@ -104,9 +118,10 @@ class Measurements:
         Path
             The file written.
         """
+        from mbopt.io.atomic import atomic_open
+
         out = Path(path)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with out.open("w", newline="", encoding="utf-8") as fh:
+        with atomic_open(out, "w", newline="") as fh:
             wr = csv.writer(fh)
             wr.writerow(["t", "x", "w"] + ([] if self.psi is None else ["psi"]))
             for i in range(self.t.size):
@@ -136,11 +151,10 @@ def read_measurements(path: str | Path) -> Measurements:
         For a missing or unknown column, a value that is not a number, or any
         check of :class:`Measurements`.
     """
+    from mbopt.io.text import read_text
+
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read data {str(p)!r}: {exc.strerror}") from None
+    text = read_text(p, "data")  # UTF-8; a spreadsheet's byte-order mark is dropped
     rows = list(csv.reader(text.splitlines()))
     if not rows:
         raise ConfigError(f"data file {str(p)!r} is empty")

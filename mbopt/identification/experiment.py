@@ -1,6 +1,6 @@
-"""A sensing experiment (chapter 6) read from TOML; every key has the thesis default.
+"""A sensing experiment (chapter 6); every field has the thesis default.
 
-::
+The experiment file (read by :func:`mbopt.jobs.identify.scenario.load_experiment`)::
 
     [beam]
     alpha1 = 0.1
@@ -38,26 +38,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mbopt._toml import check_tables, read_toml
 from mbopt._validate import choice, count, nonnegative, positive, real
 from mbopt.errors import ConfigError
 
-__all__ = ["Experiment", "experiment_from_dict", "load_experiment"]
+__all__ = ["DEFAULT_BOUNDS", "ESTIMABLE", "Experiment"]
 
-_KEYS: dict[str, tuple[str, ...]] = {
-    "beam": ("alpha1", "alpha2", "modes", "basis"),
-    "coupling": ("alpha3", "alpha4"),
-    "damping": ("alpha_w", "alpha_psi", "omega_star"),
-    "substrate": ("depth",),
-    "input": ("kind", "amplitude", "t_on", "t_off"),
-    "identify": ("bounds", "unknowns", "initial", "multistart", "weighting", "transcription",
-                 "profile", "max_iter"),
-}
 ESTIMABLE = ("beta1", "beta2", "beta_mu", "alpha3", "alpha4")
 DEFAULT_BOUNDS = {"beta1": (0.01, 10.0), "beta2": (0.01, 10.0), "beta_mu": (0.01, 100.0),
                   "alpha3": (0.01, 1000.0), "alpha4": (0.0, 1000.0)}
@@ -266,61 +255,3 @@ class Experiment:
             lo, hi = self.bounds[k]
             out[k] = self.initial.get(k, math.sqrt(max(lo, 1e-3) * hi))
         return out
-
-
-def experiment_from_dict(data: dict[str, Any], *, name: str = "experiment") -> Experiment:
-    """Validate a parsed TOML document into an :class:`Experiment`.
-
-    Parameters
-    ----------
-    data : dict
-        The tables of the module docstring.
-    name : str
-        Label.
-
-    Returns
-    -------
-    Experiment
-        The experiment.
-    """
-    check_tables(data, _KEYS)
-    flat: dict[str, Any] = {f"{table}.{k}": v for table in _KEYS
-                            for k, v in data.get(table, {}).items()}
-    kw: dict[str, Any] = {"name": name}
-    rename = {"input.kind": "input_kind", "beam.modes": "modes"}
-    for key, v in flat.items():
-        attr = rename.get(key, key.split(".", 1)[1])
-        if key == "damping.omega_star":
-            if v == "fundamental":
-                v = None
-            elif isinstance(v, str):
-                raise ConfigError(f"damping.omega_star must be 'fundamental' or a number, "
-                                  f"got {v!r}")
-        if key == "identify.unknowns":
-            if not isinstance(v, list):
-                raise ConfigError(f"identify.unknowns must be a list, got {v!r}")
-            v = tuple(v)
-        if key in ("identify.bounds", "identify.initial") and not isinstance(v, dict):
-            raise ConfigError(f"{key} must be an inline table, got {v!r}")
-        if key == "identify.bounds":
-            v = {**{k: DEFAULT_BOUNDS[k] for k in ("beta1", "beta2", "beta_mu")}, **v}
-        kw[attr] = v
-    return Experiment(**kw)
-
-
-def load_experiment(path: str | Path | None) -> Experiment:
-    """Read an experiment TOML (``None``: all thesis defaults).
-
-    Parameters
-    ----------
-    path : str or Path or None
-        The file.
-
-    Returns
-    -------
-    Experiment
-        The experiment.
-    """
-    if path is None:
-        return Experiment(name="defaults")
-    return experiment_from_dict(read_toml(path, "experiment"), name=Path(path).stem)

@@ -1,4 +1,4 @@
-"""Optimal control problems (Ipopt) on the reduced-order models.
+"""Optimal control problems, their transcriptions and the Ipopt backend (generic).
 
 The problem (:class:`OptimalControlProblem`) is separate from the transcription
 (:class:`MultipleShooting`, :class:`Collocation`) and from the solver backend
@@ -9,9 +9,7 @@ from mbopt.ocp.collocation import Collocation
 from mbopt.ocp.ipopt import Ipopt, solve_ocp
 from mbopt.ocp.problem import OptimalControlProblem, geometric_mesh
 from mbopt.ocp.result import OcpResult
-from mbopt.ocp.schedule import ScheduleProblem, ScheduleResult, solve_schedule
 from mbopt.ocp.shooting import MultipleShooting
 
 __all__ = ["Collocation", "Ipopt", "MultipleShooting", "OcpResult", "OptimalControlProblem",
-           "ScheduleProblem", "ScheduleResult", "geometric_mesh", "solve_ocp",
-           "solve_schedule"]
+           "geometric_mesh", "solve_ocp"]

@@ -207,6 +207,10 @@ class OptimalControlProblem:
             xf_upper=self.xf_upper, name=self.name)
 
 
+#: Largest number of control intervals a mesh may have.
+MAX_INTERVALS = 20_000
+
+
 def geometric_mesh(t_end: float, *, dt_max: float, dt_min: float | None = None,
                    growth: float = 1.15) -> NDArray[np.float64]:
     """A mesh refined at ``t = 0``: steps grow geometrically from ``dt_min`` to ``dt_max``.
@@ -239,12 +243,17 @@ def geometric_mesh(t_end: float, *, dt_max: float, dt_min: float | None = None,
     dt0 = dt_max if dt_min is None else min(positive("dt_min", dt_min), dt_max)
     if not growth > 1.0:
         raise ConfigError(f"growth must be > 1, got {growth}")
-    steps: list[float] = []
-    dt = dt0
-    while dt < dt_max and sum(steps) + dt < t_end:
-        steps.append(dt)
-        dt *= growth
-    rest = t_end - sum(steps)
+    # the refined part has at most log(dt_max/dt0)/log(growth) + 1 steps: count first
+    n_geo = int(np.ceil(np.log(dt_max / dt0) / np.log(growth))) if dt0 < dt_max else 0
+    n_est = n_geo + int(np.ceil(t_end / dt_max))
+    if n_est > MAX_INTERVALS:
+        raise ConfigError(f"the mesh would have about {n_est} intervals (t_end={t_end:g}, "
+                          f"dt_max={dt_max:g}, dt_min={dt0:g}, growth={growth:g}); at most "
+                          f"{MAX_INTERVALS} are accepted")
+    geo = dt0 * growth ** np.arange(n_geo)
+    geo = geo[(geo < dt_max) & (np.cumsum(geo) < t_end)]
+    steps = geo.tolist()
+    rest = t_end - float(np.sum(steps))
     n = max(1, int(np.ceil(rest / dt_max - 1e-9)))
     t = np.r_[0.0, np.cumsum(steps)]
     return np.r_[t, t[-1] + rest * np.arange(1, n + 1) / n]

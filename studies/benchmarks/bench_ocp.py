@@ -23,14 +23,15 @@ import numpy as np
 from scipy.optimize import minimize
 
 from mbopt.control.optimal import HeadForceOCP, passivity_guess
-from mbopt.control.passivity import load_follow
+from mbopt.jobs.follow import load_follow
 from mbopt.ocp import Collocation, Ipopt
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def _setup(t_end: float, dt_max: float) -> tuple[Any, ...]:
-    follow, _, _, xi0 = load_follow(str(ROOT / "problems/locomotion/a3_20_v0.03.toml"))
+    sc = load_follow(ROOT / "problems/locomotion/a3_20_v0.03.toml")
+    follow, xi0 = sc.controller, sc.xi0
     hf = HeadForceOCP(follow=follow, t_end=t_end, dt_max=dt_max)
     mesh = hf.mesh
     base = follow.simulate(t_end, xi0=xi0, t_eval=mesh)

@@ -27,9 +27,9 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import minimize
 
+from mbopt.jobs.schedule.exact import interval_function, rollout
+from mbopt.jobs.schedule.solve import load_schedule, solve_schedule
 from mbopt.ocp import Collocation
-from mbopt.ocp.multiple_shooting import interval_function, rollout
-from mbopt.ocp.schedule import load_schedule, solve_schedule
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, Any]]:
     pb = dataclasses.replace(load_schedule(str(ROOT / "problems/shape_tracking/schedule.toml")),
                              intervals=args.intervals, alpha3_rate=1e6, alpha4_rate=1e6)
     rows: dict[str, dict[str, Any]] = {}
-    for name, method in (("ipopt, exact shooting", None), ("ipopt, collocation", Collocation())):
+    for name, method in (("ipopt, exact shooting", "exact"), ("ipopt, collocation", Collocation())):
         t = time.perf_counter()
         r = solve_schedule(pb, method=method)
         rows[name] = {"wall_s": time.perf_counter() - t, "cost": r.tracking_cost,

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from mbopt.jobs.track.scenario import TrackScenario
 from mbopt.models.shape_tracking import GAIN_NAMES, ShapeTrackingModel
-from mbopt.scenario import TrackScenario
 from mbopt.sim.result import SimulationResult
 from mbopt.sim.simulate import simulate
 

@@ -10,7 +10,7 @@ proportional gains of chapter 4 can vary in time. For a time-varying substrate
                alpha_lo <= alpha(t) <= alpha_hi, |alpha_{k+1} - alpha_k| <= rate h
 
 transcribed by default by direct multiple shooting on the exact discretisation
-(:mod:`mbopt.ocp.multiple_shooting`); ``method=Collocation()`` (or any generic
+(:mod:`mbopt.jobs.schedule.exact`); ``method=Collocation()`` (or any generic
 transcription of :mod:`mbopt.ocp`) solves the same problem declared as an
 :class:`mbopt.ocp.problem.OptimalControlProblem` instead, a second method for the same
 optimum. In both cases the reported cost is that of the optimum re-simulated with the
@@ -26,90 +26,27 @@ from __future__ import annotations
 import itertools
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from mbopt._validate import count, nonnegative, positive
 from mbopt.errors import ConfigError, SolverError
+from mbopt.jobs.schedule.exact import interval_function, rollout
+from mbopt.jobs.schedule.scenario import ScheduleProblem
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.ocp.ipopt import Ipopt, Transcription, solve_ocp
-from mbopt.ocp.multiple_shooting import interval_function, rollout
 from mbopt.ocp.nlp import expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem
-from mbopt.profiles.profile import Profile
 
-__all__ = ["ScheduleProblem", "ScheduleResult", "as_ocp", "load_schedule", "solve_schedule"]
+__all__ = ["ScheduleResult", "as_ocp", "solve_schedule"]
 
 log = logging.getLogger(__name__)
 
 GRID_ALPHA3 = (1.0, 10.0, 100.0)
 GRID_ALPHA4 = (0.0, 20.0, 50.0)
-
-
-@dataclass(frozen=True)
-class ScheduleProblem:
-    """The leg-stiffness scheduling OCP.
-
-    Parameters
-    ----------
-    model : ShapeTrackingModel
-        Model A.
-    profile : Profile
-        Substrate profile (eq 4.14 by default).
-    t_end : float
-        Horizon (default two periods of ``sin(t/2)``).
-    intervals : int
-        Number of control intervals.
-    alpha3_bounds, alpha4_bounds : (float, float)
-        Control bounds (default: the range of the chapter-4 grid).
-    alpha3_rate, alpha4_rate : float
-        Largest ``|d alpha / dt|``.
-    alpha_w, alpha_psi, omega_star : float
-        Damping (thesis: 10, 10, 1/2 for eq 4.14).
-    weight_psi : float
-        Weight ``rho`` of the curvature error.
-    substeps : int
-        Even number of exact sub-steps per interval (load interpolation and Simpson).
-    """
-
-    model: ShapeTrackingModel
-    profile: Profile = field(default_factory=lambda: Profile.valley_sin(amplitude=0.1,
-                                                                        frequency=0.5))
-    t_end: float = 8 * np.pi
-    intervals: int = 40
-    alpha3_bounds: tuple[float, float] = (1.0, 100.0)
-    alpha4_bounds: tuple[float, float] = (0.0, 50.0)
-    alpha3_rate: float = 100.0
-    alpha4_rate: float = 50.0
-    alpha_w: float = 10.0
-    alpha_psi: float = 10.0
-    omega_star: float = 0.5
-    weight_psi: float = 0.0
-    substeps: int = 8
-
-    def __post_init__(self) -> None:
-        positive("t_end", self.t_end)
-        count("intervals", self.intervals, minimum=1, maximum=2000)
-        for name in ("alpha3_bounds", "alpha4_bounds"):
-            lo, hi = getattr(self, name)
-            nonnegative(f"{name}[0]", lo)
-            if not hi > lo:
-                raise ConfigError(f"{name} is inverted or empty: [{lo}, {hi}]")
-        for name in ("alpha3_rate", "alpha4_rate", "alpha_w", "alpha_psi", "weight_psi"):
-            nonnegative(name, getattr(self, name))
-        positive("omega_star", self.omega_star)
-        count("substeps", self.substeps, minimum=2, maximum=200)
-        if self.substeps % 2:
-            raise ConfigError(f"substeps must be even (Simpson's rule), got {self.substeps}")
-
-    @property
-    def h(self) -> float:
-        """Interval length."""
-        return self.t_end / self.intervals
 
 
 @dataclass(frozen=True)
@@ -162,7 +99,8 @@ class ScheduleResult:
                 "improvement": 1.0 - self.tracking_cost / self.baseline_tracking_cost,
                 "baseline_gains": {"alpha3": self.baseline_gains[0],
                                    "alpha4": self.baseline_gains[1]},
-                "status": self.status, "iterations": self.iterations, "wall_s": self.wall_s,
+                "solver_status": self.status, "iterations": self.iterations,
+                "wall_s": self.wall_s,
                 "alpha3": self.alpha3.tolist(), "alpha4": self.alpha4.tolist(),
                 "t": self.t.tolist()}
 
@@ -204,7 +142,7 @@ def as_ocp(problem: ScheduleProblem) -> OptimalControlProblem:
 
 
 def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
-                   method: Transcription | None = None) -> ScheduleResult:
+                   method: Transcription | str = "collocation") -> ScheduleResult:
     """Solve the scheduling OCP, warm-started from the best constant gains.
 
     Parameters
@@ -213,9 +151,12 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
         The OCP.
     max_iter : int
         Ipopt iteration limit.
-    method : Transcription, optional
-        A generic transcription (``Collocation()``, ``MultipleShooting(...)``) of
-        :func:`as_ocp` instead of the default exact-discretisation shooting.
+    method : Transcription or str
+        ``"collocation"`` (the default: Radau collocation of :func:`as_ocp`, which
+        reaches the exact-discretisation optimum to 3e-5 about 14 times faster),
+        ``"exact"`` (direct multiple shooting on the exact discretisation,
+        :mod:`mbopt.jobs.schedule.exact`), or any generic transcription
+        (``Collocation(degree=...)``, ``MultipleShooting(...)``).
 
     Returns
     -------
@@ -241,7 +182,11 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
     x_init = np.zeros(m.nx)
     # baseline: best constant pair of the grid, with the same discretisation
     best = None
-    for a3, a4 in itertools.product(GRID_ALPHA3, GRID_ALPHA4):
+    # the grid projected onto the bounds: the baseline is a feasible schedule, so the
+    # optimum (started from it) can only be better or equal
+    pairs = sorted({(float(np.clip(a3, lo3, hi3)), float(np.clip(a4, lo4, hi4)))
+                    for a3, a4 in itertools.product(GRID_ALPHA3, GRID_ALPHA4)})
+    for a3, a4 in pairs:
         ctrl = np.tile([a3, a4], (N, 1))
         X, cost = rollout(step, x_init, ctrl, loads)
         if np.all(np.isfinite(X)) and (best is None or cost < best[0]):
@@ -250,19 +195,25 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
         raise SolverError("no constant gains of the grid give a finite cost",
                           status="baseline_failed")
     base_cost, base_gains, _ = best
-    g3 = float(np.clip(base_gains[0], lo3, hi3))
-    g4 = float(np.clip(base_gains[1], lo4, hi4))
+    g3, g4 = base_gains
     # the cost is ~1e-5: scale Ipopt's objective to O(1) so that tol means what it says
     ipopt = Ipopt(max_iter=max_iter, tol=1e-10, objective_scale=1.0 / base_cost)
     ctrl0 = np.tile([g3, g4], (N, 1))
     X0, _ = rollout(step, x_init, ctrl0, loads)
-    if method is not None:
+    if method == "collocation":
+        from mbopt.ocp.collocation import Collocation
+
+        method = Collocation()
+    if not isinstance(method, str):
         res = solve_ocp(as_ocp(problem), method, guess=(X0, ctrl0), solver=ipopt)
         X, cost_val = rollout(step, x_init, res.u, loads)
         return ScheduleResult(t=res.t, alpha3=res.u[:, 0], alpha4=res.u[:, 1],
                               tracking_cost=cost_val, baseline_tracking_cost=base_cost,
                               baseline_gains=base_gains, status=res.status,
                               iterations=res.iterations, wall_s=res.wall_s, states=X)
+    if method != "exact":
+        raise ConfigError(f"method must be 'collocation', 'exact' or a transcription, "
+                          f"got {method!r}")
     # NLP
     S = ca.MX.sym("S", m.nx, N)  # states at the ends of the intervals
     A = ca.MX.sym("A", 2, N)  # controls
@@ -301,52 +252,3 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
                           tracking_cost=cost_val, baseline_tracking_cost=base_cost,
                           baseline_gains=base_gains, status=status,
                           iterations=int(st.get("iter_count", -1)), wall_s=wall, states=X)
-
-
-_SCHEDULE_KEYS = ("t_end", "intervals", "substeps", "alpha3_bounds", "alpha4_bounds",
-                  "alpha3_rate", "alpha4_rate", "weight_psi")
-
-
-def load_schedule(path: str) -> ScheduleProblem:
-    """Read a scheduling scenario: the model-A tables plus ``[schedule]``.
-
-    ``[beam]``, ``[gains]`` (only ``alpha_w``, ``alpha_psi``, ``omega_star`` are
-    used: the leg stiffnesses are the controls) and ``[profile]`` are as for
-    ``mbopt track``; ``[schedule]`` holds ``t_end, intervals, substeps,
-    alpha3_bounds, alpha4_bounds, alpha3_rate, alpha4_rate, weight_psi``.
-
-    Parameters
-    ----------
-    path : str
-        The TOML file.
-
-    Returns
-    -------
-    ScheduleProblem
-        The OCP.
-    """
-    from pathlib import Path
-
-    from mbopt._toml import check_tables, read_toml
-    from mbopt.scenario import scenario_from_dict
-
-    p = Path(path)
-    data = read_toml(p, "scenario")
-    sched = data.pop("schedule", {})
-    check_tables({"schedule": sched}, {"schedule": _SCHEDULE_KEYS})
-    data.setdefault("profile", {"kind": "valley_sin"})
-    sc = scenario_from_dict(data, name=p.stem)
-    g = sc.groups
-    model = ShapeTrackingModel(alpha1=g.alpha1, alpha2=g.alpha2, n=sc.modes,
-                               normalization=sc.normalization,
-                               antisymmetric=sc.antisymmetric,
-                               variant=sc.variant)  # type: ignore[arg-type]
-    kw: dict[str, Any] = {}
-    for k, v in sched.items():
-        kw[k] = tuple(v) if k.endswith("_bounds") and isinstance(v, list) else v
-        if k.endswith("_bounds") and (not isinstance(v, list) or len(v) != 2):
-            raise ConfigError(f"schedule.{k} must be [lo, hi], got {v!r}")
-    return ScheduleProblem(model=model, profile=sc.profile(), alpha_w=g.alpha_w,
-                           alpha_psi=g.alpha_psi,
-                           omega_star=model.omega1 if g.omega_star is None else g.omega_star,
-                           **kw)

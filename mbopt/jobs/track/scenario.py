@@ -38,21 +38,52 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from mbopt._toml import check_tables, read_toml
 from mbopt._validate import choice, count, nonnegative, positive, real
 from mbopt.beam.groups import Groups
 from mbopt.errors import ConfigError
+from mbopt.io.schema import Key, Schema, validate
+from mbopt.io.toml import read_toml
 from mbopt.profiles.profile import Profile
 
-__all__ = ["TrackScenario", "load_scenario"]
+__all__ = ["SCHEMA", "TrackScenario", "load_scenario", "scenario_from_dict"]
 
-_KEYS: dict[str, tuple[str, ...]] = {
-    "beam": ("alpha1", "alpha2", "modes", "normalization", "antisymmetric", "variant"),
-    "gains": ("alpha3", "alpha4", "alpha_w", "alpha_psi", "omega_star"),
-    "profile": ("kind", "amplitude", "frequency", "expression"),
-    "simulation": ("t_end", "dt", "method"),
-}
 PROFILE_KINDS = ("valley", "valley_sin", "expression")
+
+#: Accepted nondimensional ranges shared by the model-A jobs (track, schedule).
+BEAM_SCHEMA: dict[str, Key] = {
+    "alpha1": Key("float", 0.1, minimum=0.0, strict=True, doc="kG/E"),
+    "alpha2": Key("float", 1000.0, minimum=0.0, strict=True, doc="A l^2 / I"),
+    "modes": Key("int", 2, minimum=1, maximum=60, doc="number of modes"),
+    "normalization": Key("str", "midpoint", choices=("midpoint", "max", "mass")),
+    "antisymmetric": Key("str", "end", choices=("end", "psi_mid", "max")),
+    "variant": Key("str", "consistent", choices=("consistent", "compact")),
+}
+GAIN_SCHEMA: dict[str, Key] = {
+    "alpha3": Key("float", 10.0, minimum=0.0, maximum=1e6, doc="linear leg stiffness"),
+    "alpha4": Key("float", 0.0, minimum=0.0, maximum=1e6, doc="rotational leg stiffness"),
+    "alpha_w": Key("float", 10.0, minimum=0.0, maximum=1e6, doc="damping of w"),
+    "alpha_psi": Key("float", 10.0, minimum=0.0, maximum=1e6, doc="damping of psi"),
+    "omega_star": Key("float_or_choice", "fundamental", minimum=0.0, strict=True,
+                      maximum=1e6, choices=("fundamental",), doc="damping frequency"),
+}
+PROFILE_SCHEMA: dict[str, Key] = {
+    "kind": Key("str", "valley", choices=PROFILE_KINDS),
+    "amplitude": Key("float", 0.1, minimum=-10.0, maximum=10.0,
+                     doc="depth relative to the body length"),
+    "frequency": Key("float", 0.5, minimum=0.0, maximum=1e3),
+    "expression": Key("str", None, max_length=2000, doc="eta(x, t)"),
+}
+#: The ``mbopt track`` scenario file.
+SCHEMA: Schema = {
+    "beam": BEAM_SCHEMA,
+    "gains": GAIN_SCHEMA,
+    "profile": PROFILE_SCHEMA,
+    "simulation": {
+        "t_end": Key("float", 50.0, minimum=0.0, strict=True, maximum=1e6),
+        "dt": Key("float", 0.05, minimum=0.0, strict=True),
+        "method": Key("str", "expm", choices=("expm", "cvodes", "idas", "rk")),
+    },
+}
 
 
 @dataclass(frozen=True)
@@ -147,20 +178,12 @@ class TrackScenario:
             A new scenario.
         """
         changes = {k: v for k, v in changes.items() if v is not None}
-        gains = {k: changes.pop(k) for k in list(changes) if k in _KEYS["gains"]}
+        gains = {k: changes.pop(k) for k in list(changes) if k in GAIN_SCHEMA}
         unknown = set(changes) - set(self.__dataclass_fields__)
         if unknown:
             raise ConfigError(f"unknown scenario field(s) {sorted(unknown)}")
         groups = self.groups.with_gains(**gains) if gains else self.groups
         return replace(self, groups=groups, **changes)
-
-
-def _omega_star(value: Any) -> float | None:
-    if value == "fundamental":
-        return None
-    if isinstance(value, str):
-        raise ConfigError(f"gains.omega_star must be 'fundamental' or a number, got {value!r}")
-    return positive("gains.omega_star", value)
 
 
 def scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> TrackScenario:
@@ -178,28 +201,17 @@ def scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> Track
     TrackScenario
         The scenario.
     """
-    check_tables(data, _KEYS)
-    d = TrackScenario()
-    beam, gains = data.get("beam", {}), data.get("gains", {})
-    prof, sim = data.get("profile", {}), data.get("simulation", {})
-    g0 = d.groups
-    groups = Groups(
-        alpha1=beam.get("alpha1", g0.alpha1), alpha2=beam.get("alpha2", g0.alpha2),
-        alpha3=gains.get("alpha3", g0.alpha3), alpha4=gains.get("alpha4", g0.alpha4),
-        alpha_w=gains.get("alpha_w", g0.alpha_w),
-        alpha_psi=gains.get("alpha_psi", g0.alpha_psi),
-        omega_star=_omega_star(gains.get("omega_star", "fundamental")))
+    v = validate(data, SCHEMA)
+    beam, gains, prof, sim = v["beam"], v["gains"], v["profile"], v["simulation"]
+    omega_star = gains.pop("omega_star")
+    groups = Groups(alpha1=beam["alpha1"], alpha2=beam["alpha2"],
+                    omega_star=None if omega_star == "fundamental" else omega_star, **gains)
     return TrackScenario(
-        groups=groups, modes=beam.get("modes", d.modes),
-        normalization=beam.get("normalization", d.normalization),
-        antisymmetric=beam.get("antisymmetric", d.antisymmetric),
-        variant=beam.get("variant", d.variant),
-        profile_kind=prof.get("kind", d.profile_kind),
-        amplitude=prof.get("amplitude", d.amplitude),
-        frequency=prof.get("frequency", d.frequency),
-        expression=prof.get("expression", d.expression),
-        t_end=sim.get("t_end", d.t_end), dt=sim.get("dt", d.dt),
-        method=sim.get("method", d.method), name=name)
+        groups=groups, modes=beam["modes"], normalization=beam["normalization"],
+        antisymmetric=beam["antisymmetric"], variant=beam["variant"],
+        profile_kind=prof["kind"], amplitude=prof["amplitude"],
+        frequency=prof["frequency"], expression=prof["expression"],
+        t_end=sim["t_end"], dt=sim["dt"], method=sim["method"], name=name)
 
 
 def load_scenario(path: str | Path) -> TrackScenario:

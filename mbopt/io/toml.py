@@ -1,4 +1,4 @@
-"""Reading TOML files with one-line, user-facing errors (internal)."""
+"""Reading TOML files with one-line, user-facing errors."""
 
 from __future__ import annotations
 
@@ -7,6 +7,9 @@ from pathlib import Path
 from typing import Any
 
 from mbopt.errors import ConfigError
+from mbopt.io.text import read_text
+
+__all__ = ["check_tables", "read_toml"]
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -30,10 +33,7 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
         The document.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read {what} {str(p)!r}: {exc.strerror}") from None
+    text = read_text(p, what)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -1,0 +1,184 @@
+"""The exit-code contract of the command line and the study scripts (internal).
+
+Exit 0 on success; 2 for bad input (one line on stderr, no traceback); 3 when a
+solver fails (its status in the line); 130 on Ctrl-C. Ctrl-C inside Ipopt reaches
+Python as a solver status (``NonIpopt_Exception_Thrown``, ``User_Requested_Stop``)
+rather than as :class:`KeyboardInterrupt`; the SIGINT handler installed here records
+the interrupt, so such a failure is reported as the interrupt it is.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+from types import FrameType, TracebackType
+from typing import Any
+
+import click
+
+from mbopt.errors import ConfigError, SolverError
+
+__all__ = ["JobContext", "run_cli", "run_main"]
+
+log = logging.getLogger(__name__)
+
+_INTERRUPT_STATUSES = ("NonIpopt_Exception_Thrown", "User_Requested_Stop",
+                       "interrupted")
+
+
+class _Interrupts:
+    """Whether SIGINT arrived during this process's run."""
+
+    seen = False
+
+
+def _on_sigint(signum: int, frame: FrameType | None) -> None:
+    _Interrupts.seen = True
+    raise KeyboardInterrupt
+
+
+def _fail(code: int, message: str) -> None:
+    click.echo(f"mbopt: error: {message}", err=True)
+    sys.exit(code)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text[:500] + (" ..." if len(text) > 500 else "")
+
+
+class JobContext:
+    """Print the job's JSON, including on failure or interrupt, for ``--json`` runs.
+
+    Parameters
+    ----------
+    command : str
+        The CLI command.
+    as_json : bool
+        Whether stdout takes JSON.
+    """
+
+    def __init__(self, command: str, *, as_json: bool) -> None:
+        self.command = command
+        self.as_json = as_json
+        self._accepted = False
+
+    def __enter__(self) -> JobContext:
+        return self
+
+    def accepted(self) -> None:
+        """Mark the input as valid: from here a failure still prints a JSON object."""
+        self._accepted = True
+
+    def emit(self, payload: dict[str, Any], *, solver_status: str | None = None) -> bool:
+        """Print the result as JSON if asked.
+
+        Parameters
+        ----------
+        payload : dict
+            The result's fields.
+        solver_status : str, optional
+            The solver's own status (else ``payload["solver_status"]``).
+
+        Returns
+        -------
+        bool
+            Whether JSON was printed (the caller then prints nothing else).
+        """
+        if not self.as_json:
+            return False
+        from mbopt.jobs.report import envelope, to_json
+
+        payload = dict(payload)
+        status = payload.pop("solver_status", None) if solver_status is None else \
+            solver_status
+        payload.pop("solver_status", None)
+        click.echo(to_json(envelope(self.command, payload, solver_status=status)))
+        return True
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if exc is None or not (self.as_json and self._accepted):
+            return
+        from mbopt.jobs.report import failure, to_json
+
+        if isinstance(exc, KeyboardInterrupt) or (
+                isinstance(exc, SolverError) and _is_interrupt(exc)):
+            click.echo(to_json(failure(self.command, "interrupted", status="interrupted")))
+        elif isinstance(exc, SolverError):
+            click.echo(to_json(failure(self.command, _one_line(exc),
+                                       solver_status=exc.status)))
+
+
+def _is_interrupt(exc: SolverError) -> bool:
+    return _Interrupts.seen and exc.status in _INTERRUPT_STATUSES
+
+
+def _contract(fn: Callable[[], Any]) -> Any:
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, _on_sigint)
+    except ValueError:  # pragma: no cover - not the main thread
+        previous = None
+    _Interrupts.seen = False
+    logging.captureWarnings(True)  # numerical warnings go to the log (-v), not stderr
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            return fn()
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort:
+        _fail(130, "interrupted")
+    except click.ClickException as exc:
+        _fail(2, " ".join(exc.format_message().split()))
+    except KeyboardInterrupt:
+        _fail(130, "interrupted")
+    except ConfigError as exc:
+        _fail(2, _one_line(exc))
+    except SolverError as exc:
+        if _is_interrupt(exc):
+            _fail(130, "interrupted")
+        _fail(3, f"solver failed (status {exc.status}): {_one_line(exc)}")
+    except RecursionError:
+        _fail(2, "input nested too deeply")
+    except MemoryError:
+        _fail(2, "input too large: out of memory")
+    except OSError as exc:
+        where = getattr(exc, "filename", None)
+        _fail(2, f"{exc.strerror or exc}" + (f": {where}" if where else ""))
+    finally:
+        logging.captureWarnings(False)
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def run_cli(group: click.Group, argv: Sequence[str] | None) -> None:
+    """Run a click group under the exit-code contract.
+
+    Parameters
+    ----------
+    group : click.Group
+        The CLI.
+    argv : sequence of str, optional
+        Arguments (default ``sys.argv[1:]``).
+    """
+    _contract(lambda: group.main(args=list(argv) if argv is not None else None,
+                                 prog_name="mbopt", standalone_mode=False))
+
+
+def run_main(main: Callable[..., Any], argv: Sequence[str] | None = None) -> None:
+    """Run a study script's ``main`` under the exit-code contract.
+
+    Parameters
+    ----------
+    main : callable
+        ``main(argv)`` of a script in ``studies/``.
+    argv : sequence of str, optional
+        Arguments (default ``sys.argv[1:]``).
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    _contract(lambda: main(args))

@@ -1,0 +1,101 @@
+"""Run a path-following scenario (the ``mbopt follow`` job): the passivity law, or
+optimal head forces executed on the plant with the passivity baseline beside them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from mbopt.control.passivity import PathFollowingResult
+from mbopt.errors import ConfigError
+from mbopt.jobs.follow.scenario import FollowScenario
+
+__all__ = ["CONTROLLERS", "FollowOutcome", "run_follow"]
+
+CONTROLLERS = ("passivity", "optimal")
+
+
+@dataclass(frozen=True)
+class FollowOutcome:
+    """Outcome of :func:`run_follow`.
+
+    Parameters
+    ----------
+    scenario : FollowScenario
+        What was run.
+    result : PathFollowingResult
+        The executed run of the chosen controller.
+    baseline : PathFollowingResult or None
+        The passivity law's run (``controller = "optimal"`` only).
+    summary : dict
+        JSON-ready numbers (see :meth:`to_dict`).
+    solver_status : str or None
+        Ipopt's status (``controller = "optimal"`` only).
+    """
+
+    scenario: FollowScenario
+    result: PathFollowingResult
+    baseline: PathFollowingResult | None
+    summary: dict[str, Any]
+    solver_status: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``mbopt follow --json`` fields.
+
+        Returns
+        -------
+        dict
+            ``max_head_error, rms_head_error, integrated_head_error,
+            max_orientation_error, effort, t_end, controller`` and, for the optimal
+            controller, the passivity numbers under ``"passivity"`` and the solver's.
+        """
+        return {**self.summary, "scenario": self.scenario.name}
+
+
+def run_follow(scenario: FollowScenario, *, controller: str = "passivity",
+               transcription: str | None = None) -> FollowOutcome:
+    """Run the passivity law, or optimise and execute head forces.
+
+    Parameters
+    ----------
+    scenario : FollowScenario
+        The scenario.
+    controller : {"passivity", "optimal"}
+        Which controller drives the head.
+    transcription : {"collocation", "multiple-shooting"}, optional
+        Overrides ``[optimal] transcription``.
+
+    Returns
+    -------
+    FollowOutcome
+        The run and its numbers.
+
+    Raises
+    ------
+    SolverError
+        If Ipopt or the integrator fails.
+    """
+    if controller not in CONTROLLERS:
+        raise ConfigError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+    ctl = scenario.controller
+    if controller == "passivity":
+        res = ctl.simulate(scenario.t_end, samples=scenario.samples, xi0=scenario.xi0)
+        return FollowOutcome(scenario, res, None, res.to_dict())
+    from mbopt.control.optimal import HeadForceOCP
+    from mbopt.ocp import Collocation, Ipopt, MultipleShooting
+
+    opt = dict(scenario.optimal)
+    kind = transcription or opt.pop("transcription")
+    opt.pop("transcription", None)
+    substeps, degree, max_iter = opt.pop("substeps"), opt.pop("degree"), opt.pop("max_iter")
+    if kind not in ("collocation", "multiple-shooting"):
+        raise ConfigError("transcription must be 'collocation' or 'multiple-shooting', got "
+                          f"{kind!r}")
+    method = Collocation(degree=degree) if kind == "collocation" else \
+        MultipleShooting(substeps=substeps)
+    ocp = HeadForceOCP(follow=ctl, t_end=scenario.t_end, **opt)
+    out = ocp.solve(scenario.xi0, method=method, solver=Ipopt(max_iter=max_iter),
+                    samples=scenario.samples)
+    d = out.to_dict()
+    status = d.pop("solver_status", None)
+    return FollowOutcome(scenario, out.replay, out.passivity, d, solver_status=status)

@@ -1,0 +1,83 @@
+"""Run an identification (the ``mbopt identify`` job): read the data, build the NLP
+once, estimate, and keep the problem for the figure."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from mbopt.errors import ConfigError
+from mbopt.identification.data import Measurements, read_measurements
+from mbopt.identification.experiment import Experiment
+from mbopt.identification.identify import IdentificationResult, identify
+from mbopt.identification.problem import SensorProblem
+
+__all__ = ["METHODS", "IdentifyOutcome", "run_identify"]
+
+METHODS = ("ipopt", "nelder-mead", "least-squares")
+
+
+@dataclass(frozen=True)
+class IdentifyOutcome:
+    """Outcome of :func:`run_identify`.
+
+    Parameters
+    ----------
+    experiment : Experiment
+        What was identified.
+    problem : SensorProblem
+        The NLP (for residuals and figures).
+    result : IdentificationResult
+        Estimates, intervals and diagnostics.
+    """
+
+    experiment: Experiment
+    problem: SensorProblem
+    result: IdentificationResult
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``mbopt identify --json`` fields.
+
+        Returns
+        -------
+        dict
+            The result's fields, the solver's status as ``solver_status``.
+        """
+        d = self.result.to_dict()
+        d["solver_status"] = d.pop("status", None)
+        d["experiment"] = self.experiment.name
+        return d
+
+
+def run_identify(experiment: Experiment, data: Measurements | str | Path, *,
+                 method: str = "ipopt", profile: bool | None = None,
+                 multistart: int | None = None) -> IdentifyOutcome:
+    """Identify the experiment's unknowns from measurements.
+
+    Parameters
+    ----------
+    experiment : Experiment
+        Beam, legs, load, unknowns, bounds and options.
+    data : Measurements or path
+        The measurements, or a CSV file of them.
+    method : {"ipopt", "nelder-mead", "least-squares"}
+        Solver.
+    profile : bool, optional
+        Profile-likelihood intervals (default: the experiment's setting).
+    multistart : int, optional
+        Overrides the experiment's number of extra starts.
+
+    Returns
+    -------
+    IdentifyOutcome
+        The problem and the result.
+    """
+    if method not in METHODS:
+        raise ConfigError(f"method must be one of {METHODS}, got {method!r}")
+    if multistart is not None:
+        experiment = replace(experiment, multistart=multistart)
+    meas = data if isinstance(data, Measurements) else read_measurements(data)
+    prob = SensorProblem(experiment, meas)
+    res = identify(experiment, meas, method=method, problem=prob, profile=profile)
+    return IdentifyOutcome(experiment, prob, res)
