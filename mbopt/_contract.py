@@ -1,7 +1,8 @@
 """The exit-code contract of the command line and the study scripts (internal).
 
 Exit 0 on success; 2 for bad input (one line on stderr, no traceback); 3 when a
-solver fails (its status in the line); 130 on Ctrl-C. Ctrl-C inside Ipopt reaches
+solver fails (its status in the line); 130 on Ctrl-C; 1 for an internal error (a bug:
+one line, the traceback at ``-vv``). Ctrl-C inside Ipopt reaches
 Python as a solver status (``NonIpopt_Exception_Thrown``, ``User_Requested_Stop``)
 rather than as :class:`KeyboardInterrupt`; the SIGINT handler installed here records
 the interrupt, so such a failure is reported as the interrupt it is.
@@ -9,11 +10,14 @@ the interrupt, so such a failure is reported as the interrupt it is.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 import signal
 import sys
+import tempfile
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from types import FrameType, TracebackType
 from typing import Any
 
@@ -150,10 +154,52 @@ def _contract(fn: Callable[[], Any]) -> Any:
     except OSError as exc:
         where = getattr(exc, "filename", None)
         _fail(2, f"{exc.strerror or exc}" + (f": {where}" if where else ""))
+    except Exception as exc:  # a bug in mbopt: one line, the traceback in the log
+        log.debug("internal error", exc_info=True)
+        _fail(1, f"internal error {type(exc).__name__}: {_one_line(exc)} (please report it; "
+                 "-vv shows the traceback)")
     finally:
         logging.captureWarnings(False)
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def _native_stderr_to_log() -> Iterator[None]:
+    """Send what compiled code (CasADi, Ipopt) writes on file descriptor 2 to the log.
+
+    Python's ``sys.stderr`` keeps the terminal (the one-line errors, progress bars);
+    native warnings such as CasADi's are logged at debug level (``-vv``) at the end.
+    """
+    try:
+        fd = sys.stderr.fileno()
+        sys.stderr.flush()
+    except (AttributeError, OSError, ValueError):  # not a real file: leave it alone
+        yield
+        return
+    if fd != 2:
+        yield
+        return
+    saved = os.dup(2)
+    old_stderr = sys.stderr
+    sink = tempfile.TemporaryFile()  # noqa: SIM115 - closed in the finally below
+    try:
+        sys.stderr = os.fdopen(os.dup(saved), "w", buffering=1, encoding="utf-8",
+                               errors="replace")
+        os.dup2(sink.fileno(), 2)
+        yield
+    finally:
+        with contextlib.suppress(OSError, ValueError):
+            sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+        with contextlib.suppress(OSError, ValueError):
+            sys.stderr.close()
+        sys.stderr = old_stderr
+        sink.seek(0)
+        for line in sink.read().decode("utf-8", "replace").splitlines():
+            log.debug("native: %s", line)
+        sink.close()
 
 
 def run_cli(group: click.Group, argv: Sequence[str] | None) -> None:
@@ -166,8 +212,12 @@ def run_cli(group: click.Group, argv: Sequence[str] | None) -> None:
     argv : sequence of str, optional
         Arguments (default ``sys.argv[1:]``).
     """
-    _contract(lambda: group.main(args=list(argv) if argv is not None else None,
-                                 prog_name="mbopt", standalone_mode=False))
+    def go() -> Any:
+        with _native_stderr_to_log():
+            return group.main(args=list(argv) if argv is not None else None,
+                              prog_name="mbopt", standalone_mode=False)
+
+    _contract(go)
 
 
 def run_main(main: Callable[..., Any], argv: Sequence[str] | None = None) -> None:

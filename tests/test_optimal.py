@@ -148,8 +148,8 @@ def test_cli_follow_optimal(tmp_path):
 @pytest.mark.parametrize("extra,code,needle", [
     ("solver = \"euler\"\n", 2, "solver"),
     (("transcription = \"collocation\"", "transcription = \"euler\""), 2, "transcription"),
-    (("force_rate = [2.0, 2.0, 2.0]", "force_rate = \"a\""), 2, "numeric"),
-    (("Lambda = [1.0, 1.0, 1.0]", "Lambda = \"a\""), 2, "numeric"),
+    (("force_rate = [2.0, 2.0, 2.0]", "force_rate = \"a\""), 2, "force_rate must be"),
+    (("Lambda = [1.0, 1.0, 1.0]", "Lambda = \"a\""), 2, "Lambda must be"),
     ("substeps = \"a\"\n", 2, "substeps"),
     ("force_bound = [1, 0, 1]\n", 2, "force_bound"),
     ("max_iter = 2\n", 3, "Maximum_Iterations_Exceeded"),

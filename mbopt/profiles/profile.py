@@ -34,6 +34,46 @@ _FUNCS: dict[str, Any] = {
 _CONSTS = {"pi": math.pi, "e": math.e}
 
 
+#: Bounds on profile expressions: they come from users' files and the command line.
+MAX_EXPRESSION_CHARS = 2000
+MAX_EXPRESSION_NODES = 500
+MAX_EXPRESSION_DEPTH = 40
+MAX_LITERAL = 1e12
+MAX_EXPONENT = 100.0
+
+
+def _short(text: str) -> str:
+    return repr(text if len(text) <= 60 else text[:57] + "...")
+
+
+def _depth(node: ast.AST) -> int:
+    """Nesting depth of a syntax tree, without recursion."""
+    best, stack = 0, [(node, 1)]
+    while stack:
+        n, d = stack.pop()
+        best = max(best, d)
+        stack.extend((c, d + 1) for c in ast.iter_child_nodes(n))
+    return best
+
+
+def _power(a: Any, b: Any) -> Any:
+    """``a ** b`` with a numeric exponent bounded by :data:`MAX_EXPONENT`."""
+    if isinstance(b, float) and abs(b) > MAX_EXPONENT:
+        raise ConfigError(f"exponent {b:g} in the profile expression exceeds "
+                          f"{MAX_EXPONENT:g} in magnitude")
+    if isinstance(a, float) and isinstance(b, float):
+        try:
+            v = a ** b
+        except (OverflowError, ZeroDivisionError):
+            raise ConfigError(f"{a:g}**{b:g} in the profile expression is not a finite "
+                              "number") from None
+        if isinstance(v, complex) or not math.isfinite(v) or abs(v) > MAX_LITERAL:
+            raise ConfigError(f"{a:g}**{b:g} in the profile expression is not a finite "
+                              f"number below {MAX_LITERAL:g}")
+        return v
+    return a ** b
+
+
 def parse_expression(text: str, *, symbols: dict[str, ca.SX] | None = None) -> ca.SX:
     """Parse ``text`` (in ``x`` and ``t``) into a CasADi SX expression.
 
@@ -59,10 +99,22 @@ def parse_expression(text: str, *, symbols: dict[str, ca.SX] | None = None) -> c
     """
     if not isinstance(text, str) or not text.strip():
         raise ConfigError(f"profile expression must be a non-empty string, got {text!r}")
+    if len(text) > MAX_EXPRESSION_CHARS:
+        raise ConfigError(f"profile expression must have at most {MAX_EXPRESSION_CHARS} "
+                          f"characters, got {len(text)}")
     try:
         tree = ast.parse(text.strip(), mode="eval")
-    except SyntaxError as exc:
-        raise ConfigError(f"profile expression {text!r} is not valid: {exc.msg}") from None
+    except (SyntaxError, RecursionError, MemoryError) as exc:
+        why = exc.msg if isinstance(exc, SyntaxError) else "nested too deeply"
+        raise ConfigError(f"profile expression {_short(text)} is not valid: {why}") from None
+    nodes = sum(1 for _ in ast.walk(tree))
+    if nodes > MAX_EXPRESSION_NODES:
+        raise ConfigError(f"profile expression has {nodes} terms; at most "
+                          f"{MAX_EXPRESSION_NODES} are accepted")
+    depth = _depth(tree)
+    if depth > MAX_EXPRESSION_DEPTH:
+        raise ConfigError(f"profile expression is nested {depth} deep; at most "
+                          f"{MAX_EXPRESSION_DEPTH} levels are accepted")
 
     names = {"x": _X, "t": _T} if symbols is None else dict(symbols)
 
@@ -71,7 +123,11 @@ def parse_expression(text: str, *, symbols: dict[str, ca.SX] | None = None) -> c
             return ev(node.body)
         if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) \
                 and not isinstance(node.value, bool):
-            return float(node.value)
+            v = float(node.value) if abs(node.value) < 1e300 else math.inf
+            if not abs(v) <= MAX_LITERAL:
+                raise ConfigError(f"number {_short(str(node.value))} in the profile expression "
+                                  f"exceeds {MAX_LITERAL:g} in magnitude")
+            return v
         if isinstance(node, ast.Name):
             if node.id in names:
                 return names[node.id]
@@ -85,7 +141,7 @@ def parse_expression(text: str, *, symbols: dict[str, ca.SX] | None = None) -> c
         if isinstance(node, ast.BinOp):
             a, b = ev(node.left), ev(node.right)
             ops = {ast.Add: lambda: a + b, ast.Sub: lambda: a - b, ast.Mult: lambda: a * b,
-                   ast.Div: lambda: a / b, ast.Pow: lambda: a ** b}
+                   ast.Div: lambda: a / b, ast.Pow: lambda: _power(a, b)}
             for k, fn in ops.items():
                 if isinstance(node.op, k):
                     return fn()

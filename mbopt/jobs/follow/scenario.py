@@ -29,11 +29,11 @@ __all__ = ["MAX_SAMPLES", "SCHEMA", "FollowScenario", "load_follow"]
 
 #: Most output samples a run may ask for.
 MAX_SAMPLES = 100_000
-_POS = {"minimum": 0.0, "strict": True}
 
 #: The ``mbopt follow`` scenario file.
 SCHEMA: Schema = {
-    "beam": {"alpha1": Key("float", 0.1, **_POS), "alpha2": Key("float", 1000.0, **_POS),
+    "beam": {"alpha1": Key("float", 0.1, minimum=0.0, strict=True),
+             "alpha2": Key("float", 1000.0, minimum=0.0, strict=True),
              "modes": Key("int", 1, minimum=1, maximum=7)},
     "legs": {"alpha3": Key("float", 20.0, minimum=0.0, strict=True, maximum=1e4)},
     "path": {"kind": Key("str", "thesis", choices=("thesis",), doc="eq 5.80"),

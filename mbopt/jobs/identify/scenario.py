@@ -15,11 +15,11 @@ from mbopt.io.toml import read_toml
 
 __all__ = ["SCHEMA", "experiment_from_dict", "load_experiment"]
 
-_POS = {"minimum": 0.0, "strict": True}
 
 #: The experiment file. ``None`` defaults mean "the Experiment's own default".
 SCHEMA: Schema = {
-    "beam": {"alpha1": Key("float", None, **_POS), "alpha2": Key("float", None, **_POS),
+    "beam": {"alpha1": Key("float", None, minimum=0.0, strict=True),
+             "alpha2": Key("float", None, minimum=0.0, strict=True),
              "modes": Key("int", None, minimum=1, maximum=20),
              "basis": Key("str", None, choices=("elastic", "with_rigid"))},
     "coupling": {"alpha3": Key("float", None, minimum=0.0, maximum=1e6),

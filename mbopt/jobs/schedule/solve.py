@@ -36,7 +36,6 @@ from numpy.typing import NDArray
 from mbopt.errors import ConfigError, SolverError
 from mbopt.jobs.schedule.exact import interval_function, rollout
 from mbopt.jobs.schedule.scenario import ScheduleProblem
-from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.ocp.ipopt import Ipopt, Transcription, solve_ocp
 from mbopt.ocp.nlp import expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem
