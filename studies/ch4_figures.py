@@ -15,7 +15,6 @@ Run ``python -m studies.ch4_figures [OUTDIR]`` (default ``out/ch4``).
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import matplotlib

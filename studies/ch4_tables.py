@@ -12,7 +12,6 @@ equilibrium for comparison.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
