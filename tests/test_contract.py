@@ -72,14 +72,26 @@ def test_csv_with_byte_order_mark_is_accepted(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------- outputs first
+def _never_called(*args: object, **kwargs: object) -> None:
+    raise AssertionError("the job ran although its input was invalid")
+
+
 @pytest.mark.parametrize("plot,needle", [("out.xyz", "must end in"), ("out.csv", "must end in"),
                                          ("outfile", "must end in")])
-def test_bad_plot_path_refused_before_computing(tmp_path: Path, plot: str,
-                                                needle: str) -> None:
-    t = time.perf_counter()
-    r = run("follow", str(LOCO / "a3_20_v0.03.toml"), "--plot", str(tmp_path / plot))
-    assert needle in one_line(r)
-    assert time.perf_counter() - t < 20  # refused before the 3 s run, with margin
+def test_bad_plot_path_refused_before_computing(tmp_path: Path, plot: str, needle: str,
+                                                monkeypatch: pytest.MonkeyPatch,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """The runner is replaced by one that fails: exit 2 proves the path was refused
+    before any computation."""
+    from mbopt.cli import main
+    from mbopt.jobs.follow import run as follow_run
+
+    monkeypatch.setattr(follow_run, "run_follow", _never_called)
+    with pytest.raises(SystemExit) as exc:
+        main(["follow", str(LOCO / "a3_20_v0.03.toml"), "--plot", str(tmp_path / plot)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / plot).exists() and not (tmp_path / (plot + ".png")).exists()
 
 
@@ -103,12 +115,21 @@ def test_output_over_own_input_is_refused(tmp_path: Path) -> None:
     "[gains]\nLambda = [inf, 1, 1]\n", "[gains]\nL = [1, 2]\n", "[legs]\nalpha3 = 1e300\n",
     "[initial]\noffset = [0.1, true, 0]\n",
 ])
-def test_follow_scenario_types_and_ranges(tmp_path: Path, table: str) -> None:
+def test_follow_scenario_types_and_ranges(tmp_path: Path, table: str,
+                                          monkeypatch: pytest.MonkeyPatch,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """Refused with exit 2 and one line, and before any computation."""
+    from mbopt.cli import main
+    from mbopt.jobs.follow import run as follow_run
+
     p = tmp_path / "s.toml"
     p.write_text(table)
-    t = time.perf_counter()
-    one_line(run("follow", str(p)))
-    assert time.perf_counter() - t < 20
+    monkeypatch.setattr(follow_run, "run_follow", _never_called)
+    with pytest.raises(SystemExit) as exc:
+        main(["follow", str(p)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
 @pytest.mark.parametrize("table", [
@@ -205,18 +226,34 @@ def test_solver_failure_prints_json_and_exit_3(tmp_path: Path) -> None:
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+def _wait_for(proc: subprocess.Popen[str], needle: str, deadline_s: float = 240) -> None:
+    """Read the child's stderr until a line holds ``needle`` (a hang guard, not a timing
+    assertion)."""
+    assert proc.stderr is not None
+    end = time.monotonic() + deadline_s
+    while time.monotonic() < end:
+        line = proc.stderr.readline()
+        if needle in line:
+            return
+        if not line and proc.poll() is not None:
+            break
+    proc.kill()
+    pytest.fail(f"the child never logged {needle!r}")
+
+
 def test_ctrl_c_is_exit_130() -> None:
-    """SIGINT during the optimal controller's run (Ipopt or the plant) gives exit 130
-    and one line, whatever is running at that moment."""
-    proc = subprocess.Popen([sys.executable, "-m", "mbopt", "follow",
+    """SIGINT while Ipopt solves the head-force OCP gives exit 130, one line, and the
+    JSON object of an interrupted run."""
+    proc = subprocess.Popen([sys.executable, "-m", "mbopt", "-v", "follow",
                              str(LOCO / "a3_20_v0.03.toml"), "--controller", "optimal",
                              "--json"], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # imports and the scenario are done; a solve or run is under way
+    _wait_for(proc, "head-force OCP")
+    time.sleep(0.5)  # inside the solve
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, (proc.returncode, out, err)
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "mbopt: error: interrupted"
     assert json.loads(out)["status"] == "interrupted"
 
 
@@ -282,10 +319,12 @@ def test_piped_text_is_not_hard_wrapped() -> None:
 @pytest.mark.skipif(os.name != "posix", reason="signals")
 def test_study_script_ctrl_c_is_exit_130(tmp_path: Path) -> None:
     proc = subprocess.Popen([sys.executable, "-m", "studies.ch6_tables", str(tmp_path)],
-                            cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = tmp_path / "rows.jsonl"
+    end = time.monotonic() + 240
+    while not log.exists() and time.monotonic() < end and proc.poll() is None:
+        time.sleep(0.05)  # the result log exists once main() runs under the contract
     proc.send_signal(signal.SIGINT)
-    _out, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode in (130, 0), err  # 0: it finished before the signal
     assert "Traceback" not in err
