@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mbopt._progress import wrote
 from mbopt.analysis.norms import field_of, h1_distance, shape_error
 from mbopt.io.atomic import atomic_write_text
 from mbopt.io.checkpoint import Checkpoint
@@ -162,6 +163,8 @@ def main(outdir: str | Path = "out/ch4") -> dict[str, object]:
         th = THESIS_4_4[n]
         lines.append(f"| {n} | {l2:.3f} ({th[0]}) | {hw:.3f} ({th[1]}) | {hp:.3f} ({th[2]}) |")
     atomic_write_text(out / "table_4_4.md", "\n".join(lines) + "\n")
+    ck.close()
+    wrote(out / "table_4_2_4_3.md", out / "table_4_4.md", ck.path)
     return res
 
 

@@ -29,6 +29,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from mbopt._progress import steps, wrote
 from mbopt.beam.groups import Groups
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
@@ -102,7 +103,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ck = Checkpoint(out / "runs.jsonl")
     summaries: dict[str, Any] = {}
     optimal: dict[str, Any] = {}
-    for name in SCENARIOS:
+    for name in steps(SCENARIOS, "chapter-5 scenarios"):
         sc = load_follow(ROOT / "problems/locomotion" / f"{name}.toml")
         if args.fast:
             sc = dataclasses.replace(sc, t_end=40.0, samples=81)
@@ -165,6 +166,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         lines.append(f"| {n} | {', '.join(f'{v:.3e}' for v in vals)} |")
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "ch5.md", "\n".join(lines) + "\n")
+    ck.close()
+    wrote(out / "ch5.md", ck.path)
     return {"scenarios": summaries, "optimal": optimal, "convergence": conv}
 
 

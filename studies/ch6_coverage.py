@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from mbopt._progress import wrote
 from mbopt.identification import Experiment, identify, simulate_measurements
 from mbopt.identification.problem import SensorProblem
 from mbopt.io.atomic import atomic_write_text
@@ -102,6 +103,8 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     res = [coverage(float(n), args.replicates, ck, profile=args.profile)
            for n in args.noise.split(",")]
     atomic_write_text(out / "coverage.json", json.dumps(res, indent=1))
+    ck.close()
+    wrote(out / "coverage.json", ck.path)
     for r in res:
         print(json.dumps(r))
     return res

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from mbopt._progress import steps, wrote
 from mbopt.identification import Experiment, identify, simulate_measurements
 from mbopt.identification.problem import SensorProblem
 from mbopt.io.atomic import atomic_write_text
@@ -141,12 +142,14 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     out = Path(args.outdir)
     ck = Checkpoint(out / "rows.jsonl")
     records = []
-    for row in ROWS[: args.rows]:
+    for row in steps(ROWS[: args.rows], "chapter-6 rows"):
         key = f"{row[0]}|{row[1]}|reps={args.replicates}"
         if not ck.done(key):
             ck.record(key, run_row(row, replicates=args.replicates))
         records.append(ck.get(key))
     atomic_write_text(out / "table_6.md", markdown(records))
+    ck.close()
+    wrote(out / "table_6.md", ck.path)
     return records
 
 

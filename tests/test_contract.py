@@ -328,3 +328,15 @@ def test_study_script_ctrl_c_is_exit_130(tmp_path: Path) -> None:
     _, err = proc.communicate(timeout=120)
     assert proc.returncode in (130, 0), err  # 0: it finished before the signal
     assert "Traceback" not in err
+
+
+def test_gain_from_a_solver_bound_relaxation_is_accepted() -> None:
+    """Ipopt returns a gain bounded below by 0 up to its bound relaxation (1e-8) below
+    it: model.parameters() takes that as the bound, and still refuses -1e-6."""
+    from mbopt import ShapeTrackingModel
+    from mbopt.errors import ConfigError
+
+    m = ShapeTrackingModel(alpha1=0.1, alpha2=1000.0, n=2)
+    assert m.parameters(alpha3=-3.35e-09, alpha4=0.0)[0] == 0.0
+    with pytest.raises(ConfigError, match="alpha3 must be >= 0"):
+        m.parameters(alpha3=-1e-6)

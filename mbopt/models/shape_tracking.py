@@ -43,6 +43,8 @@ from mbopt.profiles.profile import Profile
 
 __all__ = ["GAIN_NAMES", "ShapeTrackingModel"]
 
+#: How far below 0 a gain may come back from a solver's bound relaxation.
+BOUND_RELAX = 1e-8
 GAIN_NAMES: tuple[str, ...] = ("alpha3", "alpha4", "alpha_w", "alpha_psi", "omega_star")
 Variant = Literal["consistent", "compact"]
 
@@ -185,7 +187,8 @@ class ShapeTrackingModel(FieldSizes):
             Take the gains from here (its ``alpha1, alpha2`` must match the model).
         **gains : float
             Or give ``alpha3, alpha4, alpha_w, alpha_psi, omega_star`` directly;
-            missing ones default to 0 (``omega_star``: ``omega_1``).
+            missing ones default to 0 (``omega_star``: ``omega_1``). A value in
+            ``[-1e-8, 0)`` (a solver's relaxation of the bound 0) is taken as 0.
 
         Returns
         -------
@@ -206,6 +209,10 @@ class ShapeTrackingModel(FieldSizes):
             if unknown:
                 raise ConfigError(f"unknown gain(s) {sorted(unknown)}; expected some of "
                                   f"{list(GAIN_NAMES)}")
+            # a gain a solver returns from the bound 0 may sit up to Ipopt's bound
+            # relaxation (bound_relax_factor = 1e-8) below it: that is the bound itself
+            gains = {k: 0.0 if isinstance(v, float) and -BOUND_RELAX <= v < 0.0 else v
+                     for k, v in gains.items()}
             g = Groups(alpha1=self.alpha1, alpha2=self.alpha2, **gains)
         ws = self.omega1 if g.omega_star is None else g.omega_star
         return np.array([g.alpha3, g.alpha4, g.alpha_w, g.alpha_psi, ws])
