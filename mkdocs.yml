@@ -19,8 +19,23 @@ nav:
   - "Tutorial: identification": tutorial-identify.md
   - "Tutorial: optimal control": tutorial-optimal-control.md
   - CLI reference: cli.md
+  - API reference: api.md
   - Reproduction: reproduction.md
   - Changelog: changelog.md
+
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: numpy
+            show_source: false
+            members_order: source
+            show_root_heading: true
+            heading_level: 3
+            filters: ["!^_"]
 
 markdown_extensions:
   - admonition

@@ -166,6 +166,9 @@ class Profile:
         :func:`parse_expression`).
     name : str
         Label used in results and plots.
+
+    Attributes
+    ----------
     time_varying : bool
         Computed: whether the expression depends on ``t``.
 
