@@ -1,0 +1,1 @@
+"""Mutation testing of mbopt's numerical cores (see ``docs/developer/mutation.md``)."""
