@@ -21,6 +21,7 @@ nav:
   - CLI reference: cli.md
   - API reference: api.md
   - Reproduction: reproduction.md
+  - "Developer: mutation testing": developer/mutation.md
   - Changelog: changelog.md
 
 plugins:

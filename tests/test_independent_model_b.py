@@ -298,7 +298,7 @@ def test_tracking_feedback_leaves_the_reference_error_dynamics():
     the plan's inversion error. The law is taken as :meth:`track` hands it to the
     integrator. The reference is a cubic Hermite spline through the plan's states and
     rates, built here. ``Mx``, ``Cx`` and the states are random. The law does not depend on
-    them beyond its formula, so only rounding remains: 1e-12 relative."""
+    them beyond its formula, so only rounding remains: 1e-12 of the size of the terms."""
     from scipy.interpolate import CubicHermiteSpline
 
     m = FloatingFrameModel(n=1, frame="fixed", alpha3=20.0)
@@ -332,7 +332,7 @@ def test_tracking_feedback_leaves_the_reference_error_dynamics():
 def test_closed_loop_sees_the_orientation_modulo_two_pi(loop):
     """``theta`` is an angle: the plant and the law at ``theta + 2 pi`` give the same force
     and acceleration as at ``theta`` (rounding: 1e-9 relative, from the 2 pi shift in
-    the trigonometric functions and the closest-point iterations)."""
+    the trigonometric functions and the closest-point iterations; measured: 2e-13)."""
     pf, _ = loop
     t = 100.0
     xi = pf.target(t)[0] + np.array([0.05, -0.08, 0.1])
