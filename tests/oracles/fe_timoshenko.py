@@ -56,7 +56,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eigh
 from scipy.sparse.linalg import spsolve
 
-__all__ = ["FEModes", "FEStatic", "element_gauss", "fe_frequencies", "fe_modes", "fe_static"]
+__all__ = ["FEModes", "FEStatic", "element_gauss", "fe_frequencies", "fe_modes", "fe_rigid_shares",
+           "fe_static"]
 
 
 def _lagrange(xi: NDArray[np.float64], degree: int) -> tuple[NDArray[np.float64],
@@ -139,6 +140,24 @@ def fe_frequencies(alpha1: float, alpha2: float, alpha3: float = 0.0, n_elem: in
     """Lowest ``n_modes`` FE natural frequencies, ascending; for ``alpha3 = 0``
     the first two (rigid-body) are ~0."""
     return fe_modes(alpha1, alpha2, alpha3, n_elem, degree, n_modes).omega
+
+
+def fe_rigid_shares(modes: FEModes, alpha2: float) -> NDArray[np.float64]:
+    """Rigid-body share of every FE mode: the fraction of its kinetic norm
+    ``int w^2 + psi^2/alpha2 dx`` (the FE mass divided by ``alpha1 alpha2``) that lies in
+    the span of the rigid motions ``(w, psi) = (1, 0)`` and ``(x - 1/2, 1)``.
+
+    The two are orthogonal in that inner product (``int x - 1/2 dx = 0``), so the share
+    is ``(<u, t>^2 / <t, t> + <u, r>^2 / <r, r>) / <u, u>`` with ``<t, t> = 1`` and
+    ``<r, r> = 1/12 + 1/alpha2``.  Integrals by ``degree + 2`` Gauss points per element,
+    exact for these polynomial integrands.  No symmetry is assumed.
+    """
+    x, w = element_gauss(modes.n_elem, modes.degree + 2)
+    W, P = modes.W(x), modes.Psi(x)
+    norm = (W * W) @ w + (P * P) @ w / alpha2
+    t = W @ w
+    r = (W * (x - 0.5)) @ w + P @ w / alpha2
+    return np.asarray((t * t + r * r / (1.0 / 12.0 + 1.0 / alpha2)) / norm)
 
 
 # ---------------------------------------------------------------------- static legs
