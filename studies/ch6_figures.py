@@ -17,7 +17,7 @@ to each quantity's largest ``|signal|``, truth PH76 unless stated.
 * Fig 6.2(b): the stress relaxation of the standard linear solid eq 6.3 with
   ``kappa1 = 2 N/m``, ``kappa2 = 1.5 N/m``, ``mu = 20 N s/m`` after a unit strain step,
   in closed form (``sigma = kappa2 + kappa1 exp(-kappa1 t / mu)``) and integrated with
-  :func:`mbopt.sim.lti.simulate_foh`.
+  :func:`mbopt.numerics.lti.simulate_foh`.
 * Figs 6.6-6.13: measurements, displacements at the sensors, the substrate deflection
   ``eta(1/2, t)`` and snapshots, for the force (eq 6.24) and torque (eq 6.25, ``T = 5``)
   inputs, ``alpha4 = 1, 10, 20``, noise 6 % and 10 %, and the three specimens.
@@ -41,7 +41,7 @@ from mbopt._progress import wrote
 from mbopt.identification import Experiment, identify, simulate_measurements
 from mbopt.identification.discretize import TimeGrid, simulate_states
 from mbopt.io.atomic import atomic_write_text, save_figure
-from mbopt.sim.lti import simulate_foh
+from mbopt.numerics.lti import simulate_foh
 
 #: Table 6.1 as printed: beta1, beta2, mu (nondimensional).
 TABLE_6_1 = {"PH45": (0.68, 0.39, 2.14), "PH56": (0.56, 0.48, 5.54),

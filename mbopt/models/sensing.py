@@ -262,7 +262,7 @@ class SensingModel(FieldSizes):
         ndarray, shape (N, nx)
             States at the sample times.
         """
-        from mbopt.sim.lti import simulate_foh
+        from mbopt.numerics.lti import simulate_foh
 
         A, B = self.state_space(p)
         return simulate_foh(A, B, t, u, x0)

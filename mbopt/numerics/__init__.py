@@ -1,1 +1,2 @@
-"""Generic numerical building blocks (no model-specific code)."""
+"""Generic numerical building blocks (no model-specific code): the symbolic matrix
+exponential and first-order-hold simulation of linear systems."""
