@@ -132,3 +132,16 @@ def test_main_in_process(capsys):
         main(["modes", "--alpha1", "-1"])
     assert e.value.code == 2
     assert "alpha1" in capsys.readouterr().err
+
+
+def test_modes_all_lists_every_root_with_its_rigid_share():
+    """alpha3 = 100: the rotation-like root 9.9279 and the translation sqrt(alpha3) = 10
+    are rigid, 9.9968 lies between them and is elastic (the finite-element roots in
+    the reference notes, 4 decimals)."""
+    r = run("modes", "--alpha3", "100", "-n", "3", "--all", "--json")
+    assert r.returncode == 0, r.stderr
+    roots = json.loads(r.stdout)["roots"]
+    got = [(round(x["omega"], 4), x["kind"]) for x in roots]
+    assert got[:5] == [(9.9279, "rigid"), (9.9968, "elastic"), (10.0, "rigid"),
+                       (10.8841, "elastic"), (12.7627, "elastic")]
+    assert roots[2]["rigid_share"] == pytest.approx(1.0, abs=1e-12)

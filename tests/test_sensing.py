@@ -247,11 +247,20 @@ def test_bad_experiment(tmp_path, text, msg):
 
 
 def test_shipped_datasets_regenerate(tmp_path):
-    """The shipped CSV files are exactly what simulate-sensor writes (documented command)."""
+    """The shipped CSV file is what simulate-sensor writes (documented command): the same
+    rows, times and positions exactly, the values to 1e-11 relative to the largest
+    |value| (the modes are found to machine precision, so a change of the root solver
+    moves the simulated deflections by rounding, ~1e-13, not more)."""
+    from mbopt.identification.data import read_measurements
+
     ex = load_experiment(SENSING / "force.toml")
     d = simulate_measurements(ex, **PH76, noise=0.04, seed=1)
-    out = d.write_csv(tmp_path / "x.csv")
-    assert out.read_text() == (SENSING / "ph76_force.csv").read_text()
+    ref = read_measurements(d.write_csv(tmp_path / "x.csv"))
+    shipped = read_measurements(SENSING / "ph76_force.csv")
+    assert (ref.t == shipped.t).all() and (ref.x == shipped.x).all()
+    for a, b in ((ref.w, shipped.w), (ref.psi, shipped.psi)):
+        assert a is not None and b is not None
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-11 * np.abs(b).max())
 
 
 # ---------------------------------------------------------------------------- CLI

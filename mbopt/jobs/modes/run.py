@@ -68,4 +68,11 @@ def run_modes(scenario: ModesScenario) -> ModesResult:
     el = ~basis.is_rigid
     om = tuple(float(w) for w in basis.elastic())
     sym = tuple(bool(s) for s in basis.symmetric[el])
-    return ModesResult(scenario, om, sym)
+    roots: tuple[dict[str, Any], ...] = ()
+    if scenario.show_all:
+        sp = basis.spectrum()
+        roots = tuple({"omega": float(w), "symmetric": bool(s), "rigid_share": float(r),
+                       "kind": str(k)}
+                      for w, s, r, k in zip(sp.omega, sp.symmetric, sp.rigid_share, sp.kind,
+                                            strict=True))
+    return ModesResult(scenario, om, sym, roots)

@@ -18,7 +18,9 @@ _KEYS = {
 
 @dataclass(frozen=True)
 class ModesScenario:
-    """A validated modes request (the physical ranges are checked by the basis).
+    """A validated modes request (the physical ranges are checked by
+    :class:`mbopt.beam.modes.ModalBasis`: alpha1 in [1e-3, 10], alpha2 in [10, 1e9],
+    alpha3 in [0, 1e6], alpha1 alpha2 alpha3 <= 1e7).
 
     Parameters
     ----------
