@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.beam.groups import Groups
+from mbopt.beam.modes import ALPHA1_RANGE, ALPHA2_RANGE
 from mbopt.control.passivity import PathFollowing
 from mbopt.errors import ConfigError
 from mbopt.geometry.curves import PlanarCurve
@@ -32,8 +33,8 @@ MAX_SAMPLES = 100_000
 
 #: The ``mbopt follow`` scenario file.
 SCHEMA: Schema = {
-    "beam": {"alpha1": Key("float", 0.1, minimum=0.0, strict=True),
-             "alpha2": Key("float", 1000.0, minimum=0.0, strict=True),
+    "beam": {"alpha1": Key("float", 0.1, minimum=ALPHA1_RANGE[0], maximum=ALPHA1_RANGE[1]),
+             "alpha2": Key("float", 1000.0, minimum=ALPHA2_RANGE[0], maximum=ALPHA2_RANGE[1]),
              "modes": Key("int", 1, minimum=1, maximum=7)},
     "legs": {"alpha3": Key("float", 20.0, minimum=0.0, strict=True, maximum=1e4)},
     "path": {"kind": Key("str", "thesis", choices=("thesis",), doc="eq 5.80"),

@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from mbopt.beam.modes import ALPHA1_RANGE, ALPHA2_RANGE
 from mbopt.identification.experiment import DEFAULT_BOUNDS, ESTIMABLE, Experiment
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
@@ -18,8 +19,8 @@ __all__ = ["SCHEMA", "experiment_from_dict", "load_experiment"]
 
 #: The experiment file. ``None`` defaults mean "the Experiment's own default".
 SCHEMA: Schema = {
-    "beam": {"alpha1": Key("float", None, minimum=0.0, strict=True),
-             "alpha2": Key("float", None, minimum=0.0, strict=True),
+    "beam": {"alpha1": Key("float", None, minimum=ALPHA1_RANGE[0], maximum=ALPHA1_RANGE[1]),
+             "alpha2": Key("float", None, minimum=ALPHA2_RANGE[0], maximum=ALPHA2_RANGE[1]),
              "modes": Key("int", None, minimum=1, maximum=20),
              "basis": Key("str", None, choices=("elastic", "with_rigid"))},
     "coupling": {"alpha3": Key("float", None, minimum=0.0, maximum=1e6),

@@ -40,6 +40,7 @@ from typing import Any
 
 from mbopt._validate import choice, count, nonnegative, positive, real
 from mbopt.beam.groups import Groups
+from mbopt.beam.modes import ALPHA1_RANGE, ALPHA2_RANGE
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
@@ -51,8 +52,9 @@ PROFILE_KINDS = ("valley", "valley_sin", "expression")
 
 #: Accepted nondimensional ranges shared by the model-A jobs (track, schedule).
 BEAM_SCHEMA: dict[str, Key] = {
-    "alpha1": Key("float", 0.1, minimum=0.0, strict=True, doc="kG/E"),
-    "alpha2": Key("float", 1000.0, minimum=0.0, strict=True, doc="A l^2 / I"),
+    "alpha1": Key("float", 0.1, minimum=ALPHA1_RANGE[0], maximum=ALPHA1_RANGE[1], doc="kG/E"),
+    "alpha2": Key("float", 1000.0, minimum=ALPHA2_RANGE[0], maximum=ALPHA2_RANGE[1],
+                  doc="A l^2 / I"),
     "modes": Key("int", 2, minimum=1, maximum=60, doc="number of modes"),
     "normalization": Key("str", "midpoint", choices=("midpoint", "max", "mass")),
     "antisymmetric": Key("str", "end", choices=("end", "psi_mid", "max")),
