@@ -340,3 +340,16 @@ def test_gain_from_a_solver_bound_relaxation_is_accepted() -> None:
     assert m.parameters(alpha3=-3.35e-09, alpha4=0.0)[0] == 0.0
     with pytest.raises(ConfigError, match="alpha3 must be >= 0"):
         m.parameters(alpha3=-1e-6)
+
+
+@pytest.mark.parametrize("cmd", ["track", "schedule", "follow", "identify"])
+@pytest.mark.parametrize("table", ["[beam]\nalpha1 = 1e-300\n", "[beam]\nalpha2 = 1e300\n"])
+def test_meaningless_beam_groups_are_refused_everywhere(tmp_path: Path, cmd: str,
+                                                        table: str) -> None:
+    """These hung the mode scan for minutes: now exit 2 with the accepted range."""
+    p = tmp_path / "x.toml"
+    p.write_text(table)
+    args = (["identify", str(SENSING / "ph76_force.csv"), "--experiment", str(p)]
+            if cmd == "identify" else [cmd, str(p)])
+    line = one_line(run(*args, timeout=60))
+    assert "must be in" in line
