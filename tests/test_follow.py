@@ -125,3 +125,106 @@ def test_thesis_variant_loses_the_lyapunov_decrease():
     assert np.diff(t.lyapunov).max() > 1e-3
     assert c.head_error[late].max() < 5e-3
     assert t.head_error[late].max() > 5 * c.head_error[late].max()
+
+
+def test_cvodes_agrees_with_the_scipy_reference(run):
+    """The fused symbolic plant under CVODES (the default) against the numerical plant
+    (scan-and-polish closest points) under SciPy's BDF at rtol 1e-10, an independent
+    reference: on the 30-unit run from 0.2 off the path, at the default rtol 1e-7, they
+    agree to 2e-8 in the state, head and orientation errors, 5e-8 in the forces, 2e-9
+    in V and 4e-7 relative in the integrals (measured 1.6e-9, 7.7e-10, 1e-10, 4.7e-9,
+    1.5e-10, 3.9e-8 and 1.8e-8: ten times below; SciPy's BDF at rtol 1e-7 is off by
+    1.2e-8 in the state and 1.9e-6 in the effort)."""
+    pf, r = run
+    ref = pf.simulate(30.0, samples=61, xi0=r.xi[0], rtol=1e-10, integrator="scipy")
+    np.testing.assert_array_equal(r.t, ref.t)
+    for k in ("xi", "head_error", "orientation_error"):
+        assert np.abs(getattr(r, k) - getattr(ref, k)).max() < 2e-8, k
+    assert np.abs(r.force - ref.force).max() < 5e-8
+    assert np.abs(r.lyapunov - ref.lyapunov).max() < 2e-9
+    assert r.effort == pytest.approx(ref.effort, rel=4e-7)
+    assert r.integrated_head_error == pytest.approx(ref.integrated_head_error, rel=4e-7)
+
+
+@pytest.fixture(scope="module")
+def schedule(run):
+    """A force schedule on a 10-interval mesh over the transient [0, 2] of the passivity
+    run: the interval means of its forces and its states at the mesh points."""
+    from mbopt.control.optimal import passivity_guess
+    from mbopt.ocp.problem import geometric_mesh
+
+    pf, r = run
+    mesh = geometric_mesh(2.0, dt_max=0.5, dt_min=0.05, growth=1.3)
+    base = pf.simulate(2.0, xi0=r.xi[0], t_eval=mesh)
+    X, U = passivity_guess(base, mesh)
+    return mesh, X, U
+
+
+def test_schedules_agree_with_the_scipy_reference(run, schedule):
+    """Open-loop replay and tracking execute a schedule as the SciPy path does (one
+    solve per mesh interval, DOP853 and BDF). Replay against DOP853 at rtol 1e-11: to
+    1e-9 in the state and head error (measured 8e-11). Tracking against BDF at its
+    default rtol 1e-8 (a tight BDF reference costs 5 s here), whose own error against
+    rtol 1e-10 (3e-10 in the state, 3e-8 in the forces, 1.5e-7 relative in the effort;
+    CVODES: 6e-11, 9e-10, 3e-9) sets the tolerances 3e-9, 1e-7 and 5e-7, and 1e-8
+    for the integrated head error (measured 1e-9)."""
+    pf, r = run
+    mesh, X, U = schedule
+    a = pf.replay(mesh, U, xi0=r.xi[0], samples=21)
+    b = pf.replay(mesh, U, xi0=r.xi[0], samples=21, rtol=1e-11, integrator="scipy")
+    assert np.abs(a.xi - b.xi).max() < 1e-9 and np.abs(a.head_error - b.head_error).max() < 1e-9
+    assert a.effort == pytest.approx(b.effort, rel=1e-12)  # piecewise constant: exact
+    assert a.integrated_head_error == pytest.approx(b.integrated_head_error, rel=1e-8)
+    a = pf.track(mesh, X, U, xi0=r.xi[0], samples=21)
+    b = pf.track(mesh, X, U, xi0=r.xi[0], samples=21, integrator="scipy")
+    assert a.controller == b.controller == "optimal"
+    assert np.abs(a.xi - b.xi).max() < 3e-9 and np.abs(a.force - b.force).max() < 1e-7
+    assert a.effort == pytest.approx(b.effort, rel=5e-7)
+    assert a.integrated_head_error == pytest.approx(b.integrated_head_error, rel=1e-8)
+
+
+def test_projection_check_falls_back_to_the_numerical_plant(run, monkeypatch, caplog):
+    """Should the symbolic closest points leave the closest branch, the run is repeated
+    on the numerical plant with SciPy (a warning says so): the result is SciPy's."""
+    pf, r = run
+    monkeypatch.setattr(PathFollowing, "_projection_defect", lambda self, xi, s: 3)
+    with caplog.at_level("WARNING", logger="mbopt.control.passivity"):
+        a = pf.simulate(0.5, samples=6, xi0=r.xi[0])
+    assert "closest branch" in caplog.text
+    monkeypatch.undo()
+    b = pf.simulate(0.5, samples=6, xi0=r.xi[0], integrator="scipy")
+    np.testing.assert_array_equal(a.xi, b.xi)
+
+
+def test_projection_check_finds_wrong_closest_points():
+    """The check behind the fallback: on a U-shaped curve ``(s, s^2)`` a body at height
+    2 has a second local minimum on the other arm for every node (flagged by the scan)
+    and nothing stationary at the bottom (flagged by the Newton polish); the true
+    closest points pass."""
+    m = FloatingFrameModel(n=1, frame="fixed", alpha3=20.0)
+    pf = PathFollowing(model=m, curve=PlanarCurve.from_expression(
+        PlanarCurve.s, PlanarCurve.s**2, s_min=-2.0, s_max=2.0), speed=0.01)
+    xi = np.array([[0.6, 2.0, 0.0]])  # nodes at x in (-0.4, 0.6), height 2
+    X = pf.projection["x"] - 1.0 + 0.6
+    s_true = np.array([pf.curve.closest([x, 2.0]) for x in X])
+    assert pf._projection_defect(xi, s_true[None, :]) is None
+    other = np.array([pf.curve.closest([x, 2.0], start=-s)
+                      for x, s in zip(X, s_true, strict=True)])
+    assert np.all(np.sign(other) == -np.sign(s_true))
+    assert pf._projection_defect(xi, other[None, :]) == 0
+    assert pf._projection_defect(xi, np.zeros((1, X.size))) == 0
+
+
+def test_progress_hooks(run, schedule):
+    """simulate, replay and track report the fraction done: increasing, ending at 1."""
+    pf, r = run
+    mesh, X, U = schedule
+    for call in (lambda p: pf.simulate(6.0, samples=31, xi0=r.xi[0], progress=p),
+                 lambda p: pf.replay(mesh, U, xi0=r.xi[0], samples=21, progress=p),
+                 lambda p: pf.track(mesh, X, U, xi0=r.xi[0], samples=21, progress=p),
+                 lambda p: pf.simulate(1.0, samples=5, xi0=r.xi[0], integrator="scipy",
+                                       progress=p)):
+        seen: list[float] = []
+        call(seen.append)
+        assert len(seen) >= 3 and seen[-1] == 1.0
+        assert np.all(np.diff(seen) > 0) and seen[0] >= 0.0

@@ -28,11 +28,12 @@ def follow():
 @pytest.fixture(scope="module")
 def solved(follow):
     xi0 = follow.target(0.0)[0] + OFFSET
-    out = {}
+    out, progress = {}, {}
     for m, ex in ((MultipleShooting(), "open-loop"), (Collocation(), "tracking")):
         ocp = HeadForceOCP(follow=follow, t_end=12.0, dt_max=1.0, execution=ex)
-        out[m.name] = ocp.solve(xi0, method=m, samples=61)
-    return out
+        progress[m.name] = []
+        out[m.name] = ocp.solve(xi0, method=m, samples=61, progress=progress[m.name].append)
+    return out, progress
 
 
 @pytest.mark.parametrize("n", [1, 3])
@@ -76,7 +77,7 @@ def test_optimal_forces_beat_passivity_at_equal_effort(solved, name):
     collocation) have a lower integrated squared head error than the passivity law, at
     an effort no larger than the law's (budget 0.999 of it; Ipopt's tolerance 1e-8 and
     the tracking feedback, which vanishes on the plan, stay inside the margin)."""
-    r = solved[name]
+    r = solved[0][name]
     d = r.to_dict()
     assert d["solver_status"] == "Solve_Succeeded"
     assert d["effort"] <= d["passivity"]["effort"]
@@ -93,10 +94,21 @@ def test_transcriptions_agree(solved):
     """Shooting (RK4) and Radau collocation are different discretisations of the same
     OCP: their executed integrated head errors agree to 1e-3 relative; the tracked run
     stays closer to its plan than the open-loop one."""
-    a = solved["multiple-shooting"].replay.integrated_head_error
-    b = solved["collocation-radau-3"].replay.integrated_head_error
+    runs = solved[0]
+    a = runs["multiple-shooting"].replay.integrated_head_error
+    b = runs["collocation-radau-3"].replay.integrated_head_error
     assert a == pytest.approx(b, rel=1e-3)
-    assert solved["collocation-radau-3"].replay_defect < solved["multiple-shooting"].replay_defect
+    assert runs["collocation-radau-3"].replay_defect < runs["multiple-shooting"].replay_defect
+
+
+@pytest.mark.parametrize("name", ["multiple-shooting", "collocation-radau-3"])
+def test_solve_reports_progress(solved, name):
+    """HeadForceOCP.solve's progress hook: increasing fractions, the baseline's up to
+    0.05, the solver's end at 0.95, the execution's up to 1."""
+    seen = np.array(solved[1][name])
+    assert np.all(np.diff(seen) > 0) and seen[0] >= 0.0 and seen[-1] == 1.0
+    assert np.any(seen == 0.95) and np.any((seen > 0.0) & (seen <= 0.05))
+    assert np.any((seen > 0.95) & (seen < 1.0))
 
 
 def test_validation(follow):

@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt._validate import count, float_array, nonnegative, positive
-from mbopt.control.passivity import PathFollowing, PathFollowingResult
+from mbopt.control.passivity import PathFollowing, PathFollowingResult, Progress
 from mbopt.errors import ConfigError
 from mbopt.ocp.collocation import Collocation
 from mbopt.ocp.ipopt import Ipopt, Transcription, solve_ocp
@@ -46,9 +46,23 @@ __all__ = ["HeadForceOCP", "OptimalFollowResult", "passivity_guess", "quasi_stat
 
 log = logging.getLogger(__name__)
 
+# Shares of HeadForceOCP.solve's progress: the baseline run ends at _BASELINE, the OCP
+# at _SOLVED (its CPU time dominates), the execution of the plan at 1.
+_BASELINE, _SOLVED = 0.05, 0.95
+
+
+def _phase(progress: Progress | None, lo: float, hi: float) -> Progress | None:
+    """``progress`` rescaled to ``[lo, hi]`` (``None`` stays ``None``)."""
+    if progress is None:
+        return None
+    return lambda f: progress(lo + (hi - lo) * f)
+
 
 def quasi_static_function(follow: PathFollowing, *, newton_steps: int = 6) -> ca.Function:
     """Symbolic quasi-static deformation and head position, ``(xi, s*) -> (q, head)``.
+
+    The same function the fused plant of :meth:`PathFollowing.simulate` is built on
+    (:meth:`PathFollowing.quasi_static`, cached on the scenario).
 
     Parameters
     ----------
@@ -62,33 +76,7 @@ def quasi_static_function(follow: PathFollowing, *, newton_steps: int = 6) -> ca
     casadi.Function
         ``q`` (amplitudes ``(q_u, q_w, q_psi)``, eq 5.76) and the head position.
     """
-    count("newton_steps", newton_steps, minimum=1, maximum=50)
-    m, aux, curve = follow.model, follow.projection, follow.curve
-    n = m.n
-    xi = ca.MX.sym("xi", 3)
-    s_star = ca.MX.sym("s_star")
-    th = xi[2]
-    e1 = ca.vertcat(ca.cos(th), ca.sin(th))
-    e2 = ca.vertcat(-ca.sin(th), ca.cos(th))
-    speed = curve.function(s_star)[5]
-    wd = []
-    for X1 in aux["x"]:
-        P = xi[:2] + (float(X1) - m.delta) * e1
-        s = s_star + (float(X1) - m.delta) / speed
-        for _ in range(newton_steps):
-            e, d1, d2 = curve.function(s)[:3]
-            r = e - P
-            s = s - ca.dot(r, d1) / (ca.dot(d1, d1) + ca.dot(r, d2))
-            s = ca.fmin(ca.fmax(s, curve.s_min), curve.s_max)
-        wd.append(ca.dot(curve.function(s)[0] - P, e2))
-    fw = ca.mtimes(ca.DM(aux["W"]), ca.DM(aux["w"]) * ca.vertcat(*wd))
-    f = ca.vertcat(ca.MX.zeros(n), fw, ca.MX.zeros(n))
-    q = ca.mtimes(ca.DM(aux["A"]), follow.alpha3 * f)
-    u1 = ca.dot(ca.DM(np.cos(np.arange(1, n + 1) * np.pi)), q[:n])
-    w1 = ca.dot(ca.DM(aux["W1"]), q[n:2 * n])
-    head = xi[:2] + u1 * e1 + w1 * e2
-    return expand_if_possible(ca.Function("quasi_static", [xi, s_star], [q, head],
-                                 ["xi", "s_star"], ["q", "head"]))
+    return follow.quasi_static(newton_steps=newton_steps)
 
 
 def passivity_guess(base: PathFollowingResult, mesh: NDArray[np.float64]
@@ -297,7 +285,8 @@ class HeadForceOCP:
 
     def solve(self, xi0: NDArray[np.float64] | None = None, *,
               method: Transcription | None = None, solver: Ipopt | None = None,
-              samples: int = 301) -> OptimalFollowResult:
+              samples: int = 301, progress: Progress | None = None
+              ) -> OptimalFollowResult:
         """Run the passivity baseline, optimise the forces from it, replay them.
 
         Parameters
@@ -313,6 +302,11 @@ class HeadForceOCP:
             Options.
         samples : int
             Output times of both runs.
+        progress : callable, optional
+            Called with the fraction of the work done (increasing, ending at 1): the
+            passivity baseline up to 0.05, the OCP from 0.05 to 0.95 (reported when it
+            starts and ends), the execution of the plan up to 1. Cheap, for a progress
+            bar.
 
         Returns
         -------
@@ -330,7 +324,8 @@ class HeadForceOCP:
         mesh = self.mesh
         out_t = np.linspace(0.0, self.t_end, count("samples", samples, minimum=2))
         t_all = np.union1d(out_t, mesh)
-        base = fl.simulate(self.t_end, xi0=x0, t_eval=t_all)
+        base = fl.simulate(self.t_end, xi0=x0, t_eval=t_all,
+                           progress=_phase(progress, 0.0, _BASELINE))
         bound = self.force_bound if self.force_bound is not None else \
             np.abs(base.force).max(axis=0)
         budget = float(self.effort_budget if self.effort_budget is not None
@@ -341,10 +336,13 @@ class HeadForceOCP:
         Xg, Ug = passivity_guess(base, mesh)
         log.info("head-force OCP: %d intervals, %s", len(mesh) - 1, method.name)
         res = solve_ocp(ocp, method, guess=(Xg, Ug), solver=solver)
+        if progress is not None:
+            progress(_SOLVED)
+        execute = _phase(progress, _SOLVED, 1.0)
         if self.execution == "tracking":
-            replay = fl.track(res.t, res.x, res.u, xi0=x0, t_eval=t_all)
+            replay = fl.track(res.t, res.x, res.u, xi0=x0, t_eval=t_all, progress=execute)
         else:
-            replay = fl.replay(res.t, res.u, xi0=x0, t_eval=t_all)
+            replay = fl.replay(res.t, res.u, xi0=x0, t_eval=t_all, progress=execute)
         defect = float(np.abs(replay.xi[idx] - res.x[:, :3]).max())
         keep = np.searchsorted(t_all, out_t)
         return OptimalFollowResult(replay=replay.subset(keep), passivity=base.subset(keep),
