@@ -325,7 +325,11 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
         plot_path = _plot_path(plot, scenario)
         sc = load_follow(scenario)
         job.accepted()
-        out = run_follow(sc, controller=controller, transcription=transcription)
+        from mbopt._progress import progress
+
+        with progress(f"follow {sc.name} ({controller})") as update:
+            out = run_follow(sc, controller=controller, transcription=transcription,
+                             progress=update)
         if plot_path is not None:
             from mbopt.plotting import plot_follow
 

@@ -3,6 +3,7 @@ optimal head forces executed on the plant with the passivity baseline beside the
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -53,7 +54,8 @@ class FollowOutcome:
 
 
 def run_follow(scenario: FollowScenario, *, controller: str = "passivity",
-               transcription: str | None = None) -> FollowOutcome:
+               transcription: str | None = None,
+               progress: Callable[[float], None] | None = None) -> FollowOutcome:
     """Run the passivity law, or optimise and execute head forces.
 
     Parameters
@@ -64,6 +66,8 @@ def run_follow(scenario: FollowScenario, *, controller: str = "passivity",
         Which controller drives the head.
     transcription : {"collocation", "multiple-shooting"}, optional
         Overrides ``[optimal] transcription``.
+    progress : callable, optional
+        Called with the fraction of the run done (a progress bar's hook).
 
     Returns
     -------
@@ -79,7 +83,8 @@ def run_follow(scenario: FollowScenario, *, controller: str = "passivity",
         raise ConfigError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     ctl = scenario.controller
     if controller == "passivity":
-        res = ctl.simulate(scenario.t_end, samples=scenario.samples, xi0=scenario.xi0)
+        res = ctl.simulate(scenario.t_end, samples=scenario.samples, xi0=scenario.xi0,
+                           progress=progress)
         return FollowOutcome(scenario, res, None, res.to_dict())
     from mbopt.control.optimal import HeadForceOCP
     from mbopt.ocp import Collocation, Ipopt, MultipleShooting
@@ -95,7 +100,7 @@ def run_follow(scenario: FollowScenario, *, controller: str = "passivity",
         MultipleShooting(substeps=substeps)
     ocp = HeadForceOCP(follow=ctl, t_end=scenario.t_end, **opt)
     out = ocp.solve(scenario.xi0, method=method, solver=Ipopt(max_iter=max_iter),
-                    samples=scenario.samples)
+                    samples=scenario.samples, progress=progress)
     d = out.to_dict()
     status = d.pop("solver_status", None)
     return FollowOutcome(scenario, out.replay, out.passivity, d, solver_status=status)
