@@ -11,8 +11,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt.errors import ConfigError, SolverError
 from mbopt.models.shape_tracking import ShapeTrackingModel
-from mbopt.profiles.profile import Profile
 from mbopt.numerics.lti import simulate_foh
+from mbopt.profiles.profile import Profile
 from mbopt.sim.result import SimulationResult
 
 __all__ = ["simulate"]
