@@ -47,6 +47,7 @@ Tolerances (each one says where its size comes from):
 
 import numpy as np
 import pytest
+from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
 from mbopt.beam.groups import Groups
@@ -260,9 +261,20 @@ def loop(request):
     return pf, Lagrangian(m)
 
 
-def test_closed_loop_error_obeys_eq_5_75(loop):
+def _fused(pf, t, xi, dxi, row):
+    """The fused CasADi plant (the CVODES path) at one state: ``(y', F, q)``."""
+    y = np.r_[xi, dxi, 0.0, 0.0]
+    ydot, F = (np.asarray(a).ravel() for a in pf._plant()(t, y, row)[:2])
+    q = np.asarray(pf.quasi_static()(xi, pf.s0 + pf.speed * t)[0]).ravel()
+    return ydot, F, q
+
+
+@pytest.mark.parametrize("plant", ["numerical", "fused"])
+def test_closed_loop_error_obeys_eq_5_75(loop, plant):
     """At random states the plant under the law has ``Mx beta' + (Cx + L) beta = 0``
-    (eq 5.75) with ``beta = gamma' + Lambda gamma``, ``gamma = xi_d - xi``. Here ``Mx``
+    (eq 5.75) with ``beta = gamma' + Lambda gamma``, ``gamma = xi_d - xi``. Both plants
+    are checked: the numerical one (SciPy path) and the fused CasADi one (CVODES path,
+    the default). Here ``Mx``
     and ``Cx`` are the complex-step blocks at the quasi-static deformation, ``xi''`` is
     the plant's and the target is :meth:`target`. The gains are non-diagonal, so a
     swapped product shows. Bound 1e-8 of the size of the terms (finite differences
@@ -276,7 +288,10 @@ def test_closed_loop_error_obeys_eq_5_75(loop):
         xd0 = pf.target(t)[0]
         xi = xd0 + rng.normal(scale=[0.1, 0.1, 0.1])
         dxi = rng.normal(scale=0.2, size=3)
-        ydot, F, q = pf._rhs(t, np.r_[xi, dxi, 0.0, 0.0])[:3]
+        if plant == "numerical":
+            ydot, F, q = pf._rhs(t, np.r_[xi, dxi, 0.0, 0.0])[:3]
+        else:
+            ydot, F, q = _fused(pf, t, xi, dxi, pf._law_params("passivity")[0])
         ddxi = ydot[3:6]
         xd, dxd, ddxd = pf.target(t, xi[2])
         z, v = np.r_[xi, q], np.r_[dxi, np.zeros(q.size)]
@@ -290,23 +305,49 @@ def test_closed_loop_error_obeys_eq_5_75(loop):
         assert min(abs(a).max() for a in terms) > 1e-3  # every term is visible
 
 
+def _check_tracking(ref, forces, plant, states):
+    """``Mx beta' + (Cx + L) beta = Mx xi_r'' + Cx xi_r' - F_ff`` with ``beta = gamma' +
+    Lambda gamma``, ``gamma = xi_r - xi``, at the given ``(k, t, xi, xi')``.
+    ``plant(k, t, xi, xi') -> (xi'', Mx, Cx)``. Returns the largest residual relative
+    to the size of the terms."""
+    worst = 0.0
+    for k, t, xi, dxi in states:
+        ddxi, Mx, Cx = plant(k, t, xi, dxi)
+        g, dg = ref(t) - xi, ref(t, 1) - dxi
+        beta, dbeta = dg + LAMBDA @ g, ref(t, 2) - ddxi + LAMBDA @ dg
+        lhs = Mx @ dbeta + (Cx + GAIN_L) @ beta
+        rhs = Mx @ ref(t, 2) + Cx @ ref(t, 1) - forces[k]
+        scale = abs(Mx @ dbeta).max() + abs((Cx + GAIN_L) @ beta).max() + abs(rhs).max()
+        worst = max(worst, abs(lhs - rhs).max() / scale)
+    return worst
+
+
+def _plan(pf, rng):
+    """A plan near the target: mesh, node states ``(xi, xi')`` and interval forces, and
+    states to check it at."""
+    mesh = np.array([0.0, 1.0, 2.5])
+    centre = pf.target(0.0)[0]
+    states = np.c_[centre + rng.normal(scale=0.05, size=(3, 3)),
+                   rng.normal(scale=0.1, size=(3, 3))]
+    forces = rng.normal(size=(2, 3))
+    at = [(k, t, centre + rng.normal(scale=0.05, size=3), rng.normal(scale=0.2, size=3))
+          for k, t in ((0, 0.4), (1, 1.7), (1, 2.2))]
+    return mesh, states, forces, at
+
+
 def test_tracking_feedback_leaves_the_reference_error_dynamics():
     """The feedback of :meth:`track` around a plan ``(xi_r, F_ff)``: with the plant
     ``Mx xi'' + Cx xi' = F`` it gives
-    ``Mx beta' + (Cx + L) beta = Mx xi_r'' + Cx xi_r' - F_ff``, with
-    ``beta = gamma' + Lambda gamma`` and ``gamma = xi_r - xi``: eq 5.75 driven by
-    the plan's inversion error. The law is taken as :meth:`track` hands it to the
-    integrator. The reference is a cubic Hermite spline through the plan's states and
-    rates, built here. ``Mx``, ``Cx`` and the states are random. The law does not depend on
-    them beyond its formula, so only rounding remains: 1e-12 of the size of the terms."""
-    from scipy.interpolate import CubicHermiteSpline
-
+    ``Mx beta' + (Cx + L) beta = Mx xi_r'' + Cx xi_r' - F_ff``: eq 5.75 driven by the
+    plan's inversion error. The law is taken as :meth:`track` hands it to the
+    integrator, the reference is a cubic Hermite spline through the plan's states and
+    rates (built here), and ``Mx``, ``Cx`` are random: the law does not depend on them
+    beyond its formula, so only rounding remains (1e-12 of the size of the terms)."""
     m = FloatingFrameModel(n=1, frame="fixed", alpha3=20.0)
     pf = PathFollowing(model=m, curve=PlanarCurve.thesis_path(), speed=0.03, alpha3=20.0,
-                       Lambda=LAMBDA, L=GAIN_L)
+                       Lambda=LAMBDA, L=GAIN_L, s0=3.0)
     rng = np.random.default_rng(7)
-    mesh = np.array([0.0, 1.0, 2.5])
-    states, forces = rng.normal(size=(3, 6)), rng.normal(size=(2, 3))
+    mesh, states, forces, at = _plan(pf, rng)
     captured = {}
 
     def capture(tm, law, *args, **kwargs):
@@ -314,22 +355,44 @@ def test_tracking_feedback_leaves_the_reference_error_dynamics():
 
     object.__setattr__(pf, "_run_schedule", capture)  # run nothing, keep the law
     pf.track(mesh, states, forces)
-    ref = CubicHermiteSpline(mesh, states[:, :3], states[:, 3:])
-    for k, t in ((0, 0.4), (1, 1.7), (1, 2.2)):
+
+    def plant(k, t, xi, dxi):
         A = rng.normal(size=(3, 3))
         Mx, Cx = A @ A.T + 3 * np.eye(3), rng.normal(size=(3, 3))
-        xi, dxi = rng.normal(size=3), rng.normal(size=3)
-        F = np.asarray(captured["law"](k)(t, xi, dxi, Mx, Cx))
-        ddxi = np.linalg.solve(Mx, F - Cx @ dxi)
-        g, dg = ref(t) - xi, ref(t, 1) - dxi
-        beta, dbeta = dg + LAMBDA @ g, ref(t, 2) - ddxi + LAMBDA @ dg
-        lhs = Mx @ dbeta + (Cx + GAIN_L) @ beta
-        rhs = Mx @ ref(t, 2) + Cx @ ref(t, 1) - forces[k]
-        scale = abs(Mx @ dbeta).max() + abs((Cx + GAIN_L) @ beta).max() + abs(rhs).max()
-        np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-12 * scale)
+        F = np.asarray(captured["law"](k)(t, xi, dxi, Mx, Cx), dtype=float)
+        return np.linalg.solve(Mx, F - Cx @ dxi), Mx, Cx
+
+    ref = CubicHermiteSpline(mesh, states[:, :3], states[:, 3:])
+    assert _check_tracking(ref, forces, plant, at) < 1e-12
 
 
-def test_closed_loop_sees_the_orientation_modulo_two_pi(loop):
+def test_fused_plant_executes_a_plan_as_documented():
+    """The fused plant (the CVODES path of :meth:`track` and :meth:`replay`): its tracking
+    law obeys the identity above with the complex-step blocks at its quasi-static
+    deformation (1e-8: the blocks' finite differences; measured 1e-13), and its replay
+    law applies the planned force and nothing else (rounding)."""
+    m = FloatingFrameModel(n=1, frame="fixed", alpha3=20.0)
+    pf = PathFollowing(model=m, curve=PlanarCurve.thesis_path(), speed=0.03, alpha3=20.0,
+                       Lambda=LAMBDA, L=GAIN_L, s0=3.0)
+    lag = Lagrangian(m)
+    mesh, states, forces, at = _plan(pf, np.random.default_rng(8))
+    rows = pf._law_params("track", mesh, forces, states)
+
+    def plant(k, t, xi, dxi):
+        ydot, _, q = _fused(pf, t, xi, dxi, rows[k])
+        z, v = np.r_[xi, q], np.r_[dxi, np.zeros(q.size)]
+        return ydot[3:6], lag.mass(z)[:3, :3], lag.christoffel(z, v, rows=[0, 1, 2])
+
+    ref = CubicHermiteSpline(mesh, states[:, :3], states[:, 3:])
+    assert _check_tracking(ref, forces, plant, at) < 1e-8
+    replay = pf._law_params("replay", mesh, forces)
+    for k, t, xi, dxi in at:
+        F = _fused(pf, t, xi, dxi, replay[k])[1]
+        np.testing.assert_allclose(F, forces[k], rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("plant", ["numerical", "fused"])
+def test_closed_loop_sees_the_orientation_modulo_two_pi(loop, plant):
     """``theta`` is an angle: the plant and the law at ``theta + 2 pi`` give the same force
     and acceleration as at ``theta`` (rounding: 1e-9 relative, from the 2 pi shift in
     the trigonometric functions and the closest-point iterations; measured: 2e-13)."""
@@ -337,11 +400,16 @@ def test_closed_loop_sees_the_orientation_modulo_two_pi(loop):
     t = 100.0
     xi = pf.target(t)[0] + np.array([0.05, -0.08, 0.1])
     dxi = np.array([0.1, -0.05, 0.2])
-    pf._aux.pop("s_bar", None)  # no warm start from another state
-    ref, F_ref = pf._rhs(t, np.r_[xi, dxi, 0.0, 0.0])[:2]
+
+    def evaluate(x):
+        if plant == "fused":
+            return _fused(pf, t, x, dxi, pf._law_params("passivity")[0])[:2]
+        pf._aux.pop("s_bar", None)  # no warm start from another state
+        return pf._rhs(t, np.r_[x, dxi, 0.0, 0.0])[:2]
+
+    ref, F_ref = evaluate(xi)
     for turn in (-1, 1):
-        pf._aux.pop("s_bar", None)
-        y, F = pf._rhs(t, np.r_[xi + np.array([0.0, 0.0, 2 * np.pi * turn]), dxi, 0.0, 0.0])[:2]
+        y, F = evaluate(xi + np.array([0.0, 0.0, 2 * np.pi * turn]))
         np.testing.assert_allclose(F, F_ref, rtol=1e-9, atol=1e-9 * abs(F_ref).max())
         np.testing.assert_allclose(y[3:6], ref[3:6], rtol=1e-9, atol=1e-9 * abs(ref).max())
 
@@ -376,10 +444,12 @@ def _closest(p):
 
 
 def test_quasi_static_deformation_solves_eq_5_76():
-    """The quasi-static deformation ``q`` minimises ``V(q) + alpha3/2 int (w - w_d)^2``,
-    so ``(K + alpha3 H) q = alpha3 int phi^T q_d`` (eqs 5.70-5.76). Here ``K`` is the
-    Hessian of the strain energy written here (central differences, exact for a
-    quadratic), ``H`` is the Gram matrix on 64 Gauss points, and
+    """The quasi-static deformation ``q`` (numerical, :meth:`deformation`, and symbolic,
+    :meth:`quasi_static`, the one the fused plant uses) minimises
+    ``V(q) + alpha3/2 int (w - w_d)^2``, so ``(K + alpha3 H) q = alpha3 int phi^T q_d``
+    (eqs 5.70-5.76). Here ``K`` is the Hessian of the strain energy written here
+    (central differences, exact for a quadratic), ``H`` is the Gram matrix on 64 Gauss
+    points, and
     ``w_d = (eta(s_bar) - p) . e2`` uses closest points on the closed form of eq 5.80.
     The load integral uses the law's 8 nodes (:attr:`projection`), which are its
     discretisation. Bound 1e-8 relative, set by the closest points (measured: 2e-13)."""
@@ -409,4 +479,6 @@ def test_quasi_static_deformation_solves_eq_5_76():
         q_mine = np.linalg.solve(K + pf.alpha3 * H, pf.alpha3 * f)
         q = pf.deformation(xi)
         np.testing.assert_allclose(q, q_mine, rtol=0, atol=1e-8 * abs(q_mine).max())
+        q_sym = np.asarray(pf.quasi_static()(xi, pf.s0 + pf.speed * t)[0]).ravel()
+        np.testing.assert_allclose(q_sym, q_mine, rtol=0, atol=1e-8 * abs(q_mine).max())
         assert abs(q_mine[n]) > 1e-4  # the body really bends (|q_w1| = 6e-4 and 1.1e-3)
