@@ -144,7 +144,9 @@ def test_interval_coverage_small(exp_force):
     the truth in at least 34 (85 %): Bin(40, 0.95) falls below 34 with probability 0.3 %,
     so this fails only if the intervals are too narrow. The study studies/ch6_coverage.py
     runs 400 replicates."""
-    ex = replace(exp_force, transcription="single_shooting")
+    # one start per replicate: on these 40 data sets the default multistart (9 starts)
+    # returns the same estimates to 5e-10 relative (checked once), at 9 times the cost
+    ex = replace(exp_force, transcription="single_shooting", multistart=0)
     d0 = simulate_measurements(ex, **PH76, noise=0.02, seed=1000)
     prob = SensorProblem(ex, d0)
     hits = np.zeros(3)

@@ -26,9 +26,10 @@ The experiment file (read by :func:`mbopt.jobs.identify.scenario.load_experiment
     bounds = { beta1 = [0.01, 10.0], beta2 = [0.01, 10.0], beta_mu = [0.01, 100.0] }
     unknowns = ["beta1", "beta2", "beta_mu"]   # may add "alpha3", "alpha4"
     initial = { }                # start values (default: geometric mean of the bounds)
-    multistart = 0               # extra log-uniform random starts (seeded)
+    multistart = 8               # extra starts: scrambled Sobol points in the log-space of
+                                 # the bounds (seeded; 0 = the initial point only)
     weighting = "scaled"         # each quantity divided by its max |measurement|; "none"
-    transcription = "multiple_shooting"        # or "single_shooting"
+    transcription = "single_shooting"          # or "multiple_shooting"
     profile = false              # also compute profile-likelihood intervals
     max_iter = 500               # solver iteration limit (Ipopt iterations; evaluations x 40
                                  # for Nelder-Mead and least squares)
@@ -83,11 +84,16 @@ class Experiment:
     initial : dict
         Start values.
     multistart : int
-        Number of extra random starts.
+        Number of extra starts after the initial one: the first points of a scrambled
+        Sobol sequence in the log-space of the bounds
+        (:func:`mbopt.identification.identify.start_points`).  The default 8 is twice
+        the number that found the best fit on every one of 120 synthetic data sets
+        (docs/theory/model-c.md).
     weighting : str
         ``"scaled"`` or ``"none"``.
     transcription : str
-        ``"multiple_shooting"`` or ``"single_shooting"``.
+        ``"single_shooting"`` (default: faster to build and to solve, and as robust
+        from far starts; docs/theory/model-c.md) or ``"multiple_shooting"``.
     profile : bool
         Whether to compute profile-likelihood intervals.
     max_iter : int
@@ -114,9 +120,9 @@ class Experiment:
         default_factory=lambda: {k: DEFAULT_BOUNDS[k] for k in ("beta1", "beta2", "beta_mu")})
     unknowns: tuple[str, ...] = ("beta1", "beta2", "beta_mu")
     initial: dict[str, float] = field(default_factory=dict)
-    multistart: int = 0
+    multistart: int = 8
     weighting: str = "scaled"
-    transcription: str = "multiple_shooting"
+    transcription: str = "single_shooting"
     profile: bool = False
     max_iter: int = 500
     name: str = "experiment"

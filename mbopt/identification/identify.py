@@ -3,10 +3,17 @@
 Three methods share one problem (:class:`mbopt.identification.problem.SensorProblem`),
 so they minimise the same weighted residual ``R = 1/2 ||r(theta)||^2``:
 
-* ``ipopt``: an NLP with exact CasADi derivatives (multiple shooting by default);
+* ``ipopt``: an NLP with exact CasADi derivatives (single shooting by default);
 * ``nelder-mead``: the thesis's method, derivative-free simplex, single shooting;
 * ``least-squares``: scipy's trust-region reflective least squares with
   finite-difference Jacobians, single shooting.
+
+Globalisation: the residual has several local minima on weakly informative data
+(often on faces of the bound box), so every method is started from the initial point
+and from ``multistart`` further points of a scrambled Sobol sequence in the log-space
+of the bounds (seeded, so deterministic), and the best converged solution wins.  The
+converged solutions are clustered into distinct minima (:data:`MINIMUM_RTOL`,
+:data:`MINIMUM_LOG_TOL`), which the result reports.
 
 Uncertainty: the Gauss-Newton covariance ``sigma^2 (J^T J)^-1`` at the
 estimate, with ``sigma^2 = ||r||^2 / (m - k)``, Student-t 95 % intervals, the
@@ -18,15 +25,20 @@ warning rather than confident digits.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import signal
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq, least_squares, minimize
+from scipy.stats import chi2, qmc
 from scipy.stats import t as student_t
 
 from mbopt.errors import ConfigError, SolverError
@@ -34,7 +46,7 @@ from mbopt.identification.data import Measurements
 from mbopt.identification.experiment import Experiment
 from mbopt.identification.problem import SensorProblem
 
-__all__ = ["METHODS", "IdentificationResult", "identify"]
+__all__ = ["METHODS", "IdentificationResult", "Minimum", "identify", "start_points"]
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +57,40 @@ CHI2_1_95 = 3.841458820694124
 #: determined: a relative perturbation of 1/sqrt(cond) in the data moves them by O(1).
 COND_WARN = 1e8
 REL_SE_WARN = 0.5
+#: two converged starts are the same minimum when their objectives agree to this
+#: relative tolerance (or to MINIMUM_ATOL times the objective of the zero model,
+#: ``1/2 ||y / scale||^2``, for near-perfect fits of noise-free data) ...
+MINIMUM_RTOL = 1e-8
+MINIMUM_ATOL = 1e-12
+#: ... and their unknowns to this distance in the normalised log-space of the bounds
+#: (each coordinate ``log(theta)`` divided by the log-width of its box, so 1e-3 is
+#: 0.7 % relative on a box of 3 decades)
+MINIMUM_LOG_TOL = 1e-3
+#: an estimate this close to a bound (relative to the bound, or to the box width for a
+#: zero bound) is on it: the interior point stops at a distance of about
+#: mu / |gradient| from an active bound, 1e-8 relative on informative data and more
+#: where the objective is flat (1.5e-6 for a bound of 2e-6 on beta2, where the model
+#: barely depends on beta2)
+ON_BOUND_RTOL = 1e-5
+
+
+@dataclass(frozen=True)
+class Minimum:
+    """One distinct local minimum reached by the multistart.
+
+    Parameters
+    ----------
+    objective : float
+        ``R = 1/2 ||r||^2`` there (the lowest among the starts that reached it).
+    theta : ndarray
+        The unknowns there.
+    starts : int
+        How many starts converged to it.
+    """
+
+    objective: float
+    theta: NDArray[np.float64]
+    starts: int
 
 
 @dataclass(frozen=True)
@@ -89,6 +135,13 @@ class IdentificationResult:
         Profile-likelihood 95 % intervals (NaN where unbounded within the bounds).
     starts : int
         Number of starting points tried.
+    objective : float
+        The objective ``R = 1/2 ||r||^2`` at the estimate (the best of all starts).
+    converged : int
+        Starts whose solve converged.
+    minima : tuple of Minimum
+        The distinct minima the converged starts reached, best first (clustered with
+        :data:`MINIMUM_RTOL` and :data:`MINIMUM_LOG_TOL`).
     """
 
     method: str
@@ -108,6 +161,9 @@ class IdentificationResult:
     warnings: tuple[str, ...] = ()
     profile_ci95: NDArray[np.float64] | None = None
     starts: int = 1
+    objective: float = math.nan
+    converged: int = 1
+    minima: tuple[Minimum, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
@@ -127,7 +183,10 @@ class IdentificationResult:
         -------
         dict
             ``estimates, stderr, ci95, residual_rms, iterations, status, method,
-            wall_s`` and more.
+            wall_s`` and more; the globalisation as ``starts, converged_starts,
+            distinct_minima, objective`` (the best), ``minima`` (each distinct
+            minimum's objective, estimates and number of starts, best first) and
+            ``minimum_tolerance`` (the clustering tolerances).
         """
 
         def fl(v: float) -> float | None:
@@ -150,6 +209,16 @@ class IdentificationResult:
             "identifiable": self.identifiable,
             "warnings": list(self.warnings),
             "starts": self.starts,
+            "converged_starts": self.converged,
+            "distinct_minima": len(self.minima),
+            "objective": fl(self.objective),
+            "minima": [{"objective": fl(m.objective), "starts": m.starts,
+                        "estimates": {k: float(v) for k, v in zip(self.names, m.theta,
+                                                                  strict=True)}}
+                       for m in self.minima],
+            "minimum_tolerance": {"objective_rtol": MINIMUM_RTOL,
+                                  "objective_atol_of_zero_model": MINIMUM_ATOL,
+                                  "log_parameter": MINIMUM_LOG_TOL},
         }
         if self.profile_ci95 is not None:
             d["profile_ci95"] = {k: [fl(lo), fl(hi)] for k, (lo, hi)
@@ -163,28 +232,83 @@ def _rss(problem: SensorProblem, theta: NDArray[np.float64]) -> float:
     return float(r @ r)
 
 
+@contextlib.contextmanager
+def _sigint_seen() -> Iterator[list[int] | None]:
+    """Record a Ctrl-C (SIGINT) that arrives during a solve.
+
+    CasADi checks for interrupts while Ipopt runs; the Python handler then raises
+    ``KeyboardInterrupt`` inside CasADi, which ends the solve with the status
+    ``NonIpopt_Exception_Thrown`` (or ``User_Requested_Stop``) and does not re-raise
+    it.  This context wraps the handler that is installed (normally Python's own) so
+    that the interrupt is also recorded, and the caller raises ``KeyboardInterrupt``
+    again.  Signal handlers exist only in the main thread: elsewhere it yields
+    ``None`` and the status alone tells.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield None
+        return
+    seen: list[int] = []
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum: int, frame: Any) -> None:
+        seen.append(signum)
+        if callable(previous):
+            previous(signum, frame)
+        elif previous != signal.SIG_IGN:
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _check_interrupt(status: str, seen: list[int] | None) -> None:
+    """Raise ``KeyboardInterrupt`` if the solve ended because of a Ctrl-C.
+
+    A recorded SIGINT always counts.  ``User_Requested_Stop`` can only come from the
+    interrupt check (no intermediate callback is installed), so it counts too.
+    ``NonIpopt_Exception_Thrown`` is also what an exception inside an evaluation gives;
+    it counts only with a recorded SIGINT.  Outside the main thread Python runs no
+    signal handlers, so CasADi's interrupt check never fires there and that status is
+    a genuine failure.
+    """
+    if seen or status == "User_Requested_Stop":
+        raise KeyboardInterrupt(f"interrupted during an Ipopt solve (status {status})")
+
+
 def _solve_ipopt(problem: SensorProblem, x0: NDArray[np.float64], transcription: str,
                  *, fix: tuple[int, float] | None = None,
                  warm: NDArray[np.float64] | None = None) -> dict[str, Any]:
     solver, ns = problem.nlp_solver(transcription)
-    lbx = np.r_[problem.lower, np.full(ns, -np.inf)]
-    ubx = np.r_[problem.upper, np.full(ns, np.inf)]
-    if fix is not None:
-        lbx[fix[0]] = ubx[fix[0]] = fix[1]
+    k = len(x0)
+    lbx = np.r_[problem.to_nlp(problem.lower), np.full(ns, -np.inf)]
+    ubx = np.r_[problem.to_nlp(problem.upper), np.full(ns, np.inf)]
     if warm is not None:
         z0 = warm.copy()
     else:
-        z0 = np.r_[x0, problem.states(x0)[1:].ravel()] if ns else x0.copy()
+        z0 = np.r_[problem.to_nlp(x0), problem.base_states(x0)[1:].ravel()] if ns \
+            else problem.to_nlp(x0)
     if fix is not None:
-        z0[fix[0]] = fix[1]
+        fixed = np.array(x0, dtype=float)
+        fixed[fix[0]] = fix[1]
+        lbx[fix[0]] = ubx[fix[0]] = z0[fix[0]] = problem.to_nlp(fixed)[fix[0]]
     kw: dict[str, Any] = {"x0": z0, "lbx": lbx, "ubx": ubx, "p": problem.pvec}
     if ns:
         kw.update(lbg=0.0, ubg=0.0)
-    sol = solver(**kw)
+    with _sigint_seen() as seen:
+        sol = solver(**kw)
     st = solver.stats()
-    z = np.asarray(sol["x"]).ravel()
     status = str(st.get("return_status", "unknown"))
-    return {"theta": z[: len(x0)], "z": z, "status": status,
+    _check_interrupt(status, seen)
+    z = np.asarray(sol["x"]).ravel()
+    # Ipopt keeps its iterates inside the bounds (bound_relax_factor = 0); from_nlp's
+    # clip only removes the rounding of exp(log(bound))
+    theta = problem.from_nlp(z[:k])
+    if fix is not None:
+        theta[fix[0]] = fix[1]
+    return {"theta": theta, "z": z, "status": status,
             "success": status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"),
             "iterations": int(st.get("iter_count", -1)),
             "nfev": int(st.get("n_call_nlp_f", -1))}
@@ -199,7 +323,8 @@ def _solve_nelder_mead(problem: SensorProblem, x0: NDArray[np.float64]) -> dict[
                    bounds=list(zip(problem.lower, problem.upper, strict=True)),
                    options={"xatol": 1e-10, "fatol": 1e-14, "maxfev": limit,
                             "maxiter": limit, "adaptive": True})
-    return {"theta": np.asarray(res.x), "status": str(res.message), "success": bool(res.success),
+    return {"theta": np.clip(np.asarray(res.x), problem.lower, problem.upper),
+            "status": str(res.message), "success": bool(res.success),
             "iterations": int(res.nit), "nfev": int(res.nfev)}
 
 
@@ -211,7 +336,8 @@ def _solve_least_squares(problem: SensorProblem, x0: NDArray[np.float64]) -> dic
                         jac="2-point", x_scale="jac", ftol=1e-14, xtol=1e-14, gtol=1e-14,
                         max_nfev=40 * problem.experiment.max_iter)
     nfev = int(res.nfev) + int(res.njev or 0) * len(x0)  # FD Jacobians cost k evals each
-    return {"theta": np.asarray(res.x), "status": str(res.message),
+    return {"theta": np.clip(np.asarray(res.x), problem.lower, problem.upper),
+            "status": str(res.message),
             "success": bool(res.status > 0), "iterations": int(res.njev or res.nfev),
             "nfev": nfev}
 
@@ -242,13 +368,19 @@ def _covariance(problem: SensorProblem, theta: NDArray[np.float64]) -> dict[str,
             "condition": cond, "rms": math.sqrt(float(r @ r) / m), "s2": s2, "m": m}
 
 
-def _warnings(names: tuple[str, ...], theta: NDArray[np.float64], se: NDArray[np.float64],
+def _warnings(problem: SensorProblem, theta: NDArray[np.float64], se: NDArray[np.float64],
               cond: float) -> tuple[str, ...]:
     out = []
     if not math.isfinite(cond) or cond > COND_WARN:
         out.append(f"J^T J is ill-conditioned (condition {cond:.2e} > {COND_WARN:.0e}): the "
                    "data determine the parameters only weakly; do not trust their digits")
-    for name, v, s in zip(names, theta, se, strict=True):
+    for i, (name, v, s) in enumerate(zip(problem.names, theta, se, strict=True)):
+        lo, hi = float(problem.lower[i]), float(problem.upper[i])
+        for side, b in (("lower", lo), ("upper", hi)):
+            if abs(v - b) <= ON_BOUND_RTOL * (abs(b) if b != 0 else hi - lo):
+                out.append(f"{name} = {v:.6g} is on its {side} bound: the data favour a "
+                           "value outside the bounds, and its standard error and "
+                           "Gauss-Newton interval do not apply")
         if not math.isfinite(s):
             out.append(f"{name}: no standard error (singular J^T J)")
         elif v != 0 and s / abs(v) > REL_SE_WARN:
@@ -257,11 +389,37 @@ def _warnings(names: tuple[str, ...], theta: NDArray[np.float64], se: NDArray[np
     return tuple(out)
 
 
+def _rival_minima(names: tuple[str, ...], minima: list[Minimum], s2: float) -> tuple[str, ...]:
+    """Warnings for other minima inside the joint 95 % likelihood region of the best.
+
+    A minimum with ``2 (R - R_best) / sigma^2 <= chi2_k(0.95)`` (``k`` unknowns) is a
+    point the data cannot reject at the 95 % level, so the estimate is not unique.
+    """
+    if len(minima) < 2 or not s2 > 0:
+        return ()
+    thr = float(chi2.ppf(0.95, len(names)))
+    out = []
+    best = minima[0]
+    for m in minima[1:]:
+        stat = 2.0 * (m.objective - best.objective) / s2
+        if stat <= thr:
+            where = ", ".join(f"{k} = {v:.4g}" for k, v in zip(names, m.theta, strict=True))
+            out.append(f"another local minimum ({where}) fits almost as well: "
+                       f"2 dR / sigma^2 = {stat:.3g} <= chi2_{len(names)}(0.95) = {thr:.3g}, "
+                       "so the data do not single out the estimate")
+    return tuple(out)
+
+
 def profile_intervals(problem: SensorProblem, theta: NDArray[np.float64], z: NDArray[np.float64],
                       stderr: NDArray[np.float64], s2: float, *,
-                      transcription: str = "multiple_shooting",
+                      transcription: str = "single_shooting",
                       max_steps: int = 12) -> NDArray[np.float64]:
     """Profile-likelihood 95 % intervals, by re-optimising the other unknowns.
+
+    Every profile solve must converge: one that fails is retried once from the
+    estimate (instead of the neighbouring profile point), and if that fails too the
+    intervals are not computed (``SolverError``) rather than built on a point that is
+    not a profile minimum.  A Ctrl-C raises ``KeyboardInterrupt``.
 
     Parameters
     ----------
@@ -284,12 +442,30 @@ def profile_intervals(problem: SensorProblem, theta: NDArray[np.float64], z: NDA
     -------
     ndarray, shape (k, 2)
         Intervals; NaN where the profile stays below the threshold up to a bound.
+
+    Raises
+    ------
+    SolverError
+        If a profile solve does not converge (its status, the unknown and the value
+        in the message).
     """
     r_min = _rss(problem, theta)
     thr = CHI2_1_95 * s2
 
     def excess(i: int, v: float, warm: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         out = _solve_ipopt(problem, theta, transcription, fix=(i, v), warm=warm)
+        if not out["success"]:
+            # retry from the estimate itself (other unknowns at their estimates)
+            x0 = theta.copy()
+            x0[i] = v
+            first = out["status"]
+            out = _solve_ipopt(problem, x0, transcription, fix=(i, v))
+            if not out["success"]:
+                raise SolverError(
+                    f"profile of {problem.names[i]} at {v:.6g}: Ipopt did not converge "
+                    f"({first}, then {out['status']} from the estimate); the profile "
+                    "intervals are not computed. Try without --profile, or a larger "
+                    "identify.max_iter", status=str(out["status"]))
         return _rss(problem, out["theta"]) - r_min - thr, out["z"]
 
     ci = np.full((len(theta), 2), np.nan)
@@ -298,7 +474,6 @@ def profile_intervals(problem: SensorProblem, theta: NDArray[np.float64], z: NDA
         for side, sgn in ((0, -1.0), (1, 1.0)):
             bound = problem.lower[i] if sgn < 0 else problem.upper[i]
             prev_v, warm, step = float(theta[i]), z, float(step0)
-            found = False
             for _ in range(max_steps):
                 v = prev_v + sgn * step
                 if (v - bound) * sgn >= 0:
@@ -308,14 +483,73 @@ def profile_intervals(problem: SensorProblem, theta: NDArray[np.float64], z: NDA
                     def g(vv: float, _i: int = i, _w: NDArray[np.float64] = warm) -> float:
                         return excess(_i, vv, _w)[0]
                     ci[i, side] = brentq(g, prev_v, v, xtol=1e-6 * max(abs(v), 1e-3))
-                    found = True
                     break
                 if v == bound:
                     break
                 prev_v, warm, step = v, warm_new, 2 * step
-            if not found:
-                ci[i, side] = np.nan
     return ci
+
+
+def start_points(experiment: Experiment, names: tuple[str, ...], lower: NDArray[np.float64],
+                 upper: NDArray[np.float64], seed: int = 0) -> NDArray[np.float64]:
+    """The starts of the multistart: the initial point, then a space-filling design.
+
+    The design is the first ``experiment.multistart`` points of a scrambled Sobol
+    sequence (seeded: the same points for the same seed) in the log-space of the bounds
+    (a lower bound of 0 is replaced by ``min(1e-3, upper / 1e3)`` there).
+
+    Parameters
+    ----------
+    experiment : Experiment
+        Supplies ``initial`` (or the geometric mean of the bounds) and ``multistart``.
+    names : tuple of str
+        The unknowns.
+    lower, upper : ndarray
+        Their bounds.
+    seed : int
+        Seed of the scrambling.
+
+    Returns
+    -------
+    ndarray, shape (1 + multistart, k)
+        The starts, the initial point first.
+    """
+    start = experiment.start()
+    first = np.array([start[k] for k in names])
+    n = experiment.multistart
+    if n == 0:
+        return first[None, :]
+    lo = np.log(np.where(lower > 0, lower, np.minimum(1e-3, upper / 1e3)))
+    hi = np.log(upper)
+    m = max(0, math.ceil(math.log2(n)))
+    u = qmc.Sobol(len(names), scramble=True, seed=seed).random_base2(m)[:n]
+    pts = np.clip(np.exp(lo + u * (hi - lo)), lower, upper)
+    return np.vstack([first, pts])
+
+
+def _cluster(problem: SensorProblem, sols: list[dict[str, Any]]) -> list[Minimum]:
+    """Group converged solutions into distinct minima, best first."""
+    lo = np.log(np.where(problem.lower > 0, problem.lower,
+                         np.minimum(1e-3, problem.upper / 1e3)))
+    width = np.log(problem.upper) - lo
+
+    def coords(th: NDArray[np.float64]) -> NDArray[np.float64]:
+        return (np.log(np.maximum(th, np.exp(lo))) - lo) / width
+
+    y = problem.yvec / np.repeat(problem.scale, [problem.data.w.size,
+                                                 problem.yvec.size - problem.data.w.size])
+    atol = MINIMUM_ATOL * 0.5 * float(y @ y)
+    groups: list[tuple[float, NDArray[np.float64], NDArray[np.float64], int]] = []
+    for s in sorted(sols, key=lambda o: o["objective"]):
+        f, c = s["objective"], coords(s["theta"])
+        for j, (fg, th, cg, count) in enumerate(groups):
+            if (abs(f - fg) <= MINIMUM_RTOL * abs(fg) + atol
+                    and np.max(np.abs(c - cg)) <= MINIMUM_LOG_TOL):
+                groups[j] = (fg, th, cg, count + 1)
+                break
+        else:
+            groups.append((f, s["theta"], c, 1))
+    return [Minimum(objective=f, theta=th, starts=count) for f, th, _, count in groups]
 
 
 # ---------------------------------------------------------------------- entry point
@@ -323,6 +557,10 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
              problem: SensorProblem | None = None, seed: int = 0,
              profile: bool | None = None) -> IdentificationResult:
     """Estimate the unknowns of ``experiment`` from ``data``.
+
+    Every method starts from the initial point and from ``experiment.multistart``
+    points of a space-filling design (:func:`start_points`); the best converged
+    solution is the estimate, and the distinct minima found are reported.
 
     Parameters
     ----------
@@ -336,7 +574,7 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
         Reuse a problem built for the same experiment and data (benchmarks,
         replicate studies): the CasADi graph is then not rebuilt.
     seed : int
-        Seed of the multistart points.
+        Seed of the multistart design.
     profile : bool, optional
         Compute profile-likelihood intervals (default: ``experiment.profile``).
 
@@ -348,22 +586,20 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
     Raises
     ------
     SolverError
-        If the solver does not converge (status and what to try in the message).
+        If the solver does not converge from any start, or a profile solve fails
+        (status and what to try in the message).
+    KeyboardInterrupt
+        On Ctrl-C, also when it arrives inside an Ipopt solve.
     """
     if method not in METHODS:
         raise ConfigError(f"method must be one of {list(METHODS)}, got {method!r}")
     prob = problem if problem is not None else SensorProblem(experiment, data)
-    start = experiment.start()
-    x0s = [np.array([start[k] for k in prob.names])]
-    rng = np.random.default_rng(seed)
-    for _ in range(experiment.multistart):
-        lo = np.log(np.maximum(prob.lower, 1e-3))
-        hi = np.log(prob.upper)
-        x0s.append(np.exp(rng.uniform(lo, hi)))
+    x0s = start_points(experiment, prob.names, prob.lower, prob.upper, seed)
     if method == "ipopt":
         prob.nlp_solver(experiment.transcription)  # one-off build, not part of wall_s
     t0 = time.perf_counter()
-    best: dict[str, Any] | None = None
+    sols: list[dict[str, Any]] = []
+    last_fail: dict[str, Any] = {}
     iters = nfev = 0
     for x0 in x0s:
         if method == "ipopt":
@@ -374,20 +610,23 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
             out = _solve_least_squares(prob, x0)
         iters += out["iterations"]
         nfev += out["nfev"]
-        out["rss"] = _rss(prob, out["theta"])
-        if out["success"] and (best is None or out["rss"] < best["rss"]):
-            best = out
-        elif best is None and not out["success"]:
+        if out["success"]:
+            out["objective"] = 0.5 * _rss(prob, out["theta"])
+            sols.append(out)
+        else:
             last_fail = out
     wall = time.perf_counter() - t0
-    if best is None:
+    if not sols:
         raise SolverError(
             f"{method} did not converge from {len(x0s)} start(s): {last_fail['status']}; try "
-            "identify.multistart = 5, wider identify.bounds, or another --method",
+            "a larger identify.max_iter, wider identify.bounds, or another --method",
             status=str(last_fail["status"]))
+    best = min(sols, key=lambda o: o["objective"])
+    minima = _cluster(prob, sols)
     theta = best["theta"]
     cov = _covariance(prob, theta)
-    warns = _warnings(prob.names, theta, cov["stderr"], cov["condition"])
+    warns = _warnings(prob, theta, cov["stderr"], cov["condition"])
+    warns += _rival_minima(prob.names, minima, cov["s2"])
     pci = None
     do_profile = experiment.profile if profile is None else profile
     if do_profile:
@@ -400,4 +639,5 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
         method=method, names=prob.names, theta=theta, stderr=cov["stderr"], ci95=cov["ci95"],
         correlation=cov["correlation"], residual_rms=cov["rms"], sigma=cov["sigma"],
         condition=cov["condition"], iterations=iters, nfev=nfev, status=best["status"],
-        success=True, wall_s=wall, warnings=warns, profile_ci95=pci, starts=len(x0s))
+        success=True, wall_s=wall, warnings=warns, profile_ci95=pci, starts=len(x0s),
+        objective=float(best["objective"]), converged=len(sols), minima=tuple(minima))

@@ -3,8 +3,8 @@
 For an experiment and a data set this builds, from one symbolic graph:
 
 * the exact discretisation of model C on the measurement grid (matrix
-  exponentials by :func:`mbopt.numerics.expm.expm_taylor`, one per
-  distinct step and load state), as functions of the unknowns ``theta``;
+  exponentials by :class:`mbopt.identification.discretize.StepExponentials`, one
+  per group of nearly equal step lengths), as functions of the unknowns ``theta``;
 * the weighted residual ``r(theta)`` by single shooting and its Jacobian
   (used by all methods, and for the Gauss-Newton covariance);
 * an Ipopt NLP, by multiple shooting (node states as unknowns, the exact
@@ -23,11 +23,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError
-from mbopt.models.sensing import SENSING_PARAMS, SensingModel
 from mbopt.identification.data import Measurements
-from mbopt.identification.discretize import TimeGrid, simulate_states
-from mbopt.numerics.expm import expm_taylor, squarings_for
+from mbopt.identification.discretize import (
+    BaseGrid,
+    StepExponentials,
+    TimeGrid,
+    simulate_states,
+)
 from mbopt.identification.experiment import Experiment
+from mbopt.models.sensing import SENSING_PARAMS, SensingModel
 
 __all__ = ["SensorProblem"]
 
@@ -85,14 +89,17 @@ class SensorProblem:
         self.upper = np.array([ex.bounds[k][1] for k in self.names])
         self.grid = TimeGrid(self.data.t, ex.t_on, ex.t_off)
         self.u0 = ex.load_vector(m)
+        self._fixed = m.parameters(**ex.parameter_dict(beta1=1.0, beta2=1.0, beta_mu=1.0))
+        self._z_norm = 2.0 * self._worst_norm()  # margin for interior points of the box
+        self.base = BaseGrid(self.data.t, ex.t_on, ex.t_off, radius=0.5 / self._z_norm)
         sensors = self.data.sensors
         self.Cw: NDArray[np.float64]
         self.Cp: NDArray[np.float64]
         self.Ce: NDArray[np.float64]
         self.Cw, self.Cp, self.Ce = m.output_matrices(sensors)
         s_idx = np.searchsorted(sensors, self.data.x)
-        k_idx = self.grid.index_of(self.data.t)
-        self._lin = s_idx + len(sensors) * k_idx  # column-major index into (S x nodes)
+        t_idx = np.searchsorted(self.base.times, np.round(self.data.t, 12))
+        self._lin = s_idx + len(sensors) * t_idx  # column-major into (S x distinct times)
         self._set_numeric_data(self.data)
         self._y = ca.MX.sym("y", self.yvec.size)
         self._sc = ca.MX.sym("scale", 2)
@@ -182,16 +189,12 @@ class SensorProblem:
 
     # ------------------------------------------------------------------ building blocks
     def _full_parameters(self, theta: ca.MX) -> ca.MX:
-        ex = self.experiment
-        fixed = self.model.parameters(**ex.parameter_dict(  # type: ignore[union-attr]
-            beta1=1.0, beta2=1.0, beta_mu=1.0))
         entries = []
         for i, name in enumerate(SENSING_PARAMS):
             if name in self.names:
                 entries.append(theta[self.names.index(name)])
             else:
-                entries.append(fixed[i])
-        self._fixed = fixed
+                entries.append(self._fixed[i])
         return ca.vertcat(*entries)
 
     def full_parameters(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -213,50 +216,119 @@ class SensorProblem:
         return out
 
     def _worst_norm(self) -> float:
-        """||A|| over the corners of the bound box (the discretisation must hold there)."""
+        """``||[A, B u0]||_1`` over the corners of the bound box (the exponentials must
+        hold there)."""
         worst = 0.0
         for corner in itertools.product(*zip(self.lower, self.upper, strict=True)):
-            A, _ = self.model.state_space(self.full_parameters(  # type: ignore[union-attr]
+            A, B = self.model.state_space(self.full_parameters(  # type: ignore[union-attr]
                 np.asarray(corner)))
-            worst = max(worst, float(np.abs(A).sum(axis=0).max()))
+            worst = max(worst, float(np.abs(A).sum(axis=0).max()),
+                        float(np.abs(B @ self.u0).sum()))
         return worst
 
-    def _step_maps(self, A: ca.MX, B: ca.MX) -> dict[tuple[float, bool], tuple[ca.MX, ca.MX]]:
+    def _step_maps(self, A: ca.MX, B: ca.MX) -> StepExponentials:
         nx = self.model.nx  # type: ignore[union-attr]
-        a_norm = 2.0 * self._worst_norm()  # margin for interior points of the box
         Bu = ca.mtimes(B, ca.DM(self.u0))
-        maps = {}
-        # one exponential per step length: the top-left block of the augmented
-        # exponential is expm(A h) itself, which is the map while the load is off
-        for h in sorted({h for h, _ in self.grid.kinds()}):
-            top = ca.horzcat(A * h, Bu * h)
-            Z = ca.vertcat(top, ca.MX.zeros(1, nx + 1))
-            E = expm_taylor(Z, squarings_for(a_norm * h + 1.0))
-            maps[(h, True)] = (E[:nx, :nx], E[:nx, nx])
-            maps[(h, False)] = (E[:nx, :nx], ca.MX.zeros(nx, 1))
+        Z = ca.vertcat(ca.horzcat(A, Bu), ca.MX.zeros(1, nx + 1))
+        # one exponential per step length of the nodes, or per group of nearly equal
+        # ones: applied to the augmented state (x, 1) while the load is on and (x, 0)
+        # while it is off
+        maps = StepExponentials(Z, self.base.steps.tolist(), self._z_norm)
+        self.n_exponentials = len(maps.groups)
         return maps
 
-    def _shoot(self) -> list[ca.MX]:
+    def _shoot(self) -> ca.MX:
+        """Node states by single shooting, as an ``nx x nodes`` matrix."""
         nx = self.model.nx  # type: ignore[union-attr]
         X = [ca.MX.zeros(nx, 1)]
-        for h, on in zip(self.grid.steps, self.grid.on, strict=True):
-            Phi, g = self._maps[(float(h), bool(on))]
-            X.append(ca.mtimes(Phi, X[-1]) + g)
-        return X
+        for h, on in zip(self.base.steps, self.base.on, strict=True):
+            aug = ca.vertcat(X[-1], 1.0 if on else 0.0)
+            X.append(self._maps.advance(aug, [float(h)])[:nx])
+        return ca.horzcat(*X)
 
-    def _residual_of(self, X: list[ca.MX]) -> ca.MX:
-        Xm = ca.horzcat(*X)
+    def _defects(self, Xm: ca.MX) -> ca.MX:
+        """Multiple-shooting defects ``x_{k+1} - Phi_k x_k - g_k`` of node states ``Xm``.
+
+        All steps are advanced by one call (:meth:`StepExponentials.advance`), so the
+        graph, and the build time, grow with the number of distinct exponentials, not
+        with the samples.
+        """
+        nx = self.model.nx  # type: ignore[union-attr]
+        on = ca.DM(self.base.on.astype(float)[None, :])
+        aug = ca.vertcat(Xm[:, :-1], on)
+        nxt = self._maps.advance(aug, [float(h) for h in self.base.steps])
+        return ca.vec(Xm[:, 1:] - nxt[:nx, :])
+
+    def _outputs(self, C: NDArray[np.float64], Xm: ca.MX) -> ca.MX:
+        """Outputs ``C x`` at the distinct measurement times (``rows x times``), from the
+        node states ``Xm``: a time off its node is reached by the exact shift of
+        :class:`BaseGrid`, applied to the output rows."""
+        b = self.base
+        X0 = Xm[:, b.node_of.tolist()]
+        if not np.any(b.offset != 0):
+            return ca.mtimes(ca.DM(C), X0)
+        aug = ca.vertcat(X0, ca.DM(b.offset_on.astype(float)[None, :]))
+        return self._maps.shifted_outputs(C, aug, b.offset)
+
+    def _residual_of(self, Xm: ca.MX) -> ca.MX:
         nr = self.data.w.size
-        Yw = ca.vec(ca.mtimes(ca.DM(self.Cw), Xm))
-        res = [(self._y[:nr] - Yw[self._lin.tolist()]) / self._sc[0]]
-        if self.data.psi is not None:
-            Yp = ca.vec(ca.mtimes(ca.DM(self.Cp), Xm))
-            res.append((self._y[nr:] - Yp[self._lin.tolist()]) / self._sc[1])
+        S = len(self.data.sensors)
+        with_psi = self.data.psi is not None
+        Y = self._outputs(np.vstack([self.Cw, self.Cp]) if with_psi else self.Cw, Xm)
+        res = [(self._y[:nr] - ca.vec(Y[:S, :])[self._lin.tolist()]) / self._sc[0]]
+        if with_psi:
+            res.append((self._y[nr:] - ca.vec(Y[S:, :])[self._lin.tolist()]) / self._sc[1])
         return ca.vertcat(*res)
 
     # ------------------------------------------------------------------ NLP
+    @property
+    def log_mask(self) -> NDArray[np.bool_]:
+        """Unknowns that the NLP carries as ``log(theta)`` (those with a lower bound > 0)."""
+        return np.asarray(self.lower > 0)
+
+    def to_nlp(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        """NLP variables ``u`` of unknowns ``theta`` (``log`` where :attr:`log_mask`).
+
+        Parameters
+        ----------
+        theta : ndarray
+            Unknowns inside their bounds.
+
+        Returns
+        -------
+        ndarray
+            ``u``.
+        """
+        th = np.asarray(theta, dtype=float)
+        return np.where(self.log_mask, np.log(np.where(self.log_mask, th, 1.0)), th)
+
+    def from_nlp(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Unknowns of NLP variables ``u``, clipped to the bounds (``exp(log(b))`` can
+        miss ``b`` by a rounding error).
+
+        Parameters
+        ----------
+        u : ndarray
+            NLP variables.
+
+        Returns
+        -------
+        ndarray
+            ``theta``.
+        """
+        ua = np.asarray(u, dtype=float)
+        th = np.where(self.log_mask, np.exp(np.where(self.log_mask, ua, 0.0)), ua)
+        return np.clip(th, self.lower, self.upper)
+
     def nlp_solver(self, transcription: str) -> tuple[Any, int]:
         """The Ipopt solver of one transcription, built on first use and cached.
+
+        The NLP's variables are ``u`` (:meth:`to_nlp`: ``log(theta)`` for unknowns with
+        a positive lower bound, ``theta`` itself otherwise), then, for multiple
+        shooting, the node states.  The logarithm makes the box of several decades
+        uniform for the optimiser: from a space-filling design of starts, several
+        times more of them reach the best minimum than with ``theta`` itself (the
+        basins of the minima on the faces of the box shrink).
 
         Parameters
         ----------
@@ -266,31 +338,42 @@ class SensorProblem:
         Returns
         -------
         solver, n_states : (casadi.Function, int)
-            The ``nlpsol`` and the number of state unknowns after ``theta``.
+            The ``nlpsol`` and the number of state unknowns after ``u``.
         """
         if transcription in self._solvers:
             return self._solvers[transcription]  # type: ignore[no-any-return]
-        th = self._theta
+        u = ca.MX.sym("u", len(self.names))
+        th = ca.vertcat(*[ca.exp(u[i]) if m else u[i] for i, m in enumerate(self.log_mask)])
+        # bound_relax_factor = 0: Ipopt by default relaxes every bound by 1e-8 relative
+        # (absolute below 1) and, since 3.14, returns the point without moving it back,
+        # so an estimate on a bound could lie outside it (2.00999952e-6 for an upper
+        # bound 2e-6).  The relaxation guards against bounds with an empty interior;
+        # here every bound has lo < hi (Experiment checks it), the states are free, and
+        # an unknown fixed by a profile (lo = hi) is removed from the problem by
+        # Ipopt's default fixed_variable_treatment = make_parameter.  The iterates then
+        # stay strictly inside the true bounds (fraction-to-the-boundary rule).
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-8,
+                "ipopt.bound_relax_factor": 0.0,
                 "ipopt.max_iter": self.experiment.max_iter}
         if transcription == "single_shooting":
             r = self.residual(th, self._y, self._sc)
-            nlp = {"x": th, "f": 0.5 * ca.sumsqr(r), "p": ca.vertcat(self._y, self._sc)}
+            nlp = {"x": u, "f": 0.5 * ca.sumsqr(r), "p": ca.vertcat(self._y, self._sc)}
             solver = ca.nlpsol("identify_ss", "ipopt", nlp, opts)  # type: ignore[arg-type]
             out = (solver, 0)
         elif transcription == "multiple_shooting":
             nx = self.model.nx  # type: ignore[union-attr]
-            N = len(self.grid.steps)
+            N = len(self.base.steps)
             S = ca.MX.sym("S", nx, N)
-            X = [ca.MX.zeros(nx, 1)] + [S[:, k] for k in range(N)]
-            gs = []
-            for k, (h, on) in enumerate(zip(self.grid.steps, self.grid.on, strict=True)):
-                Phi, g = self._maps[(float(h), bool(on))]
-                gs.append(X[k + 1] - (ca.mtimes(Phi, X[k]) + g))
-            r = self._residual_of(X)
-            nlp = {"x": ca.vertcat(th, ca.vec(S)), "f": 0.5 * ca.sumsqr(r),
-                   "g": ca.vertcat(*gs), "p": ca.vertcat(self._y, self._sc)}
+            Xm = ca.horzcat(ca.MX.zeros(nx, 1), S)
+            # theta -> exp(u) through functions of (theta, S): the defects, and the
+            # residual (which depends on theta too when times are shifted off nodes)
+            defects = ca.Function("defects", [self._theta, S], [self._defects(Xm)])
+            residual = ca.Function("ms_residual", [self._theta, S, self._y, self._sc],
+                                   [self._residual_of(Xm)])
+            r = residual(th, S, self._y, self._sc)
+            nlp = {"x": ca.vertcat(u, ca.vec(S)), "f": 0.5 * ca.sumsqr(r),
+                   "g": defects(th, S), "p": ca.vertcat(self._y, self._sc)}
             solver = ca.nlpsol("identify_ms", "ipopt", nlp, opts)  # type: ignore[arg-type]
             out = (solver, nx * N)
         else:
@@ -300,7 +383,8 @@ class SensorProblem:
         return out
 
     def states(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Node states for given unknowns (numeric, scipy's expm).
+        """States at every node of :attr:`grid` (0, the load switches and every
+        measurement time) for given unknowns (numeric, scipy's expm).
 
         Parameters
         ----------
@@ -314,3 +398,19 @@ class SensorProblem:
         """
         A, B = self.model.state_space(self.full_parameters(theta))  # type: ignore[union-attr]
         return simulate_states(A, B, self.u0, self.grid)
+
+    def base_states(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        """States at the nodes of :attr:`base` (those of the NLP; numeric, scipy's expm).
+
+        Parameters
+        ----------
+        theta : ndarray
+            Unknowns.
+
+        Returns
+        -------
+        ndarray, shape (base nodes, nx)
+            States.
+        """
+        A, B = self.model.state_space(self.full_parameters(theta))  # type: ignore[union-attr]
+        return simulate_states(A, B, self.u0, self.base)
