@@ -168,7 +168,8 @@ def track(scenario: str | None, profile: str | None, expression: str | None,
               default="ipopt", show_default=True, help="Solver.")
 @click.option("--profile/--no-profile", "do_profile", default=None,
               help="Profile-likelihood intervals (default: the experiment's setting).")
-@click.option("--multistart", type=int, help="Extra starts (overrides the experiment).")
+@click.option("--multistart", type=int,
+              help="Extra space-filling starts (default 8; 0: the initial point only).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the fit (.png, .pdf or .svg).")
 def identify(data: str, experiment_path: str | None, method: str, do_profile: bool | None,
