@@ -7,7 +7,11 @@ Here the deformation is written symbolically: the closest points ``s_bar(X1)`` o
 quadrature nodes are ``newton_steps`` safeguarded Newton iterations on
 ``(eta(s) - P) . eta'(s) = 0`` started from the target ``s*(t)`` shifted back along
 the body, so Ipopt sees exact derivatives of the head error with respect to the frame.
-The OCP::
+The derivatives are those of the implicit function the optimality condition defines
+(the converged iterate is frozen and two Newton steps are differentiated,
+:meth:`PathFollowing.quasi_static`), not of the iterations, and the dynamics and the
+running cost are one function of the OCP (:attr:`OptimalControlProblem.shared`), so
+each collocation point computes the closest points once. The OCP::
 
     minimise   int_0^T |eta(s*) - head|^2 + w_theta (theta_eta(s*) - theta)^2
                        + rho |F|^2 dt
@@ -58,7 +62,8 @@ def _phase(progress: Progress | None, lo: float, hi: float) -> Progress | None:
     return lambda f: progress(lo + (hi - lo) * f)
 
 
-def quasi_static_function(follow: PathFollowing, *, newton_steps: int = 6) -> ca.Function:
+def quasi_static_function(follow: PathFollowing, *, newton_steps: int = 6,
+                          derivatives: str = "implicit") -> ca.Function:
     """Symbolic quasi-static deformation and head position, ``(xi, s*) -> (q, head)``.
 
     The same function the fused plant of :meth:`PathFollowing.simulate` is built on
@@ -70,13 +75,15 @@ def quasi_static_function(follow: PathFollowing, *, newton_steps: int = 6) -> ca
         Scenario (model, curve, leg stiffness, quadrature nodes).
     newton_steps : int
         Newton iterations for each closest point, from ``s* + (X1 - delta) / |eta'|``.
+    derivatives : {"implicit", "unrolled"}
+        Derivatives of the implicit closest points (default) or of the iterations.
 
     Returns
     -------
     casadi.Function
         ``q`` (amplitudes ``(q_u, q_w, q_psi)``, eq 5.76) and the head position.
     """
-    return follow.quasi_static(newton_steps=newton_steps)
+    return follow.quasi_static(newton_steps=newton_steps, derivatives=derivatives)
 
 
 def passivity_guess(base: PathFollowingResult, mesh: NDArray[np.float64]
@@ -242,7 +249,8 @@ class HeadForceOCP:
                               growth=self.growth)
 
     def problem(self, xi0: NDArray[np.float64], *, force_bound: NDArray[np.float64],
-                budget: float) -> OptimalControlProblem:
+                budget: float, shared: bool = True, derivatives: str = "implicit"
+                ) -> OptimalControlProblem:
         """The OCP from rest at ``xi0``.
 
         Parameters
@@ -253,6 +261,12 @@ class HeadForceOCP:
             ``F_max``.
         budget : float
             Effort bound.
+        shared : bool
+            One function ``(x, u, t) -> (x', l)`` for the dynamics and the running
+            cost, which evaluates the closest points once (default), or two functions
+            that evaluate them each (the earlier formulation, for benchmarks).
+        derivatives : {"implicit", "unrolled"}
+            Closest-point derivatives (:meth:`PathFollowing.quasi_static`).
 
         Returns
         -------
@@ -260,7 +274,8 @@ class HeadForceOCP:
             Dynamics ``(xi, xi') -> (xi', xi'')``, cost and effort integral.
         """
         fl, m = self.follow, self.follow.model
-        qs = quasi_static_function(fl, newton_steps=self.newton_steps)
+        qs = quasi_static_function(fl, newton_steps=self.newton_steps,
+                                   derivatives=derivatives)
         x = ca.MX.sym("x", 6)
         F = ca.MX.sym("F", 3)
         t = ca.MX.sym("t")
@@ -273,11 +288,19 @@ class HeadForceOCP:
         ev = fl.curve.function(s_star)
         cost = (ca.sumsqr(ev[0] - head) + self.weight_orientation * (ev[3] - xi[2]) ** 2
                 + self.weight_effort * ca.sumsqr(F))
-        dyn = expand_if_possible(ca.Function("plant", [x, F, t], [ca.vertcat(dxi, ddxi)],
-                                    ["x", "u", "t"], ["xdot"]))
-        run = expand_if_possible(ca.Function("cost", [x, F, t], [cost], ["x", "u", "t"], ["l"]))
         eff = expand_if_possible(ca.Function("effort", [x, F, t], [ca.sumsqr(F)], ["x", "u", "t"],
                                     ["e"]))
+        run: ca.Function | None
+        if shared:
+            dyn = expand_if_possible(ca.Function(
+                "plant_cost", [x, F, t], [ca.vertcat(dxi, ddxi), cost], ["x", "u", "t"],
+                ["xdot", "l"]))
+            run = None
+        else:
+            dyn = expand_if_possible(ca.Function(
+                "plant", [x, F, t], [ca.vertcat(dxi, ddxi)], ["x", "u", "t"], ["xdot"]))
+            run = expand_if_possible(ca.Function("cost", [x, F, t], [cost], ["x", "u", "t"],
+                                                 ["l"]))
         return OptimalControlProblem(
             dynamics=dyn, running_cost=run, mesh=self.mesh, x0=np.r_[xi0, 0, 0, 0],
             u_lower=-force_bound, u_upper=force_bound, u_rate=self.force_rate,

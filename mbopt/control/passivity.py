@@ -67,6 +67,15 @@ INTEGRATORS = ("cvodes", "scipy")
 #: Newton iterations of the symbolic closest points of the fused plant (the OCP's default).
 NEWTON_STEPS = 6
 
+#: Ways :meth:`PathFollowing.quasi_static` differentiates the closest points.
+CLOSEST_POINT_DERIVATIVES = ("implicit", "unrolled")
+
+# Newton steps taken from the frozen closest point in the implicit form: one gives the
+# exact first derivatives of s_bar (the implicit-function theorem on the optimality
+# condition), two also the exact second derivatives (Newton's map has zero slope at the
+# root), which Ipopt's exact Hessian needs.
+_IMPLICIT_STEPS = 2
+
 # CVODES runs at this fraction of the requested tolerances. At equal nominal tolerances
 # its global error on the 30-unit test run is 20x that of SciPy's BDF in the state
 # (3e-7 against 1e-8 at rtol 1e-7, against a rtol 1e-12 reference); at 1/100 of them it
@@ -91,6 +100,18 @@ def _expand(fun: ca.Function) -> ca.Function:
         return fun.expand()
     except RuntimeError:  # pragma: no cover - MX-only primitives (sampled curves)
         return fun
+
+
+def _frozen(s: Any, bound: float) -> Any:
+    """``s`` rounded to a multiple of ``2**-k`` (``2**k bound < 2**50``): a value within
+    ``2e-15 max(bound, 1)`` of ``s`` that every derivative treats as a constant.
+
+    CasADi's ``stop_diff`` wraps an MX call, which SX expansion does not differentiate;
+    ``floor`` has zero derivative in both SX and MX, so the derivative graph stops here
+    and the expression stays expandable.
+    """
+    scale = 2.0 ** (50 - int(np.ceil(np.log2(max(abs(bound), 1.0)))))
+    return ca.floor(s * scale + 0.5) / scale
 
 
 def _mod_2pi(x: Any) -> Any:
@@ -416,13 +437,18 @@ class PathFollowing:
         c, s = ca.cos(xi[2]), ca.sin(xi[2])
         return ca.vertcat(c * xi[0] - s * xi[1], s * xi[0] + c * xi[1])
 
-    def _quasi_static_expr(self, xi: Any, s_star: Any, newton_steps: int
-                           ) -> tuple[Any, Any, Any]:
+    def _quasi_static_expr(self, xi: Any, s_star: Any, newton_steps: int, *,
+                           implicit: bool = False) -> tuple[Any, Any, Any]:
         """Eq 5.76 for CasADi ``xi`` and ``s*``: ``(q, head, s_bar)``.
 
         The closest points of the quadrature nodes are ``newton_steps`` safeguarded
         Newton iterations on ``(eta(s) - P) . eta'(s) = 0`` from
-        ``s* + (X1 - delta) / |eta'(s*)|``, clipped to the curve's range.
+        ``s* + (X1 - delta) / |eta'(s*)|``, clipped to the curve's range. With
+        ``implicit``, the iterate is then frozen (:func:`_frozen`: no derivatives pass)
+        and ``_IMPLICIT_STEPS`` more Newton steps are taken from it: the value is the
+        same converged root, and its first and second derivatives are those of the
+        implicit function defined by the optimality condition, instead of derivatives
+        of every unrolled iteration.
         """
         m, aux, curve = self.model, self._aux, self.curve
         n = m.n
@@ -431,15 +457,24 @@ class PathFollowing:
         e2 = ca.vertcat(-ca.sin(th), ca.cos(th))
         d = self._position_expr(xi)
         speed = curve.function(s_star)[5]
+        bound = max(abs(curve.s_min), abs(curve.s_max))
+
+        def newton(s: Any, P: Any) -> Any:
+            e, d1, d2 = curve.function(s)[:3]
+            r = e - P
+            s = s - ca.dot(r, d1) / (ca.dot(d1, d1) + ca.dot(r, d2))
+            return ca.fmin(ca.fmax(s, curve.s_min), curve.s_max)
+
         wd, s_bar = [], []
         for X1 in aux["x"]:
             P = d + (float(X1) - m.delta) * e1
             s = s_star + (float(X1) - m.delta) / speed
             for _ in range(newton_steps):
-                e, d1, d2 = curve.function(s)[:3]
-                r = e - P
-                s = s - ca.dot(r, d1) / (ca.dot(d1, d1) + ca.dot(r, d2))
-                s = ca.fmin(ca.fmax(s, curve.s_min), curve.s_max)
+                s = newton(s, P)
+            if implicit:
+                s = _frozen(s, bound)
+                for _ in range(_IMPLICIT_STEPS):
+                    s = newton(s, P)
             wd.append(ca.dot(curve.function(s)[0] - P, e2))
             s_bar.append(s)
         fw = ca.mtimes(ca.DM(aux["W"]), ca.DM(aux["w"]) * ca.vertcat(*wd))
@@ -449,7 +484,8 @@ class PathFollowing:
         w1 = ca.dot(ca.DM(aux["W1"]), q[n:2 * n])
         return q, d + u1 * e1 + w1 * e2, ca.vertcat(*s_bar)
 
-    def quasi_static(self, *, newton_steps: int = NEWTON_STEPS) -> ca.Function:
+    def quasi_static(self, *, newton_steps: int = NEWTON_STEPS,
+                     derivatives: str = "implicit") -> ca.Function:
         """Symbolic quasi-static deformation and head position, ``(xi, s*) -> (q, head)``.
 
         The closest points ``s_bar(X1)`` of the quadrature nodes are ``newton_steps``
@@ -457,12 +493,19 @@ class PathFollowing:
         (the target shifted back along the body), so the deformation is an explicit
         expression with exact derivatives. Along a closed-loop run that starts 0.2 off
         the path it equals :meth:`deformation` (global scan, then Newton polish) to
-        1e-12 (tested). Built once per ``newton_steps`` and cached.
+        1e-12 (tested). Built once per ``newton_steps`` and ``derivatives`` and cached.
 
         Parameters
         ----------
         newton_steps : int
             Newton iterations for each closest point.
+        derivatives : {"implicit", "unrolled"}
+            ``"implicit"`` (default): the iterate is frozen and two more Newton steps
+            are taken from it, so the first and second derivatives are those of the
+            implicit function of ``(eta(s) - P) . eta'(s) = 0`` and do not pass
+            through the iterations. ``"unrolled"``: derivatives of all
+            ``newton_steps`` iterations (the form of the fused plant). The values
+            agree to rounding.
 
         Returns
         -------
@@ -470,10 +513,12 @@ class PathFollowing:
             ``q`` (amplitudes ``(q_u, q_w, q_psi)``, eq 5.76) and the head position.
         """
         steps = count("newton_steps", newton_steps, minimum=1, maximum=50)
-        key = f"quasi_static {steps}"
+        choice("derivatives", derivatives, CLOSEST_POINT_DERIVATIVES)
+        key = f"quasi_static {steps} {derivatives}"
         if key not in self._aux:
             xi, s_star = ca.MX.sym("xi", 3), ca.MX.sym("s_star")
-            q, head, _ = self._quasi_static_expr(xi, s_star, steps)
+            q, head, _ = self._quasi_static_expr(xi, s_star, steps,
+                                                 implicit=derivatives == "implicit")
             self._aux[key] = _expand(ca.Function("quasi_static", [xi, s_star], [q, head],
                                                  ["xi", "s_star"], ["q", "head"]))
         return self._aux[key]

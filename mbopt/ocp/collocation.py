@@ -4,7 +4,9 @@ On each control interval the state is the polynomial of degree ``d`` through the
 mesh state ``x_k`` and ``d`` collocation states; the dynamics hold at the collocation
 points, continuity links the polynomial's end value to ``x_{k+1}``, and the running
 cost and the bounded integrands are integrated by the interpolatory quadrature on
-the same points (order ``2d - 1`` for Radau, ``2d`` for Legendre). The coefficients
+the same points (order ``2d - 1`` for Radau, ``2d`` for Legendre); the dynamics and
+the integrands are one evaluation of :meth:`OptimalControlProblem.integrand` per
+collocation point. The coefficients
 follow the CasADi ``direct_collocation`` example (Lagrange basis, derivative and
 end-value matrices). One interval's equations are one ``casadi.Function``, mapped
 over all intervals.
@@ -94,7 +96,7 @@ class Collocation:
             Collocation equations, end value and quadratures.
         """
         nx, nu, d = problem.nx, problem.nu, self.degree
-        f, qf = problem.dynamics, problem.quadrature_integrand()
+        fq = problem.integrand()
         tau = self.points
         C, D, B = _coefficients(tau)
         x0 = ca.MX.sym("x0", nx)
@@ -108,12 +110,13 @@ class Collocation:
         for j in range(1, d + 1):
             xp = ca.mtimes(Xall, ca.DM(C[:, j]))
             tj = t0 + tau[j - 1] * h
-            eqs.append(h * f(Xc[:, j - 1], u, tj) - xp)
-            q = q + B[j] * h * qf(Xc[:, j - 1], u, tj)
+            fx, qx = fq(Xc[:, j - 1], u, tj)
+            eqs.append(h * fx - xp)
+            q = q + B[j] * h * qx
         x_end = ca.mtimes(Xall, ca.DM(D))
         return expand_if_possible(ca.Function(
             "collocation_interval", [x0, Xc, u, t0, h], [ca.vertcat(*eqs), x_end, q],
-            ["x0", "Xc", "u", "t0", "h"], ["defects", "x_end", "q"]))
+            ["x0", "Xc", "u", "t0", "h"], ["defects", "x_end", "q"]), cse=True)
 
     def transcribe(self, problem: OptimalControlProblem) -> TranscribedNLP:
         """The NLP of ``problem``.

@@ -10,6 +10,11 @@ transcription (:class:`mbopt.ocp.shooting.MultipleShooting`,
                u piecewise constant on the mesh, u_lo <= u <= u_hi,
                |u_{k+1} - u_k| <= rate (t_{k+2} - t_k) / 2,
                int_{t_0}^{t_N} c(x, u, t) dt <= c_max.
+
+The dynamics and the running cost are two functions, or one function
+``(x, u, t) -> (x', l)`` when they share work (the head-force OCP computes the closest
+points of the body once for both); the transcriptions evaluate
+:meth:`OptimalControlProblem.integrand` once per node either way.
 """
 
 from __future__ import annotations
@@ -60,9 +65,11 @@ class OptimalControlProblem:
     Parameters
     ----------
     dynamics : casadi.Function
-        ``(x, u, t) -> x'``.
-    running_cost : casadi.Function
-        ``(x, u, t) -> l`` (scalar).
+        ``(x, u, t) -> x'``, or ``(x, u, t) -> (x', l)`` with the running cost as a
+        second output (then ``running_cost`` is ``None``): one evaluation per node
+        serves both, so what they share is computed once.
+    running_cost : casadi.Function or None
+        ``(x, u, t) -> l`` (scalar); ``None`` when ``dynamics`` returns it.
     mesh : array_like
         Increasing times ``t_0 < ... < t_N``; the controls are constant between them.
     x0 : array_like
@@ -92,10 +99,16 @@ class OptimalControlProblem:
     >>> ocp = OptimalControlProblem(dynamics=f, running_cost=l, mesh=[0, 1, 2], x0=[0])
     >>> ocp.nx, ocp.nu, ocp.intervals
     (1, 1, 2)
+
+    The same problem with the cost as a second output of the dynamics:
+
+    >>> fl = ca.Function("fl", [x, u, t], [u, (x - 1) ** 2 + u**2])
+    >>> OptimalControlProblem(dynamics=fl, running_cost=None, mesh=[0, 1, 2], x0=[0]).shared
+    True
     """
 
     dynamics: ca.Function
-    running_cost: ca.Function
+    running_cost: ca.Function | None
     mesh: Any
     x0: Any
     u_lower: Any = None
@@ -113,13 +126,24 @@ class OptimalControlProblem:
 
     def __post_init__(self) -> None:
         f = self.dynamics
-        if not isinstance(f, ca.Function) or f.n_in() != 3:
-            raise ConfigError("dynamics must be a casadi.Function (x, u, t) -> x'")
+        if not isinstance(f, ca.Function) or f.n_in() != 3 or f.n_out() not in (1, 2):
+            raise ConfigError("dynamics must be a casadi.Function (x, u, t) -> x' or "
+                              "(x, u, t) -> (x', l)")
         nx, nu = f.size1_in(0), f.size1_in(1)
         object.__setattr__(self, "nx", nx)
         object.__setattr__(self, "nu", nu)
         _check_function("dynamics", f, (nx, nu, 1), nx)
-        _check_function("running_cost", self.running_cost, (nx, nu, 1), 1)
+        if f.n_out() == 2:
+            if self.running_cost is not None:
+                raise ConfigError("running_cost must be None when dynamics returns "
+                                  "(x', l)")
+            if f.size_out(1) != (1, 1):
+                raise ConfigError(f"dynamics output {f.name_out(1)!r} (the running cost) "
+                                  f"must be 1x1, got {f.size_out(1)}")
+        elif self.running_cost is None:
+            raise ConfigError("running_cost is required unless dynamics returns (x', l)")
+        else:
+            _check_function("running_cost", self.running_cost, (nx, nu, 1), 1)
         mesh = float_array("mesh", self.mesh).ravel()
         if mesh.size < 2 or not np.all(np.isfinite(mesh)) or np.any(np.diff(mesh) <= 0):
             raise ConfigError("mesh must be at least 2 finite, strictly increasing times")
@@ -170,6 +194,37 @@ class OptimalControlProblem:
         """Number of bounded integrals."""
         return int(self.integral_upper.size)
 
+    @property
+    def shared(self) -> bool:
+        """Whether ``dynamics`` returns the running cost too (``(x, u, t) -> (x', l)``)."""
+        return bool(self.dynamics.n_out() == 2)
+
+    def _integrand_expr(self) -> tuple[list[ca.MX], ca.MX, ca.MX]:
+        """Symbols ``(x, u, t)``, ``x'`` and the quadratures ``(l, c)``, from one call of
+        the dynamics (and of the running cost when it is separate)."""
+        x = ca.MX.sym("x", self.nx)
+        u = ca.MX.sym("u", self.nu)
+        t = ca.MX.sym("t")
+        out = self.dynamics.call([x, u, t])
+        l_ = out[1] if self.running_cost is None else self.running_cost(x, u, t)
+        c = self.integrals(x, u, t) if self.integrals is not None else ca.MX(0, 1)
+        return [x, u, t], out[0], ca.vertcat(l_, c)
+
+    def integrand(self) -> ca.Function:
+        """``(x, u, t) -> (x', q)``: the dynamics and the quadratures ``q = (l, c)``.
+
+        Transcriptions evaluate this once per collocation point or Runge-Kutta stage,
+        so with the shared form of the dynamics the work common to ``x'`` and ``l``
+        is done once per node.
+
+        Returns
+        -------
+        casadi.Function
+            Right-hand side and the running cost stacked on the bounded integrands.
+        """
+        sym, xdot, q = self._integrand_expr()
+        return ca.Function("integrand", sym, [xdot, q], ["x", "u", "t"], ["xdot", "q"])
+
     def quadrature_integrand(self) -> ca.Function:
         """``(x, u, t) -> (l, c)``: the running cost stacked on the bounded integrands.
 
@@ -178,12 +233,8 @@ class OptimalControlProblem:
         casadi.Function
             One function for both quadratures, so transcriptions integrate them together.
         """
-        x = ca.MX.sym("x", self.nx)
-        u = ca.MX.sym("u", self.nu)
-        t = ca.MX.sym("t")
-        c = self.integrals(x, u, t) if self.integrals is not None else ca.MX(0, 1)
-        return ca.Function("integrand", [x, u, t], [ca.vertcat(self.running_cost(x, u, t), c)],
-                           ["x", "u", "t"], ["q"])
+        sym, _, q = self._integrand_expr()
+        return ca.Function("quadrature_integrand", sym, [q], ["x", "u", "t"], ["q"])
 
     def with_mesh(self, mesh: ArrayLike) -> OptimalControlProblem:
         """The same problem on another mesh.

@@ -2,7 +2,8 @@
 
 Every control interval ``[t_k, t_k + h_k]`` is integrated by ``substeps`` classical
 RK4 steps of the state augmented with the quadratures (running cost and bounded
-integrands), so the cost is integrated to the same fourth order as the state. One
+integrands), so the cost is integrated to the same fourth order as the state; each
+stage is one evaluation of :meth:`OptimalControlProblem.integrand`. One
 interval is one ``casadi.Function``; ``Function.map`` evaluates all of them in one
 call, so the graph is built once whatever the number of intervals. The NLP variables
 are the states at the mesh points and the controls; the defects are the continuity
@@ -63,8 +64,8 @@ class MultipleShooting:
             The RK4 flow of the augmented state.
         """
         nx, nu = problem.nx, problem.nu
-        f, qf = problem.dynamics, problem.quadrature_integrand()
-        nq = qf.size1_out(0)
+        fq = problem.integrand()
+        nq = fq.size1_out(1)
         x0 = ca.MX.sym("x0", nx)
         u = ca.MX.sym("u", nu)
         t0 = ca.MX.sym("t0")
@@ -72,7 +73,8 @@ class MultipleShooting:
         dt = h / self.substeps
 
         def rhs(x: ca.MX, t: ca.MX) -> tuple[ca.MX, ca.MX]:
-            return f(x, u, t), qf(x, u, t)
+            xdot, q = fq(x, u, t)
+            return xdot, q
 
         x, q = x0, ca.MX.zeros(nq)
         for j in range(self.substeps):
@@ -84,7 +86,8 @@ class MultipleShooting:
             x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             q = q + dt / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
         return expand_if_possible(ca.Function("rk4_interval", [x0, u, t0, h], [x, q],
-                                              ["x0", "u", "t0", "h"], ["xf", "q"]))
+                                              ["x0", "u", "t0", "h"], ["xf", "q"]),
+                                  cse=True)
 
     def transcribe(self, problem: OptimalControlProblem) -> TranscribedNLP:
         """The NLP of ``problem``.
