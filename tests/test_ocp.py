@@ -150,3 +150,73 @@ def test_problem_validation():
     p = OptimalControlProblem(**ok)
     q = p.with_mesh([0, 0.5, 1])
     assert q.intervals == 2 and p.intervals == 1
+
+
+@pytest.mark.parametrize("method", METHODS, ids=lambda m: m.name)
+def test_shared_dynamics_and_cost_give_the_same_nlp(method):
+    """The dynamics with the running cost as a second output, ``(x, u, t) -> (x', l)``,
+    is the same problem as the two separate functions: with a bounded integral and a
+    nonlinear cost, the transcribed NLPs agree in objective, constraints and their
+    derivatives at a random point (to rounding), and the solutions agree."""
+    x, u, t = ca.SX.sym("x", 2), ca.SX.sym("u"), ca.SX.sym("t")
+    rhs = ca.vertcat(x[1], -ca.sin(x[0]) + u)
+    cost = u**2 + (x[0] - np.pi) ** 2 + 0.1 * t * x[1] ** 2
+    e = ca.Function("e", [x, u, t], [u**2])
+    kw = {"mesh": np.linspace(0, 6, 31), "x0": [0, 0], "u_lower": -0.8, "u_upper": 0.8,
+          "integrals": e, "integral_upper": [2.0]}
+    sep = OptimalControlProblem(dynamics=ca.Function("f", [x, u, t], [rhs]),
+                                running_cost=ca.Function("l", [x, u, t], [cost]), **kw)
+    shared = OptimalControlProblem(dynamics=ca.Function("fl", [x, u, t], [rhs, cost]),
+                                   running_cost=None, **kw)
+    assert shared.shared and not sep.shared
+    assert shared.with_mesh(np.linspace(0, 6, 11)).shared
+    z = np.random.default_rng(0).normal(size=method.transcribe(sep).nlp["x"].shape[0])
+    vals = []
+    for p in (sep, shared):
+        nlp = method.transcribe(p).nlp
+        fg = ca.Function("fg", [nlp["x"]], [nlp["f"], nlp["g"], ca.gradient(nlp["f"], nlp["x"]),
+                                            ca.jacobian(nlp["g"], nlp["x"])])
+        vals.append([np.asarray(ca.densify(v)) for v in fg(z)])
+    for a, b in zip(*vals, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)
+    ra, rb = solve_ocp(sep, method), solve_ocp(shared, method)
+    assert ra.cost == pytest.approx(rb.cost, rel=1e-10)
+    assert np.abs(ra.u - rb.u).max() < 1e-8
+
+
+def test_shared_form_validation():
+    """The shared form needs a scalar second output and no separate running cost; the
+    separate form needs the running cost."""
+    x, u, t = ca.SX.sym("x", 2), ca.SX.sym("u"), ca.SX.sym("t")
+    f = ca.Function("f", [x, u, t], [ca.vertcat(x[1], u)])
+    fl = ca.Function("fl", [x, u, t], [ca.vertcat(x[1], u), u**2])
+    lf = ca.Function("l", [x, u, t], [u**2])
+    ok = {"mesh": [0, 1], "x0": [0, 0]}
+    with pytest.raises(ConfigError, match="running_cost must be None"):
+        OptimalControlProblem(dynamics=fl, running_cost=lf, **ok)
+    with pytest.raises(ConfigError, match="running_cost is required"):
+        OptimalControlProblem(dynamics=f, running_cost=None, **ok)
+    with pytest.raises(ConfigError, match="must be 1x1"):
+        OptimalControlProblem(dynamics=ca.Function("fl", [x, u, t], [x, x]),
+                              running_cost=None, **ok)
+    with pytest.raises(ConfigError, match="dynamics must be"):
+        OptimalControlProblem(dynamics=ca.Function("f3", [x, u, t], [x, u, u]),
+                              running_cost=None, **ok)
+    with pytest.raises(ConfigError, match="cse"):
+        Collocation(cse="yes")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="cse"):
+        MultipleShooting(cse=1)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("method", [MultipleShooting(), Collocation()], ids=lambda m: m.name)
+def test_common_subexpression_elimination_changes_no_value(method):
+    """The interval function with and without CasADi's common-subexpression elimination:
+    the same outputs bit for bit at a random point (the same operations on the same
+    operands), and a graph that is not larger."""
+    p = _pendulum(8)
+    a, b = type(method)(cse=True).interval(p), type(method)(cse=False).interval(p)
+    rng = np.random.default_rng(3)
+    args = [rng.normal(size=a.size_in(i)) for i in range(a.n_in())]
+    for va, vb in zip(a.call(args), b.call(args), strict=True):
+        assert np.array_equal(np.asarray(va), np.asarray(vb))
+    assert a.n_instructions() <= b.n_instructions()

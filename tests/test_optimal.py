@@ -5,11 +5,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from mbopt.control import PathFollowing
-from mbopt.control.optimal import HeadForceOCP, quasi_static_function
+from mbopt.control.optimal import HeadForceOCP, passivity_guess, quasi_static_function
 from mbopt.errors import ConfigError
 from mbopt.geometry import PlanarCurve
 from mbopt.models.floating import FloatingFrameModel
@@ -68,6 +69,52 @@ def test_symbolic_deformation_matches_numerical_closest_points(follow):
         q, head = qs(xi, follow.s0 + follow.speed * t)
         assert np.asarray(q).ravel() == pytest.approx(qn, abs=1e-12)
         assert np.asarray(head).ravel() == pytest.approx(follow.head(xi, qn), abs=1e-12)
+
+
+def test_implicit_closest_point_derivatives_match_the_unrolled_iterations(follow):
+    """The OCP's closest points differentiate only the last two Newton iterations from a
+    frozen iterate (the implicit-function derivatives of the optimality condition);
+    differentiating all six unrolled iterations gives, at the converged roots along a
+    closed-loop run that starts 0.2 off the path, the same values, Jacobians and
+    Hessians of ``(q, head)`` with respect to ``xi``, to rounding (5e-15)."""
+    xi, s = ca.SX.sym("xi", 3), ca.SX.sym("s")
+    funs = []
+    for d in ("implicit", "unrolled"):
+        y = ca.vertcat(*quasi_static_function(follow, derivatives=d)(xi, s))
+        funs.append(ca.Function(d, [xi, s], [y, ca.jacobian(y, xi), ca.vertcat(
+            *(ca.hessian(y[i], xi)[0] for i in range(y.shape[0])))]))
+    r = follow.simulate(20.0, samples=41, xi0=follow.target(0.0)[0] + OFFSET)
+    for t, x in zip(r.t, r.xi, strict=True):
+        a, b = ([np.asarray(v) for v in f(x, follow.s0 + follow.speed * t)] for f in funs)
+        for va, vb in zip(a, b, strict=True):
+            assert va == pytest.approx(vb, abs=5e-15)
+    with pytest.raises(ConfigError, match="derivatives"):
+        follow.quasi_static(derivatives="finite")
+
+
+@pytest.mark.parametrize("method", [MultipleShooting(), Collocation()], ids=lambda m: m.name)
+def test_shared_implicit_formulation_is_the_same_nlp(follow, method):
+    """The OCP as built (dynamics and cost in one function, implicit closest-point
+    derivatives, common subexpressions merged) and the earlier formulation (separate
+    functions, derivatives through the unrolled iterations, no merging) transcribe to
+    the same NLP: objective, constraints, gradient and constraint Jacobian agree at the
+    passivity warm start to 1e-12."""
+    hf = HeadForceOCP(follow=follow, t_end=3.0, dt_max=1.0)
+    xi0 = follow.target(0.0)[0] + OFFSET
+    base = follow.simulate(3.0, xi0=xi0, t_eval=hf.mesh)
+    kw = {"force_bound": np.abs(base.force).max(axis=0), "budget": base.effort}
+    old = type(method)(cse=False).transcribe(
+        hf.problem(xi0, shared=False, derivatives="unrolled", **kw))
+    new = method.transcribe(hf.problem(xi0, **kw))
+    z0 = new.pack(*passivity_guess(base, hf.mesh))
+    vals = []
+    for tr in (old, new):
+        z = tr.nlp["x"]
+        f = ca.Function("fg", [z], [tr.nlp["f"], tr.nlp["g"], ca.gradient(tr.nlp["f"], z),
+                                    ca.jacobian(tr.nlp["g"], z)])
+        vals.append([np.asarray(ca.densify(v)) for v in f(z0)])
+    for a, b in zip(*vals, strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("name", ["multiple-shooting", "collocation-radau-3"])

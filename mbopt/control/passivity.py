@@ -70,10 +70,10 @@ NEWTON_STEPS = 6
 #: Ways :meth:`PathFollowing.quasi_static` differentiates the closest points.
 CLOSEST_POINT_DERIVATIVES = ("implicit", "unrolled")
 
-# Newton steps taken from the frozen closest point in the implicit form: one gives the
-# exact first derivatives of s_bar (the implicit-function theorem on the optimality
-# condition), two also the exact second derivatives (Newton's map has zero slope at the
-# root), which Ipopt's exact Hessian needs.
+# Newton iterations differentiated in the implicit form, from a frozen iterate: at a
+# converged root one gives the exact first derivatives of s_bar (the implicit-function
+# theorem on the optimality condition), two also the exact second derivatives (Newton's
+# map has zero slope at the root), which Ipopt's exact Hessian needs.
 _IMPLICIT_STEPS = 2
 
 # CVODES runs at this fraction of the requested tolerances. At equal nominal tolerances
@@ -444,11 +444,11 @@ class PathFollowing:
         The closest points of the quadrature nodes are ``newton_steps`` safeguarded
         Newton iterations on ``(eta(s) - P) . eta'(s) = 0`` from
         ``s* + (X1 - delta) / |eta'(s*)|``, clipped to the curve's range. With
-        ``implicit``, the iterate is then frozen (:func:`_frozen`: no derivatives pass)
-        and ``_IMPLICIT_STEPS`` more Newton steps are taken from it: the value is the
-        same converged root, and its first and second derivatives are those of the
-        implicit function defined by the optimality condition, instead of derivatives
-        of every unrolled iteration.
+        ``implicit``, the iterate before the last ``_IMPLICIT_STEPS`` iterations is
+        frozen (:func:`_frozen`: no derivatives pass): the value is the same converged
+        root, and its first and second derivatives are those of the implicit function
+        defined by the optimality condition, instead of derivatives of every unrolled
+        iteration.
         """
         m, aux, curve = self.model, self._aux, self.curve
         n = m.n
@@ -458,6 +458,7 @@ class PathFollowing:
         d = self._position_expr(xi)
         speed = curve.function(s_star)[5]
         bound = max(abs(curve.s_min), abs(curve.s_max))
+        last = min(_IMPLICIT_STEPS, newton_steps)  # the differentiated iterations
 
         def newton(s: Any, P: Any) -> Any:
             e, d1, d2 = curve.function(s)[:3]
@@ -469,12 +470,10 @@ class PathFollowing:
         for X1 in aux["x"]:
             P = d + (float(X1) - m.delta) * e1
             s = s_star + (float(X1) - m.delta) / speed
-            for _ in range(newton_steps):
+            for k in range(newton_steps):
+                if implicit and k == newton_steps - last:
+                    s = _frozen(s, bound)
                 s = newton(s, P)
-            if implicit:
-                s = _frozen(s, bound)
-                for _ in range(_IMPLICIT_STEPS):
-                    s = newton(s, P)
             wd.append(ca.dot(curve.function(s)[0] - P, e2))
             s_bar.append(s)
         fw = ca.mtimes(ca.DM(aux["W"]), ca.DM(aux["w"]) * ca.vertcat(*wd))
@@ -500,12 +499,12 @@ class PathFollowing:
         newton_steps : int
             Newton iterations for each closest point.
         derivatives : {"implicit", "unrolled"}
-            ``"implicit"`` (default): the iterate is frozen and two more Newton steps
-            are taken from it, so the first and second derivatives are those of the
-            implicit function of ``(eta(s) - P) . eta'(s) = 0`` and do not pass
-            through the iterations. ``"unrolled"``: derivatives of all
-            ``newton_steps`` iterations (the form of the fused plant). The values
-            agree to rounding.
+            ``"implicit"`` (default): only the last two iterations are differentiated,
+            from a frozen iterate, so the first and second derivatives are those of
+            the implicit function of ``(eta(s) - P) . eta'(s) = 0`` at the converged
+            root and do not pass through the earlier iterations. ``"unrolled"``:
+            derivatives of all ``newton_steps`` iterations (the form of the fused
+            plant). The values agree to rounding.
 
         Returns
         -------

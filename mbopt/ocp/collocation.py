@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt._validate import choice, count
+from mbopt.errors import ConfigError
 from mbopt.ocp.nlp import TranscribedNLP, assemble, expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem
 
@@ -58,6 +59,10 @@ class Collocation:
         Collocation points per interval.
     scheme : {"radau", "legendre"}
         Point family.
+    cse : bool
+        Merge common subexpressions of the interval function when it is expanded to
+        SX (:func:`mbopt.ocp.nlp.expand_if_possible`): the same values, smaller
+        derivative graphs.
 
     Examples
     --------
@@ -67,10 +72,13 @@ class Collocation:
 
     degree: int = 3
     scheme: Literal["radau", "legendre"] = "radau"
+    cse: bool = True
 
     def __post_init__(self) -> None:
         count("degree", self.degree, minimum=1, maximum=9)
         choice("scheme", self.scheme, ("radau", "legendre"))
+        if not isinstance(self.cse, bool):
+            raise ConfigError(f"cse must be true or false, got {self.cse!r}")
 
     @property
     def name(self) -> str:
@@ -116,7 +124,7 @@ class Collocation:
         x_end = ca.mtimes(Xall, ca.DM(D))
         return expand_if_possible(ca.Function(
             "collocation_interval", [x0, Xc, u, t0, h], [ca.vertcat(*eqs), x_end, q],
-            ["x0", "Xc", "u", "t0", "h"], ["defects", "x_end", "q"]), cse=True)
+            ["x0", "Xc", "u", "t0", "h"], ["defects", "x_end", "q"]), cse=self.cse)
 
     def transcribe(self, problem: OptimalControlProblem) -> TranscribedNLP:
         """The NLP of ``problem``.

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt._validate import count
+from mbopt.errors import ConfigError
 from mbopt.ocp.nlp import TranscribedNLP, assemble, expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem
 
@@ -33,6 +34,10 @@ class MultipleShooting:
     ----------
     substeps : int
         RK4 steps per control interval.
+    cse : bool
+        Merge common subexpressions of the interval function when it is expanded to
+        SX (:func:`mbopt.ocp.nlp.expand_if_possible`): the same values, smaller
+        derivative graphs.
 
     Examples
     --------
@@ -41,9 +46,12 @@ class MultipleShooting:
     """
 
     substeps: int = 4
+    cse: bool = True
 
     def __post_init__(self) -> None:
         count("substeps", self.substeps, minimum=1, maximum=1000)
+        if not isinstance(self.cse, bool):
+            raise ConfigError(f"cse must be true or false, got {self.cse!r}")
 
     @property
     def name(self) -> str:
@@ -87,7 +95,7 @@ class MultipleShooting:
             q = q + dt / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
         return expand_if_possible(ca.Function("rk4_interval", [x0, u, t0, h], [x, q],
                                               ["x0", "u", "t0", "h"], ["xf", "q"]),
-                                  cse=True)
+                                  cse=self.cse)
 
     def transcribe(self, problem: OptimalControlProblem) -> TranscribedNLP:
         """The NLP of ``problem``.
