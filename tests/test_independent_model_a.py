@@ -62,7 +62,7 @@ def test_damped_spectrum_is_the_fe_spectrum_with_proportional_damping(alpha3, bo
     expected = om[2:8] if alpha3 == 0.0 else om[:6]  # free beam: two rigid modes at 0
     np.testing.assert_allclose(np.abs(osc), expected, rtol=bound)
     np.testing.assert_allclose(osc.real, -zeta, rtol=1e-10)
-    if alpha3 == 0.0:  # the rigid modes: lambda = 0 and -2 zeta, each once per rigid mode
+    if alpha3 == 0.0:  # rigid modes: lambda = 0 and -2 zeta, one pair each (eig rounding)
         real = np.sort(lam[np.abs(lam.imag) <= 1e-9].real)
         np.testing.assert_allclose(real[:2], -2 * zeta, rtol=1e-9)
         np.testing.assert_allclose(real[2:], 0.0, atol=1e-9)

@@ -171,7 +171,7 @@ def _states(nz, k, seed):
 def test_mass_matrix_equals_the_complex_step_kinetic_energy(pair):
     """Model mass matrix vs ``int J0^T J0 + alpha2 J1^T J1`` (complex-step Jacobians of the
     placement): equal to rounding, 1e-11 max|M| (measured: 2e-13). The kinetic energy
-    of :attr:`energy` is ``v^T M v / 2`` of the same matrix."""
+    of :attr:`energy` is ``v^T M v / 2`` of the same matrix (rounding: 1e-12)."""
     m, lag = pair
     for z, v in _states(m.nz, 4, 0):
         M = lag.mass(z)
@@ -416,9 +416,13 @@ def test_closed_loop_sees_the_orientation_modulo_two_pi(loop, plant):
 
 def test_target_derivatives_are_time_derivatives():
     """The consistent target's rates (eqs 5.73-5.74 in the fixed frame) are the time
-    derivatives of its position. The check uses central differences in t with h = 0.5:
-    ``xi_d`` varies on the time scale 1 / (0.03 * 0.2), so the truncation is about 1e-7
-    relative. Bound 1e-5. The tangent angle wraps nowhere on [1.5, 4.5]."""
+    derivatives of its position. The check uses central differences in t with h = 0.5.
+    ``xi_d`` varies on the time scale 1 / (0.03 * 0.2), so the truncation is below 1e-7
+    relative (measured: 2e-14 for the position). The angular acceleration comes from the
+    target's own second difference in s (h = 1e-4), whose rounding
+    ``eps |theta| v^2 / h^2 ~ 3e-11`` is 3e-6 of its size (measured). Bounds: 1e-5
+    relative or 1e-9 absolute. The tangent angle wraps nowhere on [1.5, 4.5]. The target
+    point is eq 5.80 in closed form (rounding: 1e-13)."""
     m = FloatingFrameModel(n=1, frame="fixed", alpha3=20.0)
     pf = PathFollowing(model=m, curve=PlanarCurve.thesis_path(), speed=0.03, alpha3=20.0)
     h = 0.5
