@@ -6,7 +6,8 @@ import scipy.linalg as sla
 from conftest import ALPHA1, ALPHA2, truncated_match
 
 from mbopt.beam import ModalBasis, axial_modes, gauss_legendre, natural_frequencies
-from mbopt.beam.modes import _expm_batch, _system_matrices, transfer_matrix
+from mbopt.beam.modes import transfer_matrix
+from mbopt.beam.transfer import expm_batch, system_matrices
 from mbopt.errors import ConfigError
 
 # Table 4.1 (alpha1 = 0.1, alpha2 = 1000), printed to 3 significant digits.
@@ -128,10 +129,10 @@ def test_transfer_matrix_pinned_closed_form(k):
 
 def test_expm_batch_matches_scipy():
     """The vectorised matrix exponential against scipy.linalg.expm (1e-10 relative)."""
-    A = _system_matrices(np.linspace(0.0, 80.0, 41), ALPHA1, ALPHA2, 0.5)
+    A = system_matrices(np.linspace(0.0, 80.0, 41), ALPHA1, ALPHA2, 0.5)
     for Ai in A:
         ref = sla.expm(Ai)
-        np.testing.assert_allclose(_expm_batch(Ai), ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+        np.testing.assert_allclose(expm_batch(Ai), ref, rtol=0, atol=1e-10 * np.abs(ref).max())
 
 
 def test_modes_solve_the_bvp():

@@ -29,13 +29,13 @@ import pytest
 from oracles.fe_timoshenko import fe_modes, fe_rigid_shares
 
 from mbopt.beam import ModalBasis, gauss_legendre, natural_frequencies
-from mbopt.beam import modes as modes_module
+from mbopt.beam import roots as roots_module
 from mbopt.beam.modes import (
     ALPHA123_MAX,
     RIGID_SHARE_THRESHOLD,
     ModalSpectrum,
-    _family_roots,
 )
+from mbopt.beam.roots import family_roots
 from mbopt.errors import ConfigError
 
 MESH = {"n_elem": 24, "degree": 5}
@@ -236,12 +236,12 @@ def test_determinant_and_count_refinements_agree(monkeypatch: pytest.MonkeyPatch
     1.3e-15): the half-beam determinant (used where it is well conditioned) and the
     signed dynamic-stiffness determinant (used elsewhere), forced here everywhere."""
     ks = np.arange(1, 12)
-    ref = _family_roots("anti", ks, 0.1, 1000.0, 100.0)
-    ref_s = _family_roots("sym", ks + 1, 0.1, 1000.0, 0.0)
-    monkeypatch.setattr(modes_module, "_DET_LOG_GROWTH", -1.0)
-    np.testing.assert_allclose(_family_roots("anti", ks, 0.1, 1000.0, 100.0), ref,
+    ref = family_roots("anti", ks, 0.1, 1000.0, 100.0)
+    ref_s = family_roots("sym", ks + 1, 0.1, 1000.0, 0.0)
+    monkeypatch.setattr(roots_module, "_DET_LOG_GROWTH", -1.0)
+    np.testing.assert_allclose(family_roots("anti", ks, 0.1, 1000.0, 100.0), ref,
                                rtol=1e-13, atol=0)
-    np.testing.assert_allclose(_family_roots("sym", ks + 1, 0.1, 1000.0, 0.0), ref_s,
+    np.testing.assert_allclose(family_roots("sym", ks + 1, 0.1, 1000.0, 0.0), ref_s,
                                rtol=1e-13, atol=0)
 
 

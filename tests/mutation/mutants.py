@@ -85,6 +85,7 @@ SE = "mbopt/models/sensing.py"
 PA = "mbopt/control/passivity.py"
 GA = "mbopt/beam/galerkin.py"
 MO = "mbopt/beam/modes.py"
+TR = "mbopt/beam/transfer.py"
 CO = "mbopt/ocp/collocation.py"
 SH = "mbopt/ocp/shooting.py"
 
@@ -247,10 +248,10 @@ MUTANTS: tuple[Mutant, ...] = (
            "if not basis.is_rigid[i]]",
            "rigid rotation dropped from the rotation basis", (*MODEL_A, *MODEL_C)),
     # ------------------------------------------------------------------ modes
-    Mutant("modes_spring_sign", MO,
+    Mutant("modes_spring_sign", TR,
            "A[..., 3, 0] = -s * (om2 - alpha3)", "A[..., 3, 0] = -s * (om2 + alpha3)",
            "eq 5.51b: springs lower instead of raise the spectrum", BEAM),
-    Mutant("modes_rotary_inertia_drop", MO,
+    Mutant("modes_rotary_inertia_drop", TR,
            "A[..., 2, 1] = -alpha1 * om2", "A[..., 2, 1] = -om2",
            "eq 3.11: alpha1 dropped from the rotary inertia", BEAM),
     Mutant("modes_slope_sign", MO,
@@ -260,7 +261,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("modes_sign_convention_drop", MO,
            "scale[i] = sgn / s", "scale[i] = 1.0 / s",
            "mode signs left to the null-vector solver", BEAM),
-    Mutant("modes_expm_truncation", MO,
+    Mutant("modes_expm_truncation", TR,
            "for k in range(16, 0, -1):", "for k in range(4, 0, -1):",
            "transfer matrix: Taylor degree 4 instead of 16", BEAM),
     # ------------------------------------------------------------------ transcriptions
