@@ -318,9 +318,9 @@ class HeadForceOCP:
             Initial rigid coordinates (default on the target), at rest.
         method : MultipleShooting or Collocation, optional
             Transcription (default Radau collocation of degree 3: on the full
-            a3_20_v0.03 scenario it solves in 7 s against 47 s for shooting with 4
+            a3_20_v0.03 scenario Ipopt takes 1.3 s against 5.4 s for shooting with 4
             RK4 steps, because each shooting interval nests 16 evaluations of the
-            symbolic closest points).
+            symbolic closest points against 3 for collocation).
         solver : Ipopt, optional
             Options.
         samples : int
