@@ -30,13 +30,19 @@ independent reference. After a CVODES run the symbolic closest points at the out
 times are checked against a Newton polish and a global scan of the curve; should they
 have left the closest branch, the run is repeated on the numerical plant (with a
 warning).
+
+The pieces live in their own modules: the result record in
+:mod:`mbopt.control.follow_result`, the symbolic closest points and quasi-static
+deformation in :mod:`mbopt.control.quasi_static`, the fused plant, its integrators and
+the projection check in :mod:`mbopt.control.fused_plant`. This module holds the law,
+the numerical plant and :class:`PathFollowing`'s public API, which delegates to them.
 """
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -47,6 +53,10 @@ from mbopt._validate import choice, count, float_array, positive
 from mbopt.beam.groups import Groups
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
+from mbopt.control.follow_result import PathFollowingResult, Progress, _Reporter
+from mbopt.control.fused_plant import FusedPlant
+from mbopt.control.quasi_static import CLOSEST_POINT_DERIVATIVES as CLOSEST_POINT_DERIVATIVES
+from mbopt.control.quasi_static import NEWTON_STEPS, SymbolicScenario
 from mbopt.errors import ConfigError, SolverError
 from mbopt.geometry.curves import PlanarCurve
 from mbopt.models.floating import FloatingFrameModel
@@ -58,157 +68,8 @@ log = logging.getLogger(__name__)
 #: A force law ``(t, xi, xi', mu_Mx, mu_Cx) -> F``.
 Law = Callable[[float, Any, Any, Any, Any], Any]
 
-#: A progress hook: called with the fraction of the run done, in ``[0, 1]``.
-Progress = Callable[[float], None]
-
 #: Integrators of :meth:`PathFollowing.simulate`, ``replay`` and ``track``.
 INTEGRATORS = ("cvodes", "scipy")
-
-#: Newton iterations of the symbolic closest points of the fused plant (the OCP's default).
-NEWTON_STEPS = 6
-
-#: Ways :meth:`PathFollowing.quasi_static` differentiates the closest points.
-CLOSEST_POINT_DERIVATIVES = ("implicit", "unrolled")
-
-# Newton iterations differentiated in the implicit form, from a frozen iterate: at a
-# converged root one gives the exact first derivatives of s_bar (the implicit-function
-# theorem on the optimality condition), two also the exact second derivatives (Newton's
-# map has zero slope at the root), which Ipopt's exact Hessian needs.
-_IMPLICIT_STEPS = 2
-
-# CVODES runs at this fraction of the requested tolerances. At equal nominal tolerances
-# its global error on the 30-unit test run is 20x that of SciPy's BDF in the state
-# (3e-7 against 1e-8 at rtol 1e-7, against a rtol 1e-12 reference); at 1/100 of them it
-# is below SciPy's in every output (2e-9 in the state, 4e-8 relative in the effort
-# against SciPy's 2e-6; tests/test_follow.py), for about 30 % more steps.
-_CVODES_TIGHTER = 1e-2
-
-# Output intervals per call of the CVODES integrators (CVODES restarts between calls):
-# a run of equal intervals is cut into blocks of these sizes, largest first.
-_BLOCKS = (64, 16, 4, 1)
-
-# Parameters of the fused plant: weight of the target (1: passivity law, 0: schedule),
-# weight of the feedback, feedforward force, interval of the reference and its Hermite
-# data (states and rates at both ends).
-_P_TARGET, _P_FEEDBACK, _P_FF, _P_TA, _P_TB, _P_XA, _P_XB = 0, 1, 2, 5, 6, 7, 13
-_NP = 19
-
-
-def _expand(fun: ca.Function) -> ca.Function:
-    """``fun`` as an SX function when it can be expanded (interpolants cannot)."""
-    try:
-        return fun.expand()
-    except RuntimeError:  # pragma: no cover - MX-only primitives (sampled curves)
-        return fun
-
-
-def _frozen(s: Any, bound: float) -> Any:
-    """``s`` rounded to a multiple of ``2**-k`` (``2**k bound < 2**50``): a value within
-    ``2e-15 max(bound, 1)`` of ``s`` that every derivative treats as a constant.
-
-    CasADi's ``stop_diff`` wraps an MX call, which SX expansion does not differentiate;
-    ``floor`` has zero derivative in both SX and MX, so the derivative graph stops here
-    and the expression stays expandable.
-    """
-    scale = 2.0 ** (50 - int(np.ceil(np.log2(max(abs(bound), 1.0)))))
-    return ca.floor(s * scale + 0.5) / scale
-
-
-def _mod_2pi(x: Any) -> Any:
-    """``x mod 2 pi`` in ``[0, 2 pi)``, as numpy's ``%`` computes it."""
-    return x - 2 * np.pi * ca.floor(x / (2 * np.pi))
-
-
-def _unwrap_correction(dd: Any) -> Any:
-    """What :func:`numpy.unwrap` adds to a step ``dd`` (0 unless ``|dd| >= pi``)."""
-    return ca.if_else(ca.fabs(dd) < np.pi, 0.0, _mod_2pi(dd + np.pi) - np.pi - dd)
-
-
-class _Reporter:
-    """Forwards the fraction of ``[0, t_end]`` done to a progress hook: increasing, at
-    most every half per cent, and 1 at the end."""
-
-    def __init__(self, progress: Progress | None, t_end: float) -> None:
-        self.fn, self.t_end, self.last = progress, float(t_end), -1.0
-
-    def __call__(self, t: float) -> None:
-        if self.fn is None:
-            return
-        f = min(max(float(t) / self.t_end, 0.0), 1.0)
-        if f >= self.last + 0.005 or (f == 1.0 and self.last < 1.0):
-            self.last = f
-            self.fn(f)
-
-
-@dataclass(frozen=True)
-class PathFollowingResult:
-    """Closed-loop trajectory and its error measures.
-
-    Parameters
-    ----------
-    t : ndarray
-        Times.
-    xi : ndarray, shape (N, 3)
-        Rigid coordinates ``(d1, d2, theta)``.
-    head_error : ndarray
-        ``|eta(s*) - head|`` (head: the deformed axis point at ``X1 = delta = 1``).
-    orientation_error : ndarray
-        ``theta_eta(s*) - theta``.
-    force : ndarray, shape (N, 3)
-        Head forces and torque ``F`` of eq 5.72.
-    lyapunov : ndarray
-        Eq 5.77 along the run.
-    effort : float
-        ``int |F|^2 dt``, integrated with the state (not from the output samples).
-    integrated_head_error : float
-        ``int |e_head|^2 dt``, integrated with the state.
-    controller : str
-        ``"passivity"`` or ``"optimal"`` (open-loop replay of optimised forces).
-    """
-
-    t: NDArray[np.float64]
-    xi: NDArray[np.float64]
-    head_error: NDArray[np.float64]
-    orientation_error: NDArray[np.float64]
-    force: NDArray[np.float64]
-    lyapunov: NDArray[np.float64]
-    effort: float
-    integrated_head_error: float
-    controller: str = "passivity"
-
-    def subset(self, index: ArrayLike) -> PathFollowingResult:
-        """The same run at a subset of its output times (integrals unchanged).
-
-        Parameters
-        ----------
-        index : array_like of int
-            Output indices to keep.
-
-        Returns
-        -------
-        PathFollowingResult
-            A new result.
-        """
-        i = np.asarray(index, dtype=int)
-        return replace(self, t=self.t[i], xi=self.xi[i], head_error=self.head_error[i],
-                       orientation_error=self.orientation_error[i], force=self.force[i],
-                       lyapunov=self.lyapunov[i])
-
-    def to_dict(self) -> dict[str, Any]:
-        """The ``mbopt follow`` JSON contract.
-
-        Returns
-        -------
-        dict
-            ``max_head_error, rms_head_error, max_orientation_error, effort, t_end``,
-            plus ``integrated_head_error`` and ``controller``.
-        """
-        return {"max_head_error": float(self.head_error.max()),
-                "rms_head_error": float(np.sqrt(np.mean(self.head_error**2))),
-                "max_orientation_error": float(np.abs(self.orientation_error).max()),
-                "effort": self.effort, "t_end": float(self.t[-1]),
-                "integrated_head_error": self.integrated_head_error,
-                "controller": self.controller}
 
 
 @dataclass(frozen=True)
@@ -430,58 +291,31 @@ class PathFollowing:
         return np.asarray(self.position(xi) + u1 * e1 + (self._aux["W1"] @ q[n:2 * n]) * e2)
 
     # ------------------------------------------------------------------ symbolic plant
+    @property
+    def _symbolic(self) -> SymbolicScenario:
+        """The CasADi expressions of this scenario (built once, cached)."""
+        sym = self._aux.get("symbolic")
+        if sym is None:
+            sym = self._aux["symbolic"] = SymbolicScenario(self)
+        return sym
+
+    @property
+    def _fused(self) -> FusedPlant:
+        """The fused plant and its integrators (built once, cached)."""
+        fused = self._aux.get("fused")
+        if fused is None:
+            fused = self._aux["fused"] = FusedPlant(self)
+        return fused
+
     def _position_expr(self, xi: Any) -> Any:
         """:meth:`position` for a CasADi ``xi``."""
-        if self.variant == "consistent":
-            return xi[:2]
-        c, s = ca.cos(xi[2]), ca.sin(xi[2])
-        return ca.vertcat(c * xi[0] - s * xi[1], s * xi[0] + c * xi[1])
+        return self._symbolic.position(xi)
 
     def _quasi_static_expr(self, xi: Any, s_star: Any, newton_steps: int, *,
                            implicit: bool = False) -> tuple[Any, Any, Any]:
-        """Eq 5.76 for CasADi ``xi`` and ``s*``: ``(q, head, s_bar)``.
-
-        The closest points of the quadrature nodes are ``newton_steps`` safeguarded
-        Newton iterations on ``(eta(s) - P) . eta'(s) = 0`` from
-        ``s* + (X1 - delta) / |eta'(s*)|``, clipped to the curve's range. With
-        ``implicit``, the iterate before the last ``_IMPLICIT_STEPS`` iterations is
-        frozen (:func:`_frozen`: no derivatives pass): the value is the same converged
-        root, and its first and second derivatives are those of the implicit function
-        defined by the optimality condition, instead of derivatives of every unrolled
-        iteration.
-        """
-        m, aux, curve = self.model, self._aux, self.curve
-        n = m.n
-        th = xi[2]
-        e1 = ca.vertcat(ca.cos(th), ca.sin(th))
-        e2 = ca.vertcat(-ca.sin(th), ca.cos(th))
-        d = self._position_expr(xi)
-        speed = curve.function(s_star)[5]
-        bound = max(abs(curve.s_min), abs(curve.s_max))
-        last = min(_IMPLICIT_STEPS, newton_steps)  # the differentiated iterations
-
-        def newton(s: Any, P: Any) -> Any:
-            e, d1, d2 = curve.function(s)[:3]
-            r = e - P
-            s = s - ca.dot(r, d1) / (ca.dot(d1, d1) + ca.dot(r, d2))
-            return ca.fmin(ca.fmax(s, curve.s_min), curve.s_max)
-
-        wd, s_bar = [], []
-        for X1 in aux["x"]:
-            P = d + (float(X1) - m.delta) * e1
-            s = s_star + (float(X1) - m.delta) / speed
-            for k in range(newton_steps):
-                if implicit and k == newton_steps - last:
-                    s = _frozen(s, bound)
-                s = newton(s, P)
-            wd.append(ca.dot(curve.function(s)[0] - P, e2))
-            s_bar.append(s)
-        fw = ca.mtimes(ca.DM(aux["W"]), ca.DM(aux["w"]) * ca.vertcat(*wd))
-        f = ca.vertcat(ca.MX.zeros(n), fw, ca.MX.zeros(n))
-        q = ca.mtimes(ca.DM(aux["A"]), self.alpha3 * f)
-        u1 = ca.dot(ca.DM(np.cos(np.arange(1, n + 1) * np.pi)), q[:n])
-        w1 = ca.dot(ca.DM(aux["W1"]), q[n:2 * n])
-        return q, d + u1 * e1 + w1 * e2, ca.vertcat(*s_bar)
+        """Eq 5.76 for CasADi ``xi`` and ``s*``: ``(q, head, s_bar)``
+        (:meth:`SymbolicScenario.deformation`)."""
+        return self._symbolic.deformation(xi, s_star, newton_steps, implicit=implicit)
 
     def quasi_static(self, *, newton_steps: int = NEWTON_STEPS,
                      derivatives: str = "implicit") -> ca.Function:
@@ -511,224 +345,55 @@ class PathFollowing:
         casadi.Function
             ``q`` (amplitudes ``(q_u, q_w, q_psi)``, eq 5.76) and the head position.
         """
-        steps = count("newton_steps", newton_steps, minimum=1, maximum=50)
-        choice("derivatives", derivatives, CLOSEST_POINT_DERIVATIVES)
-        key = f"quasi_static {steps} {derivatives}"
-        if key not in self._aux:
-            xi, s_star = ca.MX.sym("xi", 3), ca.MX.sym("s_star")
-            q, head, _ = self._quasi_static_expr(xi, s_star, steps,
-                                                 implicit=derivatives == "implicit")
-            self._aux[key] = _expand(ca.Function("quasi_static", [xi, s_star], [q, head],
-                                                 ["xi", "s_star"], ["q", "head"]))
-        return self._aux[key]
+        return self._symbolic.function(newton_steps=newton_steps, derivatives=derivatives)
 
     def _target_expr(self, t: Any, theta: Any) -> tuple[Any, Any, Any, Any]:
-        """:meth:`_target` for CasADi ``t`` and ``theta``, with the same difference
-        quotients of the tangent angle (unwrapped as :func:`numpy.unwrap` does)."""
-        s = self.s0 + self.speed * t
-        h = 1e-4
-        fun = self.curve.function
-        t0, t1, t2 = (fun(s + k * h)[3] for k in (-1, 0, 1))
-        c1 = _unwrap_correction(t1 - t0)
-        c2 = c1 + _unwrap_correction(t2 - t1)
-        th1, th2 = t1 + c1, t2 + c2
-        e, d1, d2 = fun(s)[:3]
-        v = self.speed
-        pos, vel, acc = e, v * d1, v**2 * d2
-        if self.variant == "thesis":
-            c, sn = ca.cos(theta), ca.sin(theta)
-            R = ca.vertcat(ca.horzcat(c, sn), ca.horzcat(-sn, c))  # rows e1, e2
-            pos, vel, acc = R @ pos, R @ vel, R @ acc
-        return (ca.vertcat(pos, th1), ca.vertcat(vel, v * (th2 - t0) / (2 * h)),
-                ca.vertcat(acc, v**2 * (th2 - 2 * th1 + t0) / h**2), e)
+        """:meth:`_target` for CasADi ``t`` and ``theta`` (:meth:`SymbolicScenario.target`)."""
+        return self._symbolic.target(t, theta)
 
     def _plant(self) -> ca.Function:
-        """The fused plant ``(t, y, p) -> (y', F, gamma, V, |e_head|^2, s_bar)`` (cached).
-
-        ``y = (xi, xi', int |F|^2, int |e_head|^2)``; ``p`` (``_NP`` numbers) selects the
-        law: ``F = F_ff + mu_Mx (w_T xi_d'' + w_F Lambda g') + mu_Cx (w_T xi_d' +
-        w_F Lambda g) + w_F L (g' + Lambda g)`` with ``g = w_T gamma + (1 - w_T)
-        (xi_r - xi)``, the target error ``gamma`` (eq 5.72 for ``w_T = w_F = 1``) or the
-        error from the cubic Hermite reference ``xi_r`` on ``[t_a, t_b]``. ``gamma``,
-        ``V`` (eq 5.77) and the head error are the target's, whatever the law.
-        """
-        if "plant" in self._aux:
-            return self._aux["plant"]
-        m = self.model
-        t, y, p = ca.MX.sym("t"), ca.MX.sym("y", 8), ca.MX.sym("p", _NP)
-        xi, dxi = y[:3], y[3:6]
-        q, head, s_bar = self._quasi_static_expr(xi, self.s0 + self.speed * t, NEWTON_STEPS)
-        z = ca.vertcat(xi, q)
-        if self.variant == "consistent":
-            Mx, Cx = self._aux["blocks"](z, dxi)
-        else:
-            Mx = m.mass(z)[:3, :3]
-            Cx = m.coriolis(z, ca.vertcat(dxi, ca.MX.zeros(3 * m.n)))[:3, :3]
-        xd, dxd, ddxd, eta = self._target_expr(t, xi[2])
-        g = xd - xi
-        g = ca.vertcat(g[:2], _mod_2pi(g[2] + np.pi) - np.pi)
-        dg = dxd - dxi
-        lam, L = ca.DM(self.Lambda), ca.DM(self.L)
-        wT, wF = p[_P_TARGET], p[_P_FEEDBACK]
-        Xa, Xb = p[_P_XA:_P_XA + 6], p[_P_XB:_P_XB + 6]
-        hr, x = p[_P_TB] - p[_P_TA], t - p[_P_TA]
-        dl = (Xb[:3] - Xa[:3]) / hr
-        c2 = (3 * dl - 2 * Xa[3:] - Xb[3:]) / hr
-        c3 = (Xa[3:] + Xb[3:] - 2 * dl) / hr**2
-        xr = ((c3 * x + c2) * x + Xa[3:]) * x + Xa[:3]
-        dxr = (3 * c3 * x + 2 * c2) * x + Xa[3:]
-        gr = wT * g + (1 - wT) * (xr - xi)
-        dgr = wT * dg + (1 - wT) * (dxr - dxi)
-        F = (p[_P_FF:_P_FF + 3] + ca.mtimes(Mx, wT * ddxd + wF * (lam @ dgr))
-             + ca.mtimes(Cx, wT * dxd + wF * (lam @ gr)) + wF * (L @ (dgr + lam @ gr)))
-        ddxi = ca.solve(Mx, F - ca.mtimes(Cx, dxi), "symbolicqr")
-        beta = dg + lam @ g
-        V = 0.5 * ca.bilin(Mx, beta, beta) + ca.bilin(ca.DM(self.Lambda @ self.L), g, g)
-        e2 = ca.sumsqr(eta - head)
-        fun = _expand(ca.Function(
-            "path_following_plant", [t, y, p],
-            [ca.vertcat(dxi, ddxi, ca.sumsqr(F), e2), F, g, V, e2, s_bar],
-            ["t", "y", "p"], ["ydot", "F", "gamma", "V", "e_head2", "s_bar"]))
-        self._aux["plant"] = fun
-        return fun
+        """The fused plant ``(t, y, p) -> (y', F, gamma, V, |e_head|^2, s_bar)`` (cached,
+        :meth:`FusedPlant.plant`)."""
+        return self._fused.plant()
 
     def _cvodes(self, rtol: float, atol: float, size: int) -> ca.Function:
-        """A CVODES integrator of the fused plant with ``size`` outputs (cached).
+        """A CVODES integrator of the fused plant with ``size`` outputs (cached,
+        :meth:`FusedPlant.cvodes`)."""
+        return self._fused.cvodes(rtol, atol, size)
 
-        Pseudo-time ``tau`` runs over ``[0, 1]`` with outputs at ``j / size``; the
-        parameters ``(t_a, h, p)`` map it to physical time ``t = t_a + h tau`` and set
-        the plant's parameters, so one call advances the state through ``size`` equal
-        output intervals under one law, and the integrators (``size`` in
-        ``_BLOCKS``) serve every run of this scenario at this tolerance. BDF, Jacobian
-        by CasADi's AD; ``rtol`` and ``atol`` are the requested tolerances (CVODES
-        gets ``_CVODES_TIGHTER`` of them).
-        """
-        rtol, atol = float(rtol) * _CVODES_TIGHTER, float(atol) * _CVODES_TIGHTER
-        key = f"cvodes {rtol!r} {atol!r} {size}"
-        if key not in self._aux:
-            plant = self._plant()
-            sym: Any = ca.SX.sym if plant.is_a("SXFunction") else ca.MX.sym
-            tau, y, pp = sym("tau"), sym("y", 8), sym("p", 2 + _NP)
-            ode = pp[1] * plant(pp[0] + pp[1] * tau, y, pp[2:])[0]
-            self._aux[key] = ca.integrator(
-                "path_following", "cvodes", {"x": y, "p": pp, "t": tau, "ode": ode}, 0.0,
-                list(np.arange(1, size + 1) / size),
-                {"reltol": rtol, "abstol": atol, "disable_internal_warnings": True})
-        return self._aux[key]
-
-    def _law_params(self, kind: str, tm: NDArray[np.float64] | None = None,
+    @staticmethod
+    def _law_params(kind: str, tm: NDArray[np.float64] | None = None,
                     forces: NDArray[np.float64] | None = None,
                     states: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
-        """Rows of fused-plant parameters: one (passivity) or one per mesh interval."""
-        if kind == "passivity":
-            P = np.zeros((1, _NP))
-            P[0, [_P_TARGET, _P_FEEDBACK, _P_TB]] = 1.0
-            return P
-        assert tm is not None and forces is not None
-        P = np.zeros((tm.size - 1, _NP))
-        P[:, _P_FF:_P_FF + 3] = forces
-        P[:, _P_TA], P[:, _P_TB] = tm[:-1], tm[1:]
-        if kind == "track":
-            assert states is not None
-            P[:, _P_FEEDBACK] = 1.0
-            P[:, _P_XA:_P_XA + 6], P[:, _P_XB:_P_XB + 6] = states[:-1], states[1:]
-        return P
+        """Rows of fused-plant parameters: one (passivity) or one per mesh interval
+        (:meth:`FusedPlant.law_params`)."""
+        return FusedPlant.law_params(kind, tm, forces, states)
 
     def _run_fused(self, ts: NDArray[np.float64], breaks: NDArray[np.float64],
                    P: NDArray[np.float64], y0: NDArray[np.float64], *, rtol: float,
                    atol: float, controller: str, progress: _Reporter
                    ) -> PathFollowingResult | None:
-        """Integrate the fused plant with CVODES; ``None`` if the projection check fails.
-
-        ``P[k]`` holds on ``[breaks[k], breaks[k + 1])``. The intervals between output
-        times and breaks are grouped into runs of equal length under one law (equally
-        spaced outputs of one law make a single run), and each run goes to the
-        integrators in blocks of ``_BLOCKS``; CVODES restarts between blocks only.
-        """
-        stops = np.union1d(ts, breaks[breaks < ts[-1]])
-        n = stops.size - 1
-        h = np.diff(stops)
-        k_of = np.clip(np.searchsorted(breaks, stops[:-1], side="right") - 1, 0, len(P) - 1)
-        cut = np.flatnonzero((k_of[1:] != k_of[:-1])
-                             | (np.abs(h[1:] - h[:-1]) > 1e-12 * h[:-1])) + 1
-        X = np.empty((y0.size, n + 1))
-        X[:, 0] = y0
-        y: Any = y0
-        for lo, hi in zip(np.r_[0, cut], np.r_[cut, n], strict=True):
-            i = int(lo)
-            while i < hi:
-                size = next(k for k in _BLOCKS if k <= hi - i)
-                a, b = float(stops[i]), float(stops[i + size])
-                try:
-                    xf = np.asarray(self._cvodes(rtol, atol, size)(
-                        x0=y, p=np.r_[a, b - a, P[k_of[i]]])["xf"])
-                except RuntimeError as exc:
-                    msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else "failed"
-                    raise SolverError(f"integration of the path-following plant failed on "
-                                      f"[{a:g}, {b:g}]: {msg}",
-                                      status="integrator_failed") from None
-                X[:, i + 1:i + size + 1] = xf
-                y = xf[:, -1]
-                i += size
-                progress(b)
-        out = X[:, np.searchsorted(stops, ts)].T
-        k_ts = np.clip(np.searchsorted(breaks, ts, side="right") - 1, 0, len(P) - 1)
-        _, Fo, g, V, e2, s_bar = (np.asarray(v) for v in
-                                  self._plant_map(ts.size)(ts[None, :], out.T, P[k_ts].T))
-        bad = self._projection_defect(out[:, :3], s_bar.T)
+        """Integrate the fused plant with CVODES (:meth:`FusedPlant.run`); ``None`` if
+        the projection check fails."""
+        res, s_bar = self._fused.run(ts, breaks, P, y0, rtol=rtol, atol=atol,
+                                     controller=controller, progress=progress)
+        bad = self._projection_defect(res.xi, s_bar)
         if bad is not None:
             log.warning("the symbolic closest points leave the closest branch of %r at "
                         "t = %.6g; integrating the numerical plant with SciPy instead",
                         self.curve.name, ts[bad])
             return None
-        return PathFollowingResult(t=ts, xi=out[:, :3], head_error=np.sqrt(e2.ravel()),
-                                   orientation_error=g[2].copy(), force=Fo.T.copy(),
-                                   lyapunov=V.ravel(), effort=float(out[-1, 6]),
-                                   integrated_head_error=float(out[-1, 7]),
-                                   controller=controller)
+        return res
 
     def _plant_map(self, k: int) -> ca.Function:
-        """The fused plant mapped over ``k`` output times (cached, a few sizes)."""
-        maps: dict[int, ca.Function] = self._aux.setdefault("plant_maps", {})
-        if k not in maps:
-            if len(maps) > 16:
-                maps.clear()
-            maps[k] = self._plant().map(k)
-        return maps[k]
+        """The fused plant mapped over ``k`` output times (:meth:`FusedPlant.plant_map`)."""
+        return self._fused.plant_map(k)
 
     def _projection_defect(self, xi: NDArray[np.float64], s_bar: NDArray[np.float64]
                            ) -> int | None:
-        """First row whose symbolic closest points are not the closest points, if any.
-
-        Every row must survive a Newton polish (:meth:`PlanarCurve.closest_many` from
-        ``s_bar`` moves it by at most 1e-9), and on up to 64 rows spread over the run no
-        point of a 2001-point scan of the curve (the scan of :meth:`PlanarCurve.closest`)
-        may be nearer than ``eta(s_bar)`` by more than 1e-9.
-        """
-        m, curve = self.model, self.curve
-        x = self._aux["x"] - m.delta
-        th = xi[:, 2]
-        e1 = np.stack([np.cos(th), np.sin(th)], axis=-1)
-        if self.variant == "consistent":
-            d = xi[:, :2]
-        else:
-            d = np.stack([e1[:, 0] * xi[:, 0] - e1[:, 1] * xi[:, 1],
-                          e1[:, 1] * xi[:, 0] + e1[:, 0] * xi[:, 1]], axis=-1)
-        pts = d[:, None, :] + x[None, :, None] * e1[:, None, :]
-        sb = s_bar.reshape(-1)
-        polished = curve.closest_many(pts.reshape(-1, 2), start=sb)
-        bad = (np.abs(polished - sb) > 1e-9 * np.maximum(1.0, np.abs(sb))).reshape(s_bar.shape)
-        rows = np.unique(np.linspace(0, len(xi) - 1, min(len(xi), 64)).astype(int))
-        grid = self._aux.get("scan")
-        if grid is None:
-            grid = curve.point(np.linspace(curve.s_min, curve.s_max, 2001))
-            self._aux["scan"] = grid
-        P = pts[rows].reshape(-1, 2)
-        d_sym = np.linalg.norm(curve.point(s_bar[rows].reshape(-1)) - P, axis=1)
-        d_scan = np.sqrt(((P[:, None, :] - grid[None, :, :]) ** 2).sum(axis=2).min(axis=1))
-        bad[rows] |= (d_scan < d_sym - 1e-9).reshape(len(rows), -1)
-        first = np.flatnonzero(bad.any(axis=1))
-        return int(first[0]) if first.size else None
+        """First row whose symbolic closest points are not the closest points, if any
+        (:meth:`FusedPlant.projection_defect`)."""
+        return self._fused.projection_defect(xi, s_bar)
 
     def _rhs(self, t: float, y: NDArray[np.float64], force: Law | None = None
              ) -> tuple[Any, ...]:

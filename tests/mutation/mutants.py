@@ -83,6 +83,8 @@ ST = "mbopt/models/shape_tracking.py"
 FL = "mbopt/models/floating.py"
 SE = "mbopt/models/sensing.py"
 PA = "mbopt/control/passivity.py"
+FP = "mbopt/control/fused_plant.py"
+QS = "mbopt/control/quasi_static.py"
 GA = "mbopt/beam/galerkin.py"
 MO = "mbopt/beam/modes.py"
 TR = "mbopt/beam/transfer.py"
@@ -125,37 +127,37 @@ MUTANTS: tuple[Mutant, ...] = (
            "tracked execution: sign of Cx Lambda gamma in the feedback around the plan",
            LAW),
     # ------------------------------------------------------------------ fused plant (CVODES path)
-    Mutant("fused_law_Cx_Lambda_gamma_sign", PA,
+    Mutant("fused_law_Cx_Lambda_gamma_sign", FP,
            "+ ca.mtimes(Cx, wT * dxd + wF * (lam @ gr))",
            "+ ca.mtimes(Cx, wT * dxd - wF * (lam @ gr))",
            "fused plant, eq 5.72: sign of Lambda gamma in the Cx term", LAW),
-    Mutant("fused_law_L_sign", PA,
+    Mutant("fused_law_L_sign", FP,
            "+ wF * (L @ (dgr + lam @ gr)))", "- wF * (L @ (dgr + lam @ gr)))",
            "fused plant, eq 5.72: sign of the L term (unstable loop)", LAW),
-    Mutant("fused_law_Mx_Lambda_dgamma_drop", PA,
+    Mutant("fused_law_Mx_Lambda_dgamma_drop", FP,
            "ca.mtimes(Mx, wT * ddxd + wF * (lam @ dgr))", "ca.mtimes(Mx, wT * ddxd)",
            "fused plant, eq 5.72: Lambda gamma' dropped from the Mx term", LAW),
-    Mutant("fused_plant_coriolis_sign", PA,
+    Mutant("fused_plant_coriolis_sign", FP,
            'ddxi = ca.solve(Mx, F - ca.mtimes(Cx, dxi), "symbolicqr")',
            'ddxi = ca.solve(Mx, F + ca.mtimes(Cx, dxi), "symbolicqr")',
            "fused plant, eq 5.68: sign of the Coriolis force", LAW),
-    Mutant("fused_angle_wrap_drop", PA,
+    Mutant("fused_angle_wrap_drop", FP,
            "g = ca.vertcat(g[:2], _mod_2pi(g[2] + np.pi) - np.pi)",
            "g = ca.vertcat(g[:2], g[2])",
            "fused plant: orientation error not taken modulo 2 pi", LAW),
-    Mutant("fused_desired_deflection_sign", PA,
+    Mutant("fused_desired_deflection_sign", QS,
            "wd.append(ca.dot(curve.function(s)[0] - P, e2))",
            "wd.append(ca.dot(P - curve.function(s)[0], e2))",
            "fused plant, eq 5.63: desired deflection measured the wrong way", LAW),
-    Mutant("fused_quasi_static_alpha3_drop", PA,
+    Mutant("fused_quasi_static_alpha3_drop", QS,
            'q = ca.mtimes(ca.DM(aux["A"]), self.alpha3 * f)',
            'q = ca.mtimes(ca.DM(aux["A"]), f)',
            "fused plant, eq 5.76: alpha3 dropped from the right-hand side", LAW),
-    Mutant("fused_target_rate_sign", PA,
+    Mutant("fused_target_rate_sign", QS,
            "ca.vertcat(vel, v * (th2 - t0) / (2 * h))",
            "ca.vertcat(vel, v * (t0 - th2) / (2 * h))",
            "fused plant, eq 5.73: sign of the target's angular rate", LAW),
-    Mutant("fused_reference_rate", PA,
+    Mutant("fused_reference_rate", FP,
            "dxr = (3 * c3 * x + 2 * c2) * x + Xa[3:]",
            "dxr = (3 * c3 * x + c2) * x + Xa[3:]",
            "fused plant: wrong derivative of the cubic Hermite reference of a plan", LAW),
