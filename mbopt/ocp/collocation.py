@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from mbopt._validate import choice, count
 from mbopt.errors import ConfigError
-from mbopt.ocp.nlp import TranscribedNLP, assemble, expand_if_possible
+from mbopt.ocp.nlp import TranscribedNLP, assemble, design_symbols, expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem
 
 __all__ = ["Collocation"]
@@ -91,7 +91,10 @@ class Collocation:
         return [float(v) for v in ca.collocation_points(self.degree, self.scheme)]
 
     def interval(self, problem: OptimalControlProblem) -> ca.Function:
-        """One interval: ``(x0, Xc, u, t0, h) -> (defects, x_end, q)``.
+        """One interval: ``(x0, Xc, u, t0, h[, p]) -> (defects, x_end, q)``.
+
+        The input ``p`` (design variables, then parameters) is there only when the
+        problem declares some.
 
         Parameters
         ----------
@@ -112,19 +115,21 @@ class Collocation:
         u = ca.MX.sym("u", nu)
         t0 = ca.MX.sym("t0")
         h = ca.MX.sym("h")
+        p = [ca.MX.sym("p", problem.n_p)] if problem.n_p else []
         Xall = ca.horzcat(x0, Xc)
         eqs = []
         q = 0
         for j in range(1, d + 1):
             xp = ca.mtimes(Xall, ca.DM(C[:, j]))
             tj = t0 + tau[j - 1] * h
-            fx, qx = fq(Xc[:, j - 1], u, tj)
+            fx, qx = fq(Xc[:, j - 1], u, tj, *p)
             eqs.append(h * fx - xp)
             q = q + B[j] * h * qx
         x_end = ca.mtimes(Xall, ca.DM(D))
         return expand_if_possible(ca.Function(
-            "collocation_interval", [x0, Xc, u, t0, h], [ca.vertcat(*eqs), x_end, q],
-            ["x0", "Xc", "u", "t0", "h"], ["defects", "x_end", "q"]), cse=self.cse)
+            "collocation_interval", [x0, Xc, u, t0, h, *p], [ca.vertcat(*eqs), x_end, q],
+            ["x0", "Xc", "u", "t0", "h", "p"][:5 + len(p)], ["defects", "x_end", "q"]),
+            cse=self.cse)
 
     def transcribe(self, problem: OptimalControlProblem) -> TranscribedNLP:
         """The NLP of ``problem``.
@@ -137,7 +142,8 @@ class Collocation:
         Returns
         -------
         TranscribedNLP
-            Variables: node states, controls and collocation states.
+            Variables: node states, controls, collocation states and design
+            variables.
         """
         nx, nu, N, d = problem.nx, problem.nu, problem.intervals, self.degree
         fun = self.interval(problem).map(N)
@@ -146,7 +152,8 @@ class Collocation:
         Xc = ca.MX.sym("Xc", nx, d * N)
         t0 = ca.DM(problem.mesh[:-1]).T
         h = ca.DM(np.diff(problem.mesh)).T
-        eqs, x_end, Q = fun(X[:, :-1], Xc, U, t0, h)
+        D, W, P = design_symbols(problem)
+        eqs, x_end, Q = fun(X[:, :-1], Xc, U, t0, h, *P)
         defects = ca.vertcat(ca.vec(eqs), ca.vec(X[:, 1:] - x_end))
         tau = np.asarray(self.points)
 
@@ -157,4 +164,4 @@ class Collocation:
             return cols.reshape(N * d, nx).ravel()
 
         return assemble(problem, X=X, U=U, extra=ca.vec(Xc), defects=defects, Q=Q,
-                        method=self.name, pack_extra=pack_extra)
+                        method=self.name, pack_extra=pack_extra, D=D, W=W)

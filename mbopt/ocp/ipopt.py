@@ -1,4 +1,10 @@
-"""The Ipopt backend: solve a transcribed OCP and report failures, never return them."""
+"""The Ipopt backend: solve a transcribed OCP and report failures, never return them.
+
+:class:`OcpSolver` transcribes a problem and builds the ``casadi.nlpsol`` once; its
+:meth:`OcpSolver.solve` can then be called again with other parameter values or
+another initial guess (sweeps, warm-started re-solves) without rebuilding anything.
+:func:`solve_ocp` is the one-shot form.
+"""
 
 from __future__ import annotations
 
@@ -10,15 +16,15 @@ from typing import Any, Literal, Protocol
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import choice, count, positive
-from mbopt.errors import SolverError
+from mbopt.errors import ConfigError, SolverError
 from mbopt.ocp.nlp import TranscribedNLP
 from mbopt.ocp.problem import OptimalControlProblem
 from mbopt.ocp.result import OcpResult
 
-__all__ = ["Ipopt", "Transcription", "solve_ocp"]
+__all__ = ["Ipopt", "OcpSolver", "Transcription", "solve_ocp"]
 
 log = logging.getLogger(__name__)
 
@@ -93,9 +99,142 @@ class Ipopt:
                 "ipopt.obj_scaling_factor": self.objective_scale}
 
 
+#: An initial guess: node states and controls, optionally a design; or a result.
+Guess = (tuple[NDArray[np.float64], NDArray[np.float64]]
+         | tuple[NDArray[np.float64], NDArray[np.float64], ArrayLike] | OcpResult)
+
+
+class OcpSolver:
+    """A problem transcribed and its Ipopt solver built once, to be solved many times.
+
+    Parameters
+    ----------
+    problem : OptimalControlProblem
+        The OCP.
+    method : MultipleShooting or Collocation
+        The transcription.
+    solver : Ipopt, optional
+        Options.
+
+    Attributes
+    ----------
+    transcribed : TranscribedNLP
+        The NLP.
+    build_s : float
+        Time spent transcribing and constructing the ``nlpsol`` (paid once).
+
+    Examples
+    --------
+    ``x' = -w x + u`` from ``x(0) = 1`` with ``w`` a parameter; the second solve re-uses
+    the built solver:
+
+    >>> import casadi as ca
+    >>> from mbopt.ocp import Collocation, OptimalControlProblem, Parameters
+    >>> x, u, t, p = (ca.SX.sym(n) for n in "xutp")
+    >>> ocp = OptimalControlProblem(
+    ...     dynamics=ca.Function("f", [x, u, t, p], [-p * x + u]),
+    ...     running_cost=ca.Function("l", [x, u, t, p], [x**2 + u**2]),
+    ...     mesh=np.linspace(0, 1, 11), x0=[1], parameters=Parameters(["w"], [1.0]))
+    >>> s = OcpSolver(ocp, Collocation())
+    >>> a, b = s.solve(), s.solve(parameter_values={"w": 3.0})
+    >>> b.parameters, bool(b.cost < a.cost)
+    ({'w': 3.0}, True)
+    """
+
+    def __init__(self, problem: OptimalControlProblem, method: Transcription,
+                 solver: Ipopt | None = None) -> None:
+        self.problem = problem
+        self.method = method
+        self.options = solver or Ipopt()
+        t0 = time.perf_counter()
+        self.transcribed = method.transcribe(problem)
+        label = re.sub(r"[^A-Za-z0-9]+", "_", f"{problem.name}_{method.name}").strip("_")
+        self.nlpsol = ca.nlpsol(label if label[:1].isalpha() else f"ocp_{label}", "ipopt",
+                                self.transcribed.nlp,
+                                self.options.options())  # type: ignore[arg-type]
+        self.build_s = time.perf_counter() - t0
+
+    def solve(self, guess: Guess | None = None, *, parameter_values: Any = None
+              ) -> OcpResult:
+        """Solve with the given parameter values and initial guess.
+
+        Parameters
+        ----------
+        guess : tuple or OcpResult, optional
+            Node states ``(N + 1, nx)`` and controls ``(N, nu)``, optionally a design
+            vector third, or an earlier result (its trajectory and design: a warm
+            start). Default: ``x0`` everywhere, zero controls clipped to the bounds,
+            and the design's guess.
+        parameter_values : dict or array_like, optional
+            Parameter values by name (others keep their default) or all in order.
+
+        Returns
+        -------
+        OcpResult
+            The solution.
+
+        Raises
+        ------
+        SolverError
+            If Ipopt does not converge; the message names the status and the
+            constraint group with the largest violation.
+        """
+        problem, tr, method = self.problem, self.transcribed, self.method
+        design: ArrayLike | None = None
+        if guess is None:
+            Xg = np.tile(problem.x0, (problem.intervals + 1, 1))
+            Ug = np.zeros((problem.intervals, problem.nu))
+        elif isinstance(guess, OcpResult):
+            Xg, Ug = guess.x, guess.u
+            design = list(guess.design.values()) if guess.design else None
+        else:
+            Xg, Ug = guess[0], guess[1]
+            design = guess[2] if len(guess) > 2 else None  # type: ignore[misc]
+        z0 = tr.pack(Xg, Ug) if design is None else tr.pack(Xg, Ug, design)
+        if parameter_values is not None and problem.parameters is None:
+            raise ConfigError("parameter_values given but the problem has no parameters")
+        w = problem.parameters.resolve(parameter_values) if problem.parameters is not None \
+            else np.zeros(0)
+        args: dict[str, Any] = {"x0": z0, "lbx": tr.lbx, "ubx": tr.ubx, "lbg": tr.lbg,
+                                "ubg": tr.ubg}
+        if w.size:
+            args["p"] = w
+        t0 = time.perf_counter()
+        sol = self.nlpsol(**args)
+        wall = time.perf_counter() - t0
+        st = self.nlpsol.stats()
+        status = str(st.get("return_status", "unknown"))
+        g = np.asarray(sol["g"]).ravel()
+        viol = tr.violations(g)
+        log.info("%s/%s: %s in %d iterations, %.2f s", problem.name, method.name, status,
+                 int(st.get("iter_count", -1)), wall)
+        if status not in SUCCESS:
+            worst = max(viol, key=lambda k: viol[k]) if viol else "none"
+            raise SolverError(f"{problem.name} ({method.name}) failed: {status}; largest "
+                              f"violation {viol.get(worst, 0.0):.2e} in {worst} "
+                              "constraints", status=status)
+        zs = np.asarray(sol["x"]).ravel()
+        X, U = tr.unpack(zs)
+        # Ipopt relaxes bounds by 1e-8 relative (bound_relax_factor): project the
+        # controls and the design back
+        U = np.clip(U, problem.u_lower, problem.u_upper)
+        design_d: dict[str, float] = {}
+        if problem.design is not None:
+            dv = np.clip(tr.design_values(zs), problem.design.lower, problem.design.upper)
+            zs[zs.size - dv.size:] = dv
+            design_d = problem.design.as_dict(dv)
+        cost, ints, jd = tr.quadratures(zs, *([w] if w.size else []))
+        params = problem.parameters.as_dict(w) if problem.parameters is not None else {}
+        return OcpResult(t=problem.mesh.copy(), x=X, u=U, cost=float(cost),
+                         integrals=np.asarray(ints).ravel(), status=status,
+                         iterations=int(st.get("iter_count", -1)), wall_s=wall,
+                         method=method.name, violations=viol, stats=dict(st),
+                         design=design_d, design_cost=float(jd), parameters=params)
+
+
 def solve_ocp(problem: OptimalControlProblem, method: Transcription, *,
-              guess: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
-              solver: Ipopt | None = None) -> OcpResult:
+              guess: Guess | None = None, solver: Ipopt | None = None,
+              parameter_values: Any = None) -> OcpResult:
     """Transcribe ``problem`` with ``method`` and solve it with Ipopt.
 
     Parameters
@@ -104,11 +243,15 @@ def solve_ocp(problem: OptimalControlProblem, method: Transcription, *,
         The OCP.
     method : MultipleShooting or Collocation
         The transcription.
-    guess : (ndarray, ndarray), optional
-        Node states ``(N + 1, nx)`` and controls ``(N, nu)`` (default: ``x0``
-        everywhere and zero controls, clipped to the bounds).
+    guess : tuple or OcpResult, optional
+        Node states ``(N + 1, nx)`` and controls ``(N, nu)``, optionally a design
+        vector third, or an earlier result (default: ``x0`` everywhere, zero controls
+        clipped to the bounds, and the design's guess).
     solver : Ipopt, optional
         Options.
+    parameter_values : dict or array_like, optional
+        Parameter values (default: the declared ones). To solve again with other
+        values without rebuilding the NLP, use :class:`OcpSolver`.
 
     Returns
     -------
@@ -139,37 +282,5 @@ def solve_ocp(problem: OptimalControlProblem, method: Transcription, *,
     >>> r.status, round(r.cost, 2)
     ('Solve_Succeeded', 12.01)
     """
-    solver = solver or Ipopt()
-    tr = method.transcribe(problem)
-    label = re.sub(r"[^A-Za-z0-9]+", "_", f"{problem.name}_{method.name}").strip("_")
-    nlp = ca.nlpsol(label if label[:1].isalpha() else f"ocp_{label}", "ipopt",
-                    tr.nlp, solver.options())  # type: ignore[arg-type]
-    if guess is None:
-        Xg = np.tile(problem.x0, (problem.intervals + 1, 1))
-        Ug = np.zeros((problem.intervals, problem.nu))
-    else:
-        Xg, Ug = guess
-    z0 = tr.pack(Xg, Ug)
-    t0 = time.perf_counter()
-    sol = nlp(x0=z0, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
-    wall = time.perf_counter() - t0
-    st = nlp.stats()
-    status = str(st.get("return_status", "unknown"))
-    g = np.asarray(sol["g"]).ravel()
-    viol = tr.violations(g)
-    log.info("%s/%s: %s in %d iterations, %.2f s", problem.name, method.name, status,
-             int(st.get("iter_count", -1)), wall)
-    if status not in SUCCESS:
-        worst = max(viol, key=lambda k: viol[k]) if viol else "none"
-        raise SolverError(f"{problem.name} ({method.name}) failed: {status}; largest "
-                          f"violation {viol.get(worst, 0.0):.2e} in {worst} constraints",
-                          status=status)
-    zs = np.asarray(sol["x"]).ravel()
-    X, U = tr.unpack(zs)
-    # Ipopt relaxes bounds by 1e-8 relative (bound_relax_factor): project the controls back
-    U = np.clip(U, problem.u_lower, problem.u_upper)
-    cost, ints = tr.quadratures(zs)
-    return OcpResult(t=problem.mesh.copy(), x=X, u=U, cost=float(cost),
-                     integrals=np.asarray(ints).ravel(), status=status,
-                     iterations=int(st.get("iter_count", -1)), wall_s=wall,
-                     method=method.name, violations=viol, stats=dict(st))
+    return OcpSolver(problem, method, solver).solve(
+        guess, parameter_values=parameter_values)

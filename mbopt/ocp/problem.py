@@ -11,6 +11,12 @@ transcription (:class:`mbopt.ocp.shooting.MultipleShooting`,
                |u_{k+1} - u_k| <= rate (t_{k+2} - t_k) / 2,
                int_{t_0}^{t_N} c(x, u, t) dt <= c_max.
 
+With design variables ``d`` (:class:`mbopt.ocp.design.DesignVariables`, optimised,
+constant in time, with their own cost ``J_d(d)`` added to the objective) or
+parameters ``w`` (:class:`mbopt.ocp.parameters.Parameters`, fixed but changeable
+between solves), the functions take a fourth input ``p = (d, w)``: ``f(x, u, t, p)``,
+``l(x, u, t, p)``, ``c(x, u, t, p)``. Functions of ``(x, u, t)`` alone stay valid.
+
 The dynamics and the running cost are two functions, or one function
 ``(x, u, t) -> (x', l)`` when they share work (the head-force OCP computes the closest
 points of the body once for both); the transcriptions evaluate
@@ -28,6 +34,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import float_array
 from mbopt.errors import ConfigError
+from mbopt.ocp.design import DesignVariables
+from mbopt.ocp.parameters import Parameters
 
 __all__ = ["OptimalControlProblem", "geometric_mesh"]
 
@@ -47,9 +55,14 @@ def _check_function(name: str, f: ca.Function, sizes: tuple[int, ...],
                     out: int | None) -> None:
     if not isinstance(f, ca.Function):
         raise ConfigError(f"{name} must be a casadi.Function, got {type(f).__name__}")
-    if f.n_in() != len(sizes):
-        raise ConfigError(f"{name} must take {len(sizes)} inputs (x, u, t), "
-                          f"got {f.n_in()}")
+    if f.n_in() == 4 and len(sizes) == 4 and sizes[3] == 0:
+        raise ConfigError(f"{name} takes a fourth input p but the problem declares no "
+                          "design variables or parameters")
+    if f.n_in() not in (3, len(sizes)):
+        raise ConfigError(f"{name} must take {len(sizes)} inputs "
+                          f"({'x, u, t, p' if len(sizes) == 4 else 'x, u, t'}) or 3 "
+                          f"(x, u, t), got {f.n_in()}")
+    sizes = sizes[:f.n_in()]
     for i, s in enumerate(sizes):
         if f.size_in(i) != (s, 1):
             raise ConfigError(f"{name} input {f.name_in(i)!r} must be {s}x1, "
@@ -87,6 +100,11 @@ class OptimalControlProblem:
         State bounds at the mesh points after ``t_0`` (default unbounded).
     xf_lower, xf_upper : array_like, optional
         Bounds on the final state (default: the state bounds).
+    design : DesignVariables, optional
+        Constant-in-time decision variables, the first entries of ``p``.
+    parameters : Parameters, optional
+        Fixed values, the last entries of ``p``, changeable between solves without
+        rebuilding the NLP.
     name : str
         Label used in solver messages.
 
@@ -120,19 +138,31 @@ class OptimalControlProblem:
     x_upper: Any = None
     xf_lower: Any = None
     xf_upper: Any = None
+    design: DesignVariables | None = None
+    parameters: Parameters | None = None
     name: str = "ocp"
     nx: int = field(init=False)
     nu: int = field(init=False)
 
     def __post_init__(self) -> None:
         f = self.dynamics
-        if not isinstance(f, ca.Function) or f.n_in() != 3 or f.n_out() not in (1, 2):
-            raise ConfigError("dynamics must be a casadi.Function (x, u, t) -> x' or "
-                              "(x, u, t) -> (x', l)")
+        if not isinstance(f, ca.Function) or f.n_in() not in (3, 4) or \
+                f.n_out() not in (1, 2):
+            raise ConfigError("dynamics must be a casadi.Function (x, u, t[, p]) -> x' or "
+                              "(x, u, t[, p]) -> (x', l)")
+        if self.design is not None and not isinstance(self.design, DesignVariables):
+            raise ConfigError("design must be a DesignVariables")
+        if self.parameters is not None and not isinstance(self.parameters, Parameters):
+            raise ConfigError("parameters must be a Parameters")
+        dc = self.design.cost if self.design is not None else None
+        if dc is not None and dc.n_in() == 2 and dc.size_in(1) != (self.n_parameters, 1):
+            raise ConfigError(f"the design cost's second input (the parameters) must be "
+                              f"{self.n_parameters}x1, got {dc.size_in(1)}")
         nx, nu = f.size1_in(0), f.size1_in(1)
         object.__setattr__(self, "nx", nx)
         object.__setattr__(self, "nu", nu)
-        _check_function("dynamics", f, (nx, nu, 1), nx)
+        sizes = (nx, nu, 1, self.n_p)
+        _check_function("dynamics", f, sizes, nx)
         if f.n_out() == 2:
             if self.running_cost is not None:
                 raise ConfigError("running_cost must be None when dynamics returns "
@@ -143,7 +173,7 @@ class OptimalControlProblem:
         elif self.running_cost is None:
             raise ConfigError("running_cost is required unless dynamics returns (x', l)")
         else:
-            _check_function("running_cost", self.running_cost, (nx, nu, 1), 1)
+            _check_function("running_cost", self.running_cost, sizes, 1)
         mesh = float_array("mesh", self.mesh).ravel()
         if mesh.size < 2 or not np.all(np.isfinite(mesh)) or np.any(np.diff(mesh) <= 0):
             raise ConfigError("mesh must be at least 2 finite, strictly increasing times")
@@ -179,7 +209,7 @@ class OptimalControlProblem:
                 raise ConfigError("integral_upper given without integrals")
             object.__setattr__(self, "integral_upper", np.zeros(0))
         else:
-            _check_function("integrals", self.integrals, (nx, nu, 1), None)
+            _check_function("integrals", self.integrals, sizes, None)
             m = self.integrals.size1_out(0)
             object.__setattr__(self, "integral_upper",
                                _vector("integral_upper", self.integral_upper, m, np.inf))
@@ -195,23 +225,49 @@ class OptimalControlProblem:
         return int(self.integral_upper.size)
 
     @property
+    def n_design(self) -> int:
+        """Number of design variables."""
+        return 0 if self.design is None else self.design.size
+
+    @property
+    def n_parameters(self) -> int:
+        """Number of parameters."""
+        return 0 if self.parameters is None else self.parameters.size
+
+    @property
+    def n_p(self) -> int:
+        """Size of the functions' fourth input ``p = (design, parameters)``."""
+        return self.n_design + self.n_parameters
+
+    @property
     def shared(self) -> bool:
         """Whether ``dynamics`` returns the running cost too (``(x, u, t) -> (x', l)``)."""
         return bool(self.dynamics.n_out() == 2)
 
     def _integrand_expr(self) -> tuple[list[ca.MX], ca.MX, ca.MX]:
-        """Symbols ``(x, u, t)``, ``x'`` and the quadratures ``(l, c)``, from one call of
-        the dynamics (and of the running cost when it is separate)."""
+        """Symbols ``(x, u, t[, p])``, ``x'`` and the quadratures ``(l, c)``, from one
+        call of the dynamics (and of the running cost when it is separate)."""
         x = ca.MX.sym("x", self.nx)
         u = ca.MX.sym("u", self.nu)
         t = ca.MX.sym("t")
-        out = self.dynamics.call([x, u, t])
-        l_ = out[1] if self.running_cost is None else self.running_cost(x, u, t)
-        c = self.integrals(x, u, t) if self.integrals is not None else ca.MX(0, 1)
-        return [x, u, t], out[0], ca.vertcat(l_, c)
+        sym = [x, u, t] + ([ca.MX.sym("p", self.n_p)] if self.n_p else [])
+
+        def call(fun: ca.Function) -> list[ca.MX]:
+            return list(fun.call(sym[:fun.n_in()]))
+
+        out = call(self.dynamics)
+        l_ = out[1] if self.running_cost is None else call(self.running_cost)[0]
+        c = call(self.integrals)[0] if self.integrals is not None else ca.MX(0, 1)
+        return sym, out[0], ca.vertcat(l_, c)
+
+    def _names(self) -> list[str]:
+        return ["x", "u", "t", "p"][:4 if self.n_p else 3]
 
     def integrand(self) -> ca.Function:
-        """``(x, u, t) -> (x', q)``: the dynamics and the quadratures ``q = (l, c)``.
+        """``(x, u, t[, p]) -> (x', q)``: the dynamics and the quadratures ``q = (l, c)``.
+
+        The input ``p`` (design variables, then parameters) is there only when the
+        problem declares some.
 
         Transcriptions evaluate this once per collocation point or Runge-Kutta stage,
         so with the shared form of the dynamics the work common to ``x'`` and ``l``
@@ -223,10 +279,10 @@ class OptimalControlProblem:
             Right-hand side and the running cost stacked on the bounded integrands.
         """
         sym, xdot, q = self._integrand_expr()
-        return ca.Function("integrand", sym, [xdot, q], ["x", "u", "t"], ["xdot", "q"])
+        return ca.Function("integrand", sym, [xdot, q], self._names(), ["xdot", "q"])
 
     def quadrature_integrand(self) -> ca.Function:
-        """``(x, u, t) -> (l, c)``: the running cost stacked on the bounded integrands.
+        """``(x, u, t[, p]) -> (l, c)``: the running cost stacked on the bounded integrands.
 
         Returns
         -------
@@ -234,7 +290,7 @@ class OptimalControlProblem:
             One function for both quadratures, so transcriptions integrate them together.
         """
         sym, _, q = self._integrand_expr()
-        return ca.Function("quadrature_integrand", sym, [q], ["x", "u", "t"], ["q"])
+        return ca.Function("quadrature_integrand", sym, [q], self._names(), ["q"])
 
     def with_mesh(self, mesh: ArrayLike) -> OptimalControlProblem:
         """The same problem on another mesh.
@@ -255,7 +311,8 @@ class OptimalControlProblem:
             integrals=self.integrals,
             integral_upper=self.integral_upper if self.integrals is not None else None,
             x_lower=self.x_lower, x_upper=self.x_upper, xf_lower=self.xf_lower,
-            xf_upper=self.xf_upper, name=self.name)
+            xf_upper=self.xf_upper, design=self.design, parameters=self.parameters,
+            name=self.name)
 
 
 #: Largest number of control intervals a mesh may have.

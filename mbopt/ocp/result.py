@@ -24,7 +24,7 @@ class OcpResult:
     u : ndarray, shape (N, nu)
         Piecewise-constant controls.
     cost : float
-        Optimal objective.
+        Optimal objective (the running cost plus the design cost).
     integrals : ndarray
         Values of the bounded integrals.
     status : str
@@ -39,6 +39,13 @@ class OcpResult:
         Largest violation per constraint group.
     stats : dict
         Solver statistics.
+    design : dict
+        Optimal design variables by name (empty without design variables), projected
+        onto their bounds.
+    design_cost : float
+        The design cost's part of ``cost``.
+    parameters : dict
+        Parameter values of this solve by name.
     """
 
     t: NDArray[np.float64]
@@ -52,6 +59,9 @@ class OcpResult:
     method: str
     violations: dict[str, float]
     stats: dict[str, Any] = field(repr=False, default_factory=dict)
+    design: dict[str, float] = field(default_factory=dict)
+    design_cost: float = 0.0
+    parameters: dict[str, float] = field(default_factory=dict)
 
     def control(self, t: ArrayLike) -> NDArray[np.float64]:
         """Piecewise-constant controls at times ``t`` (right-continuous).
@@ -93,9 +103,18 @@ class OcpResult:
         Returns
         -------
         dict
-            Status, cost, integrals, iterations, time, method and violations.
+            Status, cost, integrals, iterations, time, method and violations, and the
+            design (with its cost) and the parameters when the problem has them.
         """
-        return {"status": self.status, "cost": self.cost,
-                "integrals": self.integrals.tolist(), "iterations": self.iterations,
-                "wall_s": self.wall_s, "method": self.method, "intervals": len(self.u),
-                "violations": self.violations}
+        d: dict[str, Any] = {"status": self.status, "cost": self.cost,
+                             "integrals": self.integrals.tolist(),
+                             "iterations": self.iterations,
+                             "wall_s": self.wall_s, "method": self.method,
+                             "intervals": len(self.u),
+                             "violations": self.violations}
+        if self.design:
+            d["design"] = dict(self.design)
+            d["design_cost"] = self.design_cost
+        if self.parameters:
+            d["parameters"] = dict(self.parameters)
+        return d

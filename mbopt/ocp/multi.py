@@ -1,0 +1,387 @@
+"""Several scenarios in one NLP, sharing one design.
+
+Each scenario is an :class:`mbopt.ocp.problem.OptimalControlProblem` with its own
+dynamics, mesh, initial state, constraints and parameters; all declare the same
+design variables ``d``, which become one set of NLP variables. With running costs
+``J_i`` and weights ``w_i`` the objective is::
+
+    sum:    J_d(d) + sum_i w_i J_i
+    worst:  J_d(d) + s,   w_i J_i <= s for every i   (an epigraph variable s)
+
+so the worst case stays a smooth NLP. Every scenario is transcribed by the same
+method (:class:`mbopt.ocp.shooting.MultipleShooting` or
+:class:`mbopt.ocp.collocation.Collocation`); the design's cost enters once.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from mbopt._validate import choice, float_array
+from mbopt.errors import ConfigError, SolverError
+from mbopt.ocp.design import DesignVariables
+from mbopt.ocp.ipopt import SUCCESS, Ipopt, Transcription
+from mbopt.ocp.nlp import TranscribedNLP
+from mbopt.ocp.problem import OptimalControlProblem
+from mbopt.ocp.result import OcpResult
+
+__all__ = ["MultiScenarioProblem", "MultiScenarioResult", "MultiScenarioSolver",
+           "solve_multi"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class MultiScenarioProblem:
+    """Scenarios sharing one design, with a weighted-sum or worst-case objective.
+
+    Parameters
+    ----------
+    scenarios : sequence of OptimalControlProblem
+        At least one; all declare design variables with the same names and bounds
+        (the first one's guess and cost are used, the cost counted once).
+    weights : array_like, optional
+        One positive weight per scenario (default 1 each).
+    objective : {"sum", "worst"}
+        Weighted sum of the running costs, or their weighted maximum (epigraph).
+    name : str
+        Label used in solver messages.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from mbopt.ocp import DesignVariables, OptimalControlProblem
+    >>> x, u, t, p = (ca.SX.sym(n) for n in "xutp")
+    >>> d = DesignVariables(["p"], lower=0, upper=2)
+    >>> def ocp(x0):
+    ...     return OptimalControlProblem(
+    ...         dynamics=ca.Function("f", [x, u, t, p], [-p * x + u]),
+    ...         running_cost=ca.Function("l", [x, u, t], [x**2 + u**2]),
+    ...         mesh=[0, 0.5, 1], x0=[x0], design=d)
+    >>> MultiScenarioProblem([ocp(1.0), ocp(-1.0)], objective="worst").size
+    2
+    """
+
+    scenarios: Sequence[OptimalControlProblem]
+    weights: Any = None
+    objective: Literal["sum", "worst"] = "sum"
+    name: str = "multi"
+    design: DesignVariables = field(init=False)
+
+    def __post_init__(self) -> None:
+        sc = tuple(self.scenarios)
+        if not sc or not all(isinstance(s, OptimalControlProblem) for s in sc):
+            raise ConfigError("scenarios must be one or more OptimalControlProblem")
+        object.__setattr__(self, "scenarios", sc)
+        choice("objective", self.objective, ("sum", "worst"))
+        d0 = sc[0].design
+        if d0 is None:
+            raise ConfigError("the scenarios must declare their shared design variables")
+        for i, s in enumerate(sc[1:], start=1):
+            d = s.design
+            if d is None or d.names != d0.names or not np.array_equal(d.lower, d0.lower) \
+                    or not np.array_equal(d.upper, d0.upper):
+                raise ConfigError(f"scenario {i} ({s.name}) must declare the design of "
+                                  f"scenario 0: names {list(d0.names)}, bounds "
+                                  f"{d0.lower.tolist()}..{d0.upper.tolist()}")
+        object.__setattr__(self, "design", d0)
+        w = np.ones(len(sc)) if self.weights is None else \
+            float_array("weights", self.weights).ravel()
+        if w.shape != (len(sc),) or not np.all(np.isfinite(w)) or np.any(w <= 0):
+            raise ConfigError(f"weights must be {len(sc)} positive numbers, got "
+                              f"{np.asarray(self.weights).tolist()}")
+        object.__setattr__(self, "weights", w)
+
+    @property
+    def size(self) -> int:
+        """Number of scenarios."""
+        return len(self.scenarios)
+
+
+@dataclass(frozen=True)
+class MultiScenarioResult:
+    """The shared design and every scenario's trajectory.
+
+    Parameters
+    ----------
+    design : dict
+        Optimal design variables by name, projected onto their bounds.
+    cost : float
+        Optimal objective (design cost plus the weighted sum or the weighted worst
+        running cost).
+    design_cost : float
+        The design cost's part of ``cost``.
+    scenario_costs : ndarray
+        Running cost of each scenario (unweighted).
+    scenarios : list of OcpResult
+        Each scenario's trajectory; its ``cost`` is its running cost.
+    status : str
+        Solver's return status.
+    iterations : int
+        Solver iterations.
+    wall_s : float
+        Solve time.
+    violations : dict
+        Largest violation per constraint group (prefixed by the scenario).
+    """
+
+    design: dict[str, float]
+    cost: float
+    design_cost: float
+    scenario_costs: NDArray[np.float64]
+    scenarios: list[OcpResult]
+    status: str
+    iterations: int
+    wall_s: float
+    violations: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary.
+
+        Returns
+        -------
+        dict
+            Design, costs, status, iterations, time, violations and each scenario's
+            summary.
+        """
+        return {"design": dict(self.design), "cost": self.cost,
+                "design_cost": self.design_cost,
+                "scenario_costs": self.scenario_costs.tolist(), "status": self.status,
+                "iterations": self.iterations, "wall_s": self.wall_s,
+                "violations": self.violations,
+                "scenarios": [r.to_dict() for r in self.scenarios]}
+
+
+class MultiScenarioSolver:
+    """Every scenario transcribed, stacked into one NLP and its Ipopt solver built once.
+
+    Parameters
+    ----------
+    problem : MultiScenarioProblem
+        The scenarios.
+    method : MultipleShooting or Collocation
+        The transcription of every scenario.
+    solver : Ipopt, optional
+        Options.
+
+    Attributes
+    ----------
+    build_s : float
+        Time spent transcribing and constructing the ``nlpsol``.
+    """
+
+    def __init__(self, problem: MultiScenarioProblem, method: Transcription,
+                 solver: Ipopt | None = None) -> None:
+        self.problem = problem
+        self.method = method
+        self.options = solver or Ipopt()
+        t0 = time.perf_counter()
+        nd = problem.design.size
+        self.parts: list[TranscribedNLP] = []
+        ys, ws, costs, gs = [], [], [], []
+        lbx, ubx, lbg, ubg = [], [], [], []
+        self.groups: dict[str, slice] = {}
+        D = ca.MX.sym("D", nd)
+        k = 0
+        for i, sc in enumerate(problem.scenarios):
+            tr = method.transcribe(sc)
+            self.parts.append(tr)
+            nz = tr.nlp["x"].shape[0] - nd
+            Y = ca.MX.sym(f"Y{i}", nz)
+            W = ca.MX.sym(f"W{i}", tr.n_parameters)
+            # the scenario's own NLP as a function of its variables, called on new
+            # ones whose design part is the shared D; its design cost is left out
+            ins = [tr.nlp["x"]] + ([tr.nlp["p"]] if tr.n_parameters else [])
+            cost, _, jd_i = tr.quadratures(*ins)
+            fun = ca.Function(f"scenario_{i}", ins, [cost - jd_i, tr.nlp["g"]])
+            J, g = fun(*([ca.vertcat(Y, D)] + ([W] if tr.n_parameters else [])))
+            ys.append(Y)
+            ws.append(W)
+            costs.append(J)
+            gs.append(g)
+            lbx.append(tr.lbx[:nz])
+            ubx.append(tr.ubx[:nz])
+            lbg.append(tr.lbg)
+            ubg.append(tr.ubg)
+            for gname, s in tr.groups.items():
+                self.groups[f"scenario {i} ({sc.name}): {gname}"] = \
+                    slice(k + s.start, k + s.stop)
+            k += tr.lbg.size
+        Wall = ca.vertcat(*ws)
+        jd = problem.design.cost_expr(D, ws[0])
+        weighted = [float(w) * J for w, J in zip(problem.weights, costs, strict=True)]
+        d = problem.design
+        if problem.objective == "sum":
+            z = ca.vertcat(*ys, D)
+            f = jd + sum(weighted[1:], weighted[0])
+            extra_lo, extra_hi = np.zeros(0), np.zeros(0)
+        else:
+            epi = ca.MX.sym("s")
+            z = ca.vertcat(*ys, D, epi)
+            f = jd + epi
+            gs.append(ca.vertcat(*weighted) - epi)
+            lbg.append(np.full(problem.size, -np.inf))
+            ubg.append(np.zeros(problem.size))
+            self.groups["worst-case epigraph"] = slice(k, k + problem.size)
+            extra_lo, extra_hi = np.array([-np.inf]), np.array([np.inf])
+        self.lbx = np.concatenate([*lbx, d.lower, extra_lo])
+        self.ubx = np.concatenate([*ubx, d.upper, extra_hi])
+        self.lbg = np.concatenate(lbg)
+        self.ubg = np.concatenate(ubg)
+        nlp: dict[str, Any] = {"x": z, "f": f, "g": ca.vertcat(*gs)}
+        self.n_parameters = Wall.shape[0]
+        if self.n_parameters:
+            nlp["p"] = Wall
+        self.evaluate = ca.Function("multi_costs", [z] + ([Wall] if self.n_parameters
+                                                          else []),
+                                    [f, jd, ca.vertcat(*costs)])
+        label = re.sub(r"[^A-Za-z0-9]+", "_", f"{problem.name}_{method.name}").strip("_")
+        self.nlpsol = ca.nlpsol(label if label[:1].isalpha() else f"ocp_{label}", "ipopt",
+                                nlp, self.options.options())  # type: ignore[arg-type]
+        self.build_s = time.perf_counter() - t0
+
+    def solve(self, guess: Sequence[Any] | None = None, *,
+              design_guess: Any = None, parameter_values: Sequence[Any] | None = None
+              ) -> MultiScenarioResult:
+        """Solve the scenarios together.
+
+        Parameters
+        ----------
+        guess : sequence, optional
+            Per scenario: ``None``, ``(X nodes, U)`` or an earlier :class:`OcpResult`
+            (default: ``x0`` everywhere and zero controls).
+        design_guess : array_like or dict, optional
+            Initial design (default: the design's guess).
+        parameter_values : sequence, optional
+            Per scenario: ``None`` (its defaults), a dict by name or all values in
+            order.
+
+        Returns
+        -------
+        MultiScenarioResult
+            The shared design and the trajectories.
+
+        Raises
+        ------
+        SolverError
+            If Ipopt does not converge; the message names the status and the
+            constraint group with the largest violation.
+        """
+        pb, d = self.problem, self.problem.design
+        n = pb.size
+        guesses = list(guess) if guess is not None else [None] * n
+        pvals = list(parameter_values) if parameter_values is not None else [None] * n
+        if len(guesses) != n or len(pvals) != n:
+            raise ConfigError(f"guess and parameter_values need one entry per scenario "
+                              f"({n})")
+        dg = np.clip(d.guess if design_guess is None else
+                     (np.array([design_guess[k] for k in d.names], dtype=float)
+                      if isinstance(design_guess, dict) else
+                      float_array("design_guess", design_guess).ravel()),
+                     d.lower, d.upper)
+        z0, ws = [], []
+        for sc, tr, gi, pv in zip(pb.scenarios, self.parts, guesses, pvals, strict=True):
+            if gi is None:
+                Xg = np.tile(sc.x0, (sc.intervals + 1, 1))
+                Ug = np.zeros((sc.intervals, sc.nu))
+            elif isinstance(gi, OcpResult):
+                Xg, Ug = gi.x, gi.u
+            else:
+                Xg, Ug = gi[0], gi[1]
+            z0.append(tr.pack(Xg, Ug, dg)[:-d.size])
+            if sc.parameters is not None:
+                ws.append(sc.parameters.resolve(pv))
+            elif pv is not None:
+                raise ConfigError(f"parameter values given for scenario {sc.name!r}, "
+                                  "which has no parameters")
+        zv = np.concatenate([*z0, dg])
+        if pb.objective == "worst":
+            zv = np.r_[zv, 0.0]
+        w = np.concatenate(ws) if ws else np.zeros(0)
+        args: dict[str, Any] = {"x0": zv, "lbx": self.lbx, "ubx": self.ubx,
+                                "lbg": self.lbg, "ubg": self.ubg}
+        if self.n_parameters:
+            args["p"] = w
+        t0 = time.perf_counter()
+        sol = self.nlpsol(**args)
+        wall = time.perf_counter() - t0
+        st = self.nlpsol.stats()
+        status = str(st.get("return_status", "unknown"))
+        g = np.asarray(sol["g"]).ravel()
+        v = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0)
+        viol = {k: float(v[s].max(initial=0.0)) for k, s in self.groups.items()}
+        log.info("%s/%s: %s in %d iterations, %.2f s", pb.name, self.method.name, status,
+                 int(st.get("iter_count", -1)), wall)
+        if status not in SUCCESS:
+            worst = max(viol, key=lambda k: viol[k]) if viol else "none"
+            raise SolverError(f"{pb.name} ({self.method.name}) failed: {status}; largest "
+                              f"violation {viol.get(worst, 0.0):.2e} in {worst} "
+                              "constraints", status=status)
+        zs = np.asarray(sol["x"]).ravel()
+        nz_all = sum(tr.nlp["x"].shape[0] - d.size for tr in self.parts)
+        dv = np.clip(zs[nz_all:nz_all + d.size], d.lower, d.upper)
+        zs[nz_all:nz_all + d.size] = dv
+        cost, jd, Js = self.evaluate(zs, *([w] if self.n_parameters else []))
+        Js = np.asarray(Js).ravel()
+        results, k, kw = [], 0, 0
+        design = d.as_dict(dv)
+        for i, (sc, tr) in enumerate(zip(pb.scenarios, self.parts, strict=True)):
+            nz = tr.nlp["x"].shape[0] - d.size
+            X, U = tr.unpack(zs[k:k + nz])
+            k += nz
+            wi = w[kw:kw + sc.n_parameters]
+            kw += sc.n_parameters
+            _, ints, _ = tr.quadratures(np.r_[zs[k - nz:k], dv], *([wi] if wi.size else []))
+            prefix = f"scenario {i} ({sc.name}): "
+            results.append(OcpResult(
+                t=sc.mesh.copy(), x=X, u=np.clip(U, sc.u_lower, sc.u_upper),
+                cost=float(Js[i]), integrals=np.asarray(ints).ravel(), status=status,
+                iterations=int(st.get("iter_count", -1)), wall_s=wall,
+                method=self.method.name,
+                violations={g_[len(prefix):]: x for g_, x in viol.items()
+                            if g_.startswith(prefix)},
+                design=dict(design),
+                parameters=sc.parameters.as_dict(wi) if sc.parameters is not None else {}))
+        return MultiScenarioResult(design=design, cost=float(cost), design_cost=float(jd),
+                                   scenario_costs=Js, scenarios=results, status=status,
+                                   iterations=int(st.get("iter_count", -1)), wall_s=wall,
+                                   violations=viol)
+
+
+def solve_multi(problem: MultiScenarioProblem, method: Transcription, *,
+                solver: Ipopt | None = None,
+                parameter_values: Sequence[Any] | None = None) -> MultiScenarioResult:
+    """Transcribe every scenario with ``method`` and solve them together with Ipopt.
+
+    Parameters
+    ----------
+    problem : MultiScenarioProblem
+        The scenarios and the objective.
+    method : MultipleShooting or Collocation
+        The transcription.
+    solver : Ipopt, optional
+        Options.
+    parameter_values : sequence, optional
+        Per scenario: ``None``, a dict by name or all values in order.
+
+    Returns
+    -------
+    MultiScenarioResult
+        The shared design and the trajectories.
+
+    Raises
+    ------
+    SolverError
+        If Ipopt does not converge.
+    """
+    return MultiScenarioSolver(problem, method, solver).solve(
+        parameter_values=parameter_values)
