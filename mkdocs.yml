@@ -19,6 +19,7 @@ nav:
   - "Tutorial: identification": tutorial-identify.md
   - "Tutorial: optimal control": tutorial-optimal-control.md
   - CLI reference: cli.md
+  - Design studies: studies.md
   - API reference: api.md
   - Reproduction: reproduction.md
   - "Developer: mutation testing": developer/mutation.md

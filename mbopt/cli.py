@@ -1,5 +1,5 @@
 """Command-line interface: ``mbopt modes``, ``track``, ``identify``, ``simulate-sensor``,
-``schedule``, ``follow``.
+``schedule``, ``follow``, ``study run``.
 
 The CLI only parses arguments and prints: each command loads its job's scenario
 (:mod:`mbopt.jobs`), runs it and prints the result. The contract other tools rely on
@@ -350,6 +350,59 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
                        f"{b['integrated_head_error']:.4g}, effort {b['effort']:.4g} "
                        f"({out.solver_status}, {d['iterations']} iterations, "
                        f"{d['solve_s']:.1f} s)")
+
+
+@cli.group()
+def study() -> None:
+    """Design studies: one problem, one job, many points (grid, random, Latin hypercube)."""
+
+
+@study.command("run")
+@click.argument("study_file", metavar="STUDY.toml", type=click.Path(dir_okay=False))
+@click.option("--workers", type=int, default=1, show_default=True,
+              help="Local worker processes (1: run the points in this process).")
+@click.option("--scheduler", help="Dask scheduler address (tcp://host:8786): run there.")
+@click.option("--out", "out_dir", help="Output folder (default: out/<study name>).")
+@click.option("--restart", is_flag=True,
+              help="Discard results written for another definition of the study.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def study_run(study_file: str, workers: int, scheduler: str | None, out_dir: str | None,
+              restart: bool, as_json: bool) -> None:
+    """Run the points of a study not yet in its results table (resumable)."""
+    from mbopt.jobs.study.run import run_study
+    from mbopt.jobs.study.scenario import load_study
+
+    with JobContext("study", as_json=as_json) as job:
+        st = load_study(study_file)
+        if not 1 <= workers <= 1024:
+            raise ConfigError(f"--workers must be in [1, 1024], got {workers}")
+        out = Path(out_dir) if out_dir else Path("out") / st.name
+        job.accepted()
+        from mbopt._progress import progress
+
+        with progress(f"study {st.name}", total=float(len(st.points))) as update:
+            res = run_study(st, out, workers=workers, scheduler=scheduler, restart=restart,
+                            progress=update)
+        d = res.to_dict()
+        if job.emit(d):
+            return
+        from rich.table import Table
+
+        table = Table(title=f"study {st.name} ({st.job}): {d['points']} points, "
+                            f"{d['ran']} run now, {d['skipped']} already done")
+        for col in ("status", "rows"):
+            table.add_column(col, justify="right")
+        for status, n in sorted(res.counts.items()):
+            table.add_row(status, str(n))
+        _print_table(table)
+        rate = "" if d["points_per_s"] is None else f", {d['points_per_s']:.3g} points/s"
+        click.echo(f"{d['ran']} points in {d['wall_s']:.1f} s{rate} ({d['executor']}, "
+                   f"{d['workers']} workers); table {d['results']}")
+        failed = [r for r in res.rows if r["status"] != "ok"]
+        for r in failed[:5]:
+            click.echo(f"failed {r['point']}: {r['error']}")
+        if len(failed) > 5:
+            click.echo(f"... and {len(failed) - 5} more failed points (see the table)")
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -1,0 +1,406 @@
+"""Run a study (the ``mbopt study run`` job): every point not yet in the table, in-process,
+on a local process pool or on a Dask cluster, each row appended as its point finishes.
+
+A point's work is :func:`run_point`, a plain function of picklable arguments (the
+resolved problem document, not a path), so the same function runs in this process,
+in a :class:`concurrent.futures.ProcessPoolExecutor` or on ``dask.distributed``
+workers. A point that fails (a solver error, a bad value found by the loader, any
+exception of the job) becomes a row with ``status = "failed"`` and its message; it
+does not stop the study. Ctrl-C stops it with the rows written so far kept.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mbopt.errors import ConfigError, SolverError
+from mbopt.jobs.study.scenario import Point, Study, apply_overrides, digest
+from mbopt.jobs.study.table import META_COLUMNS, ResultsTable
+
+__all__ = ["StudyOutcome", "columns", "run_point", "run_study", "to_toml"]
+
+log = logging.getLogger(__name__)
+
+
+def columns(study: Study) -> tuple[str, ...]:
+    """The results table's columns.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+
+    Returns
+    -------
+    tuple of str
+        ``point``, the varied parameters, the recorded fields, :data:`META_COLUMNS`.
+    """
+    return ("point", *study.parameters, *study.record, *META_COLUMNS)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text[:500] + (" ..." if len(text) > 500 else "")
+
+
+def _field(d: dict[str, Any], name: str) -> Any:
+    cur: Any = d
+    for part in name.split("."):
+        if not isinstance(cur, dict) or part not in cur:
+            raise ConfigError(f"study.record: the {name!r} field is not in the job's result; "
+                              f"it has {sorted(d)}")
+        cur = cur[part]
+    return cur
+
+
+def _run_job(job: str, problem: dict[str, Any], options: dict[str, Any],
+             data: Any, simulate: dict[str, Any] | None, seed: int | None,
+             name: str) -> dict[str, Any]:
+    """The job's own loader and runner on one resolved problem; its ``to_dict()``."""
+    if job == "track":
+        from mbopt.jobs.track import run as track_run
+        from mbopt.jobs.track.scenario import scenario_from_dict
+
+        return track_run.run_tracking(scenario_from_dict(problem, name=name)).to_dict()
+    if job == "follow":
+        from mbopt.jobs.follow import run as follow_run
+        from mbopt.jobs.follow.scenario import scenario_from_dict as follow_from_dict
+
+        return follow_run.run_follow(follow_from_dict(problem, name=name),
+                                     **options).to_dict()
+    if job == "schedule":
+        import tempfile
+
+        from mbopt.jobs.schedule import solve as schedule_solve
+        from mbopt.jobs.schedule.scenario import load_schedule
+
+        # the job's loader reads a file: give it the resolved document as one
+        with tempfile.TemporaryDirectory() as tmp:
+            p = Path(tmp) / f"{name}.toml"
+            p.write_text(to_toml(problem), encoding="utf-8")
+            pb = load_schedule(p)
+        return schedule_solve.solve_schedule(pb, **options).to_dict()
+    from mbopt.jobs.identify import run as identify_run
+    from mbopt.jobs.identify.scenario import experiment_from_dict
+
+    ex = experiment_from_dict(problem, name=name)
+    if simulate is not None:
+        from mbopt.identification.data import simulate_measurements
+        from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
+
+        sim = SensorSimulation(**simulate, seed=0 if seed is None else seed)
+        data = simulate_measurements(ex, beta1=sim.beta1, beta2=sim.beta2,
+                                     beta_mu=sim.beta_mu, t_end=sim.t_end, rate=sim.rate,
+                                     sensors=sim.sensors, noise=sim.noise, seed=sim.seed,
+                                     with_psi=sim.with_psi)
+    return identify_run.run_identify(ex, data, **options).to_dict()
+
+
+def _toml_value(v: Any) -> str:
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}"
+                               for k, x in v.items()) + "}"
+    raise ConfigError(f"cannot write {v!r} as TOML")
+
+
+def to_toml(doc: dict[str, Any]) -> str:
+    """Write a scenario document (tables of scalars, lists and inline tables) as TOML.
+
+    Parameters
+    ----------
+    doc : dict
+        ``table -> key -> value``.
+
+    Returns
+    -------
+    str
+        TOML text that parses back to ``doc``.
+
+    Examples
+    --------
+    >>> print(to_toml({"gains": {"alpha3": 10.0, "omega_star": "fundamental"}}), end="")
+    [gains]
+    "alpha3" = 10.0
+    "omega_star" = "fundamental"
+    """
+    import json
+
+    out = []
+    for table, keys in doc.items():
+        if not isinstance(keys, dict):
+            raise ConfigError(f"[{table}] must be a table")
+        out.append(f"[{json.dumps(table)[1:-1]}]")
+        out.extend(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in keys.items())
+    return "\n".join(out) + "\n"
+
+
+def run_point(task: dict[str, Any]) -> dict[str, Any]:
+    """Run one point and return its row (never raises for the job's own failures).
+
+    Parameters
+    ----------
+    task : dict
+        ``job``, ``problem`` (the resolved document), ``options``, ``data``,
+        ``simulate``, ``seed``, ``replicate``, ``record``, ``row`` (the point's key and
+        varied values) and ``name``.
+
+    Returns
+    -------
+    dict
+        The row: the varied values, the recorded fields, ``status`` (``ok`` or
+        ``failed``), ``error``, ``wall_s``, ``seed``, versions and ``problem_hash``.
+    """
+    import casadi
+
+    from mbopt import __version__
+
+    row = dict(task["row"])
+    row.update(seed=task["seed"], replicate=task["replicate"], mbopt_version=__version__,
+               casadi_version=getattr(casadi, "__version__", None),
+               problem_hash=digest(task["problem"]))
+    t0 = time.perf_counter()
+    try:
+        d = _run_job(task["job"], task["problem"], task["options"], task["data"],
+                     task["simulate"], task["seed"], task["name"])
+        for name in task["record"]:
+            row[name] = _field(d, name)
+        row.update(status="ok", error=None)
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except SolverError as exc:
+        row.update(status="failed", error=f"solver failed (status {exc.status}): "
+                                          f"{_one_line(exc)}")
+    except ConfigError as exc:
+        row.update(status="failed", error=_one_line(exc))
+    except Exception as exc:
+        row.update(status="failed", error=f"{type(exc).__name__}: {_one_line(exc)}")
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+@dataclass(frozen=True)
+class StudyOutcome:
+    """Outcome of :func:`run_study`.
+
+    Parameters
+    ----------
+    study : Study
+        What was run.
+    folder : Path
+        The output folder.
+    points : int
+        Points in the study.
+    skipped : int
+        Points already in the table when the run started.
+    ran : int
+        Points run now.
+    counts : dict
+        Rows per status, over the whole table.
+    recovered : int
+        Unreadable or torn lines dropped from the table when it was opened.
+    wall_s : float
+        Wall time of this run.
+    executor : str
+        ``"in-process"``, ``"pool"`` or ``"dask"``.
+    workers : int
+        Workers used.
+    rows : list of dict
+        The whole table, in the study's point order.
+    """
+
+    study: Study
+    folder: Path
+    points: int
+    skipped: int
+    ran: int
+    counts: dict[str, int]
+    recovered: int
+    wall_s: float
+    executor: str
+    workers: int
+    rows: list[dict[str, Any]] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``mbopt study run --json`` fields.
+
+        Returns
+        -------
+        dict
+            ``study``, ``job``, ``out``, ``results``, ``points``, ``skipped``, ``ran``,
+            ``ok``, ``failed``, ``recovered``, ``wall_s``, ``points_per_s``,
+            ``executor``, ``workers``, ``definition_hash``.
+        """
+        return {"study": self.study.name, "job": self.study.job, "out": str(self.folder),
+                "results": str(self.folder / "results.csv"), "points": self.points,
+                "skipped": self.skipped, "ran": self.ran,
+                "ok": self.counts.get("ok", 0), "failed": self.counts.get("failed", 0),
+                "recovered": self.recovered, "wall_s": self.wall_s,
+                "points_per_s": self.ran / self.wall_s if self.wall_s > 0 else None,
+                "executor": self.executor, "workers": self.workers,
+                "definition_hash": self.study.definition_hash()}
+
+
+def _tasks(study: Study, pending: list[Point]) -> list[dict[str, Any]]:
+    data = None
+    if study.data_path is not None:
+        from mbopt.identification.data import read_measurements
+
+        data = read_measurements(study.data_path)  # shipped to the workers, not a path
+    tasks = []
+    for p in pending:
+        tasks.append({"job": study.job, "problem": apply_overrides(study.problem, p.overrides),
+                      "options": study.options, "data": data, "simulate": study.simulate,
+                      "seed": p.seed, "replicate": p.replicate, "record": study.record,
+                      "row": {"point": p.key, **p.overrides}, "name": study.problem_path.stem})
+    return tasks
+
+
+@contextlib.contextmanager
+def _pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    import multiprocessing
+
+    ex = ProcessPoolExecutor(max_workers=workers,
+                             mp_context=multiprocessing.get_context("spawn"))
+    try:
+        yield ex
+    except BaseException:
+        ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    else:
+        ex.shutdown(wait=True)
+
+
+def _results_pool(tasks: list[dict[str, Any]], workers: int) -> Iterator[dict[str, Any]]:
+    with _pool(workers) as ex:
+        futures: set[Future[dict[str, Any]]] = {ex.submit(run_point, t) for t in tasks}
+        while futures:
+            done, futures = wait(futures, return_when=FIRST_COMPLETED)
+            for f in done:
+                yield f.result()
+
+
+def _dask_client(scheduler: Any) -> tuple[Any, bool]:
+    try:
+        from distributed import Client
+    except ImportError:  # pragma: no cover - depends on the install
+        raise ConfigError("--scheduler needs dask.distributed: pip install "
+                          "'mbopt[dask]'") from None
+    if isinstance(scheduler, Client):
+        return scheduler, False
+    address = getattr(scheduler, "scheduler_address", scheduler)
+    try:
+        return Client(address, timeout="20s"), True
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler {address!r}: "
+                          f"{_one_line(exc)}") from None
+
+
+def _results_dask(tasks: list[dict[str, Any]], client: Any) -> Iterator[dict[str, Any]]:
+    from distributed import as_completed
+
+    futures = client.map(run_point, tasks, pure=False)
+    try:
+        for fut in as_completed(futures):
+            yield fut.result()
+    except BaseException:
+        client.cancel(futures)
+        raise
+
+
+def run_study(study: Study, out: str | Path, *, workers: int = 1, scheduler: Any = None,
+              restart: bool = False,
+              progress: Callable[[float], None] | None = None) -> StudyOutcome:
+    """Run the points of a study that are not yet in its results table.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    out : str or Path
+        Output folder: ``results.csv`` and ``study.json``.
+    workers : int
+        Local workers: 1 runs the points in this process, more uses a process pool
+        (``spawn``). Ignored with ``scheduler``.
+    scheduler : str or object, optional
+        A Dask scheduler address (``tcp://host:8786``), a ``LocalCluster`` or a
+        ``distributed.Client``: the points run on that cluster.
+    restart : bool
+        Discard rows written for another definition of the study.
+    progress : callable, optional
+        Called with the number of points done (a progress bar's hook).
+
+    Returns
+    -------
+    StudyOutcome
+        Counts and the table.
+
+    Raises
+    ------
+    ConfigError
+        If the folder holds another definition's rows (without ``restart``), is in
+        use, or ``workers`` is out of range.
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024:
+        raise ConfigError(f"--workers must be an integer in [1, 1024], got {workers!r}")
+    folder = Path(out)
+    cols = columns(study)
+    t0 = time.perf_counter()
+    meta = {"name": study.name, "job": study.job, "definition": study.definition()}
+    with contextlib.ExitStack() as stack:
+        table = stack.enter_context(ResultsTable(folder, cols, study.definition_hash(),
+                                                 restart=restart, meta=meta))
+        keys = {p.key for p in study.points}
+        stray = [k for k in table.rows if k not in keys]
+        if stray:  # cannot happen for an unchanged definition; refuse rather than mix
+            raise ConfigError(f"{str(table.path)!r} has rows of points not in the study "
+                              f"({len(stray)}); rerun with --restart")
+        pending = [p for p in study.points if not table.done(p.key)]
+        skipped = len(study.points) - len(pending)
+        if progress is not None:
+            progress(skipped)
+        tasks = _tasks(study, pending)
+        if scheduler is not None:
+            client, own = _dask_client(scheduler)
+            if own:
+                stack.callback(client.close)
+            executor, n_workers = "dask", len(client.scheduler_info().get("workers", {}))
+            results: Iterator[dict[str, Any]] = _results_dask(tasks, client)
+        elif workers == 1 or len(tasks) <= 1:
+            executor, n_workers = "in-process", 1
+            results = (run_point(t) for t in tasks)
+        else:
+            executor, n_workers = "pool", min(workers, len(tasks))
+            results = _results_pool(tasks, n_workers)
+        ran = 0
+        for row in results:
+            table.append(row)
+            ran += 1
+            if progress is not None:
+                progress(skipped + ran)
+        order = {p.key: i for i, p in enumerate(study.points)}
+        rows = sorted(table.rows.values(), key=lambda r: order[r["point"]])
+        counts: dict[str, int] = {}
+        for r in rows:
+            counts[r["status"]] = counts.get(r["status"], 0) + 1
+        return StudyOutcome(study=study, folder=folder, points=len(study.points),
+                            skipped=skipped, ran=ran, counts=counts,
+                            recovered=table.recovered, wall_s=time.perf_counter() - t0,
+                            executor=executor, workers=n_workers, rows=rows)
+

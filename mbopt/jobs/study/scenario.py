@@ -1,0 +1,563 @@
+"""The study file of ``mbopt study run``: which problem, which job, what varies, what to record.
+
+A study is a TOML file::
+
+    [study]
+    name = "ch4_grid"                       # default: the file's stem
+    problem = "problems/shape_tracking/valley.toml"   # relative to this file, or the repo
+    job = "track"                           # "schedule", "follow", "identify"
+    record = ["eps_w", "eps_psi", "stable"] # fields of the job's to_dict() (dotted: "gains.alpha3")
+    data = "problems/sensing/ph76_force.csv"  # identify only: the measurements
+    options = { controller = "passivity" }  # keyword arguments of the job's runner
+
+    [vary]                                  # dotted keys of the problem's TOML: a full grid
+    "gains.alpha3" = [1.0, 10.0, 100.0]
+    "gains.alpha4" = [0.0, 20.0, 50.0]
+
+    [sample]                                # optional: seeded random or Latin-hypercube points
+    kind = "lhs"                            # or "random"
+    n = 20
+    seed = 1
+    ranges = { "gains.alpha_w" = [1.0, 100.0] }
+    log = ["gains.alpha_w"]                 # sampled uniformly in log10
+
+    [replicates]                            # identify only: Monte-Carlo data sets
+    n = 10
+    seed = 1                                # replicate r simulates its data with seed + r
+
+    [simulate]                              # identify with [replicates]: the true parameters
+    beta1 = 0.8
+    beta2 = 0.19
+    beta_mu = 3.76
+    noise = 0.04
+
+The points are the full grid of ``[vary]``, times the ``[sample]`` points, times the
+replicates. Every point's problem (the problem file with its overrides) is validated
+by the job's own schema and loader when the study is loaded, before anything runs: an
+unknown key or a bad value is a :class:`~mbopt.errors.ConfigError` (exit 2) naming it.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mbopt.errors import ConfigError
+from mbopt.io.schema import REQUIRED, Key, Schema, dotted_keys, validate, validate_value
+from mbopt.io.toml import read_toml
+
+__all__ = ["JOBS", "SCHEMA", "Point", "Study", "apply_overrides", "digest", "expand_points",
+           "load_study", "study_from_dict"]
+
+#: The jobs a study can run.
+JOBS = ("track", "schedule", "follow", "identify")
+
+#: Runner keyword arguments a study may set in ``[study] options``, per job.
+OPTIONS: dict[str, dict[str, Key]] = {
+    "track": {},
+    "schedule": {"method": Key("str", "collocation", choices=("collocation", "exact")),
+                 "max_iter": Key("int", 200, minimum=1, maximum=100_000)},
+    "follow": {"controller": Key("str", "passivity", choices=("passivity", "optimal")),
+               "transcription": Key("str", None,
+                                    choices=("collocation", "multiple-shooting"))},
+    "identify": {"method": Key("str", "ipopt",
+                               choices=("ipopt", "nelder-mead", "least-squares")),
+                 "profile": Key("bool", None),
+                 "multistart": Key("int", None, minimum=0, maximum=100)},
+}
+
+#: The study file (``[vary]`` and ``[study] options`` are checked separately: their
+#: keys are the problem's dotted keys and the runner's options).
+SCHEMA: Schema = {
+    "study": {
+        "name": Key("str", None, max_length=200),
+        "problem": Key("str", REQUIRED, max_length=4000, doc="the problem TOML"),
+        "job": Key("str", REQUIRED, choices=JOBS),
+        "record": Key("strs", REQUIRED, length=tuple(range(1, 201)),
+                      doc="fields of the job's to_dict()"),
+        "data": Key("str", None, max_length=4000, doc="identify: the measurements CSV"),
+    },
+    "sample": {
+        "kind": Key("str", "random", choices=("random", "lhs")),
+        "n": Key("int", 10, minimum=1, maximum=1_000_000),
+        "seed": Key("int", 0, minimum=0, maximum=2**32 - 1),
+        "ranges": Key("bounds_table", REQUIRED, minimum=-1e12, maximum=1e12),
+        "log": Key("strs", (), doc="keys sampled uniformly in log10"),
+    },
+    "replicates": {
+        "n": Key("int", REQUIRED, minimum=1, maximum=1_000_000),
+        "seed": Key("int", 1, minimum=0, maximum=2**32 - 1),
+    },
+}
+_SIMULATE_KEYS = ("beta1", "beta2", "beta_mu", "noise", "t_end", "rate", "sensors",
+                  "with_psi")
+MAX_POINTS = 1_000_000
+
+
+def _repo_root() -> Path:
+    return Path(__file__).resolve().parents[3]
+
+
+def _job_schema(job: str) -> Schema:
+    if job == "track":
+        from mbopt.jobs.track.scenario import SCHEMA as S
+    elif job == "schedule":
+        from mbopt.jobs.schedule.scenario import SCHEMA as S
+    elif job == "follow":
+        from mbopt.jobs.follow.scenario import SCHEMA as S
+    else:
+        from mbopt.jobs.identify.scenario import SCHEMA as S
+    return S
+
+
+def _check_problem(job: str) -> Callable[[dict[str, Any]], Any]:
+    """The job's own loader from a parsed document (the full validation)."""
+    if job == "track":
+        from mbopt.jobs.track.scenario import scenario_from_dict
+
+        return scenario_from_dict
+    if job == "identify":
+        from mbopt.jobs.identify.scenario import experiment_from_dict
+
+        return experiment_from_dict
+    if job == "follow":
+        from mbopt.jobs.follow.scenario import SCHEMA as FS
+
+        # building the model-B plant is costly: the schema is checked for every
+        # point, the loader itself when the point runs
+        return lambda d: validate(d, FS)
+    from mbopt.jobs.schedule.scenario import SCHEMA as SS
+
+    return lambda d: validate(d, SS)
+
+
+def _canonical(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False,
+                      default=list)
+
+
+def digest(obj: Any, n: int = 16) -> str:
+    """A short SHA-256 of a JSON-ready object (its canonical JSON).
+
+    Parameters
+    ----------
+    obj : object
+        Dicts, lists, numbers, strings.
+    n : int
+        Number of hex digits.
+
+    Returns
+    -------
+    str
+        The hex digest, cut to ``n`` digits.
+
+    Examples
+    --------
+    >>> digest({"b": 2, "a": 1}) == digest({"a": 1, "b": 2})
+    True
+    """
+    return hashlib.sha256(_canonical(obj).encode()).hexdigest()[:n]
+
+
+def apply_overrides(problem: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of a parsed problem with dotted keys replaced.
+
+    Parameters
+    ----------
+    problem : mapping
+        The parsed TOML document.
+    overrides : mapping
+        ``"table.key" -> value``.
+
+    Returns
+    -------
+    dict
+        The resolved document.
+
+    Examples
+    --------
+    >>> apply_overrides({"gains": {"alpha3": 1.0}}, {"gains.alpha3": 5.0, "beam.modes": 3})
+    {'gains': {'alpha3': 5.0}, 'beam': {'modes': 3}}
+    """
+    out = copy.deepcopy(dict(problem))
+    for dotted, value in overrides.items():
+        table, key = dotted.split(".", 1)
+        sect = out.setdefault(table, {})
+        if not isinstance(sect, dict):
+            raise ConfigError(f"[{table}] of the problem is not a table")
+        sect[key] = value
+    return out
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of a study.
+
+    Parameters
+    ----------
+    key : str
+        Stable identifier (a hash of the overrides and the replicate).
+    overrides : dict
+        ``"table.key" -> value`` applied to the problem.
+    seed : int or None
+        The data seed (replicates) or the sampling seed (``[sample]``).
+    replicate : int or None
+        Replicate number.
+    """
+
+    key: str
+    overrides: dict[str, Any]
+    seed: int | None = None
+    replicate: int | None = None
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study: the problem, the job, the points and what to record.
+
+    Parameters
+    ----------
+    name : str
+        Label (default: the study file's stem).
+    job : str
+        One of :data:`JOBS`.
+    problem_path : Path
+        The problem file as resolved.
+    problem : dict
+        Its parsed document.
+    record : tuple of str
+        Fields of the job's ``to_dict()`` kept in the table (dotted for nested ones).
+    vary : dict
+        ``"table.key" -> list of values`` (the grid).
+    sample : dict or None
+        The validated ``[sample]`` table.
+    replicates : dict or None
+        The validated ``[replicates]`` table (identify only).
+    simulate : dict or None
+        True parameters of the replicates' data.
+    options : dict
+        Keyword arguments of the job's runner.
+    data_path : Path or None
+        The measurements of an identify study without replicates.
+    points : tuple of Point
+        Every point, in order.
+    """
+
+    name: str
+    job: str
+    problem_path: Path
+    problem: dict[str, Any]
+    record: tuple[str, ...]
+    vary: dict[str, list[Any]]
+    sample: dict[str, Any] | None
+    replicates: dict[str, Any] | None
+    simulate: dict[str, Any] | None
+    options: dict[str, Any]
+    data_path: Path | None
+    points: tuple[Point, ...] = field(default=())
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """The varied dotted keys (grid, then sampled), the table's first columns."""
+        sampled = tuple(self.sample["ranges"]) if self.sample else ()
+        return tuple(self.vary) + tuple(k for k in sampled if k not in self.vary)
+
+    def definition(self) -> dict[str, Any]:
+        """What the results depend on: a change refuses to mix old and new rows.
+
+        Returns
+        -------
+        dict
+            Job, problem content, data content, record, vary, sample, replicates,
+            simulate and options.
+        """
+        data_hash = None
+        if self.data_path is not None:
+            data_hash = hashlib.sha256(self.data_path.read_bytes()).hexdigest()[:16]
+        return {"job": self.job, "problem": self.problem, "data": data_hash,
+                "record": list(self.record), "vary": self.vary, "sample": self.sample,
+                "replicates": self.replicates, "simulate": self.simulate,
+                "options": self.options}
+
+    def definition_hash(self) -> str:
+        """Hash of :meth:`definition`.
+
+        Returns
+        -------
+        str
+            16 hex digits.
+        """
+        return digest(self.definition())
+
+    def resolved(self, point: Point) -> dict[str, Any]:
+        """The problem document of one point.
+
+        Parameters
+        ----------
+        point : Point
+            The point.
+
+        Returns
+        -------
+        dict
+            The problem with the point's overrides.
+        """
+        return apply_overrides(self.problem, point.overrides)
+
+
+def _find(path: str, base: Path, what: str) -> Path:
+    p = Path(path)
+    candidates = [p] if p.is_absolute() else [base / p, Path.cwd() / p, _repo_root() / p]
+    for c in candidates:
+        if c.is_file():
+            return c.resolve()
+    raise ConfigError(f"study.{what} {path!r} not found (looked beside the study file, in "
+                      "the working folder and in the repository)")
+
+
+def _sample_points(sample: dict[str, Any]) -> list[dict[str, float]]:
+    names = list(sample["ranges"])
+    n, d = sample["n"], len(names)
+    rng = np.random.default_rng(sample["seed"])
+    if sample["kind"] == "random":
+        u = rng.random((n, d))
+    else:  # Latin hypercube: one sample in each of n strata per dimension
+        u = np.empty((n, d))
+        for j in range(d):
+            u[:, j] = (rng.permutation(n) + rng.random(n)) / n
+    out = []
+    for row in u:
+        pt = {}
+        for j, name in enumerate(names):
+            lo, hi = sample["ranges"][name]
+            if name in sample["log"]:
+                pt[name] = float(10.0 ** (math.log10(lo) + row[j] * (math.log10(hi) -
+                                                                    math.log10(lo))))
+            else:
+                pt[name] = float(lo + row[j] * (hi - lo))
+        out.append(pt)
+    return out
+
+
+def expand_points(vary: Mapping[str, list[Any]], sample: dict[str, Any] | None = None,
+                  replicates: dict[str, Any] | None = None) -> tuple[Point, ...]:
+    """The points of a study: the grid, times the samples, times the replicates.
+
+    Parameters
+    ----------
+    vary : mapping
+        ``"table.key" -> list of values``.
+    sample : dict, optional
+        ``kind``, ``n``, ``seed``, ``ranges``, ``log`` (validated ``[sample]``).
+    replicates : dict, optional
+        ``n`` and ``seed``.
+
+    Returns
+    -------
+    tuple of Point
+        In grid order (the last key varies fastest), then sample, then replicate.
+
+    Examples
+    --------
+    >>> pts = expand_points({"gains.alpha3": [1.0, 10.0], "gains.alpha4": [0.0, 5.0]})
+    >>> [p.overrides["gains.alpha4"] for p in pts]
+    [0.0, 5.0, 0.0, 5.0]
+    """
+    names = list(vary)
+    grid = [dict(zip(names, combo, strict=True))
+            for combo in itertools.product(*(vary[k] for k in names))]
+    samples = _sample_points(sample) if sample else [{}]
+    reps: list[int | None] = list(range(replicates["n"])) if replicates else [None]
+    total = len(grid) * len(samples) * len(reps)
+    if total > MAX_POINTS:
+        raise ConfigError(f"the study has {total} points; at most {MAX_POINTS}")
+    points = []
+    seen: set[str] = set()
+    for g in grid:
+        for s in samples:
+            for r in reps:
+                ov = {**g, **s}
+                seed = None
+                if replicates is not None and r is not None:
+                    seed = replicates["seed"] + r
+                elif sample is not None:
+                    seed = sample["seed"]
+                key = digest({"overrides": ov, "replicate": r}, 12)
+                if key in seen:
+                    raise ConfigError(f"the study repeats a point: {ov}"
+                                      + ("" if r is None else f", replicate {r}"))
+                seen.add(key)
+                points.append(Point(key=key, overrides=ov, seed=seed, replicate=r))
+    return tuple(points)
+
+
+def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
+                    name: str = "study") -> Study:
+    """Validate a parsed study document, and every point's problem, into a :class:`Study`.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML (tables ``study``, ``vary``, ``sample``, ``replicates``,
+        ``simulate``).
+    base : str or Path
+        Folder that relative paths start from (the study file's).
+    name : str
+        Default label.
+
+    Returns
+    -------
+    Study
+        The study, its points expanded and checked.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown table or key, a varied key the problem's schema does not
+        have, a bad value in any point, or a missing file.
+    """
+    base = Path(base)
+    data = dict(data)
+    vary_raw = data.pop("vary", {})
+    simulate_raw = data.pop("simulate", None)
+    study_raw = data.get("study")
+    options_raw: Any = {}
+    if isinstance(study_raw, dict) and "options" in study_raw:
+        study_raw = dict(study_raw)
+        options_raw = study_raw.pop("options")
+        data["study"] = study_raw
+    if "study" not in data:
+        raise ConfigError("study: the file needs a [study] table")
+    unknown = sorted(set(data) - set(SCHEMA))
+    if unknown:
+        raise ConfigError(f"study: unknown table(s) {unknown}; expected some of "
+                          f"{sorted([*SCHEMA, 'simulate', 'vary'])}")
+    v = validate(data, {t: s for t, s in SCHEMA.items() if t in data}, what="study")
+    st = v["study"]
+    job = st["job"]
+    sample = v["sample"] if "sample" in data else None
+    replicates = v["replicates"] if "replicates" in data else None
+
+    # runner options
+    if not isinstance(options_raw, dict):
+        raise ConfigError(f"study.options must be an inline table, got {options_raw!r}")
+    allowed = OPTIONS[job]
+    bad = sorted(set(options_raw) - set(allowed))
+    if bad:
+        raise ConfigError(f"study.options: unknown option(s) {bad} for job {job!r}; expected "
+                          f"some of {list(allowed)}")
+    options = {k: validate_value(f"study.options.{k}", x, allowed[k])
+               for k, x in options_raw.items()}
+
+    # the varied keys must be keys of the job's problem file
+    known = dotted_keys(_job_schema(job))
+    if not isinstance(vary_raw, dict):
+        raise ConfigError("study: [vary] must be a table")
+    vary: dict[str, list[Any]] = {}
+    for k, vals in vary_raw.items():
+        if isinstance(vals, dict):  # "gains.alpha3" written unquoted parses as a table
+            raise ConfigError(f"vary: quote the dotted key, e.g. \"{k}.{next(iter(vals))}\""
+                              f" = [...]")
+        if k not in known:
+            raise ConfigError(f"vary: unknown key {k!r} for job {job!r}; expected one of "
+                              f"{sorted(known)}")
+        if not isinstance(vals, list) or not vals:
+            raise ConfigError(f"vary.{k} must be a non-empty list of values, got {vals!r}")
+        vary[k] = list(vals)
+    if sample is not None:
+        for k in sample["ranges"]:
+            if k not in known:
+                raise ConfigError(f"sample.ranges: unknown key {k!r} for job {job!r}; "
+                                  f"expected one of {sorted(known)}")
+            if known[k].kind not in ("float", "float_or_choice"):
+                raise ConfigError(f"sample.ranges.{k}: only real-valued keys can be sampled")
+            if k in vary:
+                raise ConfigError(f"{k} is both in [vary] and in [sample] ranges")
+        for k in sample["log"]:
+            if k not in sample["ranges"]:
+                raise ConfigError(f"sample.log: {k!r} is not in sample.ranges")
+            if sample["ranges"][k][0] <= 0:
+                raise ConfigError(f"sample.log: {k} needs a range above 0 to be sampled "
+                                  f"in log10, got {list(sample['ranges'][k])}")
+
+    # identify: the data, or simulated replicates
+    data_path = None
+    simulate = None
+    if job == "identify":
+        if replicates is None:
+            if st["data"] is None:
+                raise ConfigError("study.data: an identify study needs the measurements "
+                                  "(a CSV file), or [replicates] and [simulate]")
+            if simulate_raw is not None:
+                raise ConfigError("[simulate] needs [replicates]")
+            data_path = _find(st["data"], base, "data")
+            from mbopt.identification.data import read_measurements
+
+            read_measurements(data_path)
+        else:
+            if st["data"] is not None:
+                raise ConfigError("give either study.data or [replicates], not both")
+            if not isinstance(simulate_raw, dict):
+                raise ConfigError("[replicates] needs a [simulate] table (beta1, beta2, "
+                                  "beta_mu, ...)")
+            bad = sorted(set(simulate_raw) - set(_SIMULATE_KEYS))
+            if bad:
+                raise ConfigError(f"simulate: unknown key(s) {bad}; expected some of "
+                                  f"{list(_SIMULATE_KEYS)}")
+            from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
+
+            SensorSimulation(**simulate_raw)  # validates, ConfigError naming the key
+            simulate = dict(simulate_raw)
+    else:
+        if st["data"] is not None:
+            raise ConfigError(f"study.data is for identify studies, not {job!r}")
+        if replicates is not None or simulate_raw is not None:
+            raise ConfigError(f"[replicates] and [simulate] are for identify studies, not "
+                              f"{job!r}")
+
+    problem_path = _find(st["problem"], base, "problem")
+    problem = read_toml(problem_path, "problem")
+    points = expand_points(vary, sample, replicates)
+    check = _check_problem(job)
+    for p in points:
+        resolved = apply_overrides(problem, p.overrides)
+        try:
+            check(resolved)
+        except ConfigError as exc:
+            where = ", ".join(f"{k} = {x!r}" for k, x in p.overrides.items())
+            raise ConfigError(f"{exc} (point {where})" if where else str(exc)) from None
+    return Study(name=st["name"] or name, job=job, problem_path=problem_path,
+                 problem=problem, record=tuple(st["record"]), vary=vary, sample=sample,
+                 replicates=replicates, simulate=simulate, options=options,
+                 data_path=data_path, points=points)
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    Study
+        The study.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, not TOML, or any point's problem is invalid.
+    """
+    p = Path(path)
+    return study_from_dict(read_toml(p, "study"), base=p.resolve().parent, name=p.stem)
