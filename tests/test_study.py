@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -269,3 +270,34 @@ def test_ctrl_c_is_exit_130_and_keeps_the_rows(tmp_path: Path) -> None:
     assert 2 <= len(kept) < 80
     again = run_study(load_study(path), out)
     assert again.skipped == len(kept) and len(read_results(out)) == 80
+
+
+def test_schedule_and_follow_points_match_their_jobs(tmp_path: Path) -> None:
+    from mbopt.jobs.follow import load_follow, run_follow
+    from mbopt.jobs.schedule import load_schedule, solve_schedule
+
+    sched = tmp_path / "sched.toml"
+    sched.write_text((ROOT / "problems/shape_tracking/schedule.toml").read_text()
+                     .replace("intervals = 40", "intervals = 6")
+                     .replace("t_end = 25.132741228718345", "t_end = 6.0"))
+    follow = tmp_path / "follow.toml"
+    follow.write_text((ROOT / "problems/locomotion/a3_20_v0.03.toml").read_text()
+                      .replace("samples = 301", "samples = 21\nt_end = 10.0"))
+    for job, problem, key, value, field in (
+            ("schedule", sched, "schedule.weight_psi", 0.5, "tracking_cost"),
+            ("follow", follow, "legs.alpha3", 5.0, "max_head_error")):
+        st = study_from_dict({"study": {"problem": str(problem), "job": job,
+                                        "record": [field]}, "vary": {key: [value]}})
+        row = run_study(st, tmp_path / job).rows[0]
+        assert row["status"] == "ok", row["error"]
+        edited = tmp_path / f"{job}_edited.toml"
+        name = key.split(".")[1]
+        text, n = re.subn(rf"^{name} = .*$", f"{name} = {value}", problem.read_text(),
+                          count=1, flags=re.MULTILINE)
+        assert n == 1
+        edited.write_text(text)
+        if job == "schedule":
+            direct = solve_schedule(load_schedule(edited)).to_dict()[field]
+        else:
+            direct = run_follow(load_follow(edited)).to_dict()[field]
+        assert row[field] == direct
