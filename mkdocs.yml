@@ -20,6 +20,7 @@ nav:
   - "Tutorial: optimal control": tutorial-optimal-control.md
   - CLI reference: cli.md
   - Design studies: studies.md
+  - Co-design: codesign.md
   - API reference: api.md
   - Reproduction: reproduction.md
   - "Developer: mutation testing": developer/mutation.md

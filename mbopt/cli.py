@@ -301,6 +301,39 @@ def schedule(scenario: str, transcription: str, as_json: bool, plot: str | None)
 
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--plot", help="Write a figure of the cost over the design box "
+                             "(.png, .pdf or .svg).")
+def codesign(scenario: str, as_json: bool, plot: str | None) -> None:
+    """Co-design the leg stiffnesses alpha3, alpha4 of model A with a certified margin."""
+    from mbopt.jobs.codesign.run import solve_codesign
+    from mbopt.jobs.codesign.scenario import load_codesign
+
+    with JobContext("codesign", as_json=as_json) as job:
+        plot_path = _plot_path(plot, scenario)
+        pb = load_codesign(scenario)
+        job.accepted()
+        res = solve_codesign(pb)
+        if plot_path is not None:
+            from mbopt.jobs.codesign.plot import plot_codesign
+
+            plot_codesign(pb, res, plot_path)
+        d = res.to_dict()
+        if job.emit(d):
+            return
+        gb = d["grid_best"]
+        grid = ("no grid design meets the margin" if gb is None else
+                f"best grid design alpha3={gb['design']['alpha3']:g}, "
+                f"alpha4={gb['design']['alpha4']:g}: cost {gb['cost']:.6g}")
+        click.echo(f"alpha3={d['design']['alpha3']:.6g}, alpha4={d['design']['alpha4']:.6g}: "
+                   f"cost {d['cost']:.6g} (tracking {d['tracking_cost']:.6g}, stiffness "
+                   f"{d['stiffness_cost']:.6g}); spectral abscissa "
+                   f"{d['spectral_abscissa']:.4g}; {grid} ({d['solver_status']}, "
+                   f"{d['wall_s']:.1f} s)")
+
+
+@cli.command()
+@click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--controller", type=click.Choice(["passivity", "optimal"]),
               default="passivity", show_default=True,
               help="Passivity law (eq 5.72) or Ipopt-optimised head forces.")

@@ -43,6 +43,14 @@ def _small_follow(tmp_path: Path) -> Path:
     return p
 
 
+def _small_codesign(tmp_path: Path) -> Path:
+    text = (ROOT / "problems/design/valley.toml").read_text()
+    p = tmp_path / "codesign.toml"
+    p.write_text(text.replace("t_end = 50.0", "t_end = 5.0")
+                 .replace("intervals = 100", "intervals = 10"))
+    return p
+
+
 def test_every_command_matches_its_schema(tmp_path: Path) -> None:
     runs = {
         "modes": ("modes", "-n", "3"),
@@ -52,6 +60,7 @@ def test_every_command_matches_its_schema(tmp_path: Path) -> None:
                             "1", "--t-end", "5", "-o", str(tmp_path / "d.csv")),
         "schedule": ("schedule", str(_small_schedule(tmp_path))),
         "follow": ("follow", str(_small_follow(tmp_path))),
+        "codesign": ("codesign", str(_small_codesign(tmp_path))),
     }
     for command, args in runs.items():
         code, doc = _run(*args)

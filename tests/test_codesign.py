@@ -1,0 +1,144 @@
+"""Co-design of model A (``mbopt codesign``): the certificate, the grid, the CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+import scipy.linalg
+
+from mbopt.errors import ConfigError, SolverError
+from mbopt.jobs.codesign.run import (
+    CERTIFICATE_SLACK,
+    grid_costs,
+    lyapunov_residual,
+    simulated_cost,
+    solve_codesign,
+    spectral_abscissa,
+)
+from mbopt.jobs.codesign.scenario import CodesignProblem, load_codesign
+from mbopt.models.shape_tracking import ShapeTrackingModel
+
+ROOT = Path(__file__).resolve().parents[1]
+DESIGN = ROOT / "problems" / "design"
+
+
+@pytest.fixture(scope="module")
+def model() -> ShapeTrackingModel:
+    return ShapeTrackingModel(alpha1=0.1, alpha2=1000.0, n=2)
+
+
+def _light(model: ShapeTrackingModel, margin: float | None) -> CodesignProblem:
+    """Light damping (alpha_w = alpha_psi = 3, where alpha4 = 50 is unstable in the
+    thesis), legs at least alpha4 = 50 stiff, costly alpha3: the cheapest designs are
+    unstable."""
+    return CodesignProblem(model=model, omega_star=model.omega1, t_end=3.0, intervals=30,
+                           weight_stiffness=1e-6, alpha_w=3.0, alpha_psi=3.0,
+                           alpha3_bounds=(1.0, 300.0), alpha4_bounds=(50.0, 100.0),
+                           margin=margin)
+
+
+def test_without_the_certificate_the_optimum_is_unstable_with_it_it_is_not(model):
+    free = solve_codesign(_light(model, None))
+    assert free.spectral_abscissa > 0.1  # the optimiser picks an unstable design
+    assert free.to_dict()["stable"] is False
+    cert = solve_codesign(_light(model, 0.1))
+    # checked independently with numpy
+    ev = model.eigenvalues([cert.alpha3, cert.alpha4, 3.0, 3.0, model.omega1])
+    assert cert.spectral_abscissa == pytest.approx(float(ev[0].real))
+    assert cert.spectral_abscissa <= -0.1 - CERTIFICATE_SLACK
+    assert cert.to_dict()["eigenvalues_checked"] is True
+    # the certified design costs more than the unstable one, and the margin is active
+    assert cert.cost > free.cost
+    assert cert.spectral_abscissa > -0.15
+
+
+def test_the_certificate_residual_vanishes_for_a_stable_design_only(model):
+    pb = _light(model, 0.1)
+    from mbopt.jobs.codesign.run import _system_matrix
+
+    A = np.asarray(_system_matrix(pb)([300.0, 50.0]))
+    P = scipy.linalg.solve_continuous_lyapunov((A + 0.1 * np.eye(8)).T, -np.eye(8))
+    L = np.linalg.cholesky(P)
+    assert np.abs(lyapunov_residual(A, L, 0.1)).max() < 1e-8
+    # alpha3 = 10, alpha4 = 50 (unstable): the Lyapunov solution is not positive definite
+    A = np.asarray(_system_matrix(pb)([10.0, 50.0]))
+    assert spectral_abscissa(pb, 10.0, 50.0) > 0
+    P = scipy.linalg.solve_continuous_lyapunov(A.T, -np.eye(8))
+    assert np.linalg.eigvalsh(0.5 * (P + P.T)).min() < 0
+
+
+def test_codesign_beats_the_grid_and_a_dense_grid_agrees(model):
+    pb = CodesignProblem(model=model, omega_star=0.5, t_end=10.0, intervals=20,
+                         weight_stiffness=1e-9, margin=0.5)
+    r = solve_codesign(pb)
+    gb = r.grid_best
+    assert gb is not None and gb["design"] == {"alpha3": 100.0, "alpha4": 0.0}
+    assert r.cost <= gb["cost"]
+    # the NLP's tracking cost against the re-simulated one
+    assert r.nlp_tracking_cost == pytest.approx(r.tracking_cost, rel=1e-3)
+    assert r.tracking_cost == pytest.approx(simulated_cost(pb, r.alpha3, r.alpha4))
+    # a dense 21 x 21 grid simulated with mbopt's simulator
+    a3, a4 = np.linspace(1.0, 100.0, 21), np.linspace(0.0, 50.0, 21)
+    J = grid_costs(pb, a3, a4, steps=400)
+    i, j = np.unravel_index(np.argmin(J), J.shape)
+    assert J.min() >= r.cost * (1 - 1e-4)
+    assert abs(a3[i] - r.alpha3) <= a3[1] - a3[0]
+    assert abs(a4[j] - r.alpha4) <= a4[1] - a4[0]
+
+
+def test_problem_files_load():
+    pb = load_codesign(DESIGN / "valley.toml")
+    assert pb.t_end == 50.0 and pb.margin == 0.5 and not pb.profile.time_varying
+    pb = load_codesign(DESIGN / "valley_sin.toml")
+    assert pb.profile.time_varying
+
+
+def test_bad_input(tmp_path, model):
+    p = tmp_path / "bad.toml"
+    p.write_text("[codesign]\nmargn = 1.0\n")
+    with pytest.raises(ConfigError):
+        load_codesign(p)
+    with pytest.raises(ConfigError):
+        CodesignProblem(model=model, alpha3_bounds=(10.0, 1.0))
+    with pytest.raises(SolverError, match="stability certificate"):
+        solve_codesign(replace(_light(model, 50.0), intervals=2))
+
+
+def _small(tmp_path: Path, extra: str = "") -> Path:
+    text = (DESIGN / "valley.toml").read_text()
+    p = tmp_path / "small.toml"
+    p.write_text(text.replace("t_end = 50.0", "t_end = 5.0")
+                 .replace("intervals = 100", "intervals = 10").replace("margin = 0.5",
+                                                                       extra or "margin = 0.5"))
+    return p
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "mbopt", "codesign", *args],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+
+
+def test_cli_json_schema_and_exit_codes(tmp_path):
+    schema = json.loads((ROOT / "docs/schemas/codesign.schema.json").read_text())
+    r = _cli(str(_small(tmp_path)), "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    jsonschema.validate(d, schema, cls=jsonschema.Draft202012Validator)
+    assert d["status"] == "ok" and d["eigenvalues_checked"] is True
+    assert d["spectral_abscissa"] <= -0.5
+    r = _cli(str(_small(tmp_path, "margin = 100.0")), "--json")  # no design meets it
+    assert r.returncode == 3
+    d = json.loads(r.stdout)
+    assert d["status"] == "failed" and "stability certificate" in d["error"]
+    jsonschema.validate(d, schema, cls=jsonschema.Draft202012Validator)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[codesign]\nintervals = 0\n")
+    r = _cli(str(bad))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
