@@ -1,5 +1,5 @@
 """Command-line interface: ``mbopt modes``, ``track``, ``identify``, ``simulate-sensor``,
-``schedule``, ``follow``, ``study run``.
+``schedule``, ``follow``, ``study run``, ``study report``.
 
 The CLI only parses arguments and prints: each command loads its job's scenario
 (:mod:`mbopt.jobs`), runs it and prints the result. The contract other tools rely on
@@ -436,6 +436,24 @@ def study_run(study_file: str, workers: int, scheduler: str | None, out_dir: str
             click.echo(f"failed {r['point']}: {r['error']}")
         if len(failed) > 5:
             click.echo(f"... and {len(failed) - 5} more failed points (see the table)")
+
+
+@study.command("report")
+@click.argument("study_dir", metavar="DIR")
+@click.option("--out", "out_file", help="The Markdown report (default: DIR/report.md); "
+                                        "the figures are written beside it.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def study_report(study_dir: str, out_file: str | None, as_json: bool) -> None:
+    """Write a study's report: tables and figures chosen by its shape."""
+    from mbopt.jobs.study.report import write_report
+
+    with JobContext("study", as_json=as_json) as job:
+        rep = write_report(study_dir, out_file)
+        job.accepted()
+        if job.emit(rep.to_dict()):
+            return
+        click.echo(f"report {rep.path} ({rep.shape}, {rep.rows} rows, "
+                   f"{len(rep.figures)} figures)")
 
 
 def main(argv: Sequence[str] | None = None) -> None:
