@@ -13,18 +13,21 @@ symbolic closest points of a run against a Newton polish and a global scan.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.control.follow_result import PathFollowingResult, _Reporter
-from mbopt.control.quasi_static import NEWTON_STEPS, SymbolicScenario, _expand, _mod_2pi
+from mbopt.control.quasi_static import (
+    NEWTON_STEPS,
+    PathScenario,
+    SymbolicScenario,
+    _expand,
+    _mod_2pi,
+)
 from mbopt.errors import SolverError
-
-if TYPE_CHECKING:  # pragma: no cover
-    from mbopt.control.passivity import PathFollowing
 
 __all__ = ["FusedPlant"]
 
@@ -55,11 +58,11 @@ class FusedPlant:
 
     Parameters
     ----------
-    follow : PathFollowing
+    follow : PathScenario
         The scenario (model, curve, gains, variant and projection data).
     """
 
-    def __init__(self, follow: PathFollowing) -> None:
+    def __init__(self, follow: PathScenario) -> None:
         self.model, self.curve, self.variant = follow.model, follow.curve, follow.variant
         self.speed, self.s0 = follow.speed, follow.s0
         self.Lambda, self.L = follow.Lambda, follow.L

@@ -10,17 +10,59 @@ implicit-function derivatives of the optimality condition).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
+from numpy.typing import NDArray
 
 from mbopt._validate import choice, count
+from mbopt.geometry.curves import PlanarCurve
+from mbopt.models.floating import FloatingFrameModel
 
-if TYPE_CHECKING:  # pragma: no cover
-    from mbopt.control.passivity import PathFollowing
+__all__ = ["CLOSEST_POINT_DERIVATIVES", "NEWTON_STEPS", "PathScenario", "SymbolicScenario"]
 
-__all__ = ["CLOSEST_POINT_DERIVATIVES", "NEWTON_STEPS", "SymbolicScenario"]
+
+class PathScenario(Protocol):
+    """What the symbolic pieces and the fused plant read from a path-following scenario
+    (:class:`mbopt.control.passivity.PathFollowing` is one); declared here so that these
+    lower modules do not depend on the class that uses them."""
+
+    @property
+    def model(self) -> FloatingFrameModel:
+        """The floating-frame model."""
+
+    @property
+    def curve(self) -> PlanarCurve:
+        """The substrate path."""
+
+    @property
+    def variant(self) -> str:
+        """``"consistent"`` or ``"thesis"``."""
+
+    @property
+    def speed(self) -> float:
+        """Target speed along the path."""
+
+    @property
+    def s0(self) -> float:
+        """Start of the target on the path."""
+
+    @property
+    def alpha3(self) -> float:
+        """Leg stiffness."""
+
+    @property
+    def Lambda(self) -> NDArray[np.float64]:
+        """Gain of the law's sliding variable."""
+
+    @property
+    def L(self) -> NDArray[np.float64]:
+        """Damping gain of the law."""
+
+    @property
+    def _aux(self) -> dict[str, Any]:
+        """Shared quadrature data and cached functions."""
 
 #: Newton iterations of the symbolic closest points of the fused plant (the OCP's default).
 NEWTON_STEPS = 6
@@ -70,13 +112,13 @@ class SymbolicScenario:
 
     Parameters
     ----------
-    follow : PathFollowing
+    follow : PathScenario
         The scenario: its model, curve, speed, start, variant, ``alpha3`` and the
         quadrature data of its projection (shared, not copied; functions built here are
         cached with it).
     """
 
-    def __init__(self, follow: PathFollowing) -> None:
+    def __init__(self, follow: PathScenario) -> None:
         self.model, self.curve, self.variant = follow.model, follow.curve, follow.variant
         self.speed, self.s0, self.alpha3 = follow.speed, follow.s0, follow.alpha3
         self._aux = follow._aux
