@@ -304,7 +304,9 @@ def schedule(scenario: str, transcription: str, as_json: bool, plot: str | None)
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the cost over the design box "
                              "(.png, .pdf or .svg).")
-def codesign(scenario: str, as_json: bool, plot: str | None) -> None:
+@click.option("--pareto", type=click.IntRange(0, 50), default=0, show_default=True,
+              help="Points of the tracking-stiffness Pareto front (epsilon-constraint).")
+def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int) -> None:
     """Co-design the leg stiffnesses alpha3, alpha4 of model A with a certified margin."""
     from mbopt.jobs.codesign.run import solve_codesign
     from mbopt.jobs.codesign.scenario import load_codesign
@@ -313,7 +315,7 @@ def codesign(scenario: str, as_json: bool, plot: str | None) -> None:
         plot_path = _plot_path(plot, scenario)
         pb = load_codesign(scenario)
         job.accepted()
-        res = solve_codesign(pb)
+        res = solve_codesign(pb, pareto=pareto)
         if plot_path is not None:
             from mbopt.jobs.codesign.plot import plot_codesign
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import subprocess
 import sys
@@ -17,6 +18,7 @@ from mbopt.errors import ConfigError, SolverError
 from mbopt.jobs.codesign.run import (
     CERTIFICATE_SLACK,
     grid_costs,
+    grid_designs,
     lyapunov_residual,
     simulated_cost,
     solve_codesign,
@@ -142,3 +144,49 @@ def test_cli_json_schema_and_exit_codes(tmp_path):
     bad.write_text("[codesign]\nintervals = 0\n")
     r = _cli(str(bad))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def short_valley(model: ShapeTrackingModel) -> CodesignProblem:
+    return CodesignProblem(model=model, omega_star=0.5, t_end=10.0, intervals=20,
+                           weight_stiffness=1e-9, margin=0.5)
+
+
+def test_the_pareto_front_is_monotone_and_no_grid_design_dominates_it(short_valley):
+    pb = short_valley
+    r = solve_codesign(pb, pareto=4)
+    front = r.to_dict()["pareto"]
+    assert len(front) == 4
+    s = [p["stiffness"] for p in front]
+    t = [p["nlp_tracking_cost"] for p in front]
+    assert s == sorted(s)
+    # each point meets its bound (the bound is active) and the margin
+    for p in front:
+        assert p["stiffness"] <= p["bound"] * (1 + 1e-6)
+        assert p["spectral_abscissa"] <= -pb.margin
+    # more stiffness allowed, never worse tracking (to Ipopt's relative tol 1e-10)
+    assert all(b <= a * (1 + 1e-8) for a, b in itertools.pairwise(t))
+    # a grid design g meeting the margin is feasible for every bound S_k >= S(g): its
+    # simulated tracking cost is at least the front's there (the NLP and the simulation
+    # agree to ~1e-4 relative on this mesh, hence the 1e-3 tolerance)
+    grid = [g for g in grid_designs(pb) if g["feasible"]]
+    assert len(grid) >= 6
+    for g in grid:
+        k = next((i for i, p in enumerate(front) if p["stiffness"] >= g["stiffness"]), 3)
+        assert g["tracking_cost"] >= front[k]["tracking_cost"] * (1 - 1e-3)
+
+
+def test_the_damping_sensitivity_matches_a_finite_difference_of_optima(short_valley):
+    pb = short_valley
+    r = solve_codesign(pb)
+    sens = r.to_dict()["sensitivity"]
+    assert set(sens) >= {"bounds", "alpha_w", "alpha_psi", "weight_stiffness"}
+    # the stiffness weight: d f*/d rho_s = S at the optimum (envelope theorem)
+    assert sens["weight_stiffness"] == pytest.approx(r.alpha3**2 + r.alpha4**2, rel=1e-6)
+    # central difference of re-solved NLP optima, step h = 0.1 on alpha_w = 10: the
+    # truncation error is O(h^2) ~ 1e-4 relative of the curvature scale, the solver's
+    # (relative tol 1e-10 of f ~ 1e-5) contributes ~1e-14 / (2 h); 1e-4 covers both
+    h = 0.1
+    f = [(q.nlp_tracking_cost + q.stiffness_cost)
+         for q in (solve_codesign(replace(pb, alpha_w=pb.alpha_w + e)) for e in (h, -h))]
+    assert sens["alpha_w"] == pytest.approx((f[0] - f[1]) / (2 * h), rel=1e-4)

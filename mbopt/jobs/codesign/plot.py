@@ -1,4 +1,5 @@
-"""The ``mbopt codesign --plot`` figure: the simulated cost over the design box."""
+"""The ``mbopt codesign --plot`` figure: the simulated cost over the design box and,
+with ``--pareto``, the front with the thesis's nine grid designs."""
 
 from __future__ import annotations
 
@@ -6,7 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mbopt.jobs.codesign.run import GRID_ALPHA3, GRID_ALPHA4, CodesignResult, grid_costs
+from mbopt.jobs.codesign.run import (
+    GRID_ALPHA3,
+    GRID_ALPHA4,
+    CodesignResult,
+    grid_costs,
+    grid_designs,
+)
 from mbopt.jobs.codesign.scenario import CodesignProblem
 
 __all__ = ["plot_codesign"]
@@ -15,6 +22,9 @@ __all__ = ["plot_codesign"]
 def plot_codesign(problem: CodesignProblem, result: CodesignResult, path: str | Path, *,
                   points: int = 11) -> Path:
     """Simulated cost on a grid over the bounds, the thesis's grid and the optimum.
+
+    If the result carries a Pareto front, a second panel draws it (tracking cost
+    against the stiffness measure, both simulated) with the nine grid designs.
 
     Parameters
     ----------
@@ -43,8 +53,29 @@ def plot_codesign(problem: CodesignProblem, result: CodesignResult, path: str | 
     a3 = np.linspace(*problem.alpha3_bounds, points)
     a4 = np.linspace(*problem.alpha4_bounds, points)
     J = grid_costs(problem, a3, a4)
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    front = result.pareto
+    if front:
+        fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.5))
+    else:
+        fig, ax = plt.subplots(figsize=(6, 4.5))
     try:
+        if front:
+            bx.plot([p["stiffness"] for p in front], [p["tracking_cost"] for p in front],
+                    "r.-", label="Pareto front (epsilon-constraint)")
+            grid = [g for g in grid_designs(problem) if np.isfinite(g["tracking_cost"])]
+            ok = [g for g in grid if g["feasible"]]
+            bad = [g for g in grid if not g["feasible"]]
+            bx.plot([g["stiffness"] for g in ok], [g["tracking_cost"] for g in ok], "kx",
+                    label="thesis grid")
+            if bad:
+                bx.plot([g["stiffness"] for g in bad], [g["tracking_cost"] for g in bad],
+                        "o", mfc="none", color="gray", label="thesis grid, below margin")
+            for g in grid:
+                bx.annotate(f"({g['design']['alpha3']:g}, {g['design']['alpha4']:g})",
+                            (g["stiffness"], g["tracking_cost"]), fontsize=7)
+            bx.set(xlabel="stiffness measure S", ylabel="tracking cost (simulated)",
+                   yscale="log")
+            bx.legend(fontsize=8)
         masked = np.ma.masked_invalid(np.log10(np.where(np.isfinite(J), J, np.nan)))
         cs = ax.contourf(a3, a4, masked.T, levels=20, cmap="viridis")
         fig.colorbar(cs, ax=ax, label="log10 cost (simulated)")
