@@ -104,6 +104,34 @@ Guess = (tuple[NDArray[np.float64], NDArray[np.float64]]
          | tuple[NDArray[np.float64], NDArray[np.float64], ArrayLike] | OcpResult)
 
 
+def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any, ubg: Any,
+               p: NDArray[np.float64]) -> tuple[dict[str, Any], dict[str, Any], str, float]:
+    """Call a built ``casadi.nlpsol`` once and time it.
+
+    Parameters
+    ----------
+    nlpsol : casadi.Function
+        The solver.
+    x0, lbx, ubx, lbg, ubg : array_like
+        Initial guess and bounds.
+    p : ndarray
+        Parameter values (passed only when there are any).
+
+    Returns
+    -------
+    sol, stats, status, wall
+        The solution, Ipopt's statistics, its return status and the wall time.
+    """
+    args: dict[str, Any] = {"x0": x0, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+    if np.size(p):
+        args["p"] = p
+    t0 = time.perf_counter()
+    sol = nlpsol(**args)
+    wall = time.perf_counter() - t0
+    st = nlpsol.stats()
+    return sol, st, str(st.get("return_status", "unknown")), wall
+
+
 class OcpSolver:
     """A problem transcribed and its Ipopt solver built once, to be solved many times.
 
@@ -195,15 +223,8 @@ class OcpSolver:
             raise ConfigError("parameter_values given but the problem has no parameters")
         w = problem.parameters.resolve(parameter_values) if problem.parameters is not None \
             else np.zeros(0)
-        args: dict[str, Any] = {"x0": z0, "lbx": tr.lbx, "ubx": tr.ubx, "lbg": tr.lbg,
-                                "ubg": tr.ubg}
-        if w.size:
-            args["p"] = w
-        t0 = time.perf_counter()
-        sol = self.nlpsol(**args)
-        wall = time.perf_counter() - t0
-        st = self.nlpsol.stats()
-        status = str(st.get("return_status", "unknown"))
+        sol, st, status, wall = run_nlpsol(self.nlpsol, x0=z0, lbx=tr.lbx, ubx=tr.ubx,
+                                           lbg=tr.lbg, ubg=tr.ubg, p=w)
         g = np.asarray(sol["g"]).ravel()
         viol = tr.violations(g)
         log.info("%s/%s: %s in %d iterations, %.2f s", problem.name, method.name, status,

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from mbopt._validate import choice, float_array
 from mbopt.errors import ConfigError, SolverError
 from mbopt.ocp.design import DesignVariables
-from mbopt.ocp.ipopt import SUCCESS, Ipopt, Transcription
+from mbopt.ocp.ipopt import SUCCESS, Ipopt, Transcription, run_nlpsol
 from mbopt.ocp.nlp import TranscribedNLP
 from mbopt.ocp.problem import OptimalControlProblem
 from mbopt.ocp.result import OcpResult
@@ -307,15 +307,9 @@ class MultiScenarioSolver:
         if pb.objective == "worst":
             zv = np.r_[zv, 0.0]
         w = np.concatenate(ws) if ws else np.zeros(0)
-        args: dict[str, Any] = {"x0": zv, "lbx": self.lbx, "ubx": self.ubx,
-                                "lbg": self.lbg, "ubg": self.ubg}
-        if self.n_parameters:
-            args["p"] = w
-        t0 = time.perf_counter()
-        sol = self.nlpsol(**args)
-        wall = time.perf_counter() - t0
-        st = self.nlpsol.stats()
-        status = str(st.get("return_status", "unknown"))
+        sol, st, status, wall = run_nlpsol(self.nlpsol, x0=zv, lbx=self.lbx, ubx=self.ubx,
+                                           lbg=self.lbg, ubg=self.ubg,
+                                           p=w if self.n_parameters else np.zeros(0))
         g = np.asarray(sol["g"]).ravel()
         v = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0)
         viol = {k: float(v[s].max(initial=0.0)) for k, s in self.groups.items()}

@@ -168,10 +168,7 @@ def load_codesign(path: str | Path) -> CodesignProblem:
     track_tables = {k: data.get(k, {}) for k in ("beam", "gains", "profile")}
     sc = scenario_from_dict(track_tables, name=p.stem)
     g = sc.groups
-    model = ShapeTrackingModel(alpha1=g.alpha1, alpha2=g.alpha2, n=sc.modes,
-                               normalization=sc.normalization,
-                               antisymmetric=sc.antisymmetric,
-                               variant=sc.variant)  # type: ignore[arg-type]
+    model = sc.model()
     cd = dict(v["codesign"])
     certified = cd.pop("certificate")
     cd["alpha3_bounds"] = tuple(cd["alpha3_bounds"])

@@ -133,10 +133,7 @@ def load_schedule(path: str | Path) -> ScheduleProblem:
     track_tables["profile"] = {"kind": v["profile"]["kind"], **track_tables["profile"]}
     sc = scenario_from_dict(track_tables, name=p.stem)
     g = sc.groups
-    model = ShapeTrackingModel(alpha1=g.alpha1, alpha2=g.alpha2, n=sc.modes,
-                               normalization=sc.normalization,
-                               antisymmetric=sc.antisymmetric,
-                               variant=sc.variant)  # type: ignore[arg-type]
+    model = sc.model()
     sched = dict(v["schedule"])
     return ScheduleProblem(model=model, profile=sc.profile(), alpha_w=g.alpha_w,
                            alpha_psi=g.alpha_psi,

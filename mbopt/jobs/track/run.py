@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from mbopt.jobs.track.scenario import TrackScenario
-from mbopt.models.shape_tracking import GAIN_NAMES, ShapeTrackingModel
+from mbopt.models.shape_tracking import GAIN_NAMES
 from mbopt.sim.result import SimulationResult
 from mbopt.sim.simulate import simulate
 
@@ -85,10 +85,7 @@ def run_tracking(scenario: TrackScenario) -> TrackingOutcome:
         Stability, errors at ``t_end`` and the simulation.
     """
     g = scenario.groups
-    model = ShapeTrackingModel(alpha1=g.alpha1, alpha2=g.alpha2, n=scenario.modes,
-                               normalization=scenario.normalization,
-                               antisymmetric=scenario.antisymmetric,
-                               variant=scenario.variant)  # type: ignore[arg-type]
+    model = scenario.model()
     p = model.parameters(g)
     lam = model.eigenvalues(p)[0]
     stable = model.is_stable(p)

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mbopt._validate import choice, count, nonnegative, positive, real
 from mbopt.beam.groups import Groups
@@ -45,6 +45,9 @@ from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
 from mbopt.profiles.profile import Profile
+
+if TYPE_CHECKING:  # pragma: no cover
+    from mbopt.models.shape_tracking import ShapeTrackingModel
 
 __all__ = ["SCHEMA", "TrackScenario", "load_scenario", "scenario_from_dict"]
 
@@ -163,6 +166,22 @@ class TrackScenario:
         if self.profile_kind == "valley_sin":
             return Profile.valley_sin(amplitude=self.amplitude, frequency=self.frequency)
         return Profile(self.expression, name="expression")
+
+    def model(self) -> ShapeTrackingModel:
+        """Build model A for this scenario's beam, modes and variant.
+
+        Returns
+        -------
+        ShapeTrackingModel
+            The model (the gains stay parameters).
+        """
+        from mbopt.models.shape_tracking import ShapeTrackingModel
+
+        g = self.groups
+        return ShapeTrackingModel(alpha1=g.alpha1, alpha2=g.alpha2, n=self.modes,
+                                  normalization=self.normalization,  # type: ignore[arg-type]
+                                  antisymmetric=self.antisymmetric,  # type: ignore[arg-type]
+                                  variant=self.variant)  # type: ignore[arg-type]
 
     def with_overrides(self, **changes: Any) -> TrackScenario:
         """Return a copy with scenario fields or gains replaced.
