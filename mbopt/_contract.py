@@ -16,6 +16,7 @@ import os
 import signal
 import sys
 import tempfile
+import threading
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from types import FrameType, TracebackType
@@ -39,7 +40,24 @@ class _Interrupts:
     seen = False
 
 
+#: Seconds a run may take to unwind after Ctrl-C before the process is ended with 130
+#: (compiled code can swallow the KeyboardInterrupt; files are written atomically and
+#: the result logs survive a torn line, so ending the process loses nothing written).
+INTERRUPT_GRACE_S = 10.0
+
+
+def _force_exit() -> None:  # pragma: no cover - runs only when an interrupt was swallowed
+    with contextlib.suppress(Exception):  # sys.stderr: fd 2 may be the native-warning sink
+        sys.stderr.write("mbopt: error: interrupted\n")
+        sys.stderr.flush()
+    os._exit(130)
+
+
 def _on_sigint(signum: int, frame: FrameType | None) -> None:
+    if not _Interrupts.seen:
+        timer = threading.Timer(INTERRUPT_GRACE_S, _force_exit)
+        timer.daemon = True
+        timer.start()
     _Interrupts.seen = True
     raise KeyboardInterrupt
 
