@@ -1,0 +1,277 @@
+"""QP backends behind one interface: OSQP, and CasADi's ``conic`` plugins.
+
+A backend is set up once with the QP::
+
+    minimise 1/2 v' H v + g' v   subject to   lb <= A v <= ub
+
+(``H`` and ``A`` sparse and constant, ``g`` constant) and then solved for new bounds at
+every MPC step (the initial state and the previous input enter only the bounds).
+:class:`OsqpBackend` keeps one OSQP workspace, warm-started from the previous solution;
+:class:`CasadiConicBackend` builds one ``casadi.conic`` solver (qpOASES, HPIPM, DAQP,
+OSQP, ProxQP, ... whatever the CasADi build has) with the sparsity fixed at set-up.
+:func:`make_backend` builds one by name.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from mbopt._validate import positive
+from mbopt.errors import ConfigError
+
+__all__ = ["BACKENDS", "CasadiConicBackend", "OsqpBackend", "QpBackend", "QpOutcome",
+           "make_backend"]
+
+log = logging.getLogger(__name__)
+
+#: Names :func:`make_backend` accepts (``casadi-<plugin>`` for the conic plugins).
+BACKENDS: tuple[str, ...] = ("osqp", "casadi-qpoases", "casadi-hpipm", "casadi-daqp",
+                             "casadi-osqp", "casadi-proxqp", "casadi-highs")
+
+
+@dataclass(frozen=True)
+class QpOutcome:
+    """One QP solve.
+
+    Parameters
+    ----------
+    v : ndarray
+        Primal solution (meaningful only when ``ok``).
+    ok : bool
+        Whether the solver reports success.
+    status : str
+        The solver's own status string.
+    iterations : int
+        Iterations (``-1`` when the solver does not report them).
+    solve_time : float
+        Wall-clock seconds of the solve call.
+    objective : float
+        ``1/2 v' H v + g' v``.
+    """
+
+    v: NDArray[np.float64]
+    ok: bool
+    status: str
+    iterations: int
+    solve_time: float
+    objective: float
+
+
+class QpBackend(Protocol):
+    """What the MPC needs from a QP solver."""
+
+    name: str
+
+    def setup(self, H: sp.csc_matrix, g: NDArray[np.float64], A: sp.csc_matrix,
+              lb: NDArray[np.float64], ub: NDArray[np.float64]) -> None:
+        """Take the QP (once).
+
+        Parameters
+        ----------
+        H, g, A, lb, ub
+            See the module docstring.
+        """
+
+    def solve(self, lb: NDArray[np.float64], ub: NDArray[np.float64]) -> QpOutcome:
+        """Solve with new bounds.
+
+        Parameters
+        ----------
+        lb, ub : ndarray
+            Constraint bounds.
+
+        Returns
+        -------
+        QpOutcome
+            The result.
+        """
+
+
+class OsqpBackend:
+    """OSQP with one workspace, warm-started between steps.
+
+    Parameters
+    ----------
+    eps : float
+        Absolute and relative tolerance.
+    max_iter : int
+        Iteration limit.
+    polish : bool
+        Solution polishing (active-set refinement, exact on success).
+    """
+
+    name = "osqp"
+
+    def __init__(self, *, eps: float = 1e-6, max_iter: int = 20000, polish: bool = True):
+        self.eps = positive("eps", eps)
+        self.max_iter = int(max_iter)
+        self.polish = bool(polish)
+        self._solver: Any = None
+        self._H: Any = None
+        self._g: NDArray[np.float64] = np.zeros(0)
+
+    def setup(self, H: sp.csc_matrix, g: NDArray[np.float64], A: sp.csc_matrix,
+              lb: NDArray[np.float64], ub: NDArray[np.float64]) -> None:
+        """Build the OSQP workspace.
+
+        Parameters
+        ----------
+        H, g, A, lb, ub
+            The QP.
+        """
+        import osqp
+
+        self._solver = osqp.OSQP()
+        self._H, self._g = H, np.asarray(g, dtype=float)
+        self._solver.setup(sp.triu(H, format="csc"), self._g, sp.csc_matrix(A), lb, ub,
+                           verbose=False, eps_abs=self.eps, eps_rel=self.eps,
+                           warm_starting=True, polishing=self.polish,
+                           max_iter=self.max_iter)
+
+    def solve(self, lb: NDArray[np.float64], ub: NDArray[np.float64]) -> QpOutcome:
+        """Update the bounds and solve.
+
+        Parameters
+        ----------
+        lb, ub : ndarray
+            Constraint bounds.
+
+        Returns
+        -------
+        QpOutcome
+            The result; ``ok`` for ``solved`` (``solved inaccurate`` is a failure).
+        """
+        if self._solver is None:
+            raise ConfigError("OsqpBackend.solve called before setup")
+        t0 = time.perf_counter()
+        self._solver.update(l=lb, u=ub)
+        res = self._solver.solve(raise_error=False)
+        dt = time.perf_counter() - t0
+        status = str(res.info.status)
+        v = np.asarray(res.x, dtype=float)
+        ok = status == "solved" and bool(np.all(np.isfinite(v)))
+        return QpOutcome(v=v, ok=ok, status=status, iterations=int(res.info.iter),
+                         solve_time=dt, objective=float(res.info.obj_val))
+
+
+class CasadiConicBackend:
+    """A ``casadi.conic`` QP solver, built once with the problem's sparsity.
+
+    Parameters
+    ----------
+    plugin : str
+        CasADi conic plugin (``"qpoases"``, ``"hpipm"``, ``"daqp"``, ...).
+    options : dict, optional
+        Plugin options (merged over quiet defaults).
+    """
+
+    def __init__(self, plugin: str, *, options: dict[str, Any] | None = None):
+        if not ca.has_conic(plugin):
+            raise ConfigError(f"CasADi has no conic plugin {plugin!r} in this build")
+        self.plugin = plugin
+        self.name = f"casadi-{plugin}"
+        quiet: dict[str, dict[str, Any]] = {
+            "qpoases": {"printLevel": "none", "sparse": True},
+            "hpipm": {"hpipm": {"tol_stat": 1e-10, "tol_eq": 1e-10, "tol_ineq": 1e-10,
+                                "tol_comp": 1e-10, "iter_max": 200}},
+            "daqp": {},
+            "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9,
+                              "max_iter": 20000}},
+            "proxqp": {"proxqp": {"eps_abs": 1e-9}},
+            "highs": {"highs": {"output_flag": False}},
+        }
+        self.options = {"error_on_fail": False, **quiet.get(plugin, {}), **(options or {})}
+        self._solver: Any = None
+        self._args: dict[str, Any] = {}
+        self._H: Any = None
+        self._g: NDArray[np.float64] = np.zeros(0)
+
+    def setup(self, H: sp.csc_matrix, g: NDArray[np.float64], A: sp.csc_matrix,
+              lb: NDArray[np.float64], ub: NDArray[np.float64]) -> None:
+        """Build the conic solver for the problem's sparsity.
+
+        Parameters
+        ----------
+        H, g, A, lb, ub
+            The QP.
+        """
+        Hc, Acs = sp.csc_matrix(H), sp.csc_matrix(A)
+        Hd = _dm(Hc)
+        Ad = _dm(Acs)
+        self._solver = ca.conic("mpc_qp", self.plugin, {"h": Hd.sparsity(), "a": Ad.sparsity()},
+                                self.options)
+        self._H, self._g = Hc, np.asarray(g, dtype=float)
+        self._args = {"h": Hd, "a": Ad, "g": ca.DM(self._g)}
+
+    def solve(self, lb: NDArray[np.float64], ub: NDArray[np.float64]) -> QpOutcome:
+        """Solve with new bounds.
+
+        Parameters
+        ----------
+        lb, ub : ndarray
+            Constraint bounds.
+
+        Returns
+        -------
+        QpOutcome
+            The result; ``ok`` when CasADi's stats report success.
+        """
+        if self._solver is None:
+            raise ConfigError("CasadiConicBackend.solve called before setup")
+        t0 = time.perf_counter()
+        try:
+            res = self._solver(lba=ca.DM(lb), uba=ca.DM(ub), **self._args)
+            stats = self._solver.stats()
+            v = np.asarray(res["x"], dtype=float).ravel()
+            ok = bool(stats.get("success", False)) and bool(np.all(np.isfinite(v)))
+            status = str(stats.get("return_status", "unknown"))
+            it = int(stats.get("iter_count", stats.get("n_iter", -1)) or -1)
+        except RuntimeError as exc:  # a plugin may raise instead of reporting
+            v = np.full(self._H.shape[0], np.nan)
+            ok, status, it = False, f"error: {str(exc).splitlines()[0][:120]}", -1
+        dt = time.perf_counter() - t0
+        obj = float(0.5 * v @ (self._H @ v) + self._g @ v) if ok else float("nan")
+        return QpOutcome(v=v, ok=ok, status=status, iterations=it, solve_time=dt,
+                         objective=obj)
+
+
+def _dm(M: sp.csc_matrix) -> ca.DM:
+    M = sp.csc_matrix(M)
+    M.sort_indices()
+    spy = ca.Sparsity(M.shape[0], M.shape[1], M.indptr.tolist(), M.indices.tolist())
+    return ca.DM(spy, M.data.tolist())
+
+
+def make_backend(name: str, *, eps: float = 1e-6) -> QpBackend:
+    """A backend by name.
+
+    Parameters
+    ----------
+    name : str
+        ``"osqp"`` or ``"casadi-<plugin>"`` (see :data:`BACKENDS`).
+    eps : float
+        Tolerance of OSQP (the CasADi plugins use their own tight defaults).
+
+    Returns
+    -------
+    QpBackend
+        A new, not yet set up, backend.
+    """
+    if name == "osqp":
+        return OsqpBackend(eps=eps)
+    if name.startswith("casadi-"):
+        plugin = name.removeprefix("casadi-")
+        opts: dict[str, Any] = {}
+        if plugin == "osqp":
+            opts = {"osqp": {"verbose": False, "eps_abs": eps, "eps_rel": eps,
+                             "max_iter": 20000, "polishing": True}}
+        return CasadiConicBackend(plugin, options=opts or None)
+    raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}, got {name!r}")
