@@ -34,8 +34,8 @@ from mbopt.ocp.nlp import TranscribedNLP
 from mbopt.ocp.problem import OptimalControlProblem
 from mbopt.ocp.result import OcpResult
 
-__all__ = ["MultiScenarioProblem", "MultiScenarioResult", "MultiScenarioSolver",
-           "solve_multi"]
+__all__ = ["Aggregate", "MultiScenarioProblem", "MultiScenarioResult",
+           "MultiScenarioSolver", "aggregate", "solve_multi"]
 
 log = logging.getLogger(__name__)
 
@@ -161,6 +161,73 @@ class MultiScenarioResult:
                 "scenarios": [r.to_dict() for r in self.scenarios]}
 
 
+@dataclass(frozen=True)
+class Aggregate:
+    """The scenario costs combined into one smooth objective.
+
+    Parameters
+    ----------
+    objective : casadi.MX
+        ``sum_i w_i J_i`` or the epigraph variable ``s``.
+    variables : casadi.MX
+        Extra NLP variables (``s`` for the worst case, else empty).
+    lbx, ubx : ndarray
+        Their bounds.
+    constraints : casadi.MX
+        ``w_i J_i - s`` (worst case, ``<= 0``), else empty.
+    lbg, ubg : ndarray
+        Their bounds.
+    """
+
+    objective: ca.MX
+    variables: ca.MX
+    lbx: NDArray[np.float64]
+    ubx: NDArray[np.float64]
+    constraints: ca.MX
+    lbg: NDArray[np.float64]
+    ubg: NDArray[np.float64]
+
+
+def aggregate(costs: Sequence[ca.MX], weights: Any, objective: str) -> Aggregate:
+    """Weighted sum or weighted worst case (epigraph) of scenario costs.
+
+    Parameters
+    ----------
+    costs : sequence of casadi.MX
+        Scalar cost of each scenario.
+    weights : array_like
+        One weight per scenario.
+    objective : {"sum", "worst"}
+        ``sum_i w_i J_i``, or ``s`` with ``w_i J_i <= s`` for every ``i``.
+
+    Returns
+    -------
+    Aggregate
+        Objective term, extra variables and constraints with their bounds.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> a, b = ca.MX.sym("a"), ca.MX.sym("b")
+    >>> aggregate([a, b], [1.0, 2.0], "worst").constraints.shape
+    (2, 1)
+    """
+    choice("objective", objective, ("sum", "worst"))
+    w = float_array("weights", weights).ravel()
+    if w.shape != (len(costs),) or len(costs) == 0:
+        raise ConfigError(f"need one weight per scenario ({len(costs)}), got {w.tolist()}")
+    weighted = [float(wi) * J for wi, J in zip(w, costs, strict=True)]
+    n = len(costs)
+    if objective == "sum":
+        return Aggregate(objective=sum(weighted[1:], weighted[0]), variables=ca.MX(0, 1),
+                         lbx=np.zeros(0), ubx=np.zeros(0), constraints=ca.MX(0, 1),
+                         lbg=np.zeros(0), ubg=np.zeros(0))
+    epi = ca.MX.sym("s")
+    return Aggregate(objective=epi, variables=epi, lbx=np.array([-np.inf]),
+                     ubx=np.array([np.inf]), constraints=ca.vertcat(*weighted) - epi,
+                     lbg=np.full(n, -np.inf), ubg=np.zeros(n))
+
+
 class MultiScenarioSolver:
     """Every scenario transcribed, stacked into one NLP and its Ipopt solver built once.
 
@@ -218,21 +285,16 @@ class MultiScenarioSolver:
             k += tr.lbg.size
         Wall = ca.vertcat(*ws)
         jd = problem.design.cost_expr(D, ws[0])
-        weighted = [float(w) * J for w, J in zip(problem.weights, costs, strict=True)]
         d = problem.design
-        if problem.objective == "sum":
-            z = ca.vertcat(*ys, D)
-            f = jd + sum(weighted[1:], weighted[0])
-            extra_lo, extra_hi = np.zeros(0), np.zeros(0)
-        else:
-            epi = ca.MX.sym("s")
-            z = ca.vertcat(*ys, D, epi)
-            f = jd + epi
-            gs.append(ca.vertcat(*weighted) - epi)
-            lbg.append(np.full(problem.size, -np.inf))
-            ubg.append(np.zeros(problem.size))
+        agg = aggregate(costs, problem.weights, problem.objective)
+        z = ca.vertcat(*ys, D, agg.variables)
+        f = jd + agg.objective
+        if agg.constraints.shape[0]:
+            gs.append(agg.constraints)
+            lbg.append(agg.lbg)
+            ubg.append(agg.ubg)
             self.groups["worst-case epigraph"] = slice(k, k + problem.size)
-            extra_lo, extra_hi = np.array([-np.inf]), np.array([np.inf])
+        extra_lo, extra_hi = agg.lbx, agg.ubx
         self.lbx = np.concatenate([*lbx, d.lower, extra_lo])
         self.ubx = np.concatenate([*ubx, d.upper, extra_hi])
         self.lbg = np.concatenate(lbg)

@@ -15,18 +15,89 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.numerics.expm import expm_taylor, squarings_for
 
-__all__ = ["interval_function", "rollout"]
+__all__ = ["gain_interval_function", "interval_function", "rollout"]
+
+
+def gain_interval_function(model: ShapeTrackingModel, *, h: float, substeps: int,
+                           weight_psi: float, max_gains: ArrayLike) -> ca.Function:
+    """One exact interval with every gain an input: ``(x0, p, U) -> (xf, cost)``.
+
+    The one interval map of model A shared by the schedule OCP
+    (:func:`interval_function`, damping fixed) and the co-design's exact transcription
+    (:mod:`mbopt.jobs.codesign.exact`, damping and ``omega_star`` possibly design
+    variables or parameters).
+
+    Parameters
+    ----------
+    model : ShapeTrackingModel
+        Model A.
+    h : float
+        Interval length.
+    substeps : int
+        Even number of sub-steps (Simpson's rule).
+    weight_psi : float
+        Weight of ``||F_psi - K3 b||^2``.
+    max_gains : array_like, shape (5,)
+        Largest ``(alpha3, alpha4, alpha_w, alpha_psi, omega_star)`` the input can take
+        (fixes the number of squarings of the matrix exponential); the norm of ``A dt``
+        is bounded at these gains and at ``omega_star`` = its value there.
+
+    Returns
+    -------
+    casadi.Function
+        Inputs ``x0 (nx)``, ``p (5)`` (model A's gains), ``U (nq, substeps + 1)``
+        (load samples); outputs ``xf (nx)``, ``cost``.
+    """
+    nx, nw, nq = model.nx, model.nw, model.nq
+    dt = h / substeps
+    p = ca.MX.sym("p", 5)
+    A, B = model._jac(p)  # (p) -> (A, B)
+    n_aug = nx + 2 * nq
+    Z = ca.MX.zeros(n_aug, n_aug)
+    Z[:nx, :nx] = A * dt
+    Z[:nx, nx:nx + nq] = B * dt
+    Z[nx:nx + nq, nx + nq:] = ca.MX.eye(nq)
+    # worst-case norm of A dt over the gain box bounds the squarings
+    pw = np.asarray(max_gains, dtype=float).ravel()
+    Aw, Bw = model.state_space(pw)[:2]
+    a_norm = float(np.abs(Aw).sum(axis=0).max()) * 2.0
+    E = expm_taylor(Z, squarings_for((a_norm + float(np.abs(Bw).sum(axis=0).max())) * dt
+                                     + 1.0))
+    Phi = E[:nx, :nx]
+    G1 = E[:nx, nx:nx + nq]
+    G2 = E[:nx, nx + nq:]
+    G0 = G1 - G2
+    x0 = ca.MX.sym("x0", nx)
+    U = ca.MX.sym("U", nq, substeps + 1)
+    M1 = ca.DM(model.matrices.M1)
+    K3 = ca.DM(model.matrices.K3)
+
+    def running(x: ca.MX, u: ca.MX) -> ca.MX:
+        return (ca.sumsqr(u[:nw] - ca.mtimes(M1, x[:nw]))
+                + weight_psi * ca.sumsqr(u[nw:nq] - ca.mtimes(K3, x[nw:nq])))
+
+    x = x0
+    cost = running(x, U[:, 0])
+    for j in range(substeps):
+        x = ca.mtimes(Phi, x) + ca.mtimes(G0, U[:, j]) + ca.mtimes(G2, U[:, j + 1])
+        w = 1.0 if j == substeps - 1 else (4.0 if j % 2 == 0 else 2.0)
+        cost += w * running(x, U[:, j + 1])
+    cost = cost * dt / 3.0
+    return ca.Function("interval", [x0, p, U], [x, cost], ["x0", "p", "U"],
+                       ["xf", "cost"])
 
 
 def interval_function(model: ShapeTrackingModel, *, h: float, substeps: int,
                       damping: tuple[float, float], omega_star: float, weight_psi: float,
                       max_gain: float) -> ca.Function:
     """One shooting interval: ``(x0, alpha, U) -> (xf, cost)``.
+
+    :func:`gain_interval_function` with the damping and ``omega_star`` fixed.
 
     Parameters
     ----------
@@ -51,44 +122,14 @@ def interval_function(model: ShapeTrackingModel, *, h: float, substeps: int,
         Inputs ``x0 (nx)``, ``alpha (2)``, ``U (nq, substeps + 1)`` (load samples);
         outputs ``xf (nx)``, ``cost``.
     """
-    nx, nw, nq = model.nx, model.nw, model.nq
-    dt = h / substeps
+    step = gain_interval_function(
+        model, h=h, substeps=substeps, weight_psi=weight_psi,
+        max_gains=[max_gain, max_gain, damping[0], damping[1], omega_star])
+    x0 = ca.MX.sym("x0", model.nx)
     alpha = ca.MX.sym("alpha", 2)
-    p = ca.vertcat(alpha, damping[0], damping[1], omega_star)
-    A_fun = model._jac  # (p) -> (A, B)
-    A, B = A_fun(p)
-    n_aug = nx + 2 * nq
-    Z = ca.MX.zeros(n_aug, n_aug)
-    Z[:nx, :nx] = A * dt
-    Z[:nx, nx:nx + nq] = B * dt
-    Z[nx:nx + nq, nx + nq:] = ca.MX.eye(nq)
-    # worst-case norm of A dt over the gain box bounds the squarings
-    pw = model.parameters(alpha3=max_gain, alpha4=max_gain, alpha_w=damping[0],
-                          alpha_psi=damping[1], omega_star=omega_star)
-    a_norm = float(np.abs(model.state_space(pw)[0]).sum(axis=0).max()) * 2.0
-    E = expm_taylor(Z, squarings_for((a_norm + float(np.abs(model.state_space(pw)[1])
-                                                       .sum(axis=0).max())) * dt + 1.0))
-    Phi = E[:nx, :nx]
-    G1 = E[:nx, nx:nx + nq]
-    G2 = E[:nx, nx + nq:]
-    G0 = G1 - G2
-    x0 = ca.MX.sym("x0", nx)
-    U = ca.MX.sym("U", nq, substeps + 1)
-    M1 = ca.DM(model.matrices.M1)
-    K3 = ca.DM(model.matrices.K3)
-
-    def running(x: ca.MX, u: ca.MX) -> ca.MX:
-        return (ca.sumsqr(u[:nw] - ca.mtimes(M1, x[:nw]))
-                + weight_psi * ca.sumsqr(u[nw:nq] - ca.mtimes(K3, x[nw:nq])))
-
-    x = x0
-    cost = running(x, U[:, 0])
-    for j in range(substeps):
-        x = ca.mtimes(Phi, x) + ca.mtimes(G0, U[:, j]) + ca.mtimes(G2, U[:, j + 1])
-        w = 1.0 if j == substeps - 1 else (4.0 if j % 2 == 0 else 2.0)
-        cost += w * running(x, U[:, j + 1])
-    cost = cost * dt / 3.0
-    return ca.Function("interval", [x0, alpha, U], [x, cost], ["x0", "alpha", "U"],
+    U = ca.MX.sym("U", model.nq, substeps + 1)
+    xf, cost = step(x0, ca.vertcat(alpha, damping[0], damping[1], omega_star), U)
+    return ca.Function("interval", [x0, alpha, U], [xf, cost], ["x0", "alpha", "U"],
                        ["xf", "cost"])
 
 
