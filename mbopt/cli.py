@@ -1,5 +1,5 @@
 """Command-line interface: ``mbopt modes``, ``track``, ``identify``, ``simulate-sensor``,
-``schedule``, ``follow``, ``study run``, ``study report``.
+``schedule``, ``codesign``, ``follow``, ``reconstruct``, ``study run``, ``study report``.
 
 The CLI only parses arguments and prints: each command loads its job's scenario
 (:mod:`mbopt.jobs`), runs it and prints the result. The contract other tools rely on
@@ -385,6 +385,36 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
                        f"{b['integrated_head_error']:.4g}, effort {b['effort']:.4g} "
                        f"({out.solver_status}, {d['iterations']} iterations, "
                        f"{d['solve_s']:.1f} s)")
+
+
+@cli.command()
+@click.argument("data", type=click.Path(dir_okay=False))
+@click.option("--scenario", "scenario_path", required=True, type=click.Path(dir_okay=False),
+              help="Model-A scenario with a [reconstruct] table (TOML).")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--plot", help="Write a figure of the estimate and its band "
+                             "(.png, .pdf or .svg).")
+def reconstruct(data: str, scenario_path: str, as_json: bool, plot: str | None) -> None:
+    """Reconstruct the substrate profile eta(x) or eta(x, t) from measured w and psi."""
+    from mbopt.jobs.reconstruct import load_reconstruct, plot_reconstruction, run_reconstruct
+
+    with JobContext("reconstruct", as_json=as_json) as job:
+        plot_path = _plot_path(plot, data, scenario_path)
+        sc = load_reconstruct(scenario_path)
+        job.accepted()
+        out = run_reconstruct(data, sc)
+        if plot_path is not None:
+            plot_reconstruction(out.result, plot_path)
+        d = out.to_dict()
+        if job.emit(d):
+            return
+        r = out.result
+        k = r.eta.shape[0] - 1
+        click.echo(f"{d['mode']} reconstruction from {d['readings']} readings at "
+                   f"{len(d['sensors'])} sensors: eta in [{r.eta[k].min():.4g}, "
+                   f"{r.eta[k].max():.4g}], mean band +-{float(r.band[k].mean()):.3g} at "
+                   f"{100 * r.level:g} %, residual RMS {r.residual_rms:.3g}, "
+                   f"{r.observable_rank} observable directions ({d['solver_status']})")
 
 
 @cli.group()
