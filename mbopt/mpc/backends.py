@@ -8,7 +8,7 @@ A backend is set up once with the QP::
 every MPC step (the initial state and the previous input enter only the bounds).
 :class:`OsqpBackend` keeps one OSQP workspace, warm-started from the previous solution;
 :class:`CasadiConicBackend` builds one ``casadi.conic`` solver (qpOASES, HPIPM, DAQP,
-OSQP, ProxQP, ... whatever the CasADi build has) with the sparsity fixed at set-up.
+OSQP, ProxQP, whatever the CasADi build has) with the sparsity fixed at set-up.
 :func:`make_backend` builds one by name.
 """
 
@@ -33,8 +33,10 @@ __all__ = ["BACKENDS", "CasadiConicBackend", "OsqpBackend", "QpBackend", "QpOutc
 log = logging.getLogger(__name__)
 
 #: Names :func:`make_backend` accepts (``casadi-<plugin>`` for the conic plugins).
-BACKENDS: tuple[str, ...] = ("osqp", "casadi-qpoases", "casadi-hpipm", "casadi-daqp",
-                             "casadi-osqp", "casadi-proxqp", "casadi-highs")
+#: HPIPM is not among them: CasADi's interface needs the variables ordered stage by
+#: stage (``x0, u0, x1, ...``) with its structure options, which this QP's layout is not.
+BACKENDS: tuple[str, ...] = ("osqp", "casadi-qpoases", "casadi-daqp", "casadi-osqp",
+                             "casadi-proxqp")
 
 
 @dataclass(frozen=True)
@@ -168,7 +170,7 @@ class CasadiConicBackend:
     Parameters
     ----------
     plugin : str
-        CasADi conic plugin (``"qpoases"``, ``"hpipm"``, ``"daqp"``, ...).
+        CasADi conic plugin (``"qpoases"``, ``"daqp"``, ``"osqp"``, ``"proxqp"``).
     options : dict, optional
         Plugin options (merged over quiet defaults).
     """
@@ -180,13 +182,12 @@ class CasadiConicBackend:
         self.name = f"casadi-{plugin}"
         quiet: dict[str, dict[str, Any]] = {
             "qpoases": {"printLevel": "none", "sparse": True},
-            "hpipm": {"hpipm": {"tol_stat": 1e-10, "tol_eq": 1e-10, "tol_ineq": 1e-10,
-                                "tol_comp": 1e-10, "iter_max": 200}},
-            "daqp": {},
+            # the sparse QP's Hessian is only semidefinite (velocities, exosystem and
+            # slacks are not weighted): DAQP needs its proximal-point iterations
+            "daqp": {"daqp": {"eps_prox": 1e-6, "iter_limit": 10000}},
             "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9,
                               "max_iter": 20000}},
             "proxqp": {"proxqp": {"eps_abs": 1e-9}},
-            "highs": {"highs": {"output_flag": False}},
         }
         self.options = {"error_on_fail": False, **quiet.get(plugin, {}), **(options or {})}
         self._solver: Any = None
@@ -267,7 +268,7 @@ def make_backend(name: str, *, eps: float = 1e-6) -> QpBackend:
     """
     if name == "osqp":
         return OsqpBackend(eps=eps)
-    if name.startswith("casadi-"):
+    if name.startswith("casadi-") and name in BACKENDS:
         plugin = name.removeprefix("casadi-")
         opts: dict[str, Any] = {}
         if plugin == "osqp":

@@ -1,0 +1,234 @@
+"""MPC scenarios of model A read from TOML (``problems/mpc/*.toml``).
+
+Every key is optional; the defaults are the benchmark (``problems/mpc/benchmark_n2.toml``)::
+
+    [beam]           # as in the track scenarios, plus
+    modes = 2        # elastic modes of the controller's model
+    rigid = false    # add the two rigid-body modes (not counted in modes)
+
+    [gains]
+    alpha3 = 100.0
+    alpha4 = 1.0
+    alpha_w = 10.0
+    alpha_psi = 10.0
+    omega_star = "fundamental"
+
+    [reference]      # eta(x, t) = amplitude * shape(x) * sin(frequency t)
+    shape = "x**2 - x"
+    amplitude = 0.1
+    temporal = "sin"            # or "constant"
+    frequency = 0.5
+
+    [actuators]
+    forces = [0.0, 0.5, 1.0]    # point forces on the transverse equation
+    torques = []                # point torques on the rotation equation
+    force_patterns = []         # distributed force patterns g(x)
+    torque_patterns = []        # distributed torque patterns g(x)
+
+    [mpc]
+    dt = 0.1
+    horizon = 20
+    steps = 200
+    u_max = 0.02                # |u_j| <= u_max
+    du_max = 0.0                # rate bound per step (0: none)
+    input_weight = 1e-3
+    terminal = "stage"          # or "dare"
+    backend = "osqp"
+    eps = 1e-9
+
+    [constraints]               # soft bounds on the deflection at points
+    positions = []
+    y_lower = -1.0
+    y_upper = 1.0
+    penalty = 1000.0
+
+    [plant]                     # the simulated plant (default: the model itself)
+    modes = 0                   # 0: as the model
+    gain_scale = 1.0            # multiplies alpha3 and alpha4
+    noise_std = 0.0
+    input_disturbance = []
+    delay = 0
+    seed = 0
+
+Unknown tables or keys are errors naming the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mbopt.errors import ConfigError
+from mbopt.io.schema import Key, Schema, validate
+from mbopt.io.toml import read_toml
+from mbopt.jobs.track.scenario import BEAM_SCHEMA, GAIN_SCHEMA
+from mbopt.mpc.backends import BACKENDS
+
+__all__ = ["SCHEMA", "MpcScenario", "load_mpc_scenario", "mpc_scenario_from_dict"]
+
+
+#: The ``mbopt mpc`` scenario file.
+SCHEMA: Schema = {
+    "beam": {**BEAM_SCHEMA, "rigid": Key("bool", False, doc="add the rigid-body modes")},
+    "gains": {**GAIN_SCHEMA, "alpha3": Key("float", 100.0, minimum=0.0, maximum=1e6),
+              "alpha4": Key("float", 1.0, minimum=0.0, maximum=1e6)},
+    "reference": {
+        "shape": Key("str", "x**2 - x", max_length=2000, doc="e(x)"),
+        "amplitude": Key("float", 0.1, minimum=-10.0, maximum=10.0),
+        "temporal": Key("str", "sin", choices=("sin", "constant")),
+        "frequency": Key("float", 0.5, minimum=0.0, maximum=1e3),
+    },
+    "actuators": {
+        "forces": Key("floats", (0.0, 0.5, 1.0), minimum=0.0, maximum=1.0, 
+                        doc="point force positions"),
+        "torques": Key("floats", (), minimum=0.0, maximum=1.0, doc="point torque positions"),
+        "force_patterns": Key("strs", (), doc="distributed force patterns g(x)"),
+        "torque_patterns": Key("strs", (), doc="distributed torque patterns g(x)"),
+    },
+    "mpc": {
+        "dt": Key("float", 0.1, minimum=0.0, strict=True, maximum=100.0),
+        "horizon": Key("int", 20, minimum=1, maximum=2000),
+        "steps": Key("int", 200, minimum=1, maximum=1_000_000),
+        "u_max": Key("float", 0.02, minimum=0.0, strict=True, doc="input bound"),
+        "du_max": Key("float", 0.0, minimum=0.0, doc="input-rate bound per step (0: none)"),
+        "input_weight": Key("float", 1e-3, minimum=0.0, strict=True),
+        "terminal": Key("str", "stage", choices=("stage", "dare")),
+        "backend": Key("str", "osqp", choices=BACKENDS),
+        "eps": Key("float", 1e-9, minimum=0.0, strict=True, maximum=1e-2),
+    },
+    "constraints": {
+        "positions": Key("floats", (), minimum=0.0, maximum=1.0, 
+                           doc="points whose deflection is bounded"),
+        "y_lower": Key("float", -1.0),
+        "y_upper": Key("float", 1.0),
+        "penalty": Key("float", 1000.0, minimum=0.0, strict=True, doc="l1 penalty rho"),
+    },
+    "plant": {
+        "modes": Key("int", 0, minimum=0, maximum=60, doc="0: the model's"),
+        "gain_scale": Key("float", 1.0, minimum=0.0, strict=True, maximum=100.0),
+        "noise_std": Key("float", 0.0, minimum=0.0),
+        "input_disturbance": Key("floats", ()),
+        "delay": Key("int", 0, minimum=0, maximum=100),
+        "seed": Key("int", 0, minimum=0),
+    },
+}
+
+
+@dataclass(frozen=True)
+class MpcScenario:
+    """A validated MPC scenario: ``table -> key -> value`` and a name.
+
+    Parameters
+    ----------
+    values : dict
+        The validated tables (:data:`SCHEMA`, defaults filled in).
+    name : str
+        Label, usually the file name.
+    """
+
+    values: dict[str, dict[str, Any]]
+    name: str = "scenario"
+
+    def __post_init__(self) -> None:
+        v = self.values
+        if set(v) != set(SCHEMA):
+            raise ConfigError(f"MpcScenario needs the tables {sorted(SCHEMA)}, got {sorted(v)}")
+        c = v["constraints"]
+        if c["positions"] and not c["y_lower"] < c["y_upper"]:
+            raise ConfigError(f"constraints.y_lower must be < constraints.y_upper, got "
+                              f"{c['y_lower']} and {c['y_upper']}")
+        a = v["actuators"]
+        nu = sum(len(a[k]) for k in ("forces", "torques", "force_patterns", "torque_patterns"))
+        if nu == 0:
+            raise ConfigError("actuators: give at least one of forces, torques, "
+                              "force_patterns, torque_patterns")
+        dist = v["plant"]["input_disturbance"]
+        if dist and len(dist) != nu:
+            raise ConfigError(f"plant.input_disturbance must have {nu} entries (one per "
+                              f"actuator), got {len(dist)}")
+        pm = v["plant"]["modes"]
+        if pm and pm < v["beam"]["modes"]:
+            raise ConfigError(f"plant.modes must be 0 or >= beam.modes = "
+                              f"{v['beam']['modes']}, got {pm}")
+
+    def __getitem__(self, table: str) -> dict[str, Any]:
+        """One table.
+
+        Parameters
+        ----------
+        table : str
+            Table name.
+
+        Returns
+        -------
+        dict
+            Its keys.
+        """
+        return self.values[table]
+
+    def with_steps(self, steps: int | None = None, backend: str | None = None) -> MpcScenario:
+        """A copy with ``mpc.steps`` and/or ``mpc.backend`` replaced.
+
+        Parameters
+        ----------
+        steps : int, optional
+            Closed-loop steps.
+        backend : str, optional
+            Backend name.
+
+        Returns
+        -------
+        MpcScenario
+            The new scenario (validated).
+        """
+        mpc = dict(self.values["mpc"])
+        if steps is not None:
+            mpc["steps"] = steps
+        if backend is not None:
+            mpc["backend"] = backend
+        raw = {k: dict(t) for k, t in self.values.items()}
+        raw["mpc"] = mpc
+        return mpc_scenario_from_dict(raw, name=self.name)
+
+
+def mpc_scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> MpcScenario:
+    """Validate a parsed document.
+
+    Parameters
+    ----------
+    data : dict
+        Tables of :data:`SCHEMA` (all optional).
+    name : str
+        Label.
+
+    Returns
+    -------
+    MpcScenario
+        The scenario.
+
+    Raises
+    ------
+    ConfigError
+        Naming the offending ``table.key``.
+    """
+    plain = {t: {k: (list(x) if isinstance(x, tuple) else x) for k, x in tab.items()}
+             if isinstance(tab, dict) else tab for t, tab in data.items()}
+    return MpcScenario(values=validate(plain, SCHEMA, what="MPC scenario"), name=name)
+
+
+def load_mpc_scenario(path: str | Path) -> MpcScenario:
+    """Read and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        TOML file.
+
+    Returns
+    -------
+    MpcScenario
+        The scenario, named after the file.
+    """
+    p = Path(path)
+    return mpc_scenario_from_dict(read_toml(p, "MPC scenario"), name=p.stem)
