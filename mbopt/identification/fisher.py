@@ -375,6 +375,9 @@ class FisherModel:
     """
 
     def __init__(self, experiment: Experiment, design: ExperimentDesign) -> None:
+        if getattr(experiment, "loads", ()):
+            raise ConfigError("input: experiment design supports the single step load "
+                              "(input.kind, amplitude, t_on, t_off), not a list of loads")
         ex = replace(experiment, input_kind=design.input_kind, amplitude=1.0,
                      unknowns=THETA)
         self.experiment = ex
