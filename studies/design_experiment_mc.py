@@ -183,6 +183,117 @@ def summarise(records: list[dict[str, Any]], truth: np.ndarray,
     return out
 
 
+def layout_figure(path: Path, specimen: str) -> Path:
+    """D-criterion over every pair of sensor positions, and over the pulse length.
+
+    Parameters
+    ----------
+    path : Path
+        PNG to write.
+    specimen : str
+        Nominal point.
+
+    Returns
+    -------
+    Path
+        The file.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mbopt.identification.design import criterion_value, relative_information
+    from mbopt.io.atomic import save_figure
+
+    nom = np.asarray(SPECIMENS[specimen])
+    ex = Experiment(name="force")
+    d = ExperimentDesign.from_experiment(ex)
+    fm = FisherModel(ex, d)
+    d = replace(d, sigma=tuple(fm.sigmas(d, nom).items()))
+    xs = np.linspace(0.0, 1.0, 41)
+    Z = np.full((xs.size, xs.size), np.nan)
+    for i, a in enumerate(xs):
+        for j, b in enumerate(xs):
+            if b > a:
+                F = fm.information(replace(d, sensors=(float(a), float(b))), nom)
+                Z[j, i] = Z[i, j] = criterion_value(relative_information(F, nom), "D")
+    lengths = np.arange(5, 101, 5)
+    dv, se = [], []
+    for n in lengths:
+        dd = replace(d, sensors=(0.0, 1.0), levels=(1.0,) * int(n) + (0.0,) * (100 - int(n)))
+        F = fm.information(dd, nom)
+        dv.append(criterion_value(relative_information(F, nom), "D"))
+        se.append(predicted_stderr(F) / nom)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4.2))
+    im = ax[0].pcolormesh(xs, xs, Z, shading="nearest", cmap="viridis")
+    fig.colorbar(im, ax=ax[0], label="log det F_rel")
+    ax[0].plot([0.5], [0.75], "wo", label="thesis (0.5, 0.75)")
+    ax[0].plot([0.0], [1.0], "r*", ms=12, clip_on=False, label="D-optimal (0, 1)")
+    ax[0].set_xlabel("sensor 1 position x")
+    ax[0].set_ylabel("sensor 2 position x")
+    ax[0].set_title(f"{specimen}, force step on [0, 20), w and psi, 1 Hz to t = 100")
+    ax[0].legend(loc="lower right", fontsize=8)
+    sea = np.array(se)
+    for k, name in enumerate(NAMES):
+        ax[1].plot(lengths, 100 * sea[:, k], "o-", label=name)
+    ax[1].axvline(20, color="grey", ls=":", label="thesis t_off = 20")
+    ax[1].set_xlabel("pulse length t_off (sensors at 0 and 1)")
+    ax[1].set_ylabel("predicted relative std. error [%]")
+    ax[1].set_ylim(0, 60)
+    ax[1].legend(fontsize=8)
+    ax[1].set_title("the input's length")
+    fig.tight_layout()
+    out = save_figure(fig, path, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def mc_figure(path: Path, summary: dict[str, Any],
+              recs: dict[str, list[dict[str, Any]]]) -> Path:
+    """Box plots of the replicate estimates relative to the truth, per arm.
+
+    Parameters
+    ----------
+    path : Path
+        PNG to write.
+    summary : dict
+        Output of :func:`main`.
+    recs : dict
+        ``arm -> records``.
+
+    Returns
+    -------
+    Path
+        The file.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mbopt.io.atomic import save_figure
+
+    truth = np.asarray(summary["truth"])
+    names = list(recs)
+    fig, ax = plt.subplots(1, 3, figsize=(11, 3.8))
+    for k, pname in enumerate(NAMES):
+        data = [np.array([r["theta"][k] for r in recs[a] if "theta" in r]) / truth[k]
+                for a in names]
+        ax[k].boxplot(data, whis=(2.5, 97.5), showfliers=False)
+        ax[k].set_xticks(range(1, len(names) + 1), [a.replace("_", "\n") for a in names],
+                         fontsize=7)
+        ax[k].axhline(1.0, color="grey", ls=":")
+        ax[k].set_yscale("log")
+        ax[k].set_title(f"{pname} / truth (box: quartiles, whiskers 2.5-97.5 %)", fontsize=8)
+    fig.suptitle(f"{summary['specimen']}: {len(recs['thesis'])} noise replicates per arm, "
+                 "identified by mbopt identify", fontsize=9)
+    fig.tight_layout()
+    out = save_figure(fig, path, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Run the study and write ``mc.json``.
 
@@ -237,7 +348,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         summary["arms"][name] = s
     ck.close()
     path = atomic_write_text(out / f"mc_{args.specimen}.json", json.dumps(summary, indent=1))
-    wrote(path, ck.path)
+    figs = [mc_figure(out / f"design_mc_{args.specimen}.png", summary, recs),
+            layout_figure(out / f"design_layout_{args.specimen}.png", args.specimen)]
+    wrote(path, ck.path, *figs)
     return summary
 
 
