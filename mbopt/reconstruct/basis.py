@@ -9,6 +9,7 @@ quadratic forms are exact: ``c' R0 c = int_0^1 eta^2 dx`` and
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -82,15 +83,7 @@ class ProfileBasis:
         list of Profile
             ``P_j(2 x - 1)`` written as a polynomial in ``Profile.x``.
         """
-        s = 2.0 * Profile.x - 1.0
-        out = []
-        for j in range(self.terms):
-            mono = npleg.leg2poly(self._coef(j))
-            expr = ca.SX(0.0)
-            for c in mono[::-1]:  # Horner
-                expr = expr * s + float(c)
-            out.append(Profile(expr, name=f"P{j}"))
-        return out
+        return list(_legendre_profiles(self.terms))
 
     def gram(self, *, derivative: int = 0) -> NDArray[np.float64]:
         """``R[j, k] = int_0^1 P_j^(d) P_k^(d) dx``.
@@ -125,3 +118,18 @@ class ProfileBasis:
         """
         V = self.values(x)
         return np.asarray(np.linalg.lstsq(V, np.asarray(f, dtype=float), rcond=None)[0])
+
+
+@functools.lru_cache(maxsize=MAX_TERMS)
+def _legendre_profiles(terms: int) -> tuple[Profile, ...]:
+    """The first ``terms`` shifted Legendre polynomials as (immutable) profiles, built once."""
+    s = 2.0 * Profile.x - 1.0
+    out = []
+    for j in range(terms):
+        c = np.zeros(j + 1)
+        c[j] = 1.0
+        expr = ca.SX(0.0)
+        for a in npleg.leg2poly(c)[::-1]:  # Horner
+            expr = expr * s + float(a)
+        out.append(Profile(expr, name=f"P{j}"))
+    return tuple(out)
