@@ -106,3 +106,52 @@ def test_bad_folders_are_exit_2(tmp_path: Path) -> None:
     (tmp_path / "empty" / "study.json").write_text("{")
     with pytest.raises(ConfigError, match="not readable JSON"):
         write_report(tmp_path / "empty")
+
+
+def test_pareto_front_matches_brute_force() -> None:
+    rng = np.random.default_rng(7)
+    x = np.round(rng.random(300), 1)  # rounded: many ties and exact copies
+    y = np.round(rng.random(300), 1)
+    x[5] = np.nan
+    from mbopt.jobs.study.report import pareto_front
+
+    got = pareto_front(x, y)
+    # brute force: dominated if another point is <= in both and < in one
+    want = np.zeros(x.size, dtype=bool)
+    for i in range(x.size):
+        if not (np.isfinite(x[i]) and np.isfinite(y[i])):
+            continue
+        dom = (x <= x[i]) & (y <= y[i]) & ((x < x[i]) | (y < y[i]))
+        want[i] = not dom.any()
+    assert np.array_equal(got, want) and 1 <= got.sum() < 300
+    assert not got[5]
+
+
+def test_a_weight_sweep_reports_its_pareto_front(tmp_path: Path) -> None:
+    from mbopt.jobs.study.run import META_COLUMNS
+    from mbopt.jobs.study.table import ResultsTable
+
+    # the weighted-sum front of min_a (a - 1)^2 + w a^2 over a in R: a = 1/(1 + w),
+    # tracking (a - 1)^2, stiffness a^2, every weight on the front; two extra,
+    # dominated designs (a = 2, a = -0.5) must be left off it
+    weights = [0.0, 0.25, 1.0, 4.0, 16.0, 100.0, 200.0]
+    designs = [1 / (1 + w) for w in weights[:5]] + [2.0, -0.5]
+    cols = ("point", "codesign.weight_stiffness", "tracking_cost", "stiffness_cost",
+            *META_COLUMNS)
+    definition = {"job": "codesign", "record": ["tracking_cost", "stiffness_cost"],
+                  "vary": {"codesign.weight_stiffness": weights}}
+    with ResultsTable(tmp_path / "w", cols, "h", meta={"name": "w", "job": "codesign",
+                                                      "definition": definition}) as t:
+        for i, (wt, a) in enumerate(zip(weights, designs, strict=True)):
+            t.append({"point": f"p{i}", "codesign.weight_stiffness": wt,
+                      "tracking_cost": (a - 1) ** 2, "stiffness_cost": a ** 2,
+                      "status": "ok", "wall_s": 0.1})
+    rep = write_report(tmp_path / "w")
+    assert rep.pareto == {"tracking_cost vs stiffness_cost": 5}
+    name = "report_pareto_tracking_cost_vs_stiffness_cost.png"
+    assert name in {f.name for f in rep.figures}
+    md = rep.path.read_text()
+    assert "## Pareto fronts" in md and f"]({name})" in md
+    front = md.split("### `tracking_cost` against `stiffness_cost`")[1]
+    assert "| 200 |" not in front and "| 100 |" not in front  # the dominated designs
+    assert "| 16 |" in front and "| 0 |" in front

@@ -19,7 +19,13 @@ key. Then:
   with the truth and the mean marked, and the estimator's bias, spread and RMSE;
 - recorded intervals with a known truth: the share of replicates whose interval holds
   the truth, its binomial standard error :math:`\\sqrt{p(1-p)/n}`, and the nominal
-  level's (:math:`\\sqrt{q(1-q)/n}`), per grid cell when parameters vary.
+  level's (:math:`\\sqrt{q(1-q)/n}`), per grid cell when parameters vary;
+- a varied weight or bound (a parameter named ``weight``, ``margin``, ``bound``,
+  ``rho``, ``penalty``, ``budget``, ``limit``) and at least two cost-like metrics
+  (names with ``cost``, ``eps``, ``error``, ``rms``, ``effort``, ``abscissa``,
+  ``residual``, all minimised): for each pair, the Pareto front, the points that no
+  other point beats in both (:func:`pareto_front`), drawn over all the points and
+  listed with their parameters.
 
 The figures are PNG files beside the report, written atomically
 (:func:`mbopt.io.atomic.save_figure`), then the report itself
@@ -32,7 +38,7 @@ import json
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -43,12 +49,17 @@ from mbopt.io.atomic import atomic_write_text, check_output, save_figure
 from mbopt.jobs.study.table import MANIFEST, RESULTS, read_results
 
 __all__ = ["ReportOutcome", "StudyResults", "coverage", "flatten", "load_results",
-           "write_report"]
+           "pareto_front", "write_report"]
 
 #: The recorded field holding an identification's estimates.
 ESTIMATES = "estimates"
 _MAX_FIGURE_METRICS = 12
 _MAX_FAILED = 10
+_MAX_PARETO_PAIRS = 6
+#: Metrics that are minimised (costs, errors, the spectral abscissa).
+COST_LIKE = re.compile(r"cost|eps|error|rms|effort|abscissa|residual", re.IGNORECASE)
+#: Parameters that trade one cost against another (weights, bounds, margins).
+TRADE_OFF = re.compile(r"weight|margin|bound|rho|penalty|budget|limit", re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -275,6 +286,46 @@ def coverage(lo: np.ndarray, hi: np.ndarray, truth: float,
             "z": (p - level) / nse if n and nse > 0 else math.nan}
 
 
+def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The non-dominated points of two minimised objectives.
+
+    A point is dominated when another is no worse in both objectives and better in
+    one; points with a NaN objective are never on the front. Equal points are all
+    kept. One sort and one sweep: :math:`O(n \\log n)`.
+
+    Parameters
+    ----------
+    x, y : ndarray
+        The two objectives (smaller is better), one entry per point.
+
+    Returns
+    -------
+    ndarray of bool
+        True for the points on the front.
+
+    Examples
+    --------
+    >>> pareto_front(np.array([1.0, 2.0, 3.0, 2.0]), np.array([3.0, 1.0, 0.5, 2.0]))
+    array([ True,  True,  True, False])
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ConfigError(f"pareto_front needs two 1-D arrays of one length, got shapes "
+                          f"{x.shape} and {y.shape}")
+    keep = np.zeros(x.size, dtype=bool)
+    ok = np.flatnonzero(np.isfinite(x) & np.isfinite(y))
+    order = ok[np.lexsort((y[ok], x[ok]))]  # by x, then y
+    best_y, best_x = math.inf, math.nan
+    for i in order:
+        if y[i] < best_y:
+            keep[i] = True
+            best_y, best_x = float(y[i]), float(x[i])
+        elif y[i] == best_y and x[i] == best_x:
+            keep[i] = True  # a copy of a front point
+    return keep
+
+
 # ---------------------------------------------------------------- formatting
 
 
@@ -353,6 +404,9 @@ class ReportOutcome:
         Rows in the table.
     coverage : dict
         ``field -> key -> coverage record`` (:func:`coverage`) for a single group.
+    pareto : dict
+        ``"x vs y" -> number of points on the front`` for each pair of cost-like
+        metrics drawn (empty when no weight or bound varies).
     """
 
     path: Path
@@ -360,6 +414,7 @@ class ReportOutcome:
     shape: str
     rows: int
     coverage: dict[str, dict[str, dict[str, float | int]]]
+    pareto: dict[str, int] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields.
@@ -367,10 +422,11 @@ class ReportOutcome:
         Returns
         -------
         dict
-            ``report``, ``figures``, ``shape``, ``rows``, ``coverage``.
+            ``report``, ``figures``, ``shape``, ``rows``, ``coverage``, ``pareto``.
         """
         return {"report": str(self.path), "figures": [str(f) for f in self.figures],
-                "shape": self.shape, "rows": self.rows, "coverage": self.coverage}
+                "shape": self.shape, "rows": self.rows, "coverage": self.coverage,
+                "pareto": self.pareto}
 
 
 class _Writer:
@@ -617,6 +673,53 @@ def _coverage(w: _Writer, ok: list[dict[str, Any]],
     return single
 
 
+def _pareto(w: _Writer, ok: list[dict[str, Any]],
+            metrics: dict[str, np.ndarray]) -> dict[str, int]:
+    params = [p for p in (*w.res.varied, *w.res.sampled) if TRADE_OFF.search(p)]
+    costs = [m for m, x in metrics.items() if COST_LIKE.search(m)
+             and np.isfinite(x).sum() >= 2 and np.nanmax(x) > np.nanmin(x)]
+    out: dict[str, int] = {}
+    if not params or len(costs) < 2:
+        return out
+    allp = [*w.res.varied, *w.res.sampled]
+    pairs = [(a, b) for i, a in enumerate(costs) for b in costs[i + 1:]][:_MAX_PARETO_PAIRS]
+    w.lines += ["## Pareto fronts", "",
+                f"The points that no other point beats in both metrics (both minimised), "
+                f"over {', '.join(f'`{p}`' for p in params)}: the front in colour, "
+                "labelled with the varied values, the other points in grey.", ""]
+    for a, b in pairs:
+        x, y = metrics[a], metrics[b]
+        front = pareto_front(x, y)
+        out[f"{a} vs {b}"] = int(front.sum())
+        idx = np.flatnonzero(front)
+        idx = idx[np.argsort(x[idx], kind="stable")]
+        fig, axes = _new_figure(5.4, 4.0)
+        ax = axes[0, 0]
+        rest = ~front & np.isfinite(x) & np.isfinite(y)
+        ax.plot(x[rest], y[rest], "o", color="0.65", ms=5, label="dominated")
+        ax.step(x[idx], y[idx], where="post", color="C3", lw=1)
+        ax.plot(x[idx], y[idx], "o", color="C3", ms=6, label="Pareto front")
+        if idx.size <= 30:
+            for i in idx:
+                label = ", ".join(_fmt(ok[i].get(p)) for p in params)
+                ax.annotate(label, (x[i], y[i]), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7)
+        for axis, v in (("x", x), ("y", y)):
+            f = v[np.isfinite(v)]
+            if f.size and np.all(f > 0) and f.max() / f.min() > 50:
+                getattr(ax, f"set_{axis}scale")("log")
+        ax.set_xlabel(a)
+        ax.set_ylabel(b)
+        ax.set_title(f"{a} vs {b}: {idx.size} of {int(np.isfinite(x + y).sum())} on the front",
+                     fontsize=9)
+        ax.legend(fontsize=8)
+        w.lines += [f"### `{a}` against `{b}`", ""]
+        w.figure(fig, "pareto", f"{a}_vs_{b}", f"Pareto front of {a} and {b}")
+        w.lines += _table([*allp, a, b], [[*(ok[i].get(p) for p in allp), x[i], y[i]]
+                                          for i in idx])
+    return out
+
+
 def write_report(folder: str | Path, out: str | Path | None = None, *,
                  dpi: int = 120) -> ReportOutcome:
     """Write the Markdown report of a study's results, with its figures beside it.
@@ -692,6 +795,7 @@ def write_report(folder: str | Path, out: str | Path | None = None, *,
         if not res.varied and not res.sampled:
             _estimates(w, ok, metrics)
         cov = _coverage(w, ok, intervals)
+    fronts = _pareto(w, ok, metrics) if ok else {}
     atomic_write_text(dest, "\n".join(w.lines).rstrip("\n") + "\n")
     return ReportOutcome(path=dest, figures=tuple(w.figures), shape=shape, rows=len(res.rows),
-                         coverage=cov)
+                         coverage=cov, pareto=fronts)

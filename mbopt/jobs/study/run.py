@@ -7,12 +7,26 @@ in a :class:`concurrent.futures.ProcessPoolExecutor` or on ``dask.distributed``
 workers. A point that fails (a solver error, a bad value found by the loader, any
 exception of the job) becomes a row with ``status = "failed"`` and its message; it
 does not stop the study. Ctrl-C stops it with the rows written so far kept.
+
+On a Dask cluster a point can also fail without an answer: its worker died (Dask
+reruns the lost worker's tasks elsewhere, and gives up on a task with
+``KilledWorker`` when the workers running it died too often), or the scheduler
+cancelled it. Such a point is submitted again, up to ``retries`` times; one that
+still has no row is left out of the table (and counted as ``lost``) so that the
+next run computes it, never written as a made-up row. A row is appended once per
+point: a second row for a point already in the table is dropped.
+
+CasADi is not safe to call from several threads of one process. :func:`run_point`
+holds a process-wide lock while a point runs, so a worker process with several
+threads runs its points one at a time; a Dask worker with ``nthreads > 1`` is
+reported with a warning (start workers with ``--nthreads 1 --nworkers N``).
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -24,9 +38,16 @@ from mbopt.errors import ConfigError, SolverError
 from mbopt.jobs.study.scenario import Point, Study, apply_overrides, digest
 from mbopt.jobs.study.table import META_COLUMNS, ResultsTable
 
-__all__ = ["StudyOutcome", "columns", "run_point", "run_study", "to_toml"]
+__all__ = ["DASK_RETRIES", "StudyOutcome", "columns", "run_point", "run_study", "to_toml"]
 
 log = logging.getLogger(__name__)
+
+#: Times a point whose Dask task failed without an answer (a lost worker,
+#: ``KilledWorker``, a cancellation) is submitted again before it is left for the next run.
+DASK_RETRIES = 2
+
+# One point at a time per process: CasADi is not thread-safe.
+_POINT_LOCK = threading.Lock()
 
 
 def columns(study: Study) -> tuple[str, ...]:
@@ -75,6 +96,16 @@ def _run_job(job: str, problem: dict[str, Any], options: dict[str, Any],
 
         return follow_run.run_follow(follow_from_dict(problem, name=name),
                                      **options).to_dict()
+    if job == "codesign":
+        import tempfile
+
+        from mbopt.jobs.codesign import load_codesign, solve_codesign
+
+        with tempfile.TemporaryDirectory() as tmp:
+            p = Path(tmp) / f"{name}.toml"
+            p.write_text(to_toml(problem), encoding="utf-8")
+            cd = load_codesign(p)
+        return solve_codesign(cd, **options).to_dict()
     if job == "schedule":
         import tempfile
 
@@ -143,11 +174,19 @@ def to_toml(doc: dict[str, Any]) -> str:
     import json
 
     out = []
+    arrays = []
     for table, keys in doc.items():
+        if isinstance(keys, list) and all(isinstance(t, dict) for t in keys):
+            arrays.append((table, keys))  # [[table]]: after the plain tables
+            continue
         if not isinstance(keys, dict):
             raise ConfigError(f"[{table}] must be a table")
         out.append(f"[{json.dumps(table)[1:-1]}]")
         out.extend(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in keys.items())
+    for table, items in arrays:
+        for t in items:
+            out.append(f"[[{json.dumps(table)[1:-1]}]]")
+            out.extend(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in t.items())
     return "\n".join(out) + "\n"
 
 
@@ -177,8 +216,10 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
                problem_hash=digest(task["problem"]))
     t0 = time.perf_counter()
     try:
-        d = _run_job(task["job"], task["problem"], task["options"], task["data"],
-                     task["simulate"], task["seed"], task["name"])
+        with _POINT_LOCK:
+            t0 = time.perf_counter()  # the point's own time, not the wait for the lock
+            d = _run_job(task["job"], task["problem"], task["options"], task["data"],
+                         task["simulate"], task["seed"], task["name"])
         for name in task["record"]:
             row[name] = _field(d, name)
         row.update(status="ok", error=None)
@@ -223,6 +264,11 @@ class StudyOutcome:
         Workers used.
     rows : list of dict
         The whole table, in the study's point order.
+    retried : int
+        Dask tasks submitted again after failing without an answer (a lost worker).
+    lost : int
+        Points left without a row after :data:`DASK_RETRIES` retries: the next run
+        computes them.
     """
 
     study: Study
@@ -236,6 +282,8 @@ class StudyOutcome:
     executor: str
     workers: int
     rows: list[dict[str, Any]] = field(default_factory=list)
+    retried: int = 0
+    lost: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """The ``mbopt study run --json`` fields.
@@ -245,7 +293,7 @@ class StudyOutcome:
         dict
             ``study``, ``job``, ``out``, ``results``, ``points``, ``skipped``, ``ran``,
             ``ok``, ``failed``, ``recovered``, ``wall_s``, ``points_per_s``,
-            ``executor``, ``workers``, ``definition_hash``.
+            ``executor``, ``workers``, ``definition_hash``, ``retried``, ``lost``.
         """
         return {"study": self.study.name, "job": self.study.job, "out": str(self.folder),
                 "results": str(self.folder / "results.csv"), "points": self.points,
@@ -254,7 +302,8 @@ class StudyOutcome:
                 "recovered": self.recovered, "wall_s": self.wall_s,
                 "points_per_s": self.ran / self.wall_s if self.wall_s > 0 else None,
                 "executor": self.executor, "workers": self.workers,
-                "definition_hash": self.study.definition_hash()}
+                "definition_hash": self.study.definition_hash(),
+                "retried": self.retried, "lost": self.lost}
 
 
 def _tasks(study: Study, pending: list[Point]) -> list[dict[str, Any]]:
@@ -312,15 +361,71 @@ def _dask_client(scheduler: Any) -> tuple[Any, bool]:
                           f"{_one_line(exc)}") from None
 
 
-def _results_dask(tasks: list[dict[str, Any]], client: Any) -> Iterator[dict[str, Any]]:
+def _check_threads(client: Any) -> None:
+    """Warn about Dask workers with more than one thread (CasADi is not thread-safe)."""
+    workers = client.scheduler_info().get("workers", {})
+    threaded = {addr: w.get("nthreads") for addr, w in workers.items()
+                if (w.get("nthreads") or 1) > 1}
+    if threaded:
+        log.warning("Dask workers with more than one thread: %s. CasADi is not "
+                    "thread-safe, so each worker process runs one point at a time and its "
+                    "other threads idle; start the workers with --nthreads 1 --nworkers N",
+                    ", ".join(f"{a} ({n} threads)" for a, n in sorted(threaded.items())))
+
+
+def _results_dask(tasks: list[dict[str, Any]], client: Any, *,
+                  stats: dict[str, int] | None = None, retries: int = DASK_RETRIES,
+                  fn: Callable[[dict[str, Any]], dict[str, Any]] = run_point,
+                  ) -> Iterator[dict[str, Any]]:
+    """The rows of the tasks on a Dask cluster, in the order they finish.
+
+    A task that ends without a row (its worker lost, ``KilledWorker``, cancelled) is
+    submitted again up to ``retries`` times, then left out (``stats["lost"]``).
+    """
     from distributed import as_completed
 
-    futures = client.map(run_point, tasks, pure=False)
+    stats = {} if stats is None else stats
+    stats.setdefault("retried", 0)
+    stats.setdefault("lost", 0)
+    pending: dict[str, tuple[int, int, Any]] = {}  # key -> (task index, attempt, future)
+    ac = as_completed()
+    for i, t in enumerate(tasks):
+        f = client.submit(fn, t, pure=False)
+        pending[f.key] = (i, 0, f)
+        ac.add(f)
     try:
-        for fut in as_completed(futures):
-            yield fut.result()
+        for fut in ac:
+            i, attempt, _ = pending.pop(fut.key)
+            row = None
+            why = fut.status
+            if fut.status == "finished":
+                try:
+                    row = fut.result()
+                except Exception as exc:  # lost between finishing and fetching
+                    why = f"{type(exc).__name__}: {_one_line(exc)}"
+            elif fut.status == "error":
+                err = fut.exception()
+                why = f"{type(err).__name__}: {_one_line(err)}"
+            fut.release()
+            if row is not None:
+                yield row
+                continue
+            point = tasks[i]["row"]["point"]
+            if attempt < retries:
+                stats["retried"] += 1
+                log.warning("point %s failed on the cluster without an answer (%s); "
+                            "submitting it again (%d of %d)", point, why, attempt + 1,
+                            retries)
+                nf = client.submit(fn, tasks[i], pure=False)
+                pending[nf.key] = (i, attempt + 1, nf)
+                ac.add(nf)
+            else:
+                stats["lost"] += 1
+                log.warning("point %s failed on the cluster %d times without an answer "
+                            "(%s); no row written, the next run computes it", point,
+                            attempt + 1, why)
     except BaseException:
-        client.cancel(futures)
+        client.cancel([f for _, _, f in pending.values()])
         raise
 
 
@@ -376,12 +481,14 @@ def run_study(study: Study, out: str | Path, *, workers: int = 1, scheduler: Any
         if progress is not None:
             progress(skipped)
         tasks = _tasks(study, pending)
+        stats: dict[str, int] = {"retried": 0, "lost": 0}
         if scheduler is not None:
             client, own = _dask_client(scheduler)
             if own:
                 stack.callback(client.close)
             executor, n_workers = "dask", len(client.scheduler_info().get("workers", {}))
-            results: Iterator[dict[str, Any]] = _results_dask(tasks, client)
+            _check_threads(client)
+            results: Iterator[dict[str, Any]] = _results_dask(tasks, client, stats=stats)
         elif workers == 1 or len(tasks) <= 1:
             executor, n_workers = "in-process", 1
             results = (run_point(t) for t in tasks)
@@ -390,6 +497,9 @@ def run_study(study: Study, out: str | Path, *, workers: int = 1, scheduler: Any
             results = _results_pool(tasks, n_workers)
         ran = 0
         for row in results:
+            if table.done(row["point"]):  # never two rows for one point
+                log.warning("dropping a second row for point %s", row["point"])
+                continue
             table.append(row)
             ran += 1
             if progress is not None:
@@ -402,5 +512,6 @@ def run_study(study: Study, out: str | Path, *, workers: int = 1, scheduler: Any
         return StudyOutcome(study=study, folder=folder, points=len(study.points),
                             skipped=skipped, ran=ran, counts=counts,
                             recovered=table.recovered, wall_s=time.perf_counter() - t0,
-                            executor=executor, workers=n_workers, rows=rows)
+                            executor=executor, workers=n_workers, rows=rows,
+                            retried=stats["retried"], lost=stats["lost"])
 

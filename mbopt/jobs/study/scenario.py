@@ -5,7 +5,7 @@ A study is a TOML file::
     [study]
     name = "ch4_grid"                       # default: the file's stem
     problem = "problems/shape_tracking/valley.toml"   # relative to this file, or the repo
-    job = "track"                           # "schedule", "follow", "identify"
+    job = "track"                           # "schedule", "follow", "identify", "codesign"
     record = ["eps_w", "eps_psi", "stable"] # fields of the job's to_dict() (dotted: "gains.alpha3")
     data = "problems/sensing/ph76_force.csv"  # identify only: the measurements
     options = { controller = "passivity" }  # keyword arguments of the job's runner
@@ -59,7 +59,7 @@ __all__ = ["JOBS", "SCHEMA", "Point", "Study", "apply_overrides", "digest", "exp
            "load_study", "study_from_dict"]
 
 #: The jobs a study can run.
-JOBS = ("track", "schedule", "follow", "identify")
+JOBS = ("track", "schedule", "follow", "identify", "codesign")
 
 #: Runner keyword arguments a study may set in ``[study] options``, per job.
 OPTIONS: dict[str, dict[str, Key]] = {
@@ -73,6 +73,7 @@ OPTIONS: dict[str, dict[str, Key]] = {
                                choices=("ipopt", "nelder-mead", "least-squares")),
                  "profile": Key("bool", None),
                  "multistart": Key("int", None, minimum=0, maximum=100)},
+    "codesign": {"max_iter": Key("int", 300, minimum=1, maximum=100_000)},
 }
 
 #: The study file (``[vary]`` and ``[study] options`` are checked separately: their
@@ -114,6 +115,8 @@ def _job_schema(job: str) -> Schema:
         from mbopt.jobs.schedule.scenario import SCHEMA as S
     elif job == "follow":
         from mbopt.jobs.follow.scenario import SCHEMA as S
+    elif job == "codesign":
+        from mbopt.jobs.codesign.scenario import SCHEMA as S
     else:
         from mbopt.jobs.identify.scenario import SCHEMA as S
     return S
@@ -135,9 +138,31 @@ def _check_problem(job: str) -> Callable[[dict[str, Any]], Any]:
         # building the model-B plant is costly: the schema is checked for every
         # point, the loader itself when the point runs
         return lambda d: validate(d, FS)
+    if job == "codesign":
+        return _check_codesign
     from mbopt.jobs.schedule.scenario import SCHEMA as SS
 
     return lambda d: validate(d, SS)
+
+
+def _check_codesign(d: dict[str, Any]) -> Any:
+    """The co-design file's schema and its design bounds (the model is built when the
+    point runs)."""
+    from mbopt.jobs.codesign.scenario import SCENARIO_SCHEMA
+    from mbopt.jobs.codesign.scenario import SCHEMA as CS
+
+    d = dict(d)
+    scenarios = d.pop("scenario", [])
+    if not isinstance(scenarios, list) or not all(isinstance(t, dict) for t in scenarios):
+        raise ConfigError("[[scenario]] must be an array of tables")
+    v = validate(d, CS)
+    for i, t in enumerate(scenarios):
+        validate({"scenario": t}, SCENARIO_SCHEMA, what=f"[[scenario]] {i}")
+    for name in ("alpha3_bounds", "alpha4_bounds", "alpha_w_bounds", "alpha_psi_bounds"):
+        lo, hi = v["codesign"][name]
+        if not hi >= lo:
+            raise ConfigError(f"codesign.{name} is inverted: [{lo}, {hi}]")
+    return v
 
 
 def _canonical(obj: Any) -> str:
