@@ -323,7 +323,8 @@ def prior_points(nominal: ArrayLike, *, spread: float = 2.0, count: int = 8,
         raise ConfigError(f"prior count must be >= 1, got {count}")
     if count == 1:
         return th[None, :].copy()
-    u = qmc.Sobol(3, scramble=True, seed=seed).random(count - 1)
+    m = max(0, math.ceil(math.log2(count - 1)))  # the first 2^m points keep the balance
+    u = qmc.Sobol(3, scramble=True, seed=seed).random_base2(m)[:count - 1]
     pts = th * spread ** (2.0 * u - 1.0)
     return np.vstack([th, pts])
 
