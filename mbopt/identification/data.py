@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -38,6 +39,12 @@ class Measurements:
         Measured deflections.
     psi : ndarray or None
         Measured rotations (``None`` when not measured).
+    w_mask, psi_mask : ndarray of bool or None
+        Which rows measure ``w`` (``psi``); ``None``: every row.  Values of rows not
+        measured are ignored (stored as 0).  Wide files where a sensor measures only
+        one quantity, or skips samples, give masks.
+    series : dict
+        Load series read with the data (``column -> (t, values)``, model time).
 
     Raises
     ------
@@ -50,11 +57,16 @@ class Measurements:
     x: NDArray[np.float64]
     w: NDArray[np.float64]
     psi: NDArray[np.float64] | None = None
+    w_mask: NDArray[np.bool_] | None = None
+    psi_mask: NDArray[np.bool_] | None = None
+    series: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = field(
+        default_factory=dict)
 
     def __post_init__(self) -> None:
         arrs = {"t": self.t, "x": self.x, "w": self.w}
         if self.psi is not None:
             arrs["psi"] = self.psi
+        masks = {"w": self.w_mask, "psi": self.psi_mask if self.psi is not None else None}
         n = None
         for name, a in arrs.items():
             arr = np.array(a, dtype=float).ravel()
@@ -62,21 +74,35 @@ class Measurements:
                 n = arr.size
             if arr.size != n:
                 raise ConfigError(f"column {name} has {arr.size} values, expected {n}")
+            mk = masks.get(name)
+            if mk is not None:
+                mask = np.array(mk, dtype=bool).ravel()
+                if mask.size != n:
+                    raise ConfigError(f"{name}_mask has {mask.size} values, expected {n}")
+                arr = np.where(mask, arr, 0.0)
+                mask.setflags(write=False)
+                object.__setattr__(self, f"{name}_mask", mask)
             bad = ~np.isfinite(arr)
             if bad.any():
                 raise ConfigError(f"column {name} has a non-finite value (NaN or inf) in data "
                                   f"row {int(np.argmax(bad)) + 1}")
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        if self.psi is None:
+            object.__setattr__(self, "psi_mask", None)
         if n == 0:
             raise ConfigError("no measurements")
+        none = ~self.w_measured & (~self.psi_measured if self.psi is not None else True)
+        if np.any(none):
+            raise ConfigError(f"data row {int(np.argmax(none)) + 1} measures neither w nor "
+                              "psi")
         if np.any(self.t < 0):
             raise ConfigError(f"times must be >= 0, got {self.t.min():g}")
         if np.any(self.t > MAX_TIME):
             i = int(np.argmax(self.t > MAX_TIME))
             raise ConfigError(f"times must be <= {MAX_TIME:g} (nondimensional), got t = "
                               f"{self.t[i]:g} in data row {i + 1}")
-        big = {k: float(np.abs(v).max()) for k, v in arrs.items() if k in ("w", "psi")}
+        big = {k: float(np.abs(getattr(self, k)).max()) for k in arrs if k in ("w", "psi")}
         for k, m in big.items():
             if m > MAX_VALUE:
                 raise ConfigError(f"column {k} must stay within +-{MAX_VALUE:g}, got {m:g}")
@@ -96,9 +122,21 @@ class Measurements:
                 raise ConfigError(f"times are not increasing for the sensor at x = {xs:g}")
 
     @property
+    def w_measured(self) -> NDArray[np.bool_]:
+        """Rows that measure ``w``."""
+        return np.ones(self.w.size, dtype=bool) if self.w_mask is None else self.w_mask
+
+    @property
+    def psi_measured(self) -> NDArray[np.bool_]:
+        """Rows that measure ``psi`` (none if ``psi`` is ``None``)."""
+        if self.psi is None:
+            return np.zeros(self.w.size, dtype=bool)
+        return np.ones(self.w.size, dtype=bool) if self.psi_mask is None else self.psi_mask
+
+    @property
     def size(self) -> int:
         """Number of scalar measurements (``w`` and ``psi`` counted separately)."""
-        return int(self.w.size * (1 if self.psi is None else 2))
+        return int(self.w_measured.sum() + self.psi_measured.sum())
 
     @property
     def sensors(self) -> NDArray[np.float64]:
@@ -124,26 +162,37 @@ class Measurements:
         with atomic_open(out, "w", newline="") as fh:
             wr = csv.writer(fh)
             wr.writerow(["t", "x", "w"] + ([] if self.psi is None else ["psi"]))
+            wm, pm = self.w_measured, self.psi_measured
             for i in range(self.t.size):
-                row = [repr(float(self.t[i])), repr(float(self.x[i])), repr(float(self.w[i]))]
+                row = [repr(float(self.t[i])), repr(float(self.x[i])),
+                       repr(float(self.w[i])) if wm[i] else ""]
                 if self.psi is not None:
-                    row.append(repr(float(self.psi[i])))
+                    row.append(repr(float(self.psi[i])) if pm[i] else "")
                 wr.writerow(row)
         return out
 
 
-def read_measurements(path: str | Path) -> Measurements:
-    """Read and validate a ``t,x,w[,psi]`` CSV file.
+def read_measurements(path: str | Path, *, experiment: Experiment | None = None
+                      ) -> Measurements:
+    """Read and validate a data file: long (``t,x,w[,psi]``) or wide layout.
+
+    The formats are those of :mod:`mbopt.identification.csv_layouts` (comments,
+    ``,``/``;``/tab separators, long or wide layout).  With an ``experiment``, its
+    ``[data]`` settings (column names, layout, units, time origin) apply, its load
+    columns are read as series (:attr:`Measurements.series`), and data in SI units
+    are converted to the model's (:class:`~mbopt.identification.units.PhysicalProperties`).
 
     Parameters
     ----------
     path : str or Path
         The file.
+    experiment : Experiment, optional
+        Supplies the ``[data]`` settings, load columns and physical properties.
 
     Returns
     -------
     Measurements
-        The validated data.
+        The validated data, nondimensional.
 
     Raises
     ------
@@ -151,37 +200,60 @@ def read_measurements(path: str | Path) -> Measurements:
         For a missing or unknown column, a value that is not a number, or any
         check of :class:`Measurements`.
     """
+    from mbopt.identification.csv_layouts import (
+        DataLayout,
+        load_series,
+        long_rows,
+        parse_table,
+        split_layout,
+    )
     from mbopt.io.text import read_text
 
     p = Path(path)
     text = read_text(p, "data")  # UTF-8; a spreadsheet's byte-order mark is dropped
-    rows = list(csv.reader(text.splitlines()))
-    if not rows:
-        raise ConfigError(f"data file {str(p)!r} is empty")
-    header = [h.strip() for h in rows[0]]
-    missing = [c for c in ("t", "x", "w") if c not in header]
-    if missing:
-        raise ConfigError(f"data file {str(p)!r} lacks column(s) {missing}; header must be "
-                          f"t,x,w[,psi], got {','.join(header)}")
-    unknown = [c for c in header if c not in ("t", "x", "w", "psi")]
-    if unknown or len(set(header)) != len(header):
-        raise ConfigError(f"data file {str(p)!r} has unknown or repeated column(s) "
-                          f"{unknown or header}; expected t,x,w[,psi]")
-    cols: dict[str, list[float]] = {h: [] for h in header}
-    for lineno, row in enumerate(rows[1:], start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) != len(header):
-            raise ConfigError(f"{p.name} line {lineno}: {len(row)} fields, expected "
-                              f"{len(header)}")
-        for h, cell in zip(header, row, strict=True):
-            try:
-                cols[h].append(float(cell))
-            except ValueError:
-                raise ConfigError(f"{p.name} line {lineno}: {h} = {cell.strip()!r} is not a "
-                                  "number") from None
-    return Measurements(t=np.array(cols["t"]), x=np.array(cols["x"]), w=np.array(cols["w"]),
-                        psi=np.array(cols["psi"]) if "psi" in cols else None)
+    layout = experiment.data_layout if experiment is not None else DataLayout()
+    loads = experiment.load_specs() if experiment is not None else ()
+    load_cols = [ld.column for ld in loads if ld.signal == "series" and not ld.series_t
+                 and ld.column is not None]
+    found: dict[str, Any] = {}
+
+    def check(header: list[str], line: int) -> None:
+        found["layout"] = split_layout(header, layout, load_columns=load_cols, name=str(p),
+                                       header_line=line)
+
+    table = parse_table(text, p.name, empty_ok=["*"], check_header=check)
+    kind, sensors = found["layout"]
+    if table.lines.size == 0:
+        raise ConfigError("no measurements")
+    if kind == "long":
+        for col in ("t", "x"):
+            bad = np.isnan(table.columns[col])
+            if bad.any():
+                raise ConfigError(f"{p.name} line {int(table.lines[np.argmax(bad)])}: {col} "
+                                  "= '' is not a number")
+    tcol = "t" if kind == "long" else layout.time
+    rows = long_rows(table, kind, sensors, tcol)
+    t = rows["t"] - layout.time_origin
+    x, w, psi = rows["x"], rows["w"], rows.get("psi")
+    physical = experiment.physical if experiment is not None else None
+    if layout.units == "SI":
+        if physical is None:
+            raise ConfigError("[data] units = 'SI' needs the beam's [physical] properties")
+        t, x, w, psi = physical.to_model(t=t, x=x, w=w, psi=psi)
+    series = {}
+    for col in load_cols:
+        tl = table.columns[tcol] - layout.time_origin
+        if layout.units == "SI" and physical is not None:
+            tl = tl / physical.tau
+        series[col] = load_series(table, col, tl, kind)
+    w_mask = np.logical_not(np.asarray(rows["w_empty"], dtype=bool))
+    psi_mask = None if psi is None else np.logical_not(np.asarray(rows["psi_empty"],
+                                                                  dtype=bool))
+    psi_v = None if psi is None or psi_mask is None else np.where(psi_mask, psi, 0.0)
+    return Measurements(t=t, x=x, w=np.where(w_mask, w, 0.0),
+                        w_mask=None if w_mask.all() else w_mask, psi=psi_v,
+                        psi_mask=None if psi_mask is None or psi_mask.all() else psi_mask,
+                        series=series)
 
 
 def simulate_measurements(experiment: Experiment, *, beta1: float, beta2: float,

@@ -27,7 +27,8 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt.errors import ConfigError
 from mbopt.numerics.expm import TAYLOR_DEGREE, expm_taylor, squarings_for
 
-__all__ = ["BaseGrid", "StepExponentials", "TimeGrid", "group_steps", "simulate_states"]
+__all__ = ["BaseGrid", "StepExponentials", "TimeGrid", "augmented", "group_steps",
+           "simulate_loaded", "simulate_states"]
 
 class TimeGrid:
     """Simulation nodes: 0, the load switches and every measurement time.
@@ -38,6 +39,8 @@ class TimeGrid:
         Measurement times (any order, repeats allowed), all >= 0.
     t_on, t_off : float
         Load interval.
+    switches : sequence of float, optional
+        Times that must be nodes (default ``(t_on, t_off)``).
 
     Attributes
     ----------
@@ -49,12 +52,14 @@ class TimeGrid:
         Interval lengths, rounded to 1e-12 so that equal steps share a matrix.
     """
 
-    def __init__(self, times: ArrayLike, t_on: float, t_off: float) -> None:
+    def __init__(self, times: ArrayLike, t_on: float, t_off: float, *,
+                 switches: Sequence[float] | None = None) -> None:
         ta = np.asarray(times, dtype=float).ravel()
         if ta.size == 0 or np.any(ta < 0) or not np.all(np.isfinite(ta)):
             raise ConfigError("measurement times must be finite and >= 0")
         pts = [0.0, *ta.tolist()]
-        pts += [t for t in (t_on, t_off) if 0.0 <= t <= ta.max()]
+        sw = (t_on, t_off) if switches is None else tuple(switches)
+        pts += [t for t in sw if 0.0 <= t <= ta.max()]
         self.nodes = np.unique(np.round(np.asarray(pts), 12))
         mid = 0.5 * (self.nodes[:-1] + self.nodes[1:])
         self.on = (mid >= t_on) & (mid < t_off)
@@ -110,6 +115,8 @@ class BaseGrid:
         Load interval (both are nodes when inside the horizon).
     radius : float
         Largest offset allowed (``1 / (2 ||Z||)`` for the exact shift).
+    switches : sequence of float, optional
+        Times that must be nodes (default ``(t_on, t_off)``).
 
     Attributes
     ----------
@@ -132,8 +139,10 @@ class BaseGrid:
         ``(a, h)`` of the nominal grid, or ``None`` for the exact nodes.
     """
 
-    def __init__(self, times: ArrayLike, t_on: float, t_off: float, radius: float) -> None:
-        exact = TimeGrid(times, t_on, t_off)
+    def __init__(self, times: ArrayLike, t_on: float, t_off: float, radius: float, *,
+                 switches: Sequence[float] | None = None) -> None:
+        self._switches = (t_on, t_off) if switches is None else tuple(switches)
+        exact = TimeGrid(times, t_on, t_off, switches=self._switches)
         self.times = np.unique(np.round(np.asarray(times, dtype=float).ravel(), 12))
         self.nominal: tuple[float, float] | None = None
         self._use(exact.nodes, exact.on, np.asarray(exact.steps, dtype=float))
@@ -175,7 +184,7 @@ class BaseGrid:
         k = np.round((tu - tu[0]) / h0)
         h, a = np.polyfit(k, tu, 1)
         off = tu - (a + k * h)
-        switches = [s for s in (t_on, t_off) if 0.0 < s <= tu.max()]
+        switches = sorted({s for s in self._switches if 0.0 < s <= tu.max()})
         # a time within the radius of a switch is reached from the switch (so that no
         # switch lies inside a shift), every other one from its lattice point
         at_switch = np.full(tu.size, -1)
@@ -267,6 +276,86 @@ def simulate_states(A: NDArray[np.float64], B: NDArray[np.float64], u0: ArrayLik
         Phi, g = maps[(float(h), bool(on))]
         X[k + 1] = Phi @ X[k] + g
     return X
+
+
+def simulate_loaded(A: NDArray[np.float64], B: NDArray[np.float64],
+                    shapes: NDArray[np.float64], sigma: NDArray[np.float64],
+                    rho: NDArray[np.float64] | None, nodes: NDArray[np.float64],
+                    x0: ArrayLike | None = None) -> NDArray[np.float64]:
+    """States at every node for loads ``shapes @ (sigma_k + rho_k (t - n_k))`` on each
+    interval (numeric, scipy's expm of the augmented matrix, exact).
+
+    Parameters
+    ----------
+    A, B : ndarray
+        State-space matrices.
+    shapes : ndarray, shape (nu, nc)
+        Projected load of each component.
+    sigma, rho : ndarray, shape (len(nodes) - 1, nc)
+        Signal at the start of each interval and its slope (``None``: held).
+    nodes : ndarray
+        Node times, from 0.
+    x0 : array_like, optional
+        State at ``nodes[0]`` (default: at rest).
+
+    Returns
+    -------
+    ndarray, shape (len(nodes), nx)
+        States.
+    """
+    nx = A.shape[0]
+    Z = augmented(A, B @ shapes, linear=rho is not None)
+    steps = np.round(np.diff(np.asarray(nodes, dtype=float)), 12)
+    maps: dict[float, NDArray[np.float64]] = {}
+    X = np.zeros((len(nodes), nx))
+    if x0 is not None:
+        X[0] = np.asarray(x0, dtype=float)
+    for k, h in enumerate(steps.tolist()):
+        if h not in maps:
+            maps[h] = sla.expm(Z * h)[:nx]
+        aug = np.concatenate([X[k], sigma[k]] + ([] if rho is None else [rho[k]]))
+        X[k + 1] = maps[h] @ aug
+    return X
+
+
+def augmented(A: Any, Bs: Any, *, linear: bool) -> Any:
+    """``[A, B S, 0; 0, 0, I; 0, 0, 0]`` (``linear``) or ``[A, B S; 0, 0]``.
+
+    The state ``(x, s, s')`` of a load that is linear in time on a step (or ``(x, s)``
+    of a held one) evolves with this matrix, so one exponential maps a whole step
+    exactly.
+
+    Parameters
+    ----------
+    A : ndarray or casadi.MX
+        State matrix.
+    Bs : ndarray or casadi.MX, shape (nx, nc)
+        Input matrix times the load shapes.
+    linear : bool
+        Whether the slopes are states too.
+
+    Returns
+    -------
+    ndarray or casadi.MX
+        The augmented matrix (numeric if ``A`` is).
+    """
+    nx, nc = int(A.shape[0]), int(Bs.shape[1])
+    n = nx + nc * (2 if linear else 1)
+    if isinstance(A, np.ndarray):
+        Z = np.zeros((n, n))
+        Z[:nx, :nx] = A
+        Z[:nx, nx:nx + nc] = Bs
+        if linear:
+            Z[nx:nx + nc, nx + nc:] = np.eye(nc)
+        return Z
+    top = [A, Bs] + ([ca.MX.zeros(nx, nc)] if linear else [])
+    rows = [ca.horzcat(*top)]
+    if linear:
+        rows.append(ca.horzcat(ca.MX.zeros(nc, nx + nc), ca.MX.eye(nc)))
+        rows.append(ca.MX.zeros(nc, n))
+    else:
+        rows.append(ca.MX.zeros(nc, n))
+    return ca.vertcat(*rows)
 
 
 def group_steps(steps: Sequence[float], radius: float) -> list[tuple[float, list[float]]]:

@@ -33,6 +33,35 @@ The experiment file (read by :func:`mbopt.jobs.identify.scenario.load_experiment
     profile = false              # also compute profile-likelihood intervals
     max_iter = 500               # solver iteration limit (Ipopt iterations; evaluations x 40
                                  # for Nelder-Mead and least squares)
+    level = 0.95                 # confidence level of the intervals
+    estimate_initial_state = false   # the initial modal state as unknowns too
+
+Real data (:mod:`mbopt.jobs.identify.scenario` reads these tables too)::
+
+    [physical]                   # SI properties: alpha1, alpha2 (and alpha3, ... where
+    E = 2.0e6                    # given) follow from them (mbopt.identification.units)
+    G = 0.7e6
+    shear_factor = 0.833
+    rho = 1100.0
+    area = 1.0e-4
+    inertia = 8.3e-10
+    length = 0.1
+    leg_stiffness = 2.0e4        # kappa_w [N/m^2] -> alpha3
+    [data]
+    units = "SI"                 # or "model"; SI: t [s], x [m], w [m], psi [rad], loads [N]
+    layout = "auto"              # "long" (t,x,w,psi) or "wide" (t, w@X, psi@X, ...)
+    time = "t"                   # the wide layout's time column
+    columns = { laser1 = "w@0.05" }    # other column names of sensors
+    ignore = ["temperature"]
+    time_origin = 0.0
+    [input]                      # or several [[input]] tables (their loads add up)
+    kind = "point_force"         # also boundary_force, distributed_torque, point_torque,
+    position = 0.05              #   distributed_force (distribution = "1 + x")
+    signal = "series"            # "step" (t_on, t_off), "series" or "expression"
+    column = "F"                 # the load's column in the data file, or
+    file = "load.csv"            #   a CSV file of its own (columns t and `column`)
+    interpolation = "linear"     # or "zoh" (zero-order hold)
+    expression = "sin(2*t)"      # signal = "expression": a function of t
 """
 
 from __future__ import annotations
@@ -45,6 +74,9 @@ import numpy as np
 
 from mbopt._validate import choice, count, nonnegative, positive, real
 from mbopt.errors import ConfigError
+from mbopt.identification.csv_layouts import DataLayout
+from mbopt.identification.inputs import Load
+from mbopt.identification.units import PhysicalProperties
 
 __all__ = ["DEFAULT_BOUNDS", "ESTIMABLE", "Experiment"]
 
@@ -100,6 +132,17 @@ class Experiment:
         Iteration limit of the solver.
     name : str
         Label.
+    loads : tuple of Load
+        The loads (:mod:`mbopt.identification.inputs`); empty: the single step load of
+        ``input_kind, amplitude, t_on, t_off``.
+    physical : PhysicalProperties or None
+        The beam's properties in SI units (for SI data and physical estimates).
+    data_layout : DataLayout
+        How to read the data file.
+    estimate_initial_state : bool
+        Estimate the initial modal state too (otherwise the beam starts at rest).
+    level : float
+        Confidence level of the intervals, in (0, 1).
     """
 
     alpha1: float = 0.1
@@ -126,6 +169,11 @@ class Experiment:
     profile: bool = False
     max_iter: int = 500
     name: str = "experiment"
+    loads: tuple[Load, ...] = ()
+    physical: PhysicalProperties | None = None
+    data_layout: DataLayout = field(default_factory=DataLayout)
+    estimate_initial_state: bool = False
+    level: float = 0.95
 
     def __post_init__(self) -> None:
         positive("beam.alpha1", self.alpha1)
@@ -186,6 +234,18 @@ class Experiment:
         count("identify.max_iter", self.max_iter, minimum=1, maximum=100000)
         if not isinstance(self.profile, bool):
             raise ConfigError(f"identify.profile must be true or false, got {self.profile!r}")
+        if not isinstance(self.estimate_initial_state, bool):
+            raise ConfigError("identify.estimate_initial_state must be true or false, got "
+                              f"{self.estimate_initial_state!r}")
+        lv = real("identify.level", self.level)
+        if not 0.0 < lv < 1.0:
+            raise ConfigError(f"identify.level must be in (0, 1), got {lv:g}")
+        object.__setattr__(self, "loads", tuple(self.loads))
+        for ld in self.loads:
+            if not isinstance(ld, Load):
+                raise ConfigError(f"loads must be Load objects, got {type(ld).__name__}")
+        if self.data_layout.units == "SI" and self.physical is None:
+            raise ConfigError("[data] units = 'SI' needs the beam's [physical] properties")
 
     # ------------------------------------------------------------------ derived
     def model(self):  # type: ignore[no-untyped-def]
@@ -228,6 +288,19 @@ class Experiment:
             return np.asarray(model.boundary_load(Q0=-A, Q1=-A))
         return np.asarray(model.distributed_load(
             p_c=lambda x: -A * (1.0 - 2.0 * (x > 0.5))))
+
+    def load_specs(self) -> tuple[Load, ...]:
+        """The loads: :attr:`loads`, or the single step of the ``[input]`` keys.
+
+        Returns
+        -------
+        tuple of Load
+            At least one load.
+        """
+        if self.loads:
+            return self.loads
+        return (Load(kind=self.input_kind, amplitude=self.amplitude, signal="step",
+                     t_on=self.t_on, t_off=self.t_off),)
 
     def parameter_dict(self, **betas: float) -> dict[str, float | None]:
         """All model parameters, with the given ``beta``s (or unknowns) filled in.

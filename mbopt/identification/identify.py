@@ -16,9 +16,11 @@ converged solutions are clustered into distinct minima (:data:`MINIMUM_RTOL`,
 :data:`MINIMUM_LOG_TOL`), which the result reports.
 
 Uncertainty: the Gauss-Newton covariance ``sigma^2 (J^T J)^-1`` at the
-estimate, with ``sigma^2 = ||r||^2 / (m - k)``, Student-t 95 % intervals, the
-correlation matrix, and optionally profile-likelihood intervals (the set where
-``(R_profile - R_min) / sigma^2 <= chi2_1(0.95) / 2``).  An ill-conditioned
+estimate, with ``sigma^2 = ||r||^2 / (m - k)``, Student-t intervals at the confidence
+``level`` (default 0.95: ``theta +- t_{m-k}((1 + level)/2) se``), the correlation matrix,
+and optionally profile-likelihood intervals (the set where
+``(R_profile - R_min) / sigma^2 <= chi2_1(level) / 2``).  The 95 % Gauss-Newton
+intervals are always reported as ``ci95`` too.  An ill-conditioned
 ``J^T J`` or a relative standard error above 50 % gives an identifiability
 warning rather than confident digits.
 """
@@ -142,6 +144,18 @@ class IdentificationResult:
     minima : tuple of Minimum
         The distinct minima the converged starts reached, best first (clustered with
         :data:`MINIMUM_RTOL` and :data:`MINIMUM_LOG_TOL`).
+    level : float
+        Confidence level of :attr:`ci` and :attr:`profile_ci`.
+    ci : ndarray or None
+        Student-t intervals at :attr:`level` (``None``: :attr:`ci95`).
+    profile_ci : ndarray or None
+        Profile-likelihood intervals at :attr:`level`.
+    n_params : int or None
+        How many of :attr:`names` are parameters (the rest: the estimated initial
+        state); ``None``: all.
+    physical : dict or None
+        Physical substrate parameters (SI experiments,
+        :meth:`mbopt.identification.units.PhysicalProperties.substrate`).
     """
 
     method: str
@@ -165,6 +179,16 @@ class IdentificationResult:
     converged: int = 1
     minima: tuple[Minimum, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict, repr=False)
+    level: float = 0.95
+    ci: NDArray[np.float64] | None = None
+    profile_ci: NDArray[np.float64] | None = None
+    n_params: int | None = None
+    physical: dict[str, Any] | None = None
+
+    @property
+    def interval(self) -> NDArray[np.float64]:
+        """Gauss-Newton intervals at :attr:`level`."""
+        return self.ci95 if self.ci is None else self.ci
 
     @property
     def estimates(self) -> dict[str, float]:
@@ -223,6 +247,18 @@ class IdentificationResult:
         if self.profile_ci95 is not None:
             d["profile_ci95"] = {k: [fl(lo), fl(hi)] for k, (lo, hi)
                                  in zip(self.names, self.profile_ci95, strict=True)}
+        d["level"] = self.level
+        d["ci"] = {k: [fl(lo), fl(hi)] for k, (lo, hi) in zip(self.names, self.interval,
+                                                             strict=True)}
+        if self.profile_ci is not None:
+            d["profile_ci"] = {k: [fl(lo), fl(hi)] for k, (lo, hi)
+                               in zip(self.names, self.profile_ci, strict=True)}
+        if self.n_params is not None and self.n_params < len(self.names):
+            d["initial_state"] = {k: float(v) for k, v in
+                                  zip(self.names[self.n_params:], self.theta[self.n_params:],
+                                      strict=True)}
+        if self.physical is not None:
+            d["physical"] = self.physical
         return d
 
 
@@ -343,29 +379,40 @@ def _solve_least_squares(problem: SensorProblem, x0: NDArray[np.float64]) -> dic
 
 
 # ---------------------------------------------------------------------- uncertainty
-def _covariance(problem: SensorProblem, theta: NDArray[np.float64]) -> dict[str, Any]:
+def _covariance(problem: SensorProblem, theta: NDArray[np.float64],
+                level: float = 0.95) -> dict[str, Any]:
     r = problem.r(theta)
     J = problem.J(theta)
     m, k = J.shape
+    kp = getattr(problem, "n_params", k)
     dof = max(m - k, 1)
     s2 = float(r @ r) / dof
     JtJ = J.T @ J
     scale = np.where(theta != 0, np.abs(theta), 1.0)
-    JtJ_rel = JtJ * np.outer(scale, scale)
     try:
-        cond = float(np.linalg.cond(JtJ_rel))
-        cov = s2 * np.linalg.inv(JtJ)
+        if kp == k:
+            cond = float(np.linalg.cond(JtJ * np.outer(scale, scale)))
+            cov = s2 * np.linalg.inv(JtJ)
+        else:
+            # the parameters' information with the initial state eliminated (the Schur
+            # complement): what the identifiability of the parameters depends on
+            cov = s2 * np.linalg.inv(JtJ)
+            info = np.linalg.inv(cov[:kp, :kp] / s2)
+            cond = float(np.linalg.cond(info * np.outer(scale[:kp], scale[:kp])))
         se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     except np.linalg.LinAlgError:
         cond, cov, se = math.inf, np.full((k, k), np.nan), np.full(k, np.nan)
     if not np.isfinite(cond) or cond > 1e15:
         se = np.full(k, np.nan)
-    q = float(student_t.ppf(0.975, dof))
+    q95 = float(student_t.ppf(0.975, dof))
+    q = float(student_t.ppf(0.5 + 0.5 * level, dof))
+    ci95 = np.column_stack([theta - q95 * se, theta + q95 * se])
     ci = np.column_stack([theta - q * se, theta + q * se])
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
-    return {"stderr": se, "ci95": ci, "correlation": corr, "sigma": math.sqrt(s2),
-            "condition": cond, "rms": math.sqrt(float(r @ r) / m), "s2": s2, "m": m}
+    return {"stderr": se, "ci95": ci95, "ci": ci, "quantile": q, "covariance": cov,
+            "correlation": corr, "sigma": math.sqrt(s2), "condition": cond,
+            "rms": math.sqrt(float(r @ r) / m), "s2": s2, "m": m}
 
 
 def _warnings(problem: SensorProblem, theta: NDArray[np.float64], se: NDArray[np.float64],
@@ -374,7 +421,9 @@ def _warnings(problem: SensorProblem, theta: NDArray[np.float64], se: NDArray[np
     if not math.isfinite(cond) or cond > COND_WARN:
         out.append(f"J^T J is ill-conditioned (condition {cond:.2e} > {COND_WARN:.0e}): the "
                    "data determine the parameters only weakly; do not trust their digits")
-    for i, (name, v, s) in enumerate(zip(problem.names, theta, se, strict=True)):
+    kp = getattr(problem, "n_params", len(problem.names))
+    for i, (name, v, s) in enumerate(zip(problem.names[:kp], theta[:kp], se[:kp],
+                                         strict=True)):
         lo, hi = float(problem.lower[i]), float(problem.upper[i])
         for side, b in (("lower", lo), ("upper", hi)):
             if abs(v - b) <= ON_BOUND_RTOL * (abs(b) if b != 0 else hi - lo):
@@ -389,15 +438,16 @@ def _warnings(problem: SensorProblem, theta: NDArray[np.float64], se: NDArray[np
     return tuple(out)
 
 
-def _rival_minima(names: tuple[str, ...], minima: list[Minimum], s2: float) -> tuple[str, ...]:
-    """Warnings for other minima inside the joint 95 % likelihood region of the best.
+def _rival_minima(names: tuple[str, ...], minima: list[Minimum], s2: float,
+                  level: float = 0.95) -> tuple[str, ...]:
+    """Warnings for other minima inside the joint likelihood region of the best.
 
-    A minimum with ``2 (R - R_best) / sigma^2 <= chi2_k(0.95)`` (``k`` unknowns) is a
-    point the data cannot reject at the 95 % level, so the estimate is not unique.
+    A minimum with ``2 (R - R_best) / sigma^2 <= chi2_k(level)`` (``k`` unknowns) is a
+    point the data cannot reject at that level, so the estimate is not unique.
     """
     if len(minima) < 2 or not s2 > 0:
         return ()
-    thr = float(chi2.ppf(0.95, len(names)))
+    thr = float(chi2.ppf(level, len(names)))
     out = []
     best = minima[0]
     for m in minima[1:]:
@@ -405,7 +455,8 @@ def _rival_minima(names: tuple[str, ...], minima: list[Minimum], s2: float) -> t
         if stat <= thr:
             where = ", ".join(f"{k} = {v:.4g}" for k, v in zip(names, m.theta, strict=True))
             out.append(f"another local minimum ({where}) fits almost as well: "
-                       f"2 dR / sigma^2 = {stat:.3g} <= chi2_{len(names)}(0.95) = {thr:.3g}, "
+                       f"2 dR / sigma^2 = {stat:.3g} <= chi2_{len(names)}({level:g}) = "
+                       f"{thr:.3g}, "
                        "so the data do not single out the estimate")
     return tuple(out)
 
@@ -413,8 +464,12 @@ def _rival_minima(names: tuple[str, ...], minima: list[Minimum], s2: float) -> t
 def profile_intervals(problem: SensorProblem, theta: NDArray[np.float64], z: NDArray[np.float64],
                       stderr: NDArray[np.float64], s2: float, *,
                       transcription: str = "single_shooting",
-                      max_steps: int = 12) -> NDArray[np.float64]:
-    """Profile-likelihood 95 % intervals, by re-optimising the other unknowns.
+                      max_steps: int = 12, level: float = 0.95) -> NDArray[np.float64]:
+    """Profile-likelihood intervals, by re-optimising the other unknowns.
+
+    The interval of ``theta_i`` is where ``(R_profile - R_min) / sigma^2 <=
+    chi2_1(level) / 2``; only the parameters get one (an estimated initial state's
+    entries get NaN).
 
     Every profile solve must converge: one that fails is retried once from the
     estimate (instead of the neighbouring profile point), and if that fails too the
@@ -437,6 +492,8 @@ def profile_intervals(problem: SensorProblem, theta: NDArray[np.float64], z: NDA
         NLP transcription.
     max_steps : int
         Doubling steps outwards before giving up on a side.
+    level : float
+        Confidence level.
 
     Returns
     -------
@@ -450,7 +507,7 @@ def profile_intervals(problem: SensorProblem, theta: NDArray[np.float64], z: NDA
         in the message).
     """
     r_min = _rss(problem, theta)
-    thr = CHI2_1_95 * s2
+    thr = (CHI2_1_95 if level == 0.95 else float(chi2.ppf(level, 1))) * s2
 
     def excess(i: int, v: float, warm: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         out = _solve_ipopt(problem, theta, transcription, fix=(i, v), warm=warm)
@@ -469,7 +526,7 @@ def profile_intervals(problem: SensorProblem, theta: NDArray[np.float64], z: NDA
         return _rss(problem, out["theta"]) - r_min - thr, out["z"]
 
     ci = np.full((len(theta), 2), np.nan)
-    for i in range(len(theta)):
+    for i in range(getattr(problem, "n_params", len(theta))):
         step0 = stderr[i] if math.isfinite(stderr[i]) and stderr[i] > 0 else 0.1 * abs(theta[i])
         for side, sgn in ((0, -1.0), (1, 1.0)):
             bound = problem.lower[i] if sgn < 0 else problem.upper[i]
@@ -528,16 +585,18 @@ def start_points(experiment: Experiment, names: tuple[str, ...], lower: NDArray[
 
 
 def _cluster(problem: SensorProblem, sols: list[dict[str, Any]]) -> list[Minimum]:
-    """Group converged solutions into distinct minima, best first."""
-    lo = np.log(np.where(problem.lower > 0, problem.lower,
-                         np.minimum(1e-3, problem.upper / 1e3)))
-    width = np.log(problem.upper) - lo
+    """Group converged solutions into distinct minima, best first (by the parameters;
+    an estimated initial state follows them)."""
+    kp = getattr(problem, "n_params", len(problem.names))
+    lower, upper = problem.lower[:kp], problem.upper[:kp]
+    lo = np.log(np.where(lower > 0, lower, np.minimum(1e-3, upper / 1e3)))
+    width = np.log(upper) - lo
 
     def coords(th: NDArray[np.float64]) -> NDArray[np.float64]:
-        return (np.log(np.maximum(th, np.exp(lo))) - lo) / width
+        return (np.log(np.maximum(th[:kp], np.exp(lo))) - lo) / width
 
-    y = problem.yvec / np.repeat(problem.scale, [problem.data.w.size,
-                                                 problem.yvec.size - problem.data.w.size])
+    n_w = getattr(problem, "n_w", problem.data.w.size)
+    y = problem.yvec / np.repeat(problem.scale, [n_w, problem.yvec.size - n_w])
     atol = MINIMUM_ATOL * 0.5 * float(y @ y)
     groups: list[tuple[float, NDArray[np.float64], NDArray[np.float64], int]] = []
     for s in sorted(sols, key=lambda o: o["objective"]):
@@ -555,7 +614,8 @@ def _cluster(problem: SensorProblem, sols: list[dict[str, Any]]) -> list[Minimum
 # ---------------------------------------------------------------------- entry point
 def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt",
              problem: SensorProblem | None = None, seed: int = 0,
-             profile: bool | None = None) -> IdentificationResult:
+             profile: bool | None = None, level: float | None = None,
+             estimate_initial_state: bool | None = None) -> IdentificationResult:
     """Estimate the unknowns of ``experiment`` from ``data``.
 
     Every method starts from the initial point and from ``experiment.multistart``
@@ -577,6 +637,12 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
         Seed of the multistart design.
     profile : bool, optional
         Compute profile-likelihood intervals (default: ``experiment.profile``).
+    level : float, optional
+        Confidence level of the intervals in (0, 1) (default ``experiment.level``,
+        0.95).
+    estimate_initial_state : bool, optional
+        Estimate the initial modal state too (default
+        ``experiment.estimate_initial_state``).
 
     Returns
     -------
@@ -593,8 +659,25 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
     """
     if method not in METHODS:
         raise ConfigError(f"method must be one of {list(METHODS)}, got {method!r}")
+    from dataclasses import replace
+
+    changes: dict[str, Any] = {}
+    if level is not None:
+        changes["level"] = level
+    if estimate_initial_state is not None:
+        changes["estimate_initial_state"] = estimate_initial_state
+    if changes:
+        experiment = replace(experiment, **changes)  # validates
+    lvl = experiment.level
     prob = problem if problem is not None else SensorProblem(experiment, data)
-    x0s = start_points(experiment, prob.names, prob.lower, prob.upper, seed)
+    if prob.experiment.estimate_initial_state != experiment.estimate_initial_state:
+        raise ConfigError("the problem given was built with estimate_initial_state = "
+                          f"{prob.experiment.estimate_initial_state}; build it with the "
+                          "experiment's setting")
+    kp = prob.n_params
+    x0s = start_points(experiment, prob.names[:kp], prob.lower[:kp], prob.upper[:kp], seed)
+    if len(prob.names) > kp:  # the initial state starts at rest
+        x0s = np.hstack([x0s, np.zeros((x0s.shape[0], len(prob.names) - kp))])
     if method == "ipopt":
         prob.nlp_solver(experiment.transcription)  # one-off build, not part of wall_s
     t0 = time.perf_counter()
@@ -624,9 +707,9 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
     best = min(sols, key=lambda o: o["objective"])
     minima = _cluster(prob, sols)
     theta = best["theta"]
-    cov = _covariance(prob, theta)
+    cov = _covariance(prob, theta, lvl)
     warns = _warnings(prob, theta, cov["stderr"], cov["condition"])
-    warns += _rival_minima(prob.names, minima, cov["s2"])
+    warns += _rival_minima(prob.names[:kp], minima, cov["s2"], lvl)
     pci = None
     do_profile = experiment.profile if profile is None else profile
     if do_profile:
@@ -634,10 +717,18 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
         if z is None:
             z = _solve_ipopt(prob, theta, experiment.transcription)["z"]
         pci = profile_intervals(prob, theta, z, cov["stderr"], cov["s2"],
-                                transcription=experiment.transcription)
+                                transcription=experiment.transcription, level=lvl)
+    physical = None
+    if experiment.physical is not None:
+        physical = experiment.physical.substrate(
+            prob.names[:kp], theta[:kp], cov["covariance"][:kp, :kp],
+            alpha3=experiment.alpha3, quantile=cov["quantile"])
+        physical["level"] = lvl
     return IdentificationResult(
         method=method, names=prob.names, theta=theta, stderr=cov["stderr"], ci95=cov["ci95"],
         correlation=cov["correlation"], residual_rms=cov["rms"], sigma=cov["sigma"],
         condition=cov["condition"], iterations=iters, nfev=nfev, status=best["status"],
-        success=True, wall_s=wall, warnings=warns, profile_ci95=pci, starts=len(x0s),
-        objective=float(best["objective"]), converged=len(sols), minima=tuple(minima))
+        success=True, wall_s=wall, warnings=warns,
+        profile_ci95=pci if lvl == 0.95 else None, starts=len(x0s),
+        objective=float(best["objective"]), converged=len(sols), minima=tuple(minima),
+        level=lvl, ci=cov["ci"], profile_ci=pci, n_params=kp, physical=physical)

@@ -9,6 +9,12 @@ For an experiment and a data set this builds, from one symbolic graph:
   (used by all methods, and for the Gauss-Newton covariance);
 * an Ipopt NLP, by multiple shooting (node states as unknowns, the exact
   one-step maps as equality constraints) or by single shooting.
+
+The loads (:mod:`mbopt.identification.inputs`) are steps, measured series or time
+expressions, each piecewise constant or linear between nodes, carried as extra states
+of the augmented matrix (:func:`mbopt.identification.discretize.augmented`).  With
+``estimate_initial_state`` the initial modal state ``x0`` follows the parameters in
+``theta`` (unknowns ``x0.a1, ..., x0.c, ...``); otherwise the beam starts at rest.
 """
 
 from __future__ import annotations
@@ -28,14 +34,23 @@ from mbopt.identification.discretize import (
     BaseGrid,
     StepExponentials,
     TimeGrid,
-    simulate_states,
+    augmented,
+    simulate_loaded,
 )
 from mbopt.identification.experiment import Experiment
+from mbopt.identification.inputs import Loading
 from mbopt.models.sensing import SENSING_PARAMS, SensingModel
 
 __all__ = ["SensorProblem"]
 
 log = logging.getLogger(__name__)
+
+
+def _state_labels(model: SensingModel) -> list[str]:
+    """Names of the state's entries ``(a, b, c, a', b')``."""
+    nw, npsi = model.nw, model.npsi
+    return ([f"a{i + 1}" for i in range(nw)] + [f"b{i + 1}" for i in range(npsi)] + ["c"]
+            + [f"da{i + 1}" for i in range(nw)] + [f"db{i + 1}" for i in range(npsi)])
 
 
 @dataclass
@@ -54,7 +69,10 @@ class SensorProblem:
     Attributes
     ----------
     names : tuple of str
-        The unknowns, in order.
+        The unknowns, in order: the experiment's parameters, then (with
+        ``estimate_initial_state``) the initial state's entries.
+    n_params : int
+        Number of parameters among :attr:`names` (the rest is the initial state).
     lower, upper : ndarray
         Their bounds.
     residual : casadi.Function
@@ -81,24 +99,40 @@ class SensorProblem:
         if self.model is None:
             self.model = ex.model()
         m = self.model
-        self.names = ex.unknowns
+        self.n_params = len(ex.unknowns)
+        self.state_names = tuple(f"x0.{n}" for n in _state_labels(m)) \
+            if ex.estimate_initial_state else ()
+        self.names = ex.unknowns + self.state_names
         if self.data.size <= len(self.names):
             raise ConfigError(f"{self.data.size} measurements cannot determine "
                               f"{len(self.names)} unknowns; need more samples than unknowns")
-        self.lower = np.array([ex.bounds[k][0] for k in self.names])
-        self.upper = np.array([ex.bounds[k][1] for k in self.names])
-        self.grid = TimeGrid(self.data.t, ex.t_on, ex.t_off)
+        ns = len(self.state_names)
+        self.lower = np.r_[[ex.bounds[k][0] for k in ex.unknowns], np.full(ns, -np.inf)]
+        self.upper = np.r_[[ex.bounds[k][1] for k in ex.unknowns], np.full(ns, np.inf)]
+        self.loading = Loading(ex.load_specs(), m, self.data.series)
+        t_max = float(self.data.t.max())
+        times = np.union1d(self.data.t, self.loading.sample_times(t_max))
+        switches = self.loading.switches()
+        self.grid = TimeGrid(times, ex.t_on, ex.t_off, switches=switches)
+        self._grid_load = self.loading.segments(self.grid.nodes)
+        self._grid_shapes = self.loading.shapes.copy()
         self.u0 = ex.load_vector(m)
         self._fixed = m.parameters(**ex.parameter_dict(beta1=1.0, beta2=1.0, beta_mu=1.0))
+        # a first norm bound (signals normalised on the exact grid) for the radius
         self._z_norm = 2.0 * self._worst_norm()  # margin for interior points of the box
-        self.base = BaseGrid(self.data.t, ex.t_on, ex.t_off, radius=0.5 / self._z_norm)
+        self.base = BaseGrid(times, ex.t_on, ex.t_off, radius=0.5 / self._z_norm,
+                             switches=switches)
+        self._sigma, self._rho = self.loading.segments(self.base.nodes)
+        self._z_norm = max(self._z_norm, 2.0 * self._worst_norm())
         sensors = self.data.sensors
         self.Cw: NDArray[np.float64]
         self.Cp: NDArray[np.float64]
         self.Ce: NDArray[np.float64]
         self.Cw, self.Cp, self.Ce = m.output_matrices(sensors)
+        # outputs only at the measurement times among the nodes' times
+        self._out = np.searchsorted(self.base.times, np.unique(np.round(self.data.t, 12)))
         s_idx = np.searchsorted(sensors, self.data.x)
-        t_idx = np.searchsorted(self.base.times, np.round(self.data.t, 12))
+        t_idx = np.searchsorted(self.base.times[self._out], np.round(self.data.t, 12))
         self._lin = s_idx + len(sensors) * t_idx  # column-major into (S x distinct times)
         self._set_numeric_data(self.data)
         self._y = ca.MX.sym("y", self.yvec.size)
@@ -106,6 +140,7 @@ class SensorProblem:
         theta = ca.MX.sym("theta", len(self.names))
         self._theta = theta
         self._p = self._full_parameters(theta)
+        self._x0 = theta[self.n_params:] if ns else ca.MX.zeros(m.nx, 1)
         A, B = m._jac(self._p)  # symbolic in theta
         self._maps = self._step_maps(A, B)
         X = self._shoot()
@@ -117,14 +152,20 @@ class SensorProblem:
 
     def _set_numeric_data(self, data: Measurements) -> None:
         ex = self.experiment
-        sw = float(np.abs(data.w).max()) if ex.weighting == "scaled" else 1.0
+        wm, pm = data.w_measured, data.psi_measured
+        w = data.w[wm]
+        psi = data.psi[pm] if data.psi is not None else np.zeros(0)
+        sw = float(np.abs(w).max(initial=0.0)) if ex.weighting == "scaled" else 1.0
         sp = 1.0
-        if data.psi is not None and ex.weighting == "scaled":
-            sp = float(np.abs(data.psi).max())
+        if psi.size and ex.weighting == "scaled":
+            sp = float(np.abs(psi).max())
+        if not w.size:
+            sw = 1.0
         if not (sw > 0 and sp > 0):
             raise ConfigError("the measurements are identically zero: nothing to fit")
         self.scale = np.array([sw, sp])
-        self.yvec = np.concatenate([data.w] + ([] if data.psi is None else [data.psi]))
+        self.yvec = np.concatenate([w, psi])
+        self.n_w = int(w.size)
         self.data = data
 
     def with_data(self, data: Measurements) -> SensorProblem:
@@ -145,7 +186,9 @@ class SensorProblem:
         import copy
 
         same = (np.array_equal(data.t, self.data.t) and np.array_equal(data.x, self.data.x)
-                and (data.psi is None) == (self.data.psi is None))
+                and (data.psi is None) == (self.data.psi is None)
+                and np.array_equal(data.w_measured, self.data.w_measured)
+                and np.array_equal(data.psi_measured, self.data.psi_measured))
         if not same:
             raise ConfigError("with_data needs measurements on the same times and sensors")
         new = copy.copy(self)
@@ -211,38 +254,45 @@ class SensorProblem:
             Parameter vector of :class:`SensingModel`.
         """
         out = self._fixed.copy()
-        for i, name in enumerate(self.names):
+        for i, name in enumerate(self.names[:self.n_params]):
             out[SENSING_PARAMS.index(name)] = theta[i]
         return out
 
     def _worst_norm(self) -> float:
-        """``||[A, B u0]||_1`` over the corners of the bound box (the exponentials must
-        hold there)."""
-        worst = 0.0
-        for corner in itertools.product(*zip(self.lower, self.upper, strict=True)):
+        """``||[A, B S; 0, 0, I]||_1`` over the corners of the bound box (the exponentials
+        must hold there)."""
+        worst = 1.0 if self.loading.linear else 0.0
+        lo, hi = self.lower[:self.n_params], self.upper[:self.n_params]
+        for corner in itertools.product(*zip(lo, hi, strict=True)):
             A, B = self.model.state_space(self.full_parameters(  # type: ignore[union-attr]
                 np.asarray(corner)))
             worst = max(worst, float(np.abs(A).sum(axis=0).max()),
-                        float(np.abs(B @ self.u0).sum()))
+                        float(np.abs(B @ self.loading.shapes).sum(axis=0).max()))
         return worst
 
     def _step_maps(self, A: ca.MX, B: ca.MX) -> StepExponentials:
-        nx = self.model.nx  # type: ignore[union-attr]
-        Bu = ca.mtimes(B, ca.DM(self.u0))
-        Z = ca.vertcat(ca.horzcat(A, Bu), ca.MX.zeros(1, nx + 1))
         # one exponential per step length of the nodes, or per group of nearly equal
-        # ones: applied to the augmented state (x, 1) while the load is on and (x, 0)
-        # while it is off
+        # ones: applied to the augmented state (x, s) with the load's signal s on the
+        # step (1 or 0 for a step load), and its slope s' for linear signals
+        Bs = ca.mtimes(B, ca.DM(self.loading.shapes))
+        Z = augmented(A, Bs, linear=self.loading.linear)
         maps = StepExponentials(Z, self.base.steps.tolist(), self._z_norm)
         self.n_exponentials = len(maps.groups)
         return maps
 
+    def _aug_rows(self, k: Any) -> NDArray[np.float64]:
+        """Augmented input rows ``(s, s')`` of intervals ``k`` (columns)."""
+        rows = [self._sigma[k].T]
+        if self.loading.linear:
+            rows.append(self._rho[k].T)
+        return np.vstack(rows)
+
     def _shoot(self) -> ca.MX:
         """Node states by single shooting, as an ``nx x nodes`` matrix."""
         nx = self.model.nx  # type: ignore[union-attr]
-        X = [ca.MX.zeros(nx, 1)]
-        for h, on in zip(self.base.steps, self.base.on, strict=True):
-            aug = ca.vertcat(X[-1], 1.0 if on else 0.0)
+        X = [self._x0]
+        for k, h in enumerate(self.base.steps):
+            aug = ca.vertcat(X[-1], ca.DM(self._aug_rows([k])))
             X.append(self._maps.advance(aug, [float(h)])[:nx])
         return ca.horzcat(*X)
 
@@ -254,8 +304,8 @@ class SensorProblem:
         with the samples.
         """
         nx = self.model.nx  # type: ignore[union-attr]
-        on = ca.DM(self.base.on.astype(float)[None, :])
-        aug = ca.vertcat(Xm[:, :-1], on)
+        inputs = ca.DM(self._aug_rows(np.arange(len(self.base.steps))))
+        aug = ca.vertcat(Xm[:, :-1], inputs)
         nxt = self._maps.advance(aug, [float(h) for h in self.base.steps])
         return ca.vec(Xm[:, 1:] - nxt[:nx, :])
 
@@ -264,20 +314,27 @@ class SensorProblem:
         node states ``Xm``: a time off its node is reached by the exact shift of
         :class:`BaseGrid`, applied to the output rows."""
         b = self.base
-        X0 = Xm[:, b.node_of.tolist()]
-        if not np.any(b.offset != 0):
+        node_of, offset = b.node_of[self._out], b.offset[self._out]
+        X0 = Xm[:, node_of.tolist()]
+        if not np.any(offset != 0):
             return ca.mtimes(ca.DM(C), X0)
-        aug = ca.vertcat(X0, ca.DM(b.offset_on.astype(float)[None, :]))
-        return self._maps.shifted_outputs(C, aug, b.offset)
+        val, slope = self.loading.node_values(self._sigma, self._rho, b.nodes, node_of, offset)
+        rows = [val.T] + ([slope.T] if self.loading.linear else [])
+        aug = ca.vertcat(X0, ca.DM(np.vstack(rows)))
+        return self._maps.shifted_outputs(C, aug, offset)
 
     def _residual_of(self, Xm: ca.MX) -> ca.MX:
-        nr = self.data.w.size
+        nr = self.n_w
         S = len(self.data.sensors)
-        with_psi = self.data.psi is not None
+        with_psi = bool(self.data.psi_measured.any())
         Y = self._outputs(np.vstack([self.Cw, self.Cp]) if with_psi else self.Cw, Xm)
-        res = [(self._y[:nr] - ca.vec(Y[:S, :])[self._lin.tolist()]) / self._sc[0]]
+        lin_w = self._lin[self.data.w_measured].tolist()
+        res = []
+        if nr:
+            res.append((self._y[:nr] - ca.vec(Y[:S, :])[lin_w]) / self._sc[0])
         if with_psi:
-            res.append((self._y[nr:] - ca.vec(Y[S:, :])[self._lin.tolist()]) / self._sc[1])
+            lin_p = self._lin[self.data.psi_measured].tolist()
+            res.append((self._y[nr:] - ca.vec(Y[S:, :])[lin_p]) / self._sc[1])
         return ca.vertcat(*res)
 
     # ------------------------------------------------------------------ NLP
@@ -365,7 +422,7 @@ class SensorProblem:
             nx = self.model.nx  # type: ignore[union-attr]
             N = len(self.base.steps)
             S = ca.MX.sym("S", nx, N)
-            Xm = ca.horzcat(ca.MX.zeros(nx, 1), S)
+            Xm = ca.horzcat(self._x0, S)
             # theta -> exp(u) through functions of (theta, S): the defects, and the
             # residual (which depends on theta too when times are shifted off nodes)
             defects = ca.Function("defects", [self._theta, S], [self._defects(Xm)])
@@ -397,7 +454,10 @@ class SensorProblem:
             States.
         """
         A, B = self.model.state_space(self.full_parameters(theta))  # type: ignore[union-attr]
-        return simulate_states(A, B, self.u0, self.grid)
+        sigma, rho = self._grid_load
+        return simulate_loaded(A, B, self._grid_shapes, sigma,
+                               rho if self.loading.linear else None, self.grid.nodes,
+                               self.initial_state(theta))
 
     def base_states(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
         """States at the nodes of :attr:`base` (those of the NLP; numeric, scipy's expm).
@@ -413,4 +473,25 @@ class SensorProblem:
             States.
         """
         A, B = self.model.state_space(self.full_parameters(theta))  # type: ignore[union-attr]
-        return simulate_states(A, B, self.u0, self.base)
+        return simulate_loaded(A, B, self.loading.shapes, self._sigma,
+                               self._rho if self.loading.linear else None, self.base.nodes,
+                               self.initial_state(theta))
+
+    def initial_state(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The initial state of unknowns ``theta`` (zero unless it is estimated).
+
+        Parameters
+        ----------
+        theta : ndarray
+            Unknowns (or the parameters alone: then the state is zero).
+
+        Returns
+        -------
+        ndarray, shape (nx,)
+            ``x0``.
+        """
+        th = np.asarray(theta, dtype=float).ravel()
+        nx = self.model.nx  # type: ignore[union-attr]
+        if self.state_names and th.size == len(self.names):
+            return th[self.n_params:].copy()
+        return np.zeros(nx)

@@ -52,7 +52,8 @@ class IdentifyOutcome:
 
 def run_identify(experiment: Experiment, data: Measurements | str | Path, *,
                  method: str = "ipopt", profile: bool | None = None,
-                 multistart: int | None = None) -> IdentifyOutcome:
+                 multistart: int | None = None, level: float | None = None,
+                 estimate_initial_state: bool | None = None) -> IdentifyOutcome:
     """Identify the experiment's unknowns from measurements.
 
     Parameters
@@ -67,6 +68,10 @@ def run_identify(experiment: Experiment, data: Measurements | str | Path, *,
         Profile-likelihood intervals (default: the experiment's setting).
     multistart : int, optional
         Overrides the experiment's number of extra starts.
+    level : float, optional
+        Confidence level of the intervals (default: the experiment's, 0.95).
+    estimate_initial_state : bool, optional
+        Estimate the initial modal state too (default: the experiment's setting).
 
     Returns
     -------
@@ -75,9 +80,17 @@ def run_identify(experiment: Experiment, data: Measurements | str | Path, *,
     """
     if method not in METHODS:
         raise ConfigError(f"method must be one of {METHODS}, got {method!r}")
+    changes: dict[str, Any] = {}
     if multistart is not None:
-        experiment = replace(experiment, multistart=multistart)
-    meas = data if isinstance(data, Measurements) else read_measurements(data)
+        changes["multistart"] = multistart
+    if level is not None:
+        changes["level"] = level
+    if estimate_initial_state is not None:
+        changes["estimate_initial_state"] = estimate_initial_state
+    if changes:
+        experiment = replace(experiment, **changes)
+    meas = data if isinstance(data, Measurements) else read_measurements(
+        data, experiment=experiment)
     prob = SensorProblem(experiment, meas)
     res = identify(experiment, meas, method=method, problem=prob, profile=profile)
     return IdentifyOutcome(experiment, prob, res)
