@@ -260,7 +260,10 @@ def simulate_measurements(experiment: Experiment, *, beta1: float, beta2: float,
                           beta_mu: float, t_end: float = 100.0, rate: float = 1.0,
                           sensors: ArrayLike = (0.5, 0.75), noise: float = 0.04,
                           seed: int | None = 1, with_psi: bool = True,
-                          model: SensingModel | None = None) -> Measurements:
+                          model: SensingModel | None = None, x0: ArrayLike | None = None,
+                          times: ArrayLike | None = None,
+                          series: dict[str, tuple[ArrayLike, ArrayLike]] | None = None,
+                          **others: float) -> Measurements:
     """Synthetic measurements of an experiment, with the thesis's noise model.
 
     The noise on each measured quantity (``w`` or ``psi``) is Gaussian with
@@ -288,6 +291,16 @@ def simulate_measurements(experiment: Experiment, *, beta1: float, beta2: float,
     model : SensingModel, optional
         The experiment's model, if already built (replicate studies pass it so that
         the modes and the CasADi model are not rebuilt for every realisation).
+    x0 : array_like, optional
+        Initial state (default: at rest).
+    times : array_like, optional
+        Sample times (any increasing times, e.g. with jitter), instead of
+        ``rate`` and ``t_end``.
+    series : dict, optional
+        Load series for loads read from a data column (``column -> (t, values)``);
+        they are kept in the result's :attr:`Measurements.series`.
+    **others : float
+        Values of other model parameters (``alpha3``, ``alpha4``) to simulate with.
 
     Returns
     -------
@@ -306,17 +319,36 @@ def simulate_measurements(experiment: Experiment, *, beta1: float, beta2: float,
     if model is None:
         model = experiment.model()
     p = model.parameters(**experiment.parameter_dict(beta1=beta1, beta2=beta2,
-                                                     beta_mu=beta_mu))
+                                                     beta_mu=beta_mu, **others))
     A, B = model.state_space(p)
-    times = np.arange(1, round(t_end * rate) + 1) / rate
-    grid = TimeGrid(times, experiment.t_on, experiment.t_off)
-    X = simulate_states(A, B, experiment.load_vector(model), grid)[grid.index_of(times)]
+    if times is None:
+        tt_ = np.arange(1, round(t_end * rate) + 1) / rate
+    else:
+        tt_ = np.asarray(times, dtype=float).ravel()
+        if tt_.size == 0 or np.any(np.diff(tt_) <= 0) or np.any(tt_ < 0):
+            raise ConfigError("times must be increasing and >= 0")
+    sers = {k: (np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+            for k, (a, b) in (series or {}).items()}
+    if not experiment.loads and x0 is None:  # the thesis's step (bitwise as before)
+        grid = TimeGrid(tt_, experiment.t_on, experiment.t_off)
+        X = simulate_states(A, B, experiment.load_vector(model), grid)[grid.index_of(tt_)]
+    else:
+        from mbopt.identification.discretize import simulate_loaded
+        from mbopt.identification.inputs import Loading
+
+        loading = Loading(experiment.load_specs(), model, sers)
+        grid = TimeGrid(np.union1d(tt_, loading.sample_times(float(tt_.max()))),
+                        experiment.t_on, experiment.t_off, switches=loading.switches())
+        sigma, rho = loading.segments(grid.nodes)
+        X = simulate_loaded(A, B, loading.shapes, sigma, rho if loading.linear else None,
+                            grid.nodes, x0)[grid.index_of(tt_)]
     Cw, Cp, _ = model.output_matrices(xs)
     W = X @ Cw.T  # (times, sensors)
     P = X @ Cp.T
     rng = np.random.default_rng(seed)
     W = W + noise * np.abs(W).max() * rng.standard_normal(W.shape)
     P = P + noise * np.abs(P).max() * rng.standard_normal(P.shape)
-    tt = np.repeat(times, xs.size)
-    xx = np.tile(xs, times.size)
-    return Measurements(t=tt, x=xx, w=W.ravel(), psi=P.ravel() if with_psi else None)
+    tt = np.repeat(tt_, xs.size)
+    xx = np.tile(xs, tt_.size)
+    return Measurements(t=tt, x=xx, w=W.ravel(), psi=P.ravel() if with_psi else None,
+                        series=sers)

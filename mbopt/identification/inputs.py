@@ -16,8 +16,8 @@ The time signal ``s(t)`` is
   from each sample to the next (``"zoh"``, zero-order hold); before the first sample
   it holds the first value and after the last one the last value;
 * ``expression``: a function of ``t`` (the whitelist parser of
-  :mod:`mbopt.profiles.profile`), evaluated at the simulation nodes and at least
-  every ``sample_step``, linear in between.
+  :mod:`mbopt.profiles.profile`), evaluated at the simulation nodes (the measurement
+  times, and at least every ``sample_step`` if given), linear in between.
 
 On the simulation nodes the load is exactly piecewise linear (or constant), so the
 discretisation stays exact: the augmented state ``(x, s, s')`` with
@@ -77,8 +77,9 @@ class Load:
     time_scale : float
         The expression's ``t`` is ``time_scale`` times the model time (``tau`` in
         seconds for SI experiments, else 1).
-    sample_step : float
-        Largest node spacing at which the expression is evaluated (model time).
+    sample_step : float or None
+        Largest node spacing at which the expression is evaluated (model time);
+        ``None``: at the measurement times only (and the other loads' nodes).
     """
 
     kind: str = "boundary_force"
@@ -94,7 +95,7 @@ class Load:
     interpolation: str = "linear"
     expression: str | None = None
     time_scale: float = 1.0
-    sample_step: float = 0.1
+    sample_step: float | None = None
     _expr: Any = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
@@ -103,7 +104,8 @@ class Load:
         choice("input.interpolation", self.interpolation, ("linear", "zoh"))
         real("input.amplitude", self.amplitude)
         positive("input.time_scale", self.time_scale)
-        positive("input.sample_step", self.sample_step)
+        if self.sample_step is not None:
+            positive("input.sample_step", self.sample_step)
         if self.kind.startswith("point_"):
             if self.position is None:
                 raise ConfigError(f"input.position is required for a {self.kind}")
@@ -323,7 +325,7 @@ class Loading:
         for j, ld in enumerate(self.loads):
             if ld.signal == "series":
                 pts.append(self._series[j][0])
-            elif ld.signal == "expression":
+            elif ld.signal == "expression" and ld.sample_step is not None:
                 n = max(1, math.ceil(t_max / ld.sample_step - 1e-9))
                 pts.append(np.arange(1, n + 1, dtype=float) * (t_max / n))
         t = np.unique(np.round(np.concatenate(pts), 12)).astype(float)
