@@ -80,7 +80,7 @@ def load(name: str, *, quick: bool = False) -> CodesignProblem:
 
 
 def errors_at(problem: CodesignProblem, alpha3: float, alpha4: float, *,
-              t_end: float = T_ERRORS) -> dict[str, float]:
+              t_end: float = T_ERRORS, omega_star: float | None = None) -> dict[str, float]:
     """``eps_w`` and ``eps_psi`` at ``t_end``, as ``studies/ch4_tables.py`` computes them.
 
     Parameters
@@ -91,6 +91,8 @@ def errors_at(problem: CodesignProblem, alpha3: float, alpha4: float, *,
         The design.
     t_end : float
         Time of the errors (50, Tables 4.2, 4.3).
+    omega_star : float, optional
+        Replace the problem's ``omega*`` (chapter 4 uses ``omega_1``).
 
     Returns
     -------
@@ -99,6 +101,8 @@ def errors_at(problem: CodesignProblem, alpha3: float, alpha4: float, *,
     """
     m = problem.model
     p = problem.gains(alpha3, alpha4)
+    if omega_star is not None:
+        p[4] = omega_star
     out = {"max_real": float(m.eigenvalues(p)[0].real), "eps_w": math.nan,
            "eps_psi": math.nan}
     if m.is_stable(p):
@@ -124,9 +128,15 @@ def _compute(piece: str, problem: CodesignProblem, k: int,
         return grid_designs(problem)
     opt = done["codesign"]["design"]
     designs = [(g["design"]["alpha3"], g["design"]["alpha4"]) for g in done["grid"]]
-    return {"grid": [{"design": {"alpha3": a3, "alpha4": a4}, **errors_at(problem, a3, a4)}
-                     for a3, a4 in designs],
-            "codesign": errors_at(problem, opt["alpha3"], opt["alpha4"])}
+    grid = [{"design": {"alpha3": a3, "alpha4": a4}, **errors_at(problem, a3, a4)}
+            for a3, a4 in designs]
+    # the thesis's chapter 4 takes omega* = omega_1: how much that changes the errors
+    om1 = problem.model.omega1
+    rel = [abs(errors_at(problem, a3, a4, omega_star=om1)[k] / g[k] - 1.0)
+           for (a3, a4), g in zip(designs, grid, strict=True) for k in ("eps_w", "eps_psi")
+           if math.isfinite(g[k]) and g[k] > 0]
+    return {"grid": grid, "codesign": errors_at(problem, opt["alpha3"], opt["alpha4"]),
+            "omega1_max_rel": max(rel, default=math.nan)}
 
 
 def _fmt(v: Any, scale: float = 1.0, spec: str = ".4g") -> str:
@@ -163,9 +173,13 @@ def table(results: dict[str, dict[str, Any]], problems: dict[str, CodesignProble
              "`studies/ch4_tables.py` (Tables 4.2, 4.3: exact discretisation on "
              "`linspace(0, 50, 1001)`, last sample) with the scenario's own damping, "
              "`omega*` and profile; in brackets the thesis's printed values (Table 4.2: "
-             "eps_w x 1e3, Table 4.3: eps_psi x 1e2; chapter 4 uses omega* = omega_1 "
-             "where the scenario files use 1/2, REFERENCE.md), only for the valley step.",
-             ""]
+             "eps_w x 1e3, Table 4.3: eps_psi x 1e2), only for the valley step, whose "
+             "setting is the tables'. The grid's errors are those of "
+             "`studies/ch4_tables.py` (antisymmetric rule `end`); where they differ "
+             "from the thesis, see docs/reproduction.md. Chapter 4 takes omega* = "
+             "omega_1 where the scenario files take 1/2: the largest relative change "
+             "of a grid design's errors at t = 50 when omega* = omega_1 is given per "
+             "scenario below.", ""]
     for name, res in results.items():
         pb = problems[name]
         cd, grid, err = res["codesign"], res["grid"], res["errors"]
@@ -175,7 +189,9 @@ def table(results: dict[str, dict[str, Any]], problems: dict[str, CodesignProble
                   f"t_end = {pb.t_end:g}, {pb.intervals} intervals, rho_s = {rho:g}, "
                   f"margin {pb.margin}, damping alpha_w = {pb.alpha_w:g}, "
                   f"alpha_psi = {pb.alpha_psi:g}, omega* = {pb.omega_star:g}; "
-                  f"Pareto front with K = {k} points.", "",
+                  f"Pareto front with K = {k} points. With omega* = omega_1 the grid "
+                  f"designs' errors at t = 50 change by at most "
+                  f"{_num(err.get('omega1_max_rel')):.1e} relative.", "",
                   "| design (alpha3, alpha4) | spectral abscissa | meets margin | S | "
                   "tracking cost | total cost | vs optimum | eps_w x 1e3 at t=50 | "
                   "eps_psi x 1e2 at t=50 |",

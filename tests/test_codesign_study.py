@@ -51,6 +51,9 @@ def test_quick_study_writes_table_and_figure_beats_grid_and_resumes(tmp_path, mo
                                                                         "alpha4": 0.0})
         if name == "valley":
             assert e10["eps_w"] == pytest.approx(1.85e-3, abs=0.005e-3)  # thesis digits
+            # omega* (the damping alpha_w / omega*) hardly matters once the transient
+            # has decayed at t = 50: measured 1.3e-5 relative; bound 1e-3
+            assert res["errors"]["omega1_max_rel"] < 1e-3
         assert np.isfinite(res["errors"]["codesign"]["eps_w"])
 
     # a brute-force 9 x 9 grid over the same box (second method) finds nothing cheaper
