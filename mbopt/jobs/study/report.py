@@ -100,6 +100,33 @@ class StudyResults:
                      if len({json.dumps(x, sort_keys=True) for x in v}) > 1)
 
     @property
+    def case_keys(self) -> tuple[str, ...]:
+        """The keys of the ``[[case]]`` list (``case`` first when the cases are named)."""
+        cases = self.definition.get("cases") or []
+        return tuple(cases[0]) if cases else ()
+
+    def truth_of(self, row: dict[str, Any]) -> dict[str, float]:
+        """The simulated truth of one row: ``[simulate]`` with the row's
+        ``simulate.<key>`` values (a case or grid point that sets the specimen).
+
+        Parameters
+        ----------
+        row : dict
+            A row of the table.
+
+        Returns
+        -------
+        dict
+            ``beta1``, ``beta2``, ``beta_mu`` where known.
+        """
+        out = dict(self.truth)
+        for k in ("beta1", "beta2", "beta_mu"):
+            v = row.get(f"simulate.{k}")
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                out[k] = float(v)
+        return out
+
+    @property
     def fixed(self) -> dict[str, Any]:
         """The grid parameters with a single value."""
         vary = self.definition.get("vary") or {}
@@ -399,7 +426,7 @@ class ReportOutcome:
         The figures beside it.
     shape : str
         What drove the figures: ``"grid-2d"``, ``"grid-1d"``, ``"grid-nd"``,
-        ``"sample"``, ``"replicates"`` or ``"points"``.
+        ``"cases"``, ``"sample"``, ``"replicates"`` or ``"points"``.
     rows : int
         Rows in the table.
     coverage : dict
@@ -482,7 +509,7 @@ def _summary(w: _Writer, ok: list[dict[str, Any]], metrics: dict[str, np.ndarray
         w.lines += [f"Failed points ({len(failed)}"
                     + (f", the first {_MAX_FAILED}" if len(failed) > _MAX_FAILED else "")
                     + "):", ""]
-        params = [*res.varied, *res.sampled]
+        params = [*res.varied, *res.case_keys, *res.sampled]
         w.lines += _table(["point", *params, "replicate", "error"],
                           [[r["point"], *(r.get(p) for p in params), r.get("replicate"),
                             r.get("error")] for r in failed[:_MAX_FAILED]])
@@ -613,6 +640,36 @@ def _estimates(w: _Writer, ok: list[dict[str, Any]], metrics: dict[str, np.ndarr
                       body)
 
 
+def _estimates_by_group(w: _Writer, ok: list[dict[str, Any]],
+                        metrics: dict[str, np.ndarray]) -> None:
+    """Bias, spread and RMSE of the estimates in each grid cell or case."""
+    params = [*w.res.varied, *w.res.case_keys, *w.res.sampled]
+    if not params or not any(m.startswith(f"{ESTIMATES}.") for m in metrics):
+        return
+    label_keys = [w.res.case_keys[0]] if w.res.case_keys[:1] == ("case",) and \
+        not w.res.varied else params
+    body = []
+    for label, idx in _groups(ok, params):
+        truth = w.res.truth_of(ok[idx[0]])
+        ix = np.array(idx, dtype=int)
+        for k, t in truth.items():
+            x = metrics.get(f"{ESTIMATES}.{k}")
+            if x is None:
+                continue
+            f = x[ix][np.isfinite(x[ix])]
+            show = [label[params.index(p)] for p in label_keys]
+            body.append([*show, k, t, f.size, f.mean() if f.size else None,
+                         f.mean() - t if f.size else None,
+                         f.std(ddof=1) if f.size > 1 else None,
+                         float(np.sqrt(np.mean((f - t) ** 2))) if f.size else None,
+                         np.median(f) if f.size else None])
+    if body:
+        w.lines += ["## Estimates per point", "",
+                    "Each grid point's or case's replicates against its own truth.", ""]
+        w.lines += _table([*label_keys, "parameter", "truth", "n", "mean", "bias", "std",
+                           "RMSE", "median"], body)
+
+
 def _groups(ok: list[dict[str, Any]], params: Sequence[str]) -> list[tuple[Any, list[int]]]:
     out: dict[str, tuple[Any, list[int]]] = {}
     for i, r in enumerate(ok):
@@ -624,15 +681,19 @@ def _groups(ok: list[dict[str, Any]], params: Sequence[str]) -> list[tuple[Any, 
 def _coverage(w: _Writer, ok: list[dict[str, Any]],
               intervals: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]
               ) -> dict[str, dict[str, dict[str, float | int]]]:
-    truth = w.res.truth
-    found = {f: {k: v for k, v in keys.items() if k in truth}
+    params = [*w.res.varied, *w.res.case_keys, *w.res.sampled]
+    groups = _groups(ok, params) if params else [((), list(range(len(ok))))]
+    truths = [w.res.truth_of(ok[idx[0]]) if idx else w.res.truth for _, idx in groups]
+    known = set().union(*map(set, truths)) if truths else set()
+    found = {f: {k: v for k, v in keys.items() if k in known}
              for f, keys in intervals.items()}
     found = {f: keys for f, keys in found.items() if keys}
     single: dict[str, dict[str, dict[str, float | int]]] = {}
     if not found:
         return single
-    params = [*w.res.varied, *w.res.sampled]
-    groups = _groups(ok, params) if params else [((), list(range(len(ok))))]
+    # named cases: the name stands for the case's keys
+    shown = ["case", *w.res.sampled] if w.res.case_keys[:1] == ("case",) and \
+        not w.res.varied else params
     w.lines += ["## Interval coverage", "",
                 "The share of replicates whose interval holds the truth, $p$, with its "
                 "binomial standard error $\\sqrt{p(1-p)/n}$; the nominal level $q$ has "
@@ -641,16 +702,19 @@ def _coverage(w: _Writer, ok: list[dict[str, Any]],
     for f, keys in found.items():
         level = _level(f)
         body = []
-        for label, idx in groups:
+        for (label, idx), truth in zip(groups, truths, strict=True):
             ix = np.array(idx, dtype=int)
             for k, (lo, hi) in keys.items():
+                if k not in truth:
+                    continue
                 c = coverage(lo[ix], hi[ix], truth[k], level)
                 if len(groups) == 1:
                     single.setdefault(f, {})[k] = c
-                body.append([*label, k, c["n"], c["missing"], c["covered"], c["coverage"],
-                             c["se"], c["nominal"], c["nominal_se"], c["z"]])
+                body.append([*(label[params.index(p)] for p in shown), k, c["n"],
+                             c["missing"], c["covered"], c["coverage"], c["se"], c["nominal"],
+                             c["nominal_se"], c["z"]])
         w.lines += [f"`{f}` (nominal {level:g}):", ""]
-        w.lines += _table([*params, "parameter", "n", "missing", "covered", "coverage",
+        w.lines += _table([*shown, "parameter", "n", "missing", "covered", "coverage",
                            "s.e.", "nominal", "nominal s.e.", "z"], body)
         if len(groups) == 1:
             cs = single[f]
@@ -675,13 +739,14 @@ def _coverage(w: _Writer, ok: list[dict[str, Any]],
 
 def _pareto(w: _Writer, ok: list[dict[str, Any]],
             metrics: dict[str, np.ndarray]) -> dict[str, int]:
-    params = [p for p in (*w.res.varied, *w.res.sampled) if TRADE_OFF.search(p)]
+    params = [p for p in (*w.res.varied, *w.res.case_keys, *w.res.sampled)
+              if TRADE_OFF.search(p)]
     costs = [m for m, x in metrics.items() if COST_LIKE.search(m)
              and np.isfinite(x).sum() >= 2 and np.nanmax(x) > np.nanmin(x)]
     out: dict[str, int] = {}
     if not params or len(costs) < 2:
         return out
-    allp = [*w.res.varied, *w.res.sampled]
+    allp = [*w.res.varied, *w.res.case_keys, *w.res.sampled]
     pairs = [(a, b) for i, a in enumerate(costs) for b in costs[i + 1:]][:_MAX_PARETO_PAIRS]
     w.lines += ["## Pareto fronts", "",
                 f"The points that no other point beats in both metrics (both minimised), "
@@ -770,13 +835,25 @@ def write_report(folder: str | Path, out: str | Path | None = None, *,
                    f"[{_fmt(s['ranges'][p][0])}, {_fmt(s['ranges'][p][1])}]"
                    + (" log10" if p in (s.get("log") or ()) else "")]
                   for p in res.sampled]
+    if res.case_keys:
+        cases = d.get("cases") or []
+        about += [[p, f"{len(cases)} cases", ", ".join(_fmt(c.get(p)) for c in cases)]
+                  for p in res.case_keys]
     about += [[p, "fixed", _fmt(v)] for p, v in res.fixed.items()]
-    about += [[k, "truth", _fmt(v)] for k, v in res.truth.items()]
+    about += [[k, "truth" if not any(c.startswith("simulate.") for c in res.case_keys)
+               else "truth ([simulate]; the cases set their own)", _fmt(v)]
+              for k, v in res.truth.items()]
     if about:
         w.lines += _table(["parameter", "how", "values"], about)
     _summary(w, ok, metrics)
     shape = "points"
-    if ok and len(res.varied) == 2:
+    if ok and res.case_keys:
+        shape = "cases"
+        by = [*res.varied, "case"] if res.case_keys[0] == "case" else \
+            [*res.varied, *res.case_keys]
+        _lines(w, ok, metrics, by, "## Over the cases" if not res.varied else
+               "## Main effects (each metric's mean over the other parameters)")
+    elif ok and len(res.varied) == 2:
         shape = "grid-2d"
         _grid_2d(w, ok, metrics)
     elif ok and len(res.varied) == 1:
@@ -792,8 +869,10 @@ def write_report(folder: str | Path, out: str | Path | None = None, *,
     cov: dict[str, dict[str, dict[str, float | int]]] = {}
     if ok and n_rep:
         shape = "replicates" if shape == "points" else shape
-        if not res.varied and not res.sampled:
+        if not res.varied and not res.sampled and not res.case_keys:
             _estimates(w, ok, metrics)
+        else:
+            _estimates_by_group(w, ok, metrics)
         cov = _coverage(w, ok, intervals)
     fronts = _pareto(w, ok, metrics) if ok else {}
     atomic_write_text(dest, "\n".join(w.lines).rstrip("\n") + "\n")

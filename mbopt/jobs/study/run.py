@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from mbopt.errors import ConfigError, SolverError
-from mbopt.jobs.study.scenario import Point, Study, apply_overrides, digest
+from mbopt.jobs.study.scenario import Point, Study, digest
 from mbopt.jobs.study.table import META_COLUMNS, ResultsTable
 
 __all__ = ["DASK_RETRIES", "StudyOutcome", "columns", "run_point", "run_study", "to_toml"]
@@ -314,8 +314,9 @@ def _tasks(study: Study, pending: list[Point]) -> list[dict[str, Any]]:
         data = read_measurements(study.data_path)  # shipped to the workers, not a path
     tasks = []
     for p in pending:
-        tasks.append({"job": study.job, "problem": apply_overrides(study.problem, p.overrides),
-                      "options": study.options, "data": data, "simulate": study.simulate,
+        tasks.append({"job": study.job, "problem": study.resolved(p),
+                      "options": study.options, "data": data,
+                      "simulate": study.simulation(p),
                       "seed": p.seed, "replicate": p.replicate, "record": study.record,
                       "row": {"point": p.key, **p.overrides}, "name": study.problem_path.stem})
     return tasks

@@ -14,6 +14,11 @@ A study is a TOML file::
     "gains.alpha3" = [1.0, 10.0, 100.0]
     "gains.alpha4" = [0.0, 20.0, 50.0]
 
+    [[case]]                                # optional: a list of points, each a set of
+    name = "stiff legs"                     # overrides taken together (every case has
+    "gains.alpha3" = 100.0                  # the same keys; "name" labels it)
+    "gains.alpha4" = 50.0
+
     [sample]                                # optional: seeded random or Latin-hypercube points
     kind = "lhs"                            # or "random"
     n = 20
@@ -31,10 +36,14 @@ A study is a TOML file::
     beta_mu = 3.76
     noise = 0.04
 
-The points are the full grid of ``[vary]``, times the ``[sample]`` points, times the
-replicates. Every point's problem (the problem file with its overrides) is validated
-by the job's own schema and loader when the study is loaded, before anything runs: an
-unknown key or a bad value is a :class:`~mbopt.errors.ConfigError` (exit 2) naming it.
+The points are the full grid of ``[vary]``, times the ``[[case]]`` list, times the
+``[sample]`` points, times the replicates. In an identify study with replicates, the
+keys of ``[vary]`` and ``[[case]]`` may also be ``simulate.<key>``: the true
+parameters and the noise of the simulated data then vary too.
+
+Every point's problem (the problem file with its overrides) is validated by the job's
+own schema and loader when the study is loaded, before anything runs: an unknown key
+or a bad value is a :class:`~mbopt.errors.ConfigError` (exit 2) naming it.
 """
 
 from __future__ import annotations
@@ -44,7 +53,7 @@ import hashlib
 import itertools
 import json
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -232,7 +241,8 @@ class Point:
     key : str
         Stable identifier (a hash of the overrides and the replicate).
     overrides : dict
-        ``"table.key" -> value`` applied to the problem.
+        ``"table.key" -> value`` applied to the problem (``simulate.<key>``: to the
+        simulated data of replicates; ``case``: the case's name).
     seed : int or None
         The data seed (replicates) or the sampling seed (``[sample]``).
     replicate : int or None
@@ -263,6 +273,9 @@ class Study:
         Fields of the job's ``to_dict()`` kept in the table (dotted for nested ones).
     vary : dict
         ``"table.key" -> list of values`` (the grid).
+    cases : tuple of dict
+        The ``[[case]]`` list: each ``"table.key" -> value``, plus ``"case"`` (the
+        name) when the cases are named.
     sample : dict or None
         The validated ``[sample]`` table.
     replicates : dict or None
@@ -283,6 +296,7 @@ class Study:
     problem: dict[str, Any]
     record: tuple[str, ...]
     vary: dict[str, list[Any]]
+    cases: tuple[dict[str, Any], ...]
     sample: dict[str, Any] | None
     replicates: dict[str, Any] | None
     simulate: dict[str, Any] | None
@@ -292,9 +306,10 @@ class Study:
 
     @property
     def parameters(self) -> tuple[str, ...]:
-        """The varied dotted keys (grid, then sampled), the table's first columns."""
+        """The varied keys (grid, cases, then sampled), the table's first columns."""
         sampled = tuple(self.sample["ranges"]) if self.sample else ()
-        return tuple(self.vary) + tuple(k for k in sampled if k not in self.vary)
+        case_keys = tuple(self.cases[0]) if self.cases else ()
+        return tuple(self.vary) + case_keys + tuple(k for k in sampled if k not in self.vary)
 
     def definition(self) -> dict[str, Any]:
         """What the results depend on: a change refuses to mix old and new rows.
@@ -309,7 +324,9 @@ class Study:
         if self.data_path is not None:
             data_hash = hashlib.sha256(self.data_path.read_bytes()).hexdigest()[:16]
         return {"job": self.job, "problem": self.problem, "data": data_hash,
-                "record": list(self.record), "vary": self.vary, "sample": self.sample,
+                "record": list(self.record), "vary": self.vary,
+                **({"cases": list(self.cases)} if self.cases else {}),
+                "sample": self.sample,
                 "replicates": self.replicates, "simulate": self.simulate,
                 "options": self.options}
 
@@ -336,7 +353,52 @@ class Study:
         dict
             The problem with the point's overrides.
         """
-        return apply_overrides(self.problem, point.overrides)
+        return apply_overrides(self.problem, problem_overrides(point.overrides))
+
+    def simulation(self, point: Point) -> dict[str, Any] | None:
+        """The simulated data's settings of one point (identify replicates).
+
+        Parameters
+        ----------
+        point : Point
+            The point.
+
+        Returns
+        -------
+        dict or None
+            ``[simulate]`` with the point's ``simulate.<key>`` overrides.
+        """
+        if self.simulate is None:
+            return None
+        return {**self.simulate, **{k.split(".", 1)[1]: v for k, v in point.overrides.items()
+                                    if k.startswith(SIMULATE)}}
+
+
+#: Prefix of the varied keys that set the simulated data of identify replicates.
+SIMULATE = "simulate."
+#: The column of a named case.
+CASE = "case"
+
+
+def problem_overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """The overrides that apply to the problem document (not ``simulate.*``, ``case``).
+
+    Parameters
+    ----------
+    overrides : mapping
+        A point's overrides.
+
+    Returns
+    -------
+    dict
+        The problem's dotted keys only.
+
+    Examples
+    --------
+    >>> problem_overrides({"case": "a", "simulate.noise": 0.1, "coupling.alpha4": 1.0})
+    {'coupling.alpha4': 1.0}
+    """
+    return {k: v for k, v in overrides.items() if k != CASE and not k.startswith(SIMULATE)}
 
 
 def _find(path: str, base: Path, what: str) -> Path:
@@ -374,13 +436,17 @@ def _sample_points(sample: dict[str, Any]) -> list[dict[str, float]]:
 
 
 def expand_points(vary: Mapping[str, list[Any]], sample: dict[str, Any] | None = None,
-                  replicates: dict[str, Any] | None = None) -> tuple[Point, ...]:
-    """The points of a study: the grid, times the samples, times the replicates.
+                  replicates: dict[str, Any] | None = None, *,
+                  cases: Sequence[Mapping[str, Any]] = ()) -> tuple[Point, ...]:
+    """The points of a study: the grid, times the cases, times the samples, times the
+    replicates.
 
     Parameters
     ----------
     vary : mapping
         ``"table.key" -> list of values``.
+    cases : sequence of mapping
+        Points given as a list (each a mapping of overrides taken together).
     sample : dict, optional
         ``kind``, ``n``, ``seed``, ``ranges``, ``log`` (validated ``[sample]``).
     replicates : dict, optional
@@ -400,6 +466,7 @@ def expand_points(vary: Mapping[str, list[Any]], sample: dict[str, Any] | None =
     names = list(vary)
     grid = [dict(zip(names, combo, strict=True))
             for combo in itertools.product(*(vary[k] for k in names))]
+    grid = [{**g, **dict(c)} for g in grid for c in (cases or [{}])]
     samples = _sample_points(sample) if sample else [{}]
     reps: list[int | None] = list(range(replicates["n"])) if replicates else [None]
     total = len(grid) * len(samples) * len(reps)
@@ -453,6 +520,7 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
     base = Path(base)
     data = dict(data)
     vary_raw = data.pop("vary", {})
+    cases_raw = data.pop("case", [])
     simulate_raw = data.pop("simulate", None)
     study_raw = data.get("study")
     options_raw: Any = {}
@@ -465,7 +533,7 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
     unknown = sorted(set(data) - set(SCHEMA))
     if unknown:
         raise ConfigError(f"study: unknown table(s) {unknown}; expected some of "
-                          f"{sorted([*SCHEMA, 'simulate', 'vary'])}")
+                          f"{sorted([*SCHEMA, 'case', 'simulate', 'vary'])}")
     v = validate(data, {t: s for t, s in SCHEMA.items() if t in data}, what="study")
     st = v["study"]
     job = st["job"]
@@ -487,6 +555,8 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
     known = dotted_keys(_job_schema(job))
     if not isinstance(vary_raw, dict):
         raise ConfigError("study: [vary] must be a table")
+    if job == "identify" and replicates is not None:  # the simulated data may vary too
+        known = {**known, **{SIMULATE + k: Key("float") for k in _SIMULATE_KEYS}}
     vary: dict[str, list[Any]] = {}
     for k, vals in vary_raw.items():
         if isinstance(vals, dict):  # "gains.alpha3" written unquoted parses as a table
@@ -498,6 +568,7 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
         if not isinstance(vals, list) or not vals:
             raise ConfigError(f"vary.{k} must be a non-empty list of values, got {vals!r}")
         vary[k] = list(vals)
+    cases = _cases(cases_raw, known, vary)
     if sample is not None:
         for k in sample["ranges"]:
             if k not in known:
@@ -505,8 +576,8 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
                                   f"expected one of {sorted(known)}")
             if known[k].kind not in ("float", "float_or_choice"):
                 raise ConfigError(f"sample.ranges.{k}: only real-valued keys can be sampled")
-            if k in vary:
-                raise ConfigError(f"{k} is both in [vary] and in [sample] ranges")
+            if k in vary or (cases and k in cases[0]):
+                raise ConfigError(f"{k} is both in [vary] or [[case]] and in [sample] ranges")
         for k in sample["log"]:
             if k not in sample["ranges"]:
                 raise ConfigError(f"sample.log: {k!r} is not in sample.ranges")
@@ -551,19 +622,70 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
 
     problem_path = _find(st["problem"], base, "problem")
     problem = read_toml(problem_path, "problem")
-    points = expand_points(vary, sample, replicates)
+    points = expand_points(vary, sample, replicates, cases=cases)
     check = _check_problem(job)
+    checked: set[str] = set()
     for p in points:
-        resolved = apply_overrides(problem, p.overrides)
+        ov = problem_overrides(p.overrides)
+        sim = {k.split(".", 1)[1]: v for k, v in p.overrides.items() if k.startswith(SIMULATE)}
+        once = digest({"ov": ov, "sim": sim})
+        if once in checked:  # replicates of one setting: checked once
+            continue
+        checked.add(once)
+        resolved = apply_overrides(problem, ov)
         try:
             check(resolved)
+            if sim:
+                from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
+
+                SensorSimulation(**{**(simulate or {}), **sim})
         except ConfigError as exc:
             where = ", ".join(f"{k} = {x!r}" for k, x in p.overrides.items())
             raise ConfigError(f"{exc} (point {where})" if where else str(exc)) from None
     return Study(name=st["name"] or name, job=job, problem_path=problem_path,
-                 problem=problem, record=tuple(st["record"]), vary=vary, sample=sample,
+                 problem=problem, record=tuple(st["record"]), vary=vary, cases=cases,
+                 sample=sample,
                  replicates=replicates, simulate=simulate, options=options,
                  data_path=data_path, points=points)
+
+
+def _cases(raw: Any, known: Mapping[str, Key],
+           vary: Mapping[str, Any]) -> tuple[dict[str, Any], ...]:
+    """Validate the ``[[case]]`` list: the same keys in every case, known keys only."""
+    if raw in ([], None):
+        return ()
+    if not isinstance(raw, list) or not all(isinstance(c, dict) for c in raw):
+        raise ConfigError("study: [[case]] must be an array of tables (write [[case]] "
+                          "before each one)")
+    out = []
+    first: list[str] | None = None
+    for i, c in enumerate(raw):
+        c = dict(c)
+        name = c.pop("name", None)
+        for k, v in c.items():
+            if isinstance(v, dict):
+                raise ConfigError(f"case {i}: quote the dotted key, e.g. "
+                                  f"\"{k}.{next(iter(v))}\" = ...")
+            if k not in known:
+                raise ConfigError(f"case {i}: unknown key {k!r}; expected one of "
+                                  f"{sorted(known)}")
+            if k in vary:
+                raise ConfigError(f"case {i}: {k} is also in [vary]")
+        keys = ([CASE] if name is not None else []) + list(c)
+        if first is None:
+            first = keys
+            if not c:
+                raise ConfigError("case 0: a case needs at least one key to override")
+        elif keys != first:
+            raise ConfigError(f"case {i}: every case must set the same keys in the same "
+                              f"order, {first}; got {keys}")
+        if name is not None and (not isinstance(name, str) or not name.strip()):
+            raise ConfigError(f"case {i}: name must be a non-empty string, got {name!r}")
+        out.append(({CASE: name} if name is not None else {}) | c)
+    names = [c.get(CASE) for c in out]
+    if names[0] is not None and len(set(names)) != len(names):
+        raise ConfigError(f"[[case]]: the case names repeat: {names}")
+    return tuple(out)
 
 
 def load_study(path: str | Path) -> Study:
