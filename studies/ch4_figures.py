@@ -1,3 +1,7 @@
+# Study runner: not converted. The figures are drawn from the time histories and
+# deformed shapes of a few runs (custom panels, the substrate drawn under the beam); a
+# study records scalar results per point. The underlying grid is studies/ch4_grid.toml.
+# See docs/studies.md.
 """Chapter 4: Figures 4.9-4.13 regenerated as PNG files.
 
 Run ``python -m studies.ch4_figures [OUTDIR]`` (default ``out/ch4``).

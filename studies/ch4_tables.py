@@ -1,3 +1,9 @@
+# Study runner: the gain grid of Tables 4.2 and 4.3 is studies/ch4_grid.toml and the
+# n-sweep of Table 4.4's setting is studies/ch4_convergence.toml (mbopt study run). This
+# script stays a script because it prints each value beside the thesis's digit, repeats
+# the grid under a second normalisation rule of the antisymmetric modes (a model option,
+# not a key of the problem file), and Table 4.4's H1 columns compare two points (n with
+# n - 2), which a table of independent points cannot hold. See docs/studies.md.
 """Chapter 4: Tables 4.2, 4.3 (gain grids) and 4.4 (convergence in n), regenerated.
 
 Run ``python -m studies.ch4_tables [OUTDIR]``; writes ``table_4_2_4_3.md``,

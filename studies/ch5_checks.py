@@ -1,3 +1,7 @@
+# Study runner: not converted. Each number checks one claim of Figs 5.5-5.12 from a
+# closed-loop history (transients, quasi-static snapshots, the printed variant of eq
+# 5.63), not a field of the follow job's result; the scenario sweep itself is
+# studies/ch5_scenarios.toml. See docs/studies.md.
 """Chapter 5: what Figs 5.5-5.12 show, recomputed, with one number per claim.
 
 Run ``python -m studies.ch5_checks [OUTDIR] [--figdir DIR] [--thesis-variant]``

@@ -1,3 +1,8 @@
+# Study runner: the four path-following scenarios are studies/ch5_scenarios.toml (one
+# list of [[case]] tables over follow; the summary numbers per scenario). This script
+# stays a script for its figures (path, error histories, passivity against optimal
+# forces) and the quasi-static morphing convergence in n, which is not a follow job.
+# See docs/studies.md.
 """Chapter 5: path-following scenarios and the convergence of the morphing in n.
 
 Run ``python -m studies.ch5_figures [OUTDIR] [--fast] [--optimal]`` (default ``out/ch5``).

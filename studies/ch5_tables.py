@@ -1,3 +1,6 @@
+# Study runner: not converted. Tables 5.1 and 5.2 are a unit conversion and the
+# frequencies of one beam (closed form against the modal basis), not a sweep over a
+# problem file. See docs/studies.md.
 """Chapter 5: Table 5.1 (the beam's groups) and Table 5.2 (frequencies on springs).
 
 Run ``python -m studies.ch5_tables [OUTDIR]`` (default ``out/ch5_tables``); it writes

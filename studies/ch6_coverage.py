@@ -1,3 +1,8 @@
+# Study runner: the coverage study is studies/ch6_coverage.toml (1,000 replicates,
+# coverage with its binomial error in mbopt study report; "simulate.noise" in [vary]
+# gives noise levels, options = { profile = true } and "profile_ci95" in record the
+# profile intervals). This script is kept because docs/reproduction.md and
+# docs/tutorial-identify.md cite its numbers and options. See docs/studies.md.
 """Coverage of mbopt's 95 % intervals over many noisy replicates (PH76, force input).
 
 Run ``python -m studies.ch6_coverage [OUTDIR] [--replicates 400] [--profile 0]``.

@@ -1,3 +1,7 @@
+# Study runner: not converted. Table 6.1 and Figs 6.2 and 6.6-6.13 are drawn from
+# measurement and state histories of a few runs (custom panels and snapshots); a study
+# records scalar results per point. The identification sweep is studies/ch6_tables.toml.
+# See docs/studies.md.
 """Chapter 6: Table 6.1, the relaxation curve of Fig 6.2(b), and Figs 6.6-6.13.
 
 Run ``python -m studies.ch6_figures [OUTDIR] [--figdir DIR] [--no-identify]`` (default

@@ -1,3 +1,8 @@
+# Study runner: the identifications of Tables 6.2-6.5 (every experiment and specimen,
+# over Monte-Carlo replicates) are studies/ch6_tables.toml, with per-case bias, spread
+# and interval coverage in mbopt study report. This script stays a script for its
+# comparison with the thesis's printed estimates (is the thesis's estimate inside
+# mbopt's interval) and the table of docs/reproduction.md. See docs/studies.md.
 """Chapter 6: the scenarios of Tables 6.2-6.5, identified by mbopt.
 
 Run ``python -m studies.ch6_tables [OUTDIR] [--replicates N]`` (default ``out/ch6``,

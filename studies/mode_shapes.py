@@ -1,3 +1,7 @@
+# Study runner: not converted. It compares normalisation rules of the modal basis
+# (one of them a rescaling mbopt has no option for) on one beam, with the thesis's
+# printed projections, and draws the modes: not a sweep over a problem file's keys.
+# See docs/studies.md.
 """Figs 4.7 and 6.3: the first three free-beam modes under each normalisation rule.
 
 Run ``python -m studies.mode_shapes [OUTDIR] [--figdir DIR]`` (default ``out/modes``);
