@@ -21,6 +21,7 @@ nav:
   - CLI reference: cli.md
   - Design studies: studies.md
   - Co-design: codesign.md
+  - Substrate reconstruction: reconstruction.md
   - API reference: api.md
   - Reproduction: reproduction.md
   - "Developer: mutation testing": developer/mutation.md
