@@ -3,9 +3,11 @@ deviations around the designed gains, sensitivities to the margin and omega_star
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 
@@ -43,6 +45,14 @@ def fixed(short: CodesignProblem):
     return solve_codesign(short)
 
 
+def _check_schema(r) -> None:
+    """The result's JSON, in the CLI's envelope, against docs/schemas/codesign.schema.json."""
+    schema = json.loads((ROOT / "docs/schemas/codesign.schema.json").read_text())
+    doc = {**json.loads(json.dumps(r.to_dict())), "mbopt_version": "0.0.0",
+           "command": "codesign", "status": "ok"}
+    jsonschema.validate(doc, schema, cls=jsonschema.Draft202012Validator)
+
+
 def _nlp_cost(r) -> float:
     """The NLP's objective at the optimum (aggregate + stiffness + damping costs)."""
     return r.nlp_tracking_cost + r.stiffness_cost + r.damping_cost
@@ -53,6 +63,7 @@ def test_free_damping_is_no_worse_and_a_brute_force_grid_agrees(short, fixed):
     r = solve_codesign(pb)
     d = r.to_dict()["design"]
     assert set(d) == {"alpha3", "alpha4", "alpha_w", "alpha_psi"}
+    _check_schema(r)
     assert fixed.to_dict()["design"]["alpha_w"] == 10.0
     # the fixed damping is a feasible point of the free problem: its optimum is no
     # worse, to Ipopt's relative tol 1e-10 (and the simulated costs agree with the
@@ -91,6 +102,7 @@ def test_a_shared_design_beats_every_single_scenario_design_on_the_aggregate(sho
     multi = replace(short, scenarios=_scenarios())
     r = multi_sum
     assert [s["name"] for s in r.scenarios] == ["step", "moving", "steep"]
+    _check_schema(r)
     agg = aggregate_cost(multi, [s["tracking_cost"] for s in r.scenarios])
     assert r.tracking_cost == pytest.approx(agg, rel=1e-12)
     # each scenario alone: its optimum evaluated on all three (simulated)
@@ -145,6 +157,7 @@ def test_zero_deviations_give_the_constant_design_and_deviations_help(short, fix
         alpha3_deviation=20.0, alpha4_deviation=10.0, weight=1e-9)))
     assert _nlp_cost(r) <= _nlp_cost(fixed) * (1 + 1e-8)
     assert r.cost <= fixed.cost * (1 + 1e-4)  # simulated, interval by interval
+    _check_schema(r)
     sched = r.to_dict()["schedule"]["scenarios"][0]
     d3 = np.asarray(sched["delta3"])
     assert np.all(np.abs(d3) <= 20.0) and np.ptp(d3) > 1.0  # the schedule is used

@@ -3,6 +3,7 @@ with ``--pareto``, the front with the thesis's nine grid designs."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,9 @@ def plot_codesign(problem: CodesignProblem, result: CodesignResult, path: str | 
     """Simulated cost on a grid over the bounds, the thesis's grid and the optimum.
 
     If the result carries a Pareto front, a second panel draws it (tracking cost
-    against the stiffness measure, both simulated) with the nine grid designs.
+    against the stiffness measure, both simulated) with the nine grid designs. With
+    designed damping the surface is drawn at the optimum's damping; with several
+    scenarios it is their aggregate (:func:`mbopt.jobs.codesign.run.grid_costs`).
 
     Parameters
     ----------
@@ -50,6 +53,9 @@ def plot_codesign(problem: CodesignProblem, result: CodesignResult, path: str | 
     from mbopt.io.atomic import save_figure
 
     out = Path(path)
+    if problem.design_damping and result.alpha_w is not None and result.alpha_psi is not None:
+        # the cost surface over (alpha3, alpha4) at the designed damping
+        problem = replace(problem, alpha_w=result.alpha_w, alpha_psi=result.alpha_psi)
     a3 = np.linspace(*problem.alpha3_bounds, points)
     a4 = np.linspace(*problem.alpha4_bounds, points)
     J = grid_costs(problem, a3, a4)
