@@ -1,0 +1,178 @@
+"""Co-design of model B: leg stiffness with head forces, and with the law's gains.
+
+One short co-design (a 4-unit horizon of the a3_20_v0.03 scenario, 5 scan points, a
+2-point front) is solved once for the module; the other tests are cheap.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mbopt.errors import ConfigError
+from mbopt.io.toml import read_toml
+from mbopt.jobs.codesign.locomotion import (
+    leg_matrix,
+    leg_stiffness_deformation,
+    run_codesign_locomotion,
+    with_leg_stiffness,
+)
+from mbopt.jobs.codesign.locomotion_scenario import (
+    load_codesign_locomotion,
+    locomotion_from_dict,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+FILE = ROOT / "problems" / "design" / "locomotion.toml"
+
+
+def _doc(**over: dict) -> dict:
+    d = copy.deepcopy(read_toml(FILE, "co-design file"))
+    for table, keys in over.items():
+        d.setdefault(table, {}).update(keys)
+    return d
+
+
+@pytest.fixture(scope="module")
+def problem():
+    # 4 time units: the initial error (offset 0.2) is still decaying, so every design
+    # variable matters; a coarse mesh keeps the two NLPs small
+    d = _doc(codesign={"t_end": 4.0, "dt_max": 1.0, "dt_min": 0.05, "growth": 1.3},
+             evidence={"scan_points": 5, "front_weights": [1e-3, 1e-1]})
+    return locomotion_from_dict(d, base=FILE.parent)
+
+
+@pytest.fixture(scope="module")
+def result(problem):
+    return run_codesign_locomotion(problem)
+
+
+def test_problem_file_loads():
+    p = load_codesign_locomotion(FILE)
+    assert p.t_end == 60.0
+    assert p.settings["design"]["alpha3_bounds"] == (0.1, 50.0)
+    assert p.scenario.controller.alpha3 == 20.0  # the scenario file's reference
+
+
+@pytest.mark.parametrize(("table", "key", "value", "named"), [
+    ("design", "alpha3_bound", [0.1, 50.0], "alpha3_bound"),      # unknown key
+    ("design", "alpha3_bounds", [0.1, -1.0], "design.alpha3_bounds"),
+    ("design", "alpha3_bounds", [50.0, 0.1], "design.alpha3_bounds"),
+    ("design", "L_bounds", [1.0], "design.L_bounds"),
+    ("codesign", "model", "A", "codesign.model"),
+    ("gains", "weight_effort", -1.0, "gains.weight_effort"),
+    ("codesign", "scenario", "../locomotion/none.toml", "codesign.scenario"),
+    ("design", "stiffness_cost", "cubic", "design.stiffness_cost"),
+])
+def test_bad_input_names_the_key(table, key, value, named):
+    with pytest.raises(ConfigError, match=named.replace(".", r"\.")):
+        locomotion_from_dict(_doc(**{table: {key: value}}), base=FILE.parent)
+
+
+def test_unknown_table_is_refused():
+    d = _doc()
+    d["legs"] = {"alpha3": 1.0}
+    with pytest.raises(ConfigError, match="legs"):
+        locomotion_from_dict(d, base=FILE.parent)
+
+
+def test_symbolic_leg_stiffness_matches_the_scenario(problem):
+    # independent second method: PathFollowing builds A = (K + alpha3 H)^-1 with numpy
+    # and its own quasi_static function; agreement to rounding (1e-12)
+    fl = problem.scenario.controller
+    fun = leg_stiffness_deformation(fl)
+    np.testing.assert_allclose(np.linalg.inv(fl.model.stiffness + fl.alpha3 * leg_matrix(fl)),
+                               fl.projection["A"], rtol=1e-12, atol=1e-12)
+    rng = np.random.default_rng(3)
+    for a3 in (0.5, 47.0):
+        ref = with_leg_stiffness(fl, a3).quasi_static()
+        for _ in range(3):
+            s = rng.uniform(0.2, 3.0)
+            xi = fl.target(s / fl.speed)[0] + rng.normal(scale=0.1, size=3)
+            q, head = (np.asarray(v).ravel() for v in fun(xi, s, a3))
+            q_ref, head_ref = (np.asarray(v).ravel() for v in ref(xi, s))
+            np.testing.assert_allclose(q, q_ref, rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(head, head_ref, rtol=1e-12, atol=1e-12)
+            # and the numerical plant (scan-and-polish closest points), to its 1e-9
+            np.testing.assert_allclose(q, with_leg_stiffness(fl, a3).deformation(xi),
+                                       rtol=1e-7, atol=1e-9)
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("stage", ["head_force", "gains"])
+def test_optimum_beats_both_thesis_stiffnesses(result, stage):
+    r = getattr(result, stage)
+    assert r["solver_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    costs = {t["design"]["alpha3"]: t["cost"] for t in r["thesis_designs"]}
+    assert set(costs) == {20.0, 0.5}
+    # the thesis designs are feasible points of the same problem: the optimum is lower
+    # by more than the error of the comparison. Head forces: both are solves of the same
+    # transcription (the thesis's alpha3 fixed), so Ipopt's tol 1e-8 on a cost of ~2e-2
+    # bounds it (1e-6 relative; the measured gap to alpha3 = 0.5 is 8e-5). Gains: the
+    # thesis designs are simulated, so the transcription error counts too (1e-4, the
+    # re-simulation bound below; the measured gap is 30 %).
+    tol = 1e-6 if stage == "head_force" else 1e-4
+    for a3, c in costs.items():
+        assert r["cost"] < c * (1 - tol), (stage, a3, r["cost"], c)
+    # the measured ordering: softer legs follow better (head = frame + deflection)
+    assert costs[0.5] < costs[20.0]
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("stage", ["head_force", "gains"])
+def test_scan_brackets_the_optimum(result, stage):
+    r = getattr(result, stage)
+    a = np.array([p["alpha3"] for p in r["scan"]])
+    c = np.array([p["cost"] for p in r["scan"]])
+    assert a.size == 5
+    # no scanned stiffness beats the optimum (gains: the scan holds the optimal gains;
+    # head forces: each point is a fixed-alpha3 OCP); 1e-6 relative: Ipopt's tol 1e-8
+    # on a cost of ~1e-2, plus the simulation's 1e-7 in the gains case
+    assert c.min() >= r["cost"] * (1 - 1e-6)
+    i = int(np.argmin(c))
+    lo, hi = a[max(i - 1, 0)], a[min(i + 1, a.size - 1)]
+    assert lo <= r["design"]["alpha3"] <= hi
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("stage", ["head_force", "gains"])
+def test_resimulation_matches_the_nlp(result, stage):
+    # independent check: the design executed by mbopt follow's simulator (CVODES on
+    # the fused plant; head forces: the tracked execution of the plan); the cost agrees
+    # to the Radau transcription's accuracy on this mesh (measured 3e-6 and 4e-7 at a
+    # 10-unit horizon); a sign error in the NLP's dynamics or cost breaks this
+    r = getattr(result, stage)
+    chk = r["resimulation"]
+    assert chk["relative_difference"] < 1e-4
+    np.testing.assert_allclose(chk["tracking_cost"], r["tracking_cost"], rtol=1e-4)
+    np.testing.assert_allclose(chk["effort_cost"], r["effort_cost"], rtol=1e-4)
+
+
+@pytest.mark.timeout(600)
+def test_front_trades_head_error_for_effort(result):
+    f = result.gains["front"]
+    assert [p["weight_effort"] for p in f] == [1e-3, 1e-1]
+    # a larger effort weight buys less effort with more head error (exact for optimal
+    # points of a weighted sum; 1e-9 slack for the solver's tolerance)
+    assert f[1]["effort"] < f[0]["effort"]
+    assert f[1]["tracking_cost"] > f[0]["tracking_cost"] - 1e-9
+
+
+@pytest.mark.timeout(600)
+def test_result_dict(result):
+    d = result.to_dict()
+    assert d["model"] == "B" and d["status"] == "ok"
+    assert set(d["design"]) == {"alpha3", "Lambda", "L"}
+    assert all(v > 0 for v in d["design"]["Lambda"] + d["design"]["L"])
+    lo, hi = 0.1, 50.0
+    assert lo <= d["design"]["alpha3"] <= hi
+    for key in ("tracking_cost", "effort_cost", "thesis_designs", "solver_status",
+                "iterations", "wall_s", "head_force", "gains"):
+        assert key in d
+    for t in d["thesis_designs"]:
+        assert {"design", "tracking_cost", "effort_cost"} <= set(t)
+    np.testing.assert_allclose(d["tracking_cost"] + d["effort_cost"] + d["stiffness_cost"],
+                               d["cost"], rtol=1e-12)
