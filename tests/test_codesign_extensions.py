@@ -206,3 +206,31 @@ def test_problem_files_and_bad_input(tmp_path, model):
         CodesignProblem(model=model, substeps=3)
     with pytest.raises(ConfigError):
         StiffnessSchedule(alpha3_deviation=-1.0)
+
+
+@pytest.mark.timeout(300)
+def test_a_fixed_base_is_the_schedule_ocp(model):
+    """Base fixed (design bounds collapsed), gains free in the schedule's box, no
+    certificate, no prices, exact transcription: the schedule OCP without rate limits."""
+    from mbopt.jobs.schedule.scenario import ScheduleProblem
+    from mbopt.jobs.schedule.solve import solve_schedule
+
+    prof = Profile.valley_sin(amplitude=0.1, frequency=0.5)
+    n, m_, t_end = 4, 4, 2 * np.pi
+    sp = ScheduleProblem(model=model, profile=prof, t_end=t_end, intervals=n,
+                         alpha3_rate=1e8, alpha4_rate=1e8, substeps=m_, omega_star=0.5)
+    rs = solve_schedule(sp, method="exact")
+    a3, a4 = rs.baseline_gains  # both start from the best grid pair
+    cp = CodesignProblem(
+        model=model, profile=prof, t_end=t_end, intervals=n, substeps=m_,
+        transcription="exact", omega_star=0.5, margin=None, weight_stiffness=0.0,
+        alpha3_bounds=(a3, a3), alpha4_bounds=(a4, a4),
+        schedule=StiffnessSchedule(alpha3_deviation=100.0, alpha4_deviation=50.0,
+                                   alpha3_bounds=(1.0, 100.0), alpha4_bounds=(0.0, 50.0)))
+    rc = solve_codesign(cp)
+    s = rc.schedule["scenarios"][0]
+    # the same NLP in another variable order: the same optimum to Ipopt's tolerance
+    # (relative 1e-10 of the cost; the gains to 1e-5 of their range)
+    assert rc.nlp_tracking_cost == pytest.approx(rs.tracking_cost, rel=1e-6)
+    assert np.allclose(a3 + np.asarray(s["delta3"]), rs.alpha3, atol=1e-3)
+    assert np.allclose(a4 + np.asarray(s["delta4"]), rs.alpha4, atol=5e-4)

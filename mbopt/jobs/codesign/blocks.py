@@ -16,7 +16,8 @@ transcriptions build it:
 With a :class:`mbopt.jobs.codesign.scenario.StiffnessSchedule` the gains are
 ``alpha(t) = alpha_base + delta(t)``: the controls are the deviations ``delta``
 (piecewise constant on the block's intervals, ``|delta| <= deviation``), ``g`` keeps
-``alpha_base + delta`` inside the design bounds and ``R = weight * int |delta|^2 dt``.
+``alpha_base + delta`` inside the schedule's gain bounds (default: the design bounds)
+and ``R = weight * int |delta|^2 dt``.
 """
 
 from __future__ import annotations
@@ -154,8 +155,10 @@ def _schedule_terms(problem: CodesignProblem, D: ca.MX, Dl: ca.MX, h: NDArray[np
     N = h.size
     R = s.weight * ca.sum2(ca.DM(h).T * ca.sum1(Dl**2))
     g = ca.vec(ca.repmat(D[0:2], 1, N) + Dl)
-    lo = np.tile([problem.alpha3_bounds[0], problem.alpha4_bounds[0]], N)
-    hi = np.tile([problem.alpha3_bounds[1], problem.alpha4_bounds[1]], N)
+    b3 = s.alpha3_bounds if s.alpha3_bounds is not None else problem.alpha3_bounds
+    b4 = s.alpha4_bounds if s.alpha4_bounds is not None else problem.alpha4_bounds
+    lo = np.tile([b3[0], b4[0]], N)
+    hi = np.tile([b3[1], b4[1]], N)
     return R, g, lo, hi
 
 
@@ -271,8 +274,11 @@ def exact_block(problem: CodesignProblem, sc: CodesignScenario, start: NDArray[n
     h = t_end / N
     _, hi = design_bounds(problem)
     dmax = hi[2:4] if problem.design_damping else w0[:2]
+    s = problem.schedule
+    g3 = max(hi[0], s.alpha3_bounds[1]) if s is not None and s.alpha3_bounds else hi[0]
+    g4 = max(hi[1], s.alpha4_bounds[1]) if s is not None and s.alpha4_bounds else hi[1]
     step = gain_interval_function(m, h=h, substeps=M, weight_psi=problem.weight_psi,
-                                  max_gains=[max(hi[0], 100.0), max(hi[1], 50.0),
+                                  max_gains=[max(g3, 100.0), max(g4, 50.0),
                                              dmax[0], dmax[1], w0[2]])
     t0 = h * np.arange(N)
     tt = (t0[:, None] + (h / M) * np.arange(M + 1)[None, :]).ravel()

@@ -93,6 +93,10 @@ SCHEMA: Schema = {
         "alpha4_deviation": Key("float", 0.0, minimum=0.0, maximum=MAX_GAIN),
         "weight": Key("float", 0.0, minimum=0.0, maximum=1e6,
                       doc="weight of int |delta|^2 dt"),
+        "alpha3_bounds": Key("floats", None, minimum=0.0, maximum=MAX_GAIN, length=(2,),
+                             doc="bounds of alpha3(t) (default: [codesign])"),
+        "alpha4_bounds": Key("floats", None, minimum=0.0, maximum=MAX_GAIN, length=(2,),
+                             doc="bounds of alpha4(t) (default: [codesign])"),
     },
 }
 
@@ -142,15 +146,31 @@ class StiffnessSchedule:
         Largest deviations (0 holds the gain at its base).
     weight : float
         Schedule weight.
+    alpha3_bounds, alpha4_bounds : (float, float), optional
+        Bounds of the scheduled gains ``alpha_base + delta`` (default: the design
+        bounds). With the design bounds collapsed to one value (a fixed base) this is
+        the schedule OCP of :mod:`mbopt.jobs.schedule` without rate limits.
     """
 
     alpha3_deviation: float = 0.0
     alpha4_deviation: float = 0.0
     weight: float = 0.0
+    alpha3_bounds: tuple[float, float] | None = None
+    alpha4_bounds: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for name in ("alpha3_deviation", "alpha4_deviation", "weight"):
             nonnegative(name, getattr(self, name))
+        for name in ("alpha3_bounds", "alpha4_bounds"):
+            b = getattr(self, name)
+            if b is None:
+                continue
+            lo, hi = (float(v) for v in b)
+            nonnegative(f"schedule.{name}[0]", lo)
+            if not hi >= lo or hi > MAX_GAIN:
+                raise ConfigError(f"schedule.{name} must satisfy 0 <= lo <= hi <= "
+                                  f"{MAX_GAIN:g}, got [{lo}, {hi}]")
+            object.__setattr__(self, name, (lo, hi))
 
 
 @dataclass(frozen=True)
@@ -377,7 +397,11 @@ def load_codesign(path: str | Path) -> CodesignProblem:
         scenarios.append(CodesignScenario(profile=ssc.profile(), weight=s["weight"],
                                           name=s["name"] or f"scenario{i}",
                                           t_end=s["t_end"]))
-    sched = StiffnessSchedule(**v["schedule"]) if has_schedule else None
+    sv_ = dict(v["schedule"])
+    for k in ("alpha3_bounds", "alpha4_bounds"):
+        if sv_[k] is not None:
+            sv_[k] = tuple(sv_[k])
+    sched = StiffnessSchedule(**sv_) if has_schedule else None
     return CodesignProblem(model=model, profile=(scenarios[0].profile if scenarios
                                                  else sc.profile()),
                            scenarios=tuple(scenarios), schedule=sched, alpha_w=g.alpha_w,
