@@ -105,11 +105,13 @@ class CodesignResult:
     alpha3, alpha4 : float
         The design.
     tracking_cost : float
-        Integrated tracking cost of the design, simulated.
+        Integrated tracking cost of the design, simulated (with several scenarios or a
+        schedule: the aggregate of the scenarios' simulated tracking costs).
     stiffness_cost : float
         Its stiffness cost.
     nlp_tracking_cost : float
-        The tracking cost the NLP reports (its transcription).
+        The tracking cost the NLP reports (its transcription; with several scenarios
+        or a schedule, the NLP's aggregate of tracking plus schedule costs).
     spectral_abscissa : float
         Largest real part of the closed-loop eigenvalues (numpy).
     eigenvalues : ndarray
