@@ -1,0 +1,126 @@
+"""Benchmark: the model-A MPC per step, by QP backend, against a minimal OSQP QP.
+
+Run ``python -m studies.benchmarks.bench_mpc_a [--modes 2] [--steps 50]
+[--backends osqp,casadi-qpoases,...]``.
+
+The problem is the benchmark of ``problems/mpc/benchmark_n2.toml`` (or ``--modes 8``).
+For each backend the closed loop is run for ``--steps`` steps through
+:func:`mbopt.mpc.run.run_mpc` and the median and largest QP time per step are reported
+with the closed-loop cost over those steps. In the same run a minimal hand-written
+OSQP formulation of the same QP (the discrete matrices stacked directly with
+``scipy.sparse``, no slacks, no rate rows, one ``update(l, u)`` per step, warm-started)
+solves the same closed loop: its per-step median is the floor that the library's
+machinery is compared with (ratio = backend / minimal).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from mbopt.mpc.backends import BACKENDS
+from mbopt.mpc.run import build, run_mpc
+from mbopt.mpc.scenario import load_mpc_scenario
+
+
+def minimal_osqp(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0: np.ndarray,
+                 *, N: int, umax: float, steps: int, eps: float) -> dict[str, Any]:
+    """Closed loop with a minimal hand-written OSQP QP (same problem, same plant).
+
+    Parameters
+    ----------
+    A, B, Q, R : ndarray
+        Discrete plant and weights.
+    z0 : ndarray
+        Initial augmented state.
+    N : int
+        Horizon.
+    umax : float
+        Input bound.
+    steps : int
+        Closed-loop steps.
+    eps : float
+        OSQP tolerance.
+
+    Returns
+    -------
+    dict
+        ``median_s``, ``max_s``, ``cost``.
+    """
+    import osqp
+
+    nz, nu = B.shape
+    H = sp.block_diag([sp.kron(sp.eye(N + 1), Q), sp.kron(sp.eye(N), R)], format="csc") * 2
+    Ax = sp.kron(sp.eye(N + 1), -sp.eye(nz)) + sp.kron(sp.eye(N + 1, k=-1), A)
+    Bu = sp.kron(sp.vstack([sp.csc_matrix((1, N)), sp.eye(N)]), B)
+    Aeq = sp.hstack([Ax, Bu])
+    Ain = sp.hstack([sp.csc_matrix((N * nu, (N + 1) * nz)), sp.eye(N * nu)])
+    Acon = sp.vstack([Aeq, Ain], format="csc")
+    lo = np.r_[np.zeros((N + 1) * nz), -umax * np.ones(N * nu)]
+    hi = np.r_[np.zeros((N + 1) * nz), umax * np.ones(N * nu)]
+    s = osqp.OSQP()
+    s.setup(sp.triu(H, format="csc"), np.zeros(H.shape[0]), Acon, lo, hi, verbose=False,
+            eps_abs=eps, eps_rel=eps, polishing=True, warm_starting=True, max_iter=20000)
+    z, J, ts = z0.copy(), 0.0, []
+    for _ in range(steps):
+        lo[:nz], hi[:nz] = -z, -z
+        t0 = time.perf_counter()
+        s.update(l=lo, u=hi)
+        r = s.solve(raise_error=False)
+        ts.append(time.perf_counter() - t0)
+        u = r.x[(N + 1) * nz:(N + 1) * nz + nu]
+        J += float(z @ Q @ z + u @ R @ u)
+        z = A @ z + B @ u
+    return {"median_s": float(np.median(ts)), "max_s": float(np.max(ts)), "cost": J}
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    """Run the backends and the minimal QP; print a table.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        ``[--modes 2|8] [--steps K] [--backends a,b]``.
+
+    Returns
+    -------
+    dict
+        Per backend: median and largest time per step, cost, failures, ratio.
+    """
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--modes", type=int, default=2, choices=(2, 8))
+    ap.add_argument("--steps", type=int, default=50)
+    ap.add_argument("--backends", default="osqp,casadi-qpoases,casadi-daqp,casadi-osqp,"
+                    "casadi-proxqp")
+    args = ap.parse_args(argv)
+    sc = load_mpc_scenario(f"problems/mpc/benchmark_n{args.modes}.toml")
+    b = build(sc)
+    d = b.controller.plant
+    mp = sc["mpc"]
+    ref = minimal_osqp(d.A, d.B, b.controller.Q, b.controller.R, b.model.initial_state(),
+                       N=mp["horizon"], umax=mp["u_max"], steps=args.steps, eps=mp["eps"])
+    out: dict[str, Any] = {"minimal_osqp": ref}
+    print(f"model A MPC, n = {args.modes}, N = {mp['horizon']}, {args.steps} steps")
+    print(f"{'backend':18s} {'median ms':>10s} {'max ms':>10s} {'ratio':>7s} {'J':>12s} fail")
+    print(f"{'minimal OSQP':18s} {1e3 * ref['median_s']:10.2f} {1e3 * ref['max_s']:10.2f} "
+          f"{1.0:7.2f} {ref['cost']:12.7g}    0")
+    for name in args.backends.split(","):
+        if name not in BACKENDS:
+            raise SystemExit(f"unknown backend {name!r}; choose from {', '.join(BACKENDS)}")
+        r = run_mpc(sc, steps=args.steps, backend=name).to_dict()
+        ratio = r["per_step_median_s"] / ref["median_s"]
+        out[name] = {**{k: r[k] for k in ("per_step_median_s", "per_step_max_s",
+                                           "closed_loop_cost", "failed_steps")},
+                     "ratio": ratio}
+        print(f"{name:18s} {1e3 * r['per_step_median_s']:10.2f} "
+              f"{1e3 * r['per_step_max_s']:10.2f} {ratio:7.2f} {r['closed_loop_cost']:12.7g} "
+              f"{r['failed_steps']:4d}")
+    return out
+
+
+if __name__ == "__main__":
+    main()
