@@ -1,0 +1,629 @@
+"""Nonlinear MPC of model A with the leg stiffnesses as controls (Ipopt, warm-started).
+
+Model A (eq 4.8) with the gains ``alpha = (alpha3, alpha4)`` as controls is bilinear:
+the stiffnesses multiply the state. Each step solves, over ``N`` intervals of length
+``h`` starting at the current time ``t0`` and state ``x0``::
+
+    minimise   sum_k  J_k / s + w_u ||(alpha_k - alpha_nom) / span||^2
+                      + w_du ||(alpha_k - alpha_{k-1}) / span||^2
+    subject to x_{k+1} = F(x_k, alpha_k; t0),  alpha_lo <= alpha_k <= alpha_hi,
+               |alpha_k - alpha_{k-1}| <= rate h   (alpha_{-1}: the applied control)
+
+with ``J_k`` the tracking error of the schedule OCP (``||F_w - M1 a||^2 + rho ||F_psi
+- K3 b||^2`` integrated by Simpson's rule) and ``s`` the cost of leaving the beam at
+rest over one horizon, so that the objective is of unit size. ``F`` is the exact
+discretisation of :mod:`mbopt.jobs.schedule.exact` (matrix exponential written
+symbolically, first-order hold of the profile's load on ``substeps`` sub-steps).
+
+The multiple-shooting NLP (:class:`ShootingNlp`) is built ONCE: the initial state, the
+previous control and the load samples of the horizon (the reference, a function of
+``t0``) are its parameters. Its residual form ``objective = ||R(z, p)||^2`` is what the
+real-time iteration (:mod:`mbopt.mpc.rti`) linearises (Gauss-Newton).
+:class:`NonlinearMpc` solves it to convergence with Ipopt, warm-started from the shifted
+previous solution (primal and dual); a failed step applies the previous plan shifted
+and is recorded as ``"failed"``.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mbopt._validate import count, nonnegative, positive
+from mbopt.errors import ConfigError
+from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.numerics.expm import expm_taylor, squarings_for
+from mbopt.ocp.ipopt import run_nlpsol
+from mbopt.ocp.nlp import expand_if_possible
+from mbopt.profiles.profile import Profile
+
+__all__ = ["ControlStep", "NmpcProblem", "NonlinearMpc", "ShootingNlp", "shooting_interval"]
+
+log = logging.getLogger(__name__)
+
+IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def shooting_interval(model: ShapeTrackingModel, *, h: float, substeps: int,
+                      damping: tuple[float, float], omega_star: float, weight_psi: float,
+                      max_gain: float) -> ca.Function:
+    """One exact interval of model A with the gains as input, in residual form.
+
+    Parameters
+    ----------
+    model : ShapeTrackingModel
+        Model A.
+    h : float
+        Interval length.
+    substeps : int
+        Even number of sub-steps (load interpolation, Simpson's rule).
+    damping : (float, float)
+        ``(alpha_w, alpha_psi)``.
+    omega_star : float
+        Damping frequency.
+    weight_psi : float
+        Weight ``rho`` of the curvature error.
+    max_gain : float
+        Largest gain (fixes the number of squarings of the matrix exponential).
+
+    Returns
+    -------
+    casadi.Function
+        ``(x0 (nx), alpha (2), U (nq, substeps + 1)) -> (xf, r)`` with ``||r||^2`` the
+        interval's tracking cost (Simpson's rule, as in
+        :func:`mbopt.jobs.schedule.exact.interval_function`).
+    """
+    nx, nw, nq = model.nx, model.nw, model.nq
+    dt = h / substeps
+    xs, us, ps = ca.SX.sym("x", nx), ca.SX.sym("u", nq), ca.SX.sym("p", 5)
+    xd = model.dynamics(xs, us, ps)
+    jac = ca.Function("ab", [ps], [ca.jacobian(xd, xs), ca.jacobian(xd, us)])
+    alpha = ca.MX.sym("alpha", 2)
+    A, B = jac(ca.vertcat(alpha, damping[0], damping[1], omega_star))
+    Z = ca.MX.zeros(nx + 2 * nq, nx + 2 * nq)
+    Z[:nx, :nx] = A * dt
+    Z[:nx, nx:nx + nq] = B * dt
+    Z[nx:nx + nq, nx + nq:] = ca.MX.eye(nq)
+    pw = model.parameters(alpha3=max_gain, alpha4=max_gain, alpha_w=damping[0],
+                          alpha_psi=damping[1], omega_star=omega_star)
+    Aw, Bw = model.state_space(pw)
+    norm = (2.0 * float(np.abs(Aw).sum(axis=0).max()) + float(np.abs(Bw).sum(axis=0).max()))
+    E = expm_taylor(Z, squarings_for(norm * dt + 1.0))
+    Phi, G1, G2 = E[:nx, :nx], E[:nx, nx:nx + nq], E[:nx, nx + nq:]
+    G0 = G1 - G2
+    x0 = ca.MX.sym("x0", nx)
+    U = ca.MX.sym("U", nq, substeps + 1)
+    M1, K3 = ca.DM(model.matrices.M1), ca.DM(model.matrices.K3)
+
+    def residual(x: ca.MX, u: ca.MX, w: float) -> ca.MX:
+        r = np.sqrt(w * dt / 3.0) * (u[:nw] - ca.mtimes(M1, x[:nw]))
+        if weight_psi > 0:
+            r = ca.vertcat(r, np.sqrt(w * dt / 3.0 * weight_psi)
+                           * (u[nw:nq] - ca.mtimes(K3, x[nw:nq])))
+        return r
+
+    x = x0
+    rs = [residual(x, U[:, 0], 1.0)]
+    for j in range(substeps):
+        x = ca.mtimes(Phi, x) + ca.mtimes(G0, U[:, j]) + ca.mtimes(G2, U[:, j + 1])
+        rs.append(residual(x, U[:, j + 1], 1.0 if j == substeps - 1 else
+                           (4.0 if j % 2 == 0 else 2.0)))
+    fun = ca.Function("interval", [x0, alpha, U], [x, ca.vertcat(*rs)],
+                      ["x0", "alpha", "U"], ["xf", "r"])
+    # SX: exact derivatives of the unrolled exponential are far cheaper than MX's
+    return expand_if_possible(fun, cse=True)
+
+
+@dataclass(frozen=True)
+class NmpcProblem:
+    """The receding-horizon problem: model A, profile, horizon, bounds and weights.
+
+    Parameters
+    ----------
+    model : ShapeTrackingModel
+        Controller model A.
+    profile : Profile
+        Moving substrate profile (default eq 4.14, ``0.1 (x^2 - x) sin(t / 2)``).
+    horizon : int
+        Number of control intervals ``N``.
+    h : float
+        Interval length (also the sampling time of the closed loop).
+    substeps : int
+        Even number of exact sub-steps per interval.
+    alpha3_bounds, alpha4_bounds : (float, float)
+        Control bounds (default: the chapter-4 grid's range).
+    alpha3_rate, alpha4_rate : float
+        Largest ``|d alpha / dt|``.
+    alpha_w, alpha_psi, omega_star : float
+        Damping (thesis: 10, 10, 1/2 for eq 4.14).
+    weight_psi : float
+        Weight ``rho`` of the curvature error (default 1; with 0 as in the schedule
+        OCP, ``alpha4`` acts on the cost only through the coupling ``Kc`` and the
+        Gauss-Newton iteration of the RTI contracts slowly).
+    weight_u, weight_du : float
+        Regularisation of ``(alpha - alpha_nominal) / span`` and of its increments.
+    alpha_nominal : (float, float)
+        Nominal gains (also the gains applied before the first step).
+    tracking_scale : float, optional
+        ``s``; default: the tracking cost of the beam at rest over one horizon,
+        averaged over the profile's first ``8 pi`` time units.
+    """
+
+    model: ShapeTrackingModel
+    profile: Profile = field(default_factory=lambda: Profile.valley_sin(amplitude=0.1,
+                                                                        frequency=0.5))
+    horizon: int = 10
+    h: float = np.pi / 5
+    substeps: int = 4
+    alpha3_bounds: tuple[float, float] = (1.0, 100.0)
+    alpha4_bounds: tuple[float, float] = (0.0, 50.0)
+    alpha3_rate: float = 100.0
+    alpha4_rate: float = 50.0
+    alpha_w: float = 10.0
+    alpha_psi: float = 10.0
+    omega_star: float = 0.5
+    weight_psi: float = 1.0
+    weight_u: float = 1e-3
+    weight_du: float = 1e-2
+    alpha_nominal: tuple[float, float] = (10.0, 20.0)
+    tracking_scale: float | None = None
+
+    def __post_init__(self) -> None:
+        count("horizon", self.horizon, minimum=1, maximum=500)
+        positive("h", self.h)
+        count("substeps", self.substeps, minimum=2, maximum=200)
+        if self.substeps % 2:
+            raise ConfigError(f"substeps must be even (Simpson's rule), got {self.substeps}")
+        for name in ("alpha3_bounds", "alpha4_bounds"):
+            lo, hi = getattr(self, name)
+            nonnegative(f"{name}[0]", lo)
+            if not hi > lo:
+                raise ConfigError(f"{name} must satisfy lo < hi, got [{lo}, {hi}]")
+        for name in ("alpha3_rate", "alpha4_rate", "alpha_w", "alpha_psi", "weight_psi",
+                     "weight_u", "weight_du"):
+            nonnegative(name, getattr(self, name))
+        positive("omega_star", self.omega_star)
+        lo, hi = self.lower, self.upper
+        nom = np.asarray(self.alpha_nominal, dtype=float)
+        if nom.shape != (2,) or np.any(nom < lo) or np.any(nom > hi):
+            raise ConfigError(f"alpha_nominal must be 2 values inside the bounds {lo} .. "
+                              f"{hi}, got {self.alpha_nominal}")
+        if self.tracking_scale is not None:
+            positive("tracking_scale", self.tracking_scale)
+
+    @property
+    def lower(self) -> NDArray[np.float64]:
+        """Lower control bounds ``(alpha3, alpha4)``."""
+        return np.array([self.alpha3_bounds[0], self.alpha4_bounds[0]], dtype=float)
+
+    @property
+    def upper(self) -> NDArray[np.float64]:
+        """Upper control bounds ``(alpha3, alpha4)``."""
+        return np.array([self.alpha3_bounds[1], self.alpha4_bounds[1]], dtype=float)
+
+    @property
+    def max_step(self) -> NDArray[np.float64]:
+        """Largest change of each gain over one interval, ``rate h``."""
+        return np.array([self.alpha3_rate, self.alpha4_rate]) * self.h
+
+    def interval(self, model: ShapeTrackingModel | None = None, *,
+                 substeps: int | None = None) -> ca.Function:
+        """The exact interval of :func:`shooting_interval` for this problem.
+
+        Parameters
+        ----------
+        model : ShapeTrackingModel, optional
+            Another model (a plant with more modes); default the controller's.
+        substeps : int, optional
+            Default :attr:`substeps`.
+
+        Returns
+        -------
+        casadi.Function
+            ``(x0, alpha, U) -> (xf, r)``.
+        """
+        return shooting_interval(model or self.model, h=self.h,
+                                 substeps=substeps or self.substeps,
+                                 damping=(self.alpha_w, self.alpha_psi),
+                                 omega_star=self.omega_star, weight_psi=self.weight_psi,
+                                 max_gain=float(max(self.upper.max(), 1.0)))
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """One receding-horizon step.
+
+    Parameters
+    ----------
+    alpha : ndarray, shape (2,)
+        Applied gains ``(alpha3, alpha4)``.
+    status : str
+        ``"ok"`` or ``"failed"`` (then ``alpha`` is the previous plan, shifted).
+    solver_status : str
+        The solver's own status.
+    iterations : int
+        Solver iterations (SQP iterations times QP iterations for the RTI).
+    wall_s : float
+        Solve time of the step.
+    objective : float
+        Predicted objective of the plan.
+    plan : ndarray, shape (N, 2)
+        Planned gains.
+    """
+
+    alpha: NDArray[np.float64]
+    status: str
+    solver_status: str
+    iterations: int
+    wall_s: float
+    objective: float
+    plan: NDArray[np.float64]
+
+
+class ShootingNlp:
+    """The horizon NLP of an :class:`NmpcProblem` (Radau collocation), built once.
+
+    Each control interval is split into ``substeps`` sub-intervals with Radau IIA
+    collocation of degree 3 (L-stable: the stiff rotation modes need no small steps;
+    the constraints are bilinear, so the exact Hessian is cheap). Variables
+    ``z = (vec(X), vec(A))`` with ``X`` the collocation states (``nx x 3 substeps N``;
+    the last point of a sub-interval is its end) and ``A`` the gains (column per
+    interval); parameters ``p = (x0, alpha_prev, vec(U))`` with ``U`` the loads at the
+    collocation times. Objective ``||R(z, p)||^2`` (Radau quadrature of the tracking
+    error, plus the regularisation); constraints ``g(z, p) = (collocation equations,
+    gain increments)``.
+
+    Parameters
+    ----------
+    problem : NmpcProblem
+        The problem.
+
+    Attributes
+    ----------
+    residual, constraints : casadi.Function
+        ``(z, p) -> R`` and ``(z, p) -> g``.
+    loads : casadi.Function
+        ``t0 -> U`` (``nq x 3 substeps N``): the horizon's load samples.
+    """
+
+    DEGREE = 3
+
+    def __init__(self, problem: NmpcProblem) -> None:
+        self.problem = pb = problem
+        m, N, L, d = pb.model, pb.horizon, pb.substeps, self.DEGREE
+        self.nx, self.nq, self.N = nx, nq, _ = m.nx, m.nq, N
+        nw = m.nw
+        tau = np.r_[0.0, ca.collocation_points(d, "radau")]
+        D = np.zeros((d + 1, d + 1))  # D[r, j] = l_r'(tau_j)
+        bq = np.zeros(d + 1)
+        for r in range(d + 1):
+            c = np.poly1d([1.0])
+            for s_ in range(d + 1):
+                if s_ != r:
+                    c *= np.poly1d([1.0, -tau[s_]]) / (tau[r] - tau[s_])
+            D[r] = np.polyder(c)(tau)
+            bq[r] = np.polyint(c)(1.0)
+        hs = pb.h / L
+        offsets = (np.arange(N * L)[:, None] * hs + hs * tau[None, 1:]).ravel()
+        t0 = ca.MX.sym("t0")
+        ufun = m.input_function(pb.profile)
+        self.loads = expand_if_possible(ca.Function(
+            "loads", [t0], [ufun.map(offsets.size)(t0 + ca.DM(offsets).T)]))
+        wq = bq[1:] * hs
+        M1, K3 = m.matrices.M1, m.matrices.K3
+        if pb.tracking_scale is None:  # the cost of staying at rest over one horizon
+            Ut = [np.asarray(self.loads(t)) for t in np.linspace(0.0, 8 * np.pi, 65)]
+            rest = [float(np.sum(np.tile(wq, N * L) * (np.sum(u[:nw] ** 2, axis=0)
+                                                       + pb.weight_psi
+                                                       * np.sum(u[nw:] ** 2, axis=0))))
+                    for u in Ut]
+            scale = float(np.mean(rest)) or 1.0
+        else:
+            scale = pb.tracking_scale
+        self.scale = scale
+        # one sub-interval, in SX
+        xs, Xc = ca.SX.sym("xs", nx), ca.SX.sym("Xc", nx, d)
+        al, Uc = ca.SX.sym("alpha", 2), ca.SX.sym("Uc", nq, d)
+        pvec = ca.vertcat(al, pb.alpha_w, pb.alpha_psi, pb.omega_star)
+        Xall = ca.horzcat(xs, Xc)
+        eqs, res = [], []
+        for j in range(1, d + 1):
+            xdot = ca.mtimes(Xall, ca.DM(D[:, j]))
+            eqs.append(xdot - hs * m.dynamics(Xc[:, j - 1], Uc[:, j - 1], pvec))
+            e = Uc[:nw, j - 1] - ca.mtimes(ca.DM(M1), Xc[:nw, j - 1])
+            if pb.weight_psi > 0:
+                e = ca.vertcat(e, np.sqrt(pb.weight_psi)
+                               * (Uc[nw:, j - 1] - ca.mtimes(ca.DM(K3), Xc[nw:nq, j - 1])))
+            res.append(np.sqrt(wq[j - 1] / scale) * e)
+        sub = ca.Function("collocation", [xs, Xc, al, Uc], [ca.vertcat(*eqs),
+                                                             ca.vertcat(*res)])
+        self.L, self.d = L, d
+        K = N * L
+        # variable scaling: states by the size of the quasi-static response to the
+        # load, gains onto [0, 1] (the QPs of the RTI are badly conditioned otherwise)
+        self.x_scale = sx = self._state_scale()
+        span_np = pb.upper - pb.lower
+        Xs = ca.MX.sym("X", nx, d * K)
+        V = ca.MX.sym("V", 2, N)
+        X = ca.DM(sx) * Xs
+        A = ca.DM(pb.lower) + ca.DM(span_np) * V
+        x0, a_prev = ca.MX.sym("x0", nx), ca.MX.sym("a_prev", 2)
+        U = ca.MX.sym("U", nq, d * K)
+        ends = X[:, [d * k + d - 1 for k in range(K)]]
+        starts = ca.horzcat(x0, ends[:, :-1])
+        geq_raw, r_track = sub.map(K)(starts, X, A[:, [k // L for k in range(K)]], U)
+        geq = geq_raw / ca.DM(np.tile(sx, d))
+        span = ca.DM(span_np)
+        Ad = ca.horzcat(a_prev, A)
+        du = (Ad[:, 1:] - Ad[:, :-1]) / span
+        R = ca.vertcat(ca.vec(r_track),
+                       np.sqrt(pb.weight_u) * ca.vec((A - ca.DM(pb.alpha_nominal)) / span),
+                       np.sqrt(pb.weight_du) * ca.vec(du))
+        g = ca.vertcat(ca.vec(geq), ca.vec(du))
+        self.z = z = ca.vertcat(ca.vec(Xs), ca.vec(V))
+        self.p = p = ca.vertcat(x0, a_prev, ca.vec(U))
+        self.nz, self.ng = z.shape[0], g.shape[0]
+        self.residual = ca.Function("R", [z, p], [R], ["z", "p"], ["R"])
+        self.constraints = ca.Function("g", [z, p], [g], ["z", "p"], ["g"])
+        self.expr = {"R": R, "g": g}
+        self._nxz = nxz = nx * d * K
+        self.lbx = np.r_[np.full(nxz, -np.inf), np.zeros(2 * N)]
+        self.ubx = np.r_[np.full(nxz, np.inf), np.ones(2 * N)]
+        self.lbg = np.r_[np.zeros(nxz), -np.tile(pb.max_step / span_np, N)]
+        self.ubg = np.r_[np.zeros(nxz), np.tile(pb.max_step / span_np, N)]
+
+    def _state_scale(self) -> NDArray[np.float64]:
+        pb, m = self.problem, self.problem.model
+        pv = m.parameters(alpha3=pb.alpha_nominal[0], alpha4=pb.alpha_nominal[1],
+                          alpha_w=pb.alpha_w, alpha_psi=pb.alpha_psi,
+                          omega_star=pb.omega_star)
+        ts = np.linspace(0.0, 8 * np.pi, 97)
+        A, B = m.state_space(pv)
+        X = np.linalg.solve(A, -B @ m.loads(pb.profile, ts).T).T  # quasi-static states
+        Xd = np.gradient(X[:, :m.nq], ts, axis=0)
+        rms = np.sqrt(np.mean(np.c_[X[:, :m.nq], Xd] ** 2, axis=0))
+        return np.maximum(rms, 1e-3 * max(float(rms.max()), 1e-12))
+
+    # ------------------------------------------------------------------ helpers
+    def parameters(self, x0: ArrayLike, t0: float, alpha_prev: ArrayLike) -> NDArray[np.float64]:
+        """The parameter vector for a step.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (nx,)
+            Current (estimated) state.
+        t0 : float
+            Current time.
+        alpha_prev : array_like, shape (2,)
+            Gains applied on the previous interval.
+
+        Returns
+        -------
+        ndarray
+            ``p``.
+        """
+        xa = np.asarray(x0, dtype=float).ravel()
+        if xa.shape != (self.nx,) or not np.all(np.isfinite(xa)):
+            raise ConfigError(f"x0 must be {self.nx} finite numbers, got shape {xa.shape}")
+        U = np.asarray(self.loads(float(t0)))
+        return np.r_[xa, np.asarray(alpha_prev, dtype=float).ravel(), U.ravel(order="F")]
+
+    def split(self, z: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """End-of-interval states ``(N, nx)`` and gains ``(N, 2)`` of a variable vector.
+
+        Parameters
+        ----------
+        z : array_like
+            Variables.
+
+        Returns
+        -------
+        S, A : ndarray
+            Predicted states at the ends of the intervals, and the gains.
+        """
+        za = np.asarray(z, dtype=float).ravel()
+        Xc = za[:self._nxz].reshape(-1, self.nx)  # one row per collocation point
+        per = self.L * self.d
+        pb = self.problem
+        return (Xc[per - 1::per] * self.x_scale,
+                pb.lower + (pb.upper - pb.lower) * za[self._nxz:].reshape(self.N, 2))
+
+    def initial_guess(self, x0: ArrayLike, p: NDArray[np.float64],
+                      alpha: ArrayLike) -> NDArray[np.float64]:
+        """Constant gains, and the state held at ``x0``.
+
+        Parameters
+        ----------
+        x0 : array_like
+            Initial state.
+        p : ndarray
+            Parameters of the step (unused; the same signature as a simulated guess).
+        alpha : array_like, shape (2,)
+            The constant gains.
+
+        Returns
+        -------
+        ndarray
+            ``z``.
+        """
+        xa = np.asarray(x0, dtype=float).ravel()
+        pb = self.problem
+        v = (np.asarray(alpha, dtype=float) - pb.lower) / (pb.upper - pb.lower)
+        return np.r_[np.tile(xa / self.x_scale, self._nxz // self.nx), np.tile(v, self.N)]
+
+    def _shift_block(self, v: NDArray[np.float64]) -> NDArray[np.float64]:
+        a, b = v[:self._nxz].reshape(self.N, -1), v[self._nxz:].reshape(self.N, -1)
+        return np.r_[np.r_[a[1:], a[-1:]].ravel(), np.r_[b[1:], b[-1:]].ravel()]
+
+    def shift(self, z: NDArray[np.float64], lam_g: NDArray[np.float64] | None = None,
+              lam_x: NDArray[np.float64] | None = None
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None,
+                         NDArray[np.float64] | None]:
+        """Shift a solution by one interval (the last interval repeated).
+
+        Parameters
+        ----------
+        z : ndarray
+            Variables.
+        lam_g, lam_x : ndarray, optional
+            Constraint and bound multipliers.
+
+        Returns
+        -------
+        z, lam_g, lam_x : ndarray
+            Shifted copies.
+        """
+        zs = self._shift_block(np.asarray(z, dtype=float))
+        lg = None if lam_g is None else self._shift_block(np.asarray(lam_g, dtype=float))
+        lx = None if lam_x is None else self._shift_block(np.asarray(lam_x, dtype=float))
+        return zs, lg, lx
+
+
+def _status(ok: bool) -> str:
+    return "ok" if ok else "failed"
+
+
+class NonlinearMpc:
+    """Fully converged NMPC: the :class:`ShootingNlp` solved by Ipopt at every step.
+
+    Parameters
+    ----------
+    problem : NmpcProblem or ShootingNlp
+        The problem (or its already built NLP, to share it with an RTI).
+    max_iter : int
+        Ipopt iteration limit per step.
+    tol : float
+        Ipopt tolerance (the objective is of unit size).
+    warm_start : bool
+        Start Ipopt from the shifted previous primal and dual solution with
+        ``warm_start_init_point`` (otherwise only the primal guess is shifted).
+
+    Examples
+    --------
+    >>> from mbopt.models.shape_tracking import ShapeTrackingModel
+    >>> ctl = NonlinearMpc(NmpcProblem(model=ShapeTrackingModel(alpha1=0.1, alpha2=1000.0,
+    ...                                                          n=1), horizon=3))
+    >>> step = ctl.step(np.zeros(4), 0.0)
+    >>> step.status, step.plan.shape
+    ('ok', (3, 2))
+    """
+
+    def __init__(self, problem: NmpcProblem | ShootingNlp, *, max_iter: int = 200,
+                 tol: float = 1e-8, warm_start: bool = True) -> None:
+        self.nlp = problem if isinstance(problem, ShootingNlp) else ShootingNlp(problem)
+        self.problem = self.nlp.problem
+        self.warm_start = warm_start
+        opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                                "ipopt.max_iter": count("max_iter", max_iter),
+                                "ipopt.tol": positive("tol", tol)}
+        self._opts_cold = dict(opts)
+        if warm_start:
+            opts.update({"ipopt.warm_start_init_point": "yes",
+                         "ipopt.warm_start_bound_push": 1e-9,
+                         "ipopt.warm_start_bound_frac": 1e-9,
+                         "ipopt.warm_start_slack_bound_push": 1e-9,
+                         "ipopt.warm_start_slack_bound_frac": 1e-9,
+                         "ipopt.warm_start_mult_bound_push": 1e-9,
+                         "ipopt.mu_init": 1e-4})
+        e = self.nlp.expr
+        nlp = {"x": self.nlp.z, "p": self.nlp.p, "f": ca.sumsqr(e["R"]), "g": e["g"]}
+        self.solver = ca.nlpsol("nmpc", "ipopt", nlp, opts)
+        self.cold_solver = (ca.nlpsol("nmpc_cold", "ipopt", nlp, self._opts_cold)
+                            if warm_start else self.solver)
+        self.reset()
+
+    def reset(self, alpha: ArrayLike | None = None) -> None:
+        """Forget the warm start; ``alpha`` is the control applied before the first step.
+
+        Parameters
+        ----------
+        alpha : array_like, optional
+            Default ``alpha_nominal``.
+        """
+        self.alpha_prev = np.asarray(self.problem.alpha_nominal if alpha is None else alpha,
+                                     dtype=float).copy()
+        self._z: NDArray[np.float64] | None = None
+        self._lam_g: NDArray[np.float64] | None = None
+        self._lam_x: NDArray[np.float64] | None = None
+
+    def solve(self, x0: ArrayLike, t0: float, *, z0: NDArray[np.float64] | None = None,
+              lam_g: NDArray[np.float64] | None = None,
+              lam_x: NDArray[np.float64] | None = None
+              ) -> tuple[dict[str, Any], str, int, float]:
+        """One Ipopt solve of the horizon at ``(x0, t0)`` (no state kept).
+
+        Parameters
+        ----------
+        x0 : array_like
+            State.
+        t0 : float
+            Time.
+        z0, lam_g, lam_x : ndarray, optional
+            Primal and dual starting point (dual only with ``warm_start``).
+
+        Returns
+        -------
+        sol, status, iterations, wall_s
+            Ipopt's solution (numpy arrays), its status, iterations and the solve time.
+        """
+        nlp = self.nlp
+        p = nlp.parameters(x0, t0, self.alpha_prev)
+        if z0 is None:
+            z0 = nlp.initial_guess(x0, p, self.alpha_prev)
+        warm = self.warm_start and lam_g is not None and lam_x is not None
+        args: dict[str, Any] = {"x0": z0, "lbx": nlp.lbx, "ubx": nlp.ubx,
+                                "lbg": nlp.lbg, "ubg": nlp.ubg, "p": p}
+        if warm and lam_g is not None and lam_x is not None:
+            # run_nlpsol takes no multipliers: time the warm-started call here
+            t_start = time.perf_counter()
+            sol = self.solver(**args, lam_g0=ca.DM(lam_g), lam_x0=ca.DM(lam_x))
+            wall = time.perf_counter() - t_start
+            st = self.solver.stats()
+            status = str(st.get("return_status", "unknown"))
+        else:
+            sol, st, status, wall = run_nlpsol(self.cold_solver, **args)
+        return ({k: np.asarray(v).ravel() for k, v in sol.items()}, status,
+                int(st.get("iter_count", -1)), wall)
+
+    def step(self, x0: ArrayLike, t0: float) -> ControlStep:
+        """Solve at the current state and time; return the control to apply.
+
+        Parameters
+        ----------
+        x0 : array_like
+            Current (estimated) state of the controller model.
+        t0 : float
+            Current time.
+
+        Returns
+        -------
+        ControlStep
+            Applied gains, status, iterations, wall time, plan.
+        """
+        nlp = self.nlp
+        z0 = lg = lx = None
+        if self._z is not None:
+            z0, lg, lx = nlp.shift(self._z, self._lam_g, self._lam_x)
+        sol, status, iters, wall = self.solve(x0, t0, z0=z0, lam_g=lg, lam_x=lx)
+        ok = status in IPOPT_SUCCESS and bool(np.all(np.isfinite(sol["x"])))
+        if ok:
+            self._z, self._lam_g, self._lam_x = sol["x"], sol["lam_g"], sol["lam_x"]
+            A = np.clip(nlp.split(sol["x"])[1], self.problem.lower, self.problem.upper)
+            obj = float(sol["f"][0])
+        else:
+            log.warning("NMPC step at t=%.4g failed (%s): applying the previous plan",
+                        t0, status)
+            A = (nlp.split(z0)[1] if z0 is not None
+                 else np.tile(self.alpha_prev, (nlp.N, 1)))
+            self._z = z0 if z0 is not None else None
+            self._lam_g = self._lam_x = None
+            obj = float("nan")
+        self.alpha_prev = A[0].copy()
+        return ControlStep(alpha=A[0].copy(), status=_status(ok), solver_status=status,
+                           iterations=iters, wall_s=wall, objective=obj, plan=A)

@@ -1,0 +1,510 @@
+"""Real-time iteration (RTI): one Gauss-Newton SQP step of the NMPC's NLP per sample.
+
+At every step the NLP of :class:`mbopt.mpc.nmpc.ShootingNlp` (objective
+``||R(z, p)||^2``, constraints ``g(z, p)``) is linearised at the previous solution
+shifted by one interval, with the new initial state and loads in ``p``::
+
+    minimise   1/2 dz' (2 J_R' J_R) dz + (2 J_R' R)' dz
+    subject to lbg - g <= J_g dz <= ubg - g,   lbx - z <= dz <= ubx - z
+
+and the full step ``z + dz`` is taken. The Jacobians and the Gauss-Newton Hessian
+are one ``casadi.Function`` built once; the QP is solved by OSQP (matrices set up once,
+values updated, warm-started) or by a CasADi conic solver (``casadi.conic``:
+``"qpoases"``, or CasADi's sparse active-set ``"qrqp"``). Because the gradient is
+exact, a fixed point of the iteration is a KKT point of the NLP: with ``iterations``
+large, the RTI converges to the fully converged NMPC (:class:`NonlinearMpc`).
+
+:func:`simulate_closed_loop` runs either controller against a model-A plant (possibly
+with more modes), with state feedback or output feedback through a Kalman filter
+(:mod:`mbopt.mpc.kalman`), and records per-step solve times, iterations, statuses and
+the closed-loop cost (:class:`ClosedLoopResult`).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import casadi as ca
+import numpy as np
+import osqp
+import scipy.sparse as sps
+from numpy.typing import ArrayLike, NDArray
+
+from mbopt._validate import choice, count, positive
+from mbopt.errors import ConfigError
+from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.mpc.nmpc import ControlStep, NmpcProblem, NonlinearMpc, ShootingNlp
+
+__all__ = ["QP_SOLVERS", "ClosedLoopResult", "Controller", "OutputFeedback", "RealTimeIteration",
+           "simulate_closed_loop"]
+
+log = logging.getLogger(__name__)
+
+#: QP solvers of the RTI: OSQP (operator splitting) or a CasADi conic plugin.
+QP_SOLVERS = ("osqp", "qpoases", "qrqp")
+
+
+def _csc(sp: ca.Sparsity, values: NDArray[np.float64]) -> sps.csc_matrix:
+    colind, row = sp.get_ccs()
+    return sps.csc_matrix((values, np.asarray(row), np.asarray(colind)), shape=sp.shape)
+
+
+class RealTimeIteration:
+    """RTI controller: one QP (or ``iterations`` QPs) per step.
+
+    Parameters
+    ----------
+    problem : NmpcProblem or ShootingNlp
+        The problem (or the NLP already built for an NMPC, to share it).
+    qp : {"osqp", "qpoases", "qrqp"}
+        QP solver.
+    iterations : int
+        SQP iterations per step (1: the real-time iteration).
+    initial_iterations : int
+        SQP iterations at the first step (from the cold guess; the RTI is normally
+        started from a converged solution).
+    tol : float
+        Largest step entry below which extra SQP iterations stop.
+    qp_tol : float
+        OSQP's ``eps_abs = eps_rel`` (the solution is then polished, so its accuracy
+        is that of the active set's KKT solve).
+    hessian_reg, control_reg : float
+        Levenberg-Marquardt terms added to the Gauss-Newton Hessian on the (scaled)
+        states and gains. Neither moves a fixed point (they multiply ``dz``); the
+        gains' term makes up for the curvature of the bilinear dynamics that
+        Gauss-Newton drops, without which the full-step iteration does not contract
+        on this problem (measured: a 2-cycle).
+
+    Examples
+    --------
+    >>> from mbopt.models.shape_tracking import ShapeTrackingModel
+    >>> m = ShapeTrackingModel(alpha1=0.1, alpha2=1000.0, n=1)
+    >>> rti = RealTimeIteration(NmpcProblem(model=m, horizon=3, substeps=2))
+    >>> rti.step(np.zeros(4), 0.0).status
+    'ok'
+    """
+
+    def __init__(self, problem: NmpcProblem | ShootingNlp, *, qp: str = "osqp",
+                 iterations: int = 1, initial_iterations: int = 30,
+                 tol: float = 1e-8, qp_tol: float = 1e-7, hessian_reg: float = 1e-8,
+                 control_reg: float = 1e-2) -> None:
+        self.nlp = nlp = problem if isinstance(problem, ShootingNlp) else ShootingNlp(problem)
+        self.problem = nlp.problem
+        self.qp = choice("qp", qp, QP_SOLVERS)
+        self.iterations = count("iterations", iterations)
+        self.initial_iterations = count("initial_iterations", initial_iterations)
+        self.tol = positive("tol", tol)
+        self.qp_tol = positive("qp_tol", qp_tol)
+        R, g = nlp.expr["R"], nlp.expr["g"]
+        JR = ca.jacobian(R, nlp.z)
+        Jg = ca.jacobian(g, nlp.z)
+        # Gauss-Newton Hessian; a small Levenberg-Marquardt term makes it definite on the
+        # states the cost does not see (it vanishes at a fixed point, dz = 0)
+        reg = np.r_[np.full(nlp.nz - 2 * nlp.N, hessian_reg), np.full(2 * nlp.N, control_reg)]
+        H = 2.0 * ca.mtimes(JR.T, JR) + ca.diag(ca.DM(reg))
+        Aqp = ca.vertcat(Jg, ca.DM.eye(nlp.nz))
+        self.lin = ca.Function("rti_lin", [nlp.z, nlp.p],
+                               [H, ca.triu(H), 2.0 * ca.mtimes(JR.T, R), g, Aqp,
+                                ca.sumsqr(R)],
+                               ["z", "p"], ["H", "H_triu", "grad", "g", "A", "f"])
+        self._sp_H = self.lin.sparsity_out(0)
+        self._sp_Ht = self.lin.sparsity_out(1)
+        self._sp_A = self.lin.sparsity_out(4)
+        self._osqp: Any = None
+        self._conic: ca.Function | None = None
+        if self.qp != "osqp":
+            opts: dict[str, Any] = {"error_on_fail": False}
+            if self.qp == "qpoases":
+                opts.update({"printLevel": "none", "sparse": True})
+            else:
+                opts.update({"print_iter": False, "print_header": False,
+                             "print_info": False})
+            self._conic = ca.conic("rti_qp", self.qp, {"h": self._sp_H,
+                                                       "a": self.lin.sparsity_out(4)}, opts)
+        self.reset()
+
+    def reset(self, alpha: ArrayLike | None = None) -> None:
+        """Forget the linearisation point; ``alpha`` is the control applied before.
+
+        Parameters
+        ----------
+        alpha : array_like, optional
+            Default ``alpha_nominal``.
+        """
+        self.alpha_prev = np.asarray(self.problem.alpha_nominal if alpha is None else alpha,
+                                     dtype=float).copy()
+        self._z: NDArray[np.float64] | None = None
+        self._y: NDArray[np.float64] | None = None
+
+    # ------------------------------------------------------------------ one QP
+    def _qp(self, z: NDArray[np.float64], p: NDArray[np.float64]
+            ) -> tuple[NDArray[np.float64] | None, str, int, float]:
+        nlp = self.nlp
+        H, Ht, grad, g_dm, A, f = self.lin(z, p)
+        g = np.asarray(g_dm).ravel()
+        lo = np.r_[nlp.lbg - g, nlp.lbx - z]
+        hi = np.r_[nlp.ubg - g, nlp.ubx - z]
+        q = np.asarray(grad).ravel()
+        if self.qp == "osqp":
+            Px, Ax = np.asarray(Ht.nonzeros()), np.asarray(A.nonzeros())
+            if self._osqp is None:
+                self._osqp = osqp.OSQP()
+                self._osqp.setup(_csc(self._sp_Ht, Px), q, _csc(self._sp_A, Ax), lo, hi,
+                                 verbose=False, eps_abs=self.qp_tol, eps_rel=self.qp_tol,
+                                 max_iter=20000, polishing=True, warm_starting=True)
+            else:
+                self._osqp.update(Px=Px, Ax=Ax, q=q, l=lo, u=hi)
+                self._osqp.warm_start(x=np.zeros(nlp.nz), y=self._y)
+            res = self._osqp.solve(raise_error=False)
+            status = str(res.info.status)
+            ok = res.info.status_val in (osqp.SolverStatus.OSQP_SOLVED,
+                                         osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+            dz = np.asarray(res.x, dtype=float) if ok else None
+            if ok:
+                self._y = np.asarray(res.y, dtype=float)
+            return dz, status, int(res.info.iter), float(f)
+        assert self._conic is not None
+        sol = self._conic(h=H, g=q, a=A, lba=lo, uba=hi)
+        st = self._conic.stats()
+        ok = bool(st.get("success", False))
+        status = str(st.get("return_status", "unknown"))
+        dz = np.asarray(sol["x"]).ravel() if ok else None
+        return dz, status, int(st.get("iter_count", -1)), float(f)
+
+    def solve(self, x0: ArrayLike, t0: float, *, z0: NDArray[np.float64] | None = None,
+              iterations: int | None = None
+              ) -> tuple[NDArray[np.float64] | None, str, int, float, int]:
+        """SQP iterations at ``(x0, t0)`` from ``z0`` (no state kept).
+
+        Parameters
+        ----------
+        x0 : array_like
+            State.
+        t0 : float
+            Time.
+        z0 : ndarray, optional
+            Linearisation point (default: constant gains, state held).
+        iterations : int, optional
+            SQP iterations (default :attr:`iterations`); stops early when the step's
+            largest entry is below ``tol``.
+
+        Returns
+        -------
+        z, status, qp_iterations, wall_s, sqp_iterations
+            The new iterate (``None`` if a QP failed), the last QP status, the QP
+            iterations summed, the wall time, the SQP iterations done.
+        """
+        nlp = self.nlp
+        p = nlp.parameters(x0, t0, self.alpha_prev)
+        z = nlp.initial_guess(x0, p, self.alpha_prev) if z0 is None else z0.copy()
+        n_it = self.iterations if iterations is None else count("iterations", iterations)
+        t_start = time.perf_counter()
+        total, status, k = 0, "unknown", 0
+        for k in range(1, n_it + 1):
+            dz, status, it, _ = self._qp(z, p)
+            total += it
+            if dz is None:
+                return None, status, total, time.perf_counter() - t_start, k
+            z = z + dz
+            if float(np.max(np.abs(dz))) < self.tol:
+                break
+        return z, status, total, time.perf_counter() - t_start, k
+
+    def step(self, x0: ArrayLike, t0: float) -> ControlStep:
+        """One RTI step: linearise at the shifted previous solution, solve, full step.
+
+        Parameters
+        ----------
+        x0 : array_like
+            Current (estimated) state of the controller model.
+        t0 : float
+            Current time.
+
+        Returns
+        -------
+        ControlStep
+            Applied gains, status, QP iterations, wall time, plan.
+        """
+        nlp = self.nlp
+        first = self._z is None
+        z0 = None if first else nlp.shift(self._z)[0]  # type: ignore[arg-type]
+        z, status, iters, wall, _ = self.solve(
+            x0, t0, z0=z0, iterations=self.initial_iterations if first else None)
+        if z is not None and np.all(np.isfinite(z)):
+            self._z = z
+            A = np.clip(nlp.split(z)[1], self.problem.lower, self.problem.upper)
+            p = nlp.parameters(x0, t0, self.alpha_prev)
+            obj = float(ca.sumsqr(nlp.residual(z, p)))
+            ok = True
+        else:
+            log.warning("RTI step at t=%.4g failed (%s): applying the previous plan",
+                        t0, status)
+            A = (nlp.split(z0)[1] if z0 is not None
+                 else np.tile(self.alpha_prev, (nlp.N, 1)))
+            self._z = z0
+            obj, ok = float("nan"), False
+        self.alpha_prev = A[0].copy()
+        return ControlStep(alpha=A[0].copy(), status="ok" if ok else "failed",
+                           solver_status=status, iterations=iters, wall_s=wall,
+                           objective=obj, plan=A)
+
+
+
+# ---------------------------------------------------------------------- closed loop
+class Controller(Protocol):
+    """What :func:`simulate_closed_loop` needs: :class:`NonlinearMpc` or an RTI."""
+
+    nlp: ShootingNlp
+
+    def reset(self, alpha: ArrayLike | None = None) -> None:
+        """Forget the warm start.
+
+        Parameters
+        ----------
+        alpha : array_like, optional
+            Control applied before the first step.
+        """
+
+    def step(self, x0: ArrayLike, t0: float) -> ControlStep:
+        """One step.
+
+        Parameters
+        ----------
+        x0 : array_like
+            State estimate.
+        t0 : float
+            Time.
+
+        Returns
+        -------
+        ControlStep
+            The control to apply.
+        """
+
+
+@dataclass(frozen=True)
+class OutputFeedback:
+    """Output feedback: sensors, noise and the Kalman filter's tuning.
+
+    Parameters
+    ----------
+    positions : tuple of float
+        Sensor positions (``w`` and ``psi`` measured at each).
+    noise_std : float
+        Standard deviation of the measurement noise (also the filter's ``R``).
+    process_std : float
+        The filter's process noise, relative to the states' scale
+        (:attr:`ShootingNlp.x_scale`): it covers the modes the controller lacks.
+    seed : int
+        Noise seed.
+    """
+
+    positions: tuple[float, ...] = (0.1, 0.3, 0.5, 0.7, 0.9)
+    noise_std: float = 1e-4
+    process_std: float = 0.05
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        pos = tuple(float(x) for x in self.positions)
+        if not pos or any(not 0.0 <= x <= 1.0 for x in pos):
+            raise ConfigError(f"positions must be a non-empty list in [0, 1], got {pos}")
+        object.__setattr__(self, "positions", pos)
+        positive("noise_std", self.noise_std)
+        positive("process_std", self.process_std)
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """A closed-loop run of an NMPC or RTI controller on a model-A plant.
+
+    Parameters
+    ----------
+    controller : str
+        ``"nmpc"`` or ``"rti"`` (with the QP solver, e.g. ``"rti-osqp"``).
+    t : ndarray, shape (K + 1,)
+        Sample times.
+    states : ndarray, shape (K + 1, nx_plant)
+        Plant states.
+    estimates : ndarray, shape (K, nx)
+        The controller-model states the controller was given.
+    controls : ndarray, shape (K, 2)
+        Applied ``(alpha3, alpha4)``.
+    stage_cost : ndarray, shape (K,)
+        Scaled tracking cost of each interval on the plant plus the regularisation
+        of the applied gains (the NLP's stage cost).
+    tracking_cost : float
+        Integrated (unscaled) tracking cost on the plant.
+    solve_s : ndarray, shape (K,)
+        Solve time of each step.
+    iterations : ndarray, shape (K,)
+        Solver iterations of each step.
+    statuses : tuple of str
+        ``"ok"`` / ``"failed"`` per step.
+    solver_statuses : tuple of str
+        The solvers' own statuses.
+    """
+
+    controller: str
+    t: NDArray[np.float64]
+    states: NDArray[np.float64]
+    estimates: NDArray[np.float64]
+    controls: NDArray[np.float64]
+    stage_cost: NDArray[np.float64]
+    tracking_cost: float
+    solve_s: NDArray[np.float64]
+    iterations: NDArray[np.int_]
+    statuses: tuple[str, ...]
+    solver_statuses: tuple[str, ...]
+
+    @property
+    def cost(self) -> float:
+        """Closed-loop cost: the sum of :attr:`stage_cost`."""
+        return float(np.sum(self.stage_cost))
+
+    @property
+    def n_failed(self) -> int:
+        """Number of failed steps (each applied the previous plan, shifted)."""
+        return sum(s != "ok" for s in self.statuses)
+
+    @property
+    def status(self) -> str:
+        """``"ok"`` if no step failed, else ``"failed"``."""
+        return "ok" if self.n_failed == 0 else "failed"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary.
+
+        Returns
+        -------
+        dict
+            ``status``, ``cost``, ``tracking_cost``, timing statistics and trajectories.
+        """
+        return {"status": self.status, "controller": self.controller, "cost": self.cost,
+                "tracking_cost": self.tracking_cost, "steps": len(self.statuses),
+                "n_failed": self.n_failed,
+                "solve_s_median": float(np.median(self.solve_s)),
+                "solve_s_max": float(np.max(self.solve_s)),
+                "iterations": self.iterations.tolist(), "statuses": list(self.statuses),
+                "solver_statuses": list(self.solver_statuses),
+                "t": self.t.tolist(), "alpha3": self.controls[:, 0].tolist(),
+                "alpha4": self.controls[:, 1].tolist(),
+                "stage_cost": self.stage_cost.tolist()}
+
+
+def _truncation(plant: ShapeTrackingModel, model: ShapeTrackingModel) -> NDArray[np.int_]:
+    """Indices of the controller's states in the plant's state (same leading modes)."""
+    if (plant.alpha1, plant.alpha2, plant.rigid) != (model.alpha1, model.alpha2, model.rigid):
+        raise ConfigError("the plant must be model A of the same beam as the controller")
+    if plant.nw < model.nw or plant.npsi < model.npsi:
+        raise ConfigError(f"the plant needs at least the controller's modes, got "
+                          f"{plant.nw} < {model.nw} or {plant.npsi} < {model.npsi}")
+    xs = np.linspace(0.0, 1.0, 7)
+    fp = plant.fields(np.eye(plant.nq), xs)
+    fm = model.fields(np.eye(model.nq), xs)
+    idx_q = np.r_[np.arange(model.nw), plant.nw + np.arange(model.npsi)]
+    for a, b in zip(fp, fm, strict=True):
+        if not np.allclose(a[idx_q], b, atol=1e-8):
+            raise ConfigError("the plant's leading modes differ from the controller's "
+                              "(use the same normalisation options)")
+    return np.r_[idx_q, plant.nq + idx_q]
+
+
+def simulate_closed_loop(controller: Controller, *, steps: int,
+                         plant: ShapeTrackingModel | None = None, plant_substeps: int = 8,
+                         feedback: OutputFeedback | None = None,
+                         name: str | None = None) -> ClosedLoopResult:
+    """Run a controller against model A from rest at ``t = 0``.
+
+    Parameters
+    ----------
+    controller : NonlinearMpc or RealTimeIteration
+        The controller (reset here).
+    steps : int
+        Number of sampling intervals.
+    plant : ShapeTrackingModel, optional
+        The plant (default the controller's model); it may have more modes.
+    plant_substeps : int
+        Exact sub-steps of the plant's simulation per interval.
+    feedback : OutputFeedback, optional
+        Measure ``w, psi`` at sensors with noise and estimate the controller's state
+        with a time-varying Kalman filter (model ``x+ = Phi(alpha) x + b``, the
+        exact interval of the controller model); default: state feedback (the plant's
+        leading modes).
+    name : str, optional
+        Controller name in the result (default from its class).
+
+    Returns
+    -------
+    ClosedLoopResult
+        Trajectories, per-step times, iterations and statuses, the closed-loop cost.
+    """
+    from mbopt.mpc.kalman import KalmanFilter, sensor_matrix
+
+    nlp = controller.nlp
+    pb = nlp.problem
+    model = pb.model
+    plant_m = plant or model
+    idx = _truncation(plant_m, model)
+    count("steps", steps)
+    step_p = pb.interval(plant_m, substeps=plant_substeps)
+    M = plant_substeps
+    x = np.zeros(plant_m.nx)
+    controller.reset()
+    alpha_prev = np.asarray(pb.alpha_nominal, dtype=float)
+    span = pb.upper - pb.lower
+    kf = None
+    if feedback is not None:
+        rng = np.random.default_rng(feedback.seed)
+        lin = pb.interval(model)
+        xs_, a_, u_ = (ca.MX.sym("x", model.nx), ca.MX.sym("a", 2),
+                       ca.MX.sym("U", model.nq, pb.substeps + 1))
+        xf = lin(xs_, a_, u_)[0]
+        affine = ca.Function("affine", [xs_, a_, u_], [ca.jacobian(xf, xs_), xf])
+        Cm = sensor_matrix(model, feedback.positions)
+        Cp = sensor_matrix(plant_m, feedback.positions)
+        Q = np.diag((feedback.process_std * nlp.x_scale) ** 2)
+        kf = KalmanFilter(A=np.eye(model.nx), B=np.zeros((model.nx, 1)), C=Cm, Q=Q,
+                          R=feedback.noise_std ** 2 * np.eye(Cm.shape[0]))
+        xe, Pe = np.zeros(model.nx), Q.copy()
+    X, E, A, J, S, its, st, sst = [x.copy()], [], [], [], [], [], [], []
+    track = 0.0
+    for k in range(steps):
+        t0 = k * pb.h
+        if kf is not None:
+            y = Cp @ x + feedback.noise_std * rng.standard_normal(Cp.shape[0])  # type: ignore[union-attr]
+            xe, Pe, _ = kf.update(xe, Pe, y)
+            xc = xe
+        else:
+            xc = x[idx]
+        c = controller.step(xc, t0)
+        U = plant_m.loads(pb.profile, t0 + (pb.h / M) * np.arange(M + 1)).T
+        xf_, r = step_p(x, c.alpha, U)
+        x = np.asarray(xf_).ravel()
+        tr = float(ca.sumsqr(r))
+        track += tr
+        J.append(tr / nlp.scale
+                 + pb.weight_u * float(np.sum(((c.alpha - pb.alpha_nominal) / span) ** 2))
+                 + pb.weight_du * float(np.sum(((c.alpha - alpha_prev) / span) ** 2)))
+        alpha_prev = c.alpha
+        if kf is not None:
+            Uc = model.loads(pb.profile, t0 + (pb.h / pb.substeps)
+                             * np.arange(pb.substeps + 1)).T
+            Phi, b = affine(np.zeros(model.nx), c.alpha, Uc)
+            xe, Pe = kf.predict(xe, Pe, A=np.asarray(Phi), offset=np.asarray(b).ravel())
+        X.append(x.copy())
+        E.append(np.asarray(xc, dtype=float).copy())
+        A.append(c.alpha)
+        S.append(c.wall_s)
+        its.append(c.iterations)
+        st.append(c.status)
+        sst.append(c.solver_status)
+    label = name or ("nmpc" if isinstance(controller, NonlinearMpc)
+                     else f"rti-{getattr(controller, 'qp', '')}")
+    return ClosedLoopResult(controller=label, t=pb.h * np.arange(steps + 1.0), states=np.array(X),
+                            estimates=np.array(E), controls=np.array(A),
+                            stage_cost=np.array(J), tracking_cost=track,
+                            solve_s=np.array(S), iterations=np.array(its, dtype=int),
+                            statuses=tuple(st), solver_statuses=tuple(sst))
