@@ -10,7 +10,8 @@ with the closed-loop cost over those steps. In the same run a minimal hand-writt
 OSQP formulation of the same QP (the discrete matrices stacked directly with
 ``scipy.sparse``, no slacks, no rate rows, one ``update(l, u)`` per step, warm-started)
 solves the same closed loop: its per-step median is the floor that the library's
-machinery is compared with (ratio = backend / minimal).
+machinery is compared with (ratio = backend / minimal). If do-mpc is installed (optional,
+``pip install do-mpc``), the same closed loop is also run with do-mpc (Ipopt per step).
 """
 
 from __future__ import annotations
@@ -78,6 +79,73 @@ def minimal_osqp(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0:
     return {"median_s": float(np.median(ts)), "max_s": float(np.max(ts)), "cost": J}
 
 
+def do_mpc_loop(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0: np.ndarray,
+                *, N: int, umax: float, steps: int, dt: float) -> dict[str, Any] | None:
+    """The same closed loop with do-mpc (optional; ``None`` when it is not installed).
+
+    do-mpc states the discrete model and the objective symbolically and solves each step
+    as an NLP with Ipopt (its generic route, also for linear models).
+
+    Parameters
+    ----------
+    A, B, Q, R : ndarray
+        Discrete plant and weights.
+    z0 : ndarray
+        Initial augmented state.
+    N : int
+        Horizon.
+    umax : float
+        Input bound.
+    steps : int
+        Closed-loop steps.
+    dt : float
+        Step (do-mpc's ``t_step``).
+
+    Returns
+    -------
+    dict or None
+        ``median_s``, ``max_s``, ``cost``.
+    """
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import do_mpc
+    except ImportError:
+        return None
+    import casadi as ca
+
+    nz, nu = B.shape
+    model = do_mpc.model.Model("discrete")
+    x = model.set_variable("_x", "x", shape=(nz, 1))
+    u = model.set_variable("_u", "u", shape=(nu, 1))
+    model.set_rhs("x", ca.DM(A) @ x + ca.DM(B) @ u)
+    model.setup()
+    mpc = do_mpc.controller.MPC(model)
+    mpc.settings.n_horizon = N
+    mpc.settings.t_step = dt
+    mpc.settings.store_full_solution = False
+    mpc.settings.supress_ipopt_output()
+    mpc.set_objective(lterm=x.T @ ca.DM(Q) @ x + u.T @ ca.DM(R) @ u,
+                      mterm=x.T @ ca.DM(Q) @ x)
+    mpc.set_rterm(u=0.0)
+    mpc.bounds["lower", "_u", "u"] = -umax * np.ones(nu)
+    mpc.bounds["upper", "_u", "u"] = umax * np.ones(nu)
+    mpc.setup()
+    z = z0.copy()
+    mpc.x0 = z
+    mpc.set_initial_guess()
+    J, ts = 0.0, []
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        uk = np.asarray(mpc.make_step(z.reshape(-1, 1))).ravel()
+        ts.append(time.perf_counter() - t0)
+        J += float(z @ Q @ z + uk @ R @ uk)
+        z = A @ z + B @ uk
+    return {"median_s": float(np.median(ts)), "max_s": float(np.max(ts)), "cost": J}
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Run the backends and the minimal QP; print a table.
 
@@ -96,6 +164,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--backends", default="osqp,casadi-qpoases,casadi-daqp,casadi-osqp,"
                     "casadi-proxqp")
+    ap.add_argument("--no-do-mpc", action="store_true", help="skip the do-mpc comparison")
     args = ap.parse_args(argv)
     sc = load_mpc_scenario(f"problems/mpc/benchmark_n{args.modes}.toml")
     b = build(sc)
@@ -108,6 +177,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print(f"{'backend':18s} {'median ms':>10s} {'max ms':>10s} {'ratio':>7s} {'J':>12s} fail")
     print(f"{'minimal OSQP':18s} {1e3 * ref['median_s']:10.2f} {1e3 * ref['max_s']:10.2f} "
           f"{1.0:7.2f} {ref['cost']:12.7g}    0")
+    dm = None if args.no_do_mpc else do_mpc_loop(
+        d.A, d.B, b.controller.Q, b.controller.R, b.model.initial_state(), N=mp["horizon"],
+        umax=mp["u_max"], steps=args.steps, dt=mp["dt"])
+    if dm is not None:
+        out["do_mpc"] = {**dm, "ratio": dm["median_s"] / ref["median_s"]}
+        print(f"{'do-mpc (Ipopt)':18s} {1e3 * dm['median_s']:10.2f} {1e3 * dm['max_s']:10.2f} "
+              f"{out['do_mpc']['ratio']:7.2f} {dm['cost']:12.7g}    -")
     for name in args.backends.split(","):
         if name not in BACKENDS:
             raise SystemExit(f"unknown backend {name!r}; choose from {', '.join(BACKENDS)}")
