@@ -49,6 +49,10 @@ log = logging.getLogger(__name__)
 
 IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
+#: Exact intervals already built: (problem, model, function) by their ids and sub-steps
+#: (the expanded matrix exponential takes seconds to build).
+_INTERVALS: dict[tuple[int, int, int], tuple[Any, Any, ca.Function]] = {}
+
 
 def shooting_interval(model: ShapeTrackingModel, *, h: float, substeps: int,
                       damping: tuple[float, float], omega_star: float, weight_psi: float,
@@ -228,11 +232,17 @@ class NmpcProblem:
         casadi.Function
             ``(x0, alpha, U) -> (xf, r)``.
         """
-        return shooting_interval(model or self.model, h=self.h,
-                                 substeps=substeps or self.substeps,
-                                 damping=(self.alpha_w, self.alpha_psi),
-                                 omega_star=self.omega_star, weight_psi=self.weight_psi,
-                                 max_gain=float(max(self.upper.max(), 1.0)))
+        mod = model or self.model
+        key = (id(self), id(mod), substeps or self.substeps)
+        hit = _INTERVALS.get(key)
+        if hit is not None and hit[0] is self and hit[1] is mod:
+            return hit[2]
+        fun = shooting_interval(mod, h=self.h, substeps=substeps or self.substeps,
+                                damping=(self.alpha_w, self.alpha_psi),
+                                omega_star=self.omega_star, weight_psi=self.weight_psi,
+                                max_gain=float(max(self.upper.max(), 1.0)))
+        _INTERVALS[key] = (self, mod, fun)  # built once per problem and plant
+        return fun
 
 
 @dataclass(frozen=True)
