@@ -128,13 +128,14 @@ def _compute(piece: str, problem: CodesignProblem, k: int,
         return grid_designs(problem)
     opt = done["codesign"]["design"]
     designs = [(g["design"]["alpha3"], g["design"]["alpha4"]) for g in done["grid"]]
-    grid = [{"design": {"alpha3": a3, "alpha4": a4}, **errors_at(problem, a3, a4)}
-            for a3, a4 in designs]
+    errs = [errors_at(problem, a3, a4) for a3, a4 in designs]
+    grid: list[dict[str, Any]] = [{"design": {"alpha3": a3, "alpha4": a4}, **e}
+                                  for (a3, a4), e in zip(designs, errs, strict=True)]
     # the thesis's chapter 4 takes omega* = omega_1: how much that changes the errors
     om1 = problem.model.omega1
-    rel = [abs(errors_at(problem, a3, a4, omega_star=om1)[k] / g[k] - 1.0)
-           for (a3, a4), g in zip(designs, grid, strict=True) for k in ("eps_w", "eps_psi")
-           if math.isfinite(g[k]) and g[k] > 0]
+    rel = [abs(errors_at(problem, a3, a4, omega_star=om1)[q] / e[q] - 1.0)
+           for (a3, a4), e in zip(designs, errs, strict=True) for q in ("eps_w", "eps_psi")
+           if math.isfinite(e[q]) and e[q] > 0]
     return {"grid": grid, "codesign": errors_at(problem, opt["alpha3"], opt["alpha4"]),
             "omega1_max_rel": max(rel, default=math.nan)}
 

@@ -51,6 +51,7 @@ from mbopt.io.atomic import atomic_write_text
 from mbopt.jobs.codesign.run import (
     GRID_ALPHA3,
     GRID_ALPHA4,
+    CodesignResult,
     grid_costs,
     simulated_cost,
     solve_codesign,
@@ -182,8 +183,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     points, max_evals = (9, 60) if args.quick else (41, None)
     if not args.quick:
         solve_codesign(pb)  # warm: CasADi's and Ipopt's first-use costs
-    nlp_s, res = median_time(lambda: solve_codesign(pb), repeat=1 if args.quick
-                             else args.repeat)
+    runs: list[float] = []
+
+    def _timed() -> CodesignResult:
+        t = time.perf_counter()
+        out = solve_codesign(pb)
+        runs.append(time.perf_counter() - t)
+        return out
+
+    nlp_s, res = median_time(_timed, repeat=1 if args.quick else args.repeat)
     j_star = res.cost
     target = j_star * (1.0 + REACH_RTOL)
     rows: dict[str, dict[str, Any]] = {}
@@ -195,7 +203,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "wall_s": nlp_s, "total_wall_s": nlp_s, "evaluations": n_nlp,
         "total_evaluations": n_nlp, "iterations": res.iterations, "cost": j_star,
         "reached": True, "design": {"alpha3": res.alpha3, "alpha4": res.alpha4},
-        "status": res.status}
+        "status": res.status, "runs_s": runs}
 
     a3 = np.linspace(*pb.alpha3_bounds, points)
     a4 = np.linspace(*pb.alpha4_bounds, points)
