@@ -402,8 +402,10 @@ class StepExponentials:
     vectors instead of forming one matrix per step: time stamps with jitter (every
     step a little different) then cost a few matrix-vector products per step more than
     a uniform grid, not a matrix exponential each.  Since ``||Z d|| <= 1/2``, the
-    truncation error of the shift is below ``0.5^17 / 17! ~ 2e-20`` relative, as for the
-    base exponential.
+    polynomial of degree ``degree`` has a truncation error below ``0.5^17 / 17! ~ 2e-20``
+    relative; the shifts use the smallest degree whose remainder for the largest offset
+    is below the unit roundoff 2^-53 (:meth:`degree_for`: 13 for offsets of a tenth of
+    the radius' double, so jittered time stamps cost fewer products).
 
     Parameters
     ----------
@@ -450,9 +452,32 @@ class StepExponentials:
             self._powers = ca.vertcat(*blocks)
         return self._powers
 
-    def _coefficients(self, d: NDArray[np.float64]) -> NDArray[np.float64]:
+    def degree_for(self, d: Sequence[float] | NDArray[np.float64]) -> int:
+        """Smallest Taylor degree whose remainder is below the unit roundoff for the
+        offsets ``d``: ``x^(J+1) / (J+1)! / (1 - x / (J+2)) <= 2^-53`` with
+        ``x = norm max |d|`` (at most :attr:`degree`).
+
+        Parameters
+        ----------
+        d : sequence of float
+            Offsets.
+
+        Returns
+        -------
+        int
+            The degree ``J``.
+        """
+        x = self.norm * float(np.max(np.abs(np.asarray(d, dtype=float)), initial=0.0))
+        for J in range(1, self.degree):
+            if x ** (J + 1) / math.factorial(J + 1) / max(1e-300, 1 - x / (J + 2)) <= 2.0**-53:
+                return J
+        return self.degree
+
+    def _coefficients(self, d: NDArray[np.float64], degree: int | None = None
+                      ) -> NDArray[np.float64]:
         x = self.norm * np.asarray(d, dtype=float)
-        return np.array([x**j / math.factorial(j) for j in range(self.degree + 1)])
+        J = self.degree if degree is None else degree
+        return np.array([x**j / math.factorial(j) for j in range(J + 1)])
 
     def shift(self, X: ca.MX, d: Sequence[float] | NDArray[np.float64]) -> ca.MX:
         """``expm(Z d_k) X[:, k]`` for every column, by the Taylor polynomial in ``Z d_k``.
@@ -477,10 +502,12 @@ class StepExponentials:
         if not np.any(da != 0):
             return X
         n = self.n
-        C = self._coefficients(da)  # (degree + 1, K)
-        V = ca.mtimes(self._power_stack(), X)  # rows j n .. (j+1) n - 1: (Z / norm)^j X
+        J = self.degree_for(da)
+        C = self._coefficients(da, J)  # (J + 1, K)
+        # rows j n .. (j+1) n - 1: (Z / norm)^j X
+        V = ca.mtimes(self._power_stack()[:(J + 1) * n, :], X)
         if X.shape[1] == 1:
-            return ca.mtimes(ca.reshape(V, n, self.degree + 1), ca.DM(C[:, 0]))
+            return ca.mtimes(ca.reshape(V, n, J + 1), ca.DM(C[:, 0]))
         return self._contract(V, C, n)
 
     def shifted_outputs(self, C: NDArray[np.float64], X: ca.MX,
@@ -512,16 +539,17 @@ class StepExponentials:
         Cn[:, :C.shape[1]] = C
         R = C.shape[0]
         W = self._Z / self.norm
+        J = self.degree_for(da)
         rows = [ca.MX(ca.DM(Cn))]
-        for _ in range(self.degree):
+        for _ in range(J):
             rows.append(ca.mtimes(rows[-1], W))
         G = ca.mtimes(ca.vertcat(*rows), X)  # rows j R .. (j+1) R - 1: C (Z / norm)^j X
-        return self._contract(G, self._coefficients(da), R)
+        return self._contract(G, self._coefficients(da, J), R)
 
     def _contract(self, G: ca.MX, coef: NDArray[np.float64], R: int) -> ca.MX:
         """``sum_j coef[j, k] G[j R + r, k]``: weights, then a block sum, as two products
         (few graph nodes, which is what the derivatives pay for)."""
-        m = self.degree + 1
+        m = coef.shape[0]
         weights = ca.DM(np.repeat(coef, R, axis=0))  # (m R, K)
         block_sum = ca.DM(np.kron(np.ones((1, m)), np.eye(R)))  # (R, m R)
         return ca.mtimes(block_sum, G * weights)

@@ -394,11 +394,19 @@ def _covariance(problem: SensorProblem, theta: NDArray[np.float64],
             cond = float(np.linalg.cond(JtJ * np.outer(scale, scale)))
             cov = s2 * np.linalg.inv(JtJ)
         else:
-            # the parameters' information with the initial state eliminated (the Schur
-            # complement): what the identifiability of the parameters depends on
-            cov = s2 * np.linalg.inv(JtJ)
-            info = np.linalg.inv(cov[:kp, :kp] / s2)
+            # the initial state eliminated: the parameters' columns projected off the
+            # span of the state's columns (directions the sensors do not see drop out)
+            Jp, Jx = J[:, :kp], J[:, kp:]
+            U, sv, _ = np.linalg.svd(Jx, full_matrices=False)
+            rank = int(np.sum(sv > sv.max(initial=0.0) * 1e-10)) if sv.size else 0
+            Q = U[:, :rank]
+            Jperp = Jp - Q @ (Q.T @ Jp)
+            info = Jperp.T @ Jperp
+            dof = max(m - kp - rank, 1)
+            s2 = float(r @ r) / dof
             cond = float(np.linalg.cond(info * np.outer(scale[:kp], scale[:kp])))
+            cov = s2 * np.linalg.pinv(JtJ, rcond=1e-12)
+            cov[:kp, :kp] = s2 * np.linalg.inv(info)
         se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     except np.linalg.LinAlgError:
         cond, cov, se = math.inf, np.full((k, k), np.nan), np.full(k, np.nan)

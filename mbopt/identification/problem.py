@@ -41,7 +41,11 @@ from mbopt.identification.experiment import Experiment
 from mbopt.identification.inputs import Loading
 from mbopt.models.sensing import SENSING_PARAMS, SensingModel
 
-__all__ = ["SensorProblem"]
+__all__ = ["INITIAL_STATE_RIDGE", "SensorProblem"]
+
+#: Weight of ``1/2 ||x0||^2`` added to Ipopt's objective when the initial state is
+#: estimated (see :meth:`SensorProblem.nlp_solver`).
+INITIAL_STATE_RIDGE = 1e-10
 
 log = logging.getLogger(__name__)
 
@@ -413,9 +417,17 @@ class SensorProblem:
                 "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-8,
                 "ipopt.bound_relax_factor": 0.0,
                 "ipopt.max_iter": self.experiment.max_iter}
+        # an estimated initial state may have directions the sensors do not see (the
+        # residual does not change along them): a vanishing ridge term picks the
+        # smallest such state and keeps Ipopt's Hessian regular, without moving the
+        # parameters (it acts on exactly flat directions; elsewhere its weight, 1e-10 of
+        # the unit-scaled residual's, is far below the solver's tolerance)
+        ridge = 0.5 * INITIAL_STATE_RIDGE * ca.sumsqr(th[self.n_params:]) \
+            if self.state_names else 0.0
         if transcription == "single_shooting":
             r = self.residual(th, self._y, self._sc)
-            nlp = {"x": u, "f": 0.5 * ca.sumsqr(r), "p": ca.vertcat(self._y, self._sc)}
+            nlp = {"x": u, "f": 0.5 * ca.sumsqr(r) + ridge,
+                   "p": ca.vertcat(self._y, self._sc)}
             solver = ca.nlpsol("identify_ss", "ipopt", nlp, opts)  # type: ignore[arg-type]
             out = (solver, 0)
         elif transcription == "multiple_shooting":
@@ -429,7 +441,7 @@ class SensorProblem:
             residual = ca.Function("ms_residual", [self._theta, S, self._y, self._sc],
                                    [self._residual_of(Xm)])
             r = residual(th, S, self._y, self._sc)
-            nlp = {"x": ca.vertcat(u, ca.vec(S)), "f": 0.5 * ca.sumsqr(r),
+            nlp = {"x": ca.vertcat(u, ca.vec(S)), "f": 0.5 * ca.sumsqr(r) + ridge,
                    "g": defects(th, S), "p": ca.vertcat(self._y, self._sc)}
             solver = ca.nlpsol("identify_ms", "ipopt", nlp, opts)  # type: ignore[arg-type]
             out = (solver, nx * N)
