@@ -137,3 +137,19 @@ def test_a_codesign_point_is_mbopt_codesign(tmp_path: Path) -> None:
                                    "record": ["cost"]},
                          "vary": {"codesign.alpha3_bounds": [[5.0, 1.0]]}})
     json.dumps(row)  # a row is plain JSON
+
+
+def test_report_pareto_pairs_are_checked_against_record() -> None:
+    base = {"study": {"problem": str(ROOT / "problems/shape_tracking/valley.toml"),
+                      "job": "track", "record": ["eps_w", "gains"]},
+            "vary": {"gains.alpha3": [1.0, 10.0]}}
+    st = study_from_dict({**base, "report": {"pareto": [["eps_w", "gains.alpha3"]]}})
+    assert st.report == {"pareto": [["eps_w", "gains.alpha3"]]}
+    # [report] changes how results are drawn, not the results: not in the definition
+    assert st.definition_hash() == study_from_dict(base).definition_hash()
+    with pytest.raises(ConfigError, match="not a recorded field"):
+        study_from_dict({**base, "report": {"pareto": [["eps_w", "eps_psi"]]}})
+    with pytest.raises(ConfigError, match="list of pairs"):
+        study_from_dict({**base, "report": {"pareto": ["eps_w"]}})
+    with pytest.raises(ConfigError, match="unknown key"):
+        study_from_dict({**base, "report": {"heatmap": True}})

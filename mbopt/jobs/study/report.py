@@ -23,9 +23,9 @@ key. Then:
 - a varied weight or bound (a parameter named ``weight``, ``margin``, ``bound``,
   ``rho``, ``penalty``, ``budget``, ``limit``) and at least two cost-like metrics
   (names with ``cost``, ``eps``, ``error``, ``rms``, ``effort``, ``abscissa``,
-  ``residual``, all minimised): for each pair, the Pareto front, the points that no
-  other point beats in both (:func:`pareto_front`), drawn over all the points and
-  listed with their parameters.
+  ``residual``, all minimised), or the pairs of the study file's ``[report] pareto``:
+  for each pair, the Pareto front, the points that no other point beats in both
+  (:func:`pareto_front`), drawn over all the points and listed with their parameters.
 
 The figures are PNG files beside the report, written atomically
 (:func:`mbopt.io.atomic.save_figure`), then the report itself
@@ -79,6 +79,8 @@ class StudyResults:
         ``simulate``, ``record``, ...).
     rows : list of dict
         The rows of ``results.csv``, values parsed.
+    report : dict
+        The study file's ``[report]`` table (``pareto`` pairs), from ``study.json``.
     """
 
     folder: Path
@@ -86,6 +88,7 @@ class StudyResults:
     job: str
     definition: dict[str, Any]
     rows: list[dict[str, Any]]
+    report: dict[str, Any] = field(default_factory=dict)
 
     @property
     def record(self) -> tuple[str, ...]:
@@ -191,9 +194,10 @@ def load_results(folder: str | Path) -> StudyResults:
                           "names; rerun mbopt study run")
     if not rows:
         raise ConfigError(f"{str(table)!r} has no rows yet")
+    opts: dict[str, Any] = meta["report"] if isinstance(meta.get("report"), dict) else {}
     return StudyResults(folder=p, name=str(meta.get("name") or p.name),
                         job=str(meta.get("job") or meta["definition"].get("job", "?")),
-                        definition=meta["definition"], rows=rows)
+                        definition=meta["definition"], rows=rows, report=opts)
 
 
 # ---------------------------------------------------------------- flattening
@@ -739,15 +743,21 @@ def _coverage(w: _Writer, ok: list[dict[str, Any]],
 
 def _pareto(w: _Writer, ok: list[dict[str, Any]],
             metrics: dict[str, np.ndarray]) -> dict[str, int]:
-    params = [p for p in (*w.res.varied, *w.res.case_keys, *w.res.sampled)
-              if TRADE_OFF.search(p)]
-    costs = [m for m, x in metrics.items() if COST_LIKE.search(m)
-             and np.isfinite(x).sum() >= 2 and np.nanmax(x) > np.nanmin(x)]
-    out: dict[str, int] = {}
-    if not params or len(costs) < 2:
-        return out
     allp = [*w.res.varied, *w.res.case_keys, *w.res.sampled]
-    pairs = [(a, b) for i, a in enumerate(costs) for b in costs[i + 1:]][:_MAX_PARETO_PAIRS]
+    declared = [tuple(q) for q in (w.res.report.get("pareto") or [])
+                if len(q) == 2 and all(m in metrics for m in q)]
+    out: dict[str, int] = {}
+    if declared:  # the study file's [report] pareto pairs
+        params = allp
+        pairs = declared
+    else:
+        params = [p for p in allp if TRADE_OFF.search(p)]
+        costs = [m for m, x in metrics.items() if COST_LIKE.search(m)
+                 and np.isfinite(x).sum() >= 2 and np.nanmax(x) > np.nanmin(x)]
+        if not params or len(costs) < 2:
+            return out
+        pairs = [(a, b) for i, a in enumerate(costs)
+                 for b in costs[i + 1:]][:_MAX_PARETO_PAIRS]
     w.lines += ["## Pareto fronts", "",
                 f"The points that no other point beats in both metrics (both minimised), "
                 f"over {', '.join(f'`{p}`' for p in params)}: the front in colour, "
@@ -773,6 +783,8 @@ def _pareto(w: _Writer, ok: list[dict[str, Any]],
             f = v[np.isfinite(v)]
             if f.size and np.all(f > 0) and f.max() / f.min() > 50:
                 getattr(ax, f"set_{axis}scale")("log")
+            else:
+                ax.ticklabel_format(axis=axis, style="sci", scilimits=(-3, 4))
         ax.set_xlabel(a)
         ax.set_ylabel(b)
         ax.set_title(f"{a} vs {b}: {idx.size} of {int(np.isfinite(x + y).sum())} on the front",

@@ -226,6 +226,10 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
     except (KeyboardInterrupt, SystemExit):
         raise
     except SolverError as exc:
+        from mbopt._contract import _is_interrupt
+
+        if _is_interrupt(exc):  # Ctrl-C swallowed by the solver: not the point's answer
+            raise KeyboardInterrupt from None
         row.update(status="failed", error=f"solver failed (status {exc.status}): "
                                           f"{_one_line(exc)}")
     except ConfigError as exc:
@@ -468,7 +472,8 @@ def run_study(study: Study, out: str | Path, *, workers: int = 1, scheduler: Any
     folder = Path(out)
     cols = columns(study)
     t0 = time.perf_counter()
-    meta = {"name": study.name, "job": study.job, "definition": study.definition()}
+    meta = {"name": study.name, "job": study.job, "definition": study.definition(),
+            "report": study.report}
     with contextlib.ExitStack() as stack:
         table = stack.enter_context(ResultsTable(folder, cols, study.definition_hash(),
                                                  restart=restart, meta=meta))

@@ -26,6 +26,9 @@ A study is a TOML file::
     ranges = { "gains.alpha_w" = [1.0, 100.0] }
     log = ["gains.alpha_w"]                 # sampled uniformly in log10
 
+    [report]                                # optional: how mbopt study report draws it
+    pareto = [["tracking_cost", "design.alpha3"]]   # pairs of minimised metrics
+
     [replicates]                            # identify only: Monte-Carlo data sets
     n = 10
     seed = 1                                # replicate r simulates its data with seed + r
@@ -288,6 +291,9 @@ class Study:
         The measurements of an identify study without replicates.
     points : tuple of Point
         Every point, in order.
+    report : dict
+        The ``[report]`` table (``pareto``: pairs of metrics to draw as Pareto
+        fronts); it does not change the results, so it is not in :meth:`definition`.
     """
 
     name: str
@@ -303,6 +309,7 @@ class Study:
     options: dict[str, Any]
     data_path: Path | None
     points: tuple[Point, ...] = field(default=())
+    report: dict[str, Any] = field(default_factory=dict)
 
     @property
     def parameters(self) -> tuple[str, ...]:
@@ -521,6 +528,7 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
     data = dict(data)
     vary_raw = data.pop("vary", {})
     cases_raw = data.pop("case", [])
+    report_raw = data.pop("report", {})
     simulate_raw = data.pop("simulate", None)
     study_raw = data.get("study")
     options_raw: Any = {}
@@ -533,7 +541,7 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
     unknown = sorted(set(data) - set(SCHEMA))
     if unknown:
         raise ConfigError(f"study: unknown table(s) {unknown}; expected some of "
-                          f"{sorted([*SCHEMA, 'case', 'simulate', 'vary'])}")
+                          f"{sorted([*SCHEMA, 'case', 'report', 'simulate', 'vary'])}")
     v = validate(data, {t: s for t, s in SCHEMA.items() if t in data}, what="study")
     st = v["study"]
     job = st["job"]
@@ -642,11 +650,36 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
         except ConfigError as exc:
             where = ", ".join(f"{k} = {x!r}" for k, x in p.overrides.items())
             raise ConfigError(f"{exc} (point {where})" if where else str(exc)) from None
-    return Study(name=st["name"] or name, job=job, problem_path=problem_path,
+    report = _report(report_raw, tuple(st["record"]))
+    return Study(name=st["name"] or name, job=job, problem_path=problem_path, report=report,
                  problem=problem, record=tuple(st["record"]), vary=vary, cases=cases,
                  sample=sample,
                  replicates=replicates, simulate=simulate, options=options,
                  data_path=data_path, points=points)
+
+
+def _report(raw: Any, record: tuple[str, ...]) -> dict[str, Any]:
+    """Validate ``[report]``: ``pareto``, pairs of recorded metrics (``field`` or
+    ``field.key`` of a recorded table)."""
+    if not isinstance(raw, dict):
+        raise ConfigError("study: [report] must be a table")
+    bad = sorted(set(raw) - {"pareto"})
+    if bad:
+        raise ConfigError(f"report: unknown key(s) {bad}; expected some of ['pareto']")
+    pairs = raw.get("pareto", [])
+    if not isinstance(pairs, list) or not all(
+            isinstance(q, list) and len(q) == 2 and all(isinstance(m, str) for m in q)
+            for q in pairs):
+        raise ConfigError(f"report.pareto must be a list of pairs of metric names, e.g. "
+                          f"[[\"tracking_cost\", \"design.alpha3\"]], got {pairs!r}")
+    for q in pairs:
+        for m in q:
+            if m not in record and m.rsplit(".", 1)[0] not in record:
+                raise ConfigError(f"report.pareto: {m!r} is not a recorded field (nor a "
+                                  f"key of one); record has {list(record)}")
+        if q[0] == q[1]:
+            raise ConfigError(f"report.pareto: a pair needs two metrics, got {q}")
+    return {"pareto": [list(q) for q in pairs]} if pairs else {}
 
 
 def _cases(raw: Any, known: Mapping[str, Key],
