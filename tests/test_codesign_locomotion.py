@@ -18,6 +18,7 @@ from mbopt.jobs.codesign.locomotion import (
     leg_matrix,
     leg_stiffness_deformation,
     run_codesign_locomotion,
+    stiffness_price,
     with_leg_stiffness,
 )
 from mbopt.jobs.codesign.locomotion_scenario import (
@@ -77,6 +78,13 @@ def test_unknown_table_is_refused():
     d["legs"] = {"alpha3": 1.0}
     with pytest.raises(ConfigError, match="legs"):
         locomotion_from_dict(d, base=FILE.parent)
+
+
+def test_stiffness_price():
+    # J_s = c alpha3 or c / alpha3 on the first design variable (exact arithmetic)
+    assert float(stiffness_price("linear", 2.0, 3)([4.0, 9.0, 9.0])) == 8.0
+    assert float(stiffness_price("inverse", 2.0, 1)(4.0)) == 0.5
+    assert stiffness_price("inverse", 0.0, 1) is None
 
 
 def test_symbolic_leg_stiffness_matches_the_scenario(problem):
@@ -141,12 +149,18 @@ def test_scan_brackets_the_optimum(result, stage):
 @pytest.mark.parametrize("stage", ["head_force", "gains"])
 def test_resimulation_matches_the_nlp(result, stage):
     # independent check: the design executed by mbopt follow's simulator (CVODES on
-    # the fused plant; head forces: the tracked execution of the plan); the cost agrees
-    # to the Radau transcription's accuracy on this mesh (measured 3e-6 and 4e-7 at a
-    # 10-unit horizon); a sign error in the NLP's dynamics or cost breaks this
+    # the fused plant at rtol 1e-7; head forces: the tracked execution of the plan).
+    # Gains: the cost agrees to the Radau transcription's accuracy on this coarse mesh,
+    # measured 4.8e-6 relative, so 1.5e-5; flipping the sign of the law's smallest
+    # term (mu_Cx (xi_d' + Lambda gamma)) gives 2.7e-5 and fails, flipping the effort
+    # term of the running cost fails the second check by 1e3 (both run by mutation).
+    # Head forces: the orientation term is integrated from 201 samples (Simpson), 1e-4.
     r = getattr(result, stage)
     chk = r["resimulation"]
-    assert chk["relative_difference"] < 1e-4
+    tol = 1.5e-5 if stage == "gains" else 1e-4
+    assert chk["relative_difference"] < tol
+    np.testing.assert_allclose(r["nlp_cost"], chk["cost"], rtol=tol)
+    # the two terms separately: 1e-4 (each carries the transcription error alone)
     np.testing.assert_allclose(chk["tracking_cost"], r["tracking_cost"], rtol=1e-4)
     np.testing.assert_allclose(chk["effort_cost"], r["effort_cost"], rtol=1e-4)
 

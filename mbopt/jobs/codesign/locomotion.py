@@ -45,6 +45,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
+from scipy.integrate import simpson
 
 from mbopt.control.optimal import passivity_guess
 from mbopt.control.passivity import PathFollowing
@@ -489,7 +490,7 @@ def _head_force_stage(problem: Any, fl: PathFollowing, mesh: NDArray[np.float64]
     # independent check: execute the plan on the plant (mbopt follow's default
     # execution: feedforward plus the passivity law around the plan), score it
     run = with_leg_stiffness(fl, a3).track(r.t, r.x, r.u, xi0=sc.xi0, t_eval=t_all)
-    orient = float(np.trapezoid(run.orientation_error**2, run.t))
+    orient = float(simpson(run.orientation_error**2, x=run.t))  # samples: no integral
     sim_cost = (run.integrated_head_error + w_th * orient + rho * run.effort
                 + out["stiffness_cost"])
     out["resimulation"] = {"tracking_cost": run.integrated_head_error,
