@@ -256,7 +256,8 @@ class _FailingBackend(OsqpBackend):
 
 def test_failed_step_applies_the_previous_plan_shifted():
     """A failed QP applies the previous plan's next input (exactly), two failures in a row
-    the one after it; failures are counted and their status recorded."""
+    the one after it; failures are counted and their status recorded; with every step
+    failing the input stays zero."""
     pl = _plant()
     c = FieldCost(pl)
     be = _FailingBackend({5, 6})
@@ -276,6 +277,11 @@ def test_failed_step_applies_the_previous_plan_shifted():
     assert r.u[5] == pytest.approx(seen[4].u[1], abs=0)
     assert r.u[6] == pytest.approx(seen[4].u[2], abs=0)
     assert isinstance(be.solve(*mpc.bounds(r.z[0])), QpOutcome)
+    # every step failing: no plan to fall back on, the input stays zero
+    dead = ModelAMpc(pl.discretise(0.1), c.Q, c.R, MpcSettings(horizon=5),
+                     backend=_FailingBackend(range(100)))
+    r2 = run_closed_loop(dead, pl, cost=c, steps=3)
+    assert r2.failed_steps == 3 and not r2.u.any()
 
 
 def test_harness_with_mismatch_delay_noise_and_scenario_errors(tmp_path):
