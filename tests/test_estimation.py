@@ -8,6 +8,7 @@ import pytest
 from scipy.linalg import expm, solve_discrete_are
 from scipy.optimize import least_squares
 
+from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc.kalman import KalmanFilter, sensor_matrix
 from mbopt.mpc.mhe import MovingHorizonEstimator
@@ -158,3 +159,18 @@ def test_mhe_tracks_a_parameter_step() -> None:
     assert np.max(np.abs(ph[N:k_step] - 1.0)) < 0.02
     print(f"MHE parameter step: lag {lag} samples, max error after {N + 1}: "
           f"{np.max(np.abs(after[N + 1:] - 1.5)):.2e}")
+
+
+def test_discrete_model_rk4_matches_matrix_exponential() -> None:
+    from mbopt.mpc.mhe import discrete_model
+
+    x, u, q = ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("q", 2)
+    F = ca.Function("F", [x, u, q], [ca.vertcat(x[1], -q[0] * x[0] - q[1] * x[1] + u[0])])
+    f = discrete_model(F, dt=0.1, p_nominal=[4.0, 0.4], estimate=(0,), steps=4)
+    assert (f.size1_in(0), f.size1_in(1), f.size1_in(2)) == (2, 1, 1)
+    A, B = _oscillator(0.1)  # second method: the exact zero-order-hold map (q = 4, 0.4)
+    xn = np.asarray(f([0.3, -0.2], [0.5], [4.0])).ravel()
+    # RK4's local error ~ (|lambda| dt / 4)^5 / 120 ~ 1e-8 per sample here
+    np.testing.assert_allclose(xn, A @ [0.3, -0.2] + B @ [0.5], atol=1e-7)
+    with pytest.raises(ConfigError, match="distinct indices"):
+        discrete_model(F, dt=0.1, p_nominal=[4.0, 0.4], estimate=(2,))

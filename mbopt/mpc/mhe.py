@@ -31,13 +31,64 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt._validate import count
 from mbopt.errors import ConfigError
 
-__all__ = ["MheEstimate", "MovingHorizonEstimator"]
+__all__ = ["MheEstimate", "MovingHorizonEstimator", "discrete_model"]
 
 #: Ipopt statuses taken as a solution. A warm start that is already optimal to
 #: round-off ends with "Search_Direction_Becomes_Too_Small" (the step is below
 #: machine precision relative to the iterate): that is the optimum, not a failure.
 IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level",
                  "Search_Direction_Becomes_Too_Small")
+
+
+def discrete_model(dynamics: ca.Function, *, dt: float, p_nominal: ArrayLike,
+                   estimate: tuple[int, ...] = (), steps: int = 4) -> ca.Function:
+    """``x+ = f(x, u, p)`` from a continuous model ``xdot = F(x, u, q)`` (RK4).
+
+    Parameters
+    ----------
+    dynamics : casadi.Function
+        ``(x, u, q) -> xdot`` (model A's or model C's
+        :attr:`~mbopt.models.sensing.SensingModel.dynamics`).
+    dt : float
+        Sampling time.
+    p_nominal : array_like
+        Values of all of ``q``; those not estimated stay fixed.
+    estimate : tuple of int
+        Indices into ``q`` of the parameters to estimate: they form ``p``.
+    steps : int
+        RK4 steps per sample.
+
+    Returns
+    -------
+    casadi.Function
+        ``(x, u, p) -> x+`` with ``u`` held over the sample.
+    """
+    from mbopt._validate import positive
+
+    positive("dt", dt)
+    count("steps", steps)
+    q0 = np.asarray(p_nominal, dtype=float).ravel()
+    if q0.shape != (dynamics.size1_in(2),):
+        raise ConfigError(f"p_nominal must have {dynamics.size1_in(2)} entries, got "
+                          f"{q0.shape}")
+    idx = [int(i) for i in estimate]
+    if any(not 0 <= i < q0.size for i in idx) or len(set(idx)) != len(idx):
+        raise ConfigError(f"estimate must be distinct indices in 0 .. {q0.size - 1}, "
+                          f"got {estimate}")
+    x, u = ca.SX.sym("x", dynamics.size1_in(0)), ca.SX.sym("u", dynamics.size1_in(1))
+    p = ca.SX.sym("p", len(idx))
+    q = ca.SX(ca.DM(q0))
+    for j, i in enumerate(idx):
+        q[i] = p[j]
+    hs = dt / steps
+    xk = x
+    for _ in range(steps):
+        k1 = dynamics(xk, u, q)
+        k2 = dynamics(xk + hs / 2 * k1, u, q)
+        k3 = dynamics(xk + hs / 2 * k2, u, q)
+        k4 = dynamics(xk + hs * k3, u, q)
+        xk = xk + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("discrete", [x, u, p], [xk], ["x", "u", "p"], ["x_next"])
 
 
 def _inv_sqrt(name: str, P: ArrayLike, n: int) -> NDArray[np.float64]:
