@@ -201,10 +201,11 @@ class PhysicalProperties:
         Returns
         -------
         tuple of ndarray
-            ``(t / tau, x / l, w / l, psi)`` (new arrays).
+            ``(t / tau, x / l, w / l, psi)`` (new arrays; ``x / l`` rounded to 12
+            decimals, so that 0.15 m of a 0.2 m beam is the position 0.75).
         """
         tt = np.asarray(t, dtype=float) / self.tau
-        xx = np.asarray(x, dtype=float) / self.length
+        xx = np.round(np.asarray(x, dtype=float) / self.length, 12)  # 0.15 / 0.2 -> 0.75
         ww = np.asarray(w, dtype=float) / self.length
         pp = None if psi is None else np.array(psi, dtype=float)
         return tt, xx, ww, pp  # type: ignore[return-value]
