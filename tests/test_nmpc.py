@@ -9,17 +9,17 @@ import pytest
 
 from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
-from mbopt.mpc.nmpc import NmpcProblem, NonlinearMpc, ShootingNlp
+from mbopt.mpc.nmpc import HorizonNlp, NmpcProblem, NonlinearMpc
 from mbopt.mpc.rti import OutputFeedback, RealTimeIteration, simulate_closed_loop
 
 ALPHA = {"alpha1": 0.1, "alpha2": 1000.0}
 
 
 @pytest.fixture(scope="module")
-def nlp() -> ShootingNlp:
+def nlp() -> HorizonNlp:
     # small horizon so that the module runs in seconds: 4 intervals of pi/5, 2
     # collocation sub-intervals each, two modes (8 states)
-    return ShootingNlp(NmpcProblem(model=ShapeTrackingModel(**ALPHA, n=2), horizon=4,
+    return HorizonNlp(NmpcProblem(model=ShapeTrackingModel(**ALPHA, n=2), horizon=4,
                                    substeps=2))
 
 
@@ -33,7 +33,7 @@ def test_problem_validation() -> None:
         NmpcProblem(model=m, alpha_nominal=(500.0, 1.0))
 
 
-def test_collocation_prediction_matches_exact_discretisation(nlp: ShootingNlp) -> None:
+def test_collocation_prediction_matches_exact_discretisation(nlp: HorizonNlp) -> None:
     ctl = NonlinearMpc(nlp)
     pb = nlp.problem
     x0 = np.zeros(pb.model.nx)
@@ -54,7 +54,7 @@ def test_collocation_prediction_matches_exact_discretisation(nlp: ShootingNlp) -
         assert np.max(np.abs((S[k] - x) / nlp.x_scale)) < 5e-3
 
 
-def test_rti_iterated_converges_to_nmpc(nlp: ShootingNlp) -> None:
+def test_rti_iterated_converges_to_nmpc(nlp: HorizonNlp) -> None:
     x0 = np.zeros(nlp.nx)
     ctl = NonlinearMpc(nlp, tol=1e-12)
     sol, status, _, _ = ctl.solve(x0, 1.0)
@@ -70,7 +70,7 @@ def test_rti_iterated_converges_to_nmpc(nlp: ShootingNlp) -> None:
         np.testing.assert_allclose(nlp.split(z)[1][0], a_ref, atol=1e-5)
 
 
-def test_closed_loop_rti_close_to_nmpc(nlp: ShootingNlp) -> None:
+def test_closed_loop_rti_close_to_nmpc(nlp: HorizonNlp) -> None:
     steps = 10
     res_n = simulate_closed_loop(NonlinearMpc(nlp), steps=steps)
     res_r = simulate_closed_loop(RealTimeIteration(nlp), steps=steps)
@@ -90,7 +90,7 @@ def test_closed_loop_rti_close_to_nmpc(nlp: ShootingNlp) -> None:
     assert d["status"] == "ok" and d["steps"] == steps
 
 
-def test_output_feedback_with_larger_plant(nlp: ShootingNlp) -> None:
+def test_output_feedback_with_larger_plant(nlp: HorizonNlp) -> None:
     plant = ShapeTrackingModel(**ALPHA, n=3)
     steps = 8
     fb = OutputFeedback(noise_std=1e-4)
@@ -105,7 +105,7 @@ def test_output_feedback_with_larger_plant(nlp: ShootingNlp) -> None:
     assert res_o.cost == pytest.approx(res_s.cost, rel=0.05)
 
 
-def test_failed_step_applies_shifted_plan(nlp: ShootingNlp, monkeypatch: pytest.MonkeyPatch
+def test_failed_step_applies_shifted_plan(nlp: HorizonNlp, monkeypatch: pytest.MonkeyPatch
                                           ) -> None:
     ctl = NonlinearMpc(nlp)
     first = ctl.step(np.zeros(nlp.nx), 0.0)

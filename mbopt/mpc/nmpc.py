@@ -6,22 +6,24 @@ the stiffnesses multiply the state. Each step solves, over ``N`` intervals of le
 
     minimise   sum_k  J_k / s + w_u ||(alpha_k - alpha_nom) / span||^2
                       + w_du ||(alpha_k - alpha_{k-1}) / span||^2
-    subject to x_{k+1} = F(x_k, alpha_k; t0),  alpha_lo <= alpha_k <= alpha_hi,
+    subject to model A from x0 at t0,  alpha_lo <= alpha_k <= alpha_hi,
                |alpha_k - alpha_{k-1}| <= rate h   (alpha_{-1}: the applied control)
 
 with ``J_k`` the tracking error of the schedule OCP (``||F_w - M1 a||^2 + rho ||F_psi
-- K3 b||^2`` integrated by Simpson's rule) and ``s`` the cost of leaving the beam at
-rest over one horizon, so that the objective is of unit size. ``F`` is the exact
-discretisation of :mod:`mbopt.jobs.schedule.exact` (matrix exponential written
-symbolically, first-order hold of the profile's load on ``substeps`` sub-steps).
+- K3 b||^2`` integrated over the interval) and ``s`` the cost of leaving the beam at
+rest over one horizon, so that the objective is of unit size.
 
-The multiple-shooting NLP (:class:`ShootingNlp`) is built ONCE: the initial state, the
-previous control and the load samples of the horizon (the reference, a function of
-``t0``) are its parameters. Its residual form ``objective = ||R(z, p)||^2`` is what the
-real-time iteration (:mod:`mbopt.mpc.rti`) linearises (Gauss-Newton).
-:class:`NonlinearMpc` solves it to convergence with Ipopt, warm-started from the shifted
-previous solution (primal and dual); a failed step applies the previous plan shifted
-and is recorded as ``"failed"``.
+The horizon NLP (:class:`HorizonNlp`) is Radau IIA collocation on the model's
+``casadi.Function`` (bilinear constraints: cheap exact Hessians; the exact
+discretisation of :mod:`mbopt.jobs.schedule.exact` costs ~0.7 s per Hessian evaluation
+for two modes and is used here for the plant and as the second method,
+:func:`shooting_interval`). It is built ONCE: the initial state, the previous control
+and the load samples of the horizon (the reference, a function of ``t0``) are its
+parameters. Its residual form ``objective = ||R(z, p)||^2`` is what the real-time
+iteration (:mod:`mbopt.mpc.rti`) linearises (Gauss-Newton). :class:`NonlinearMpc`
+solves it to convergence with Ipopt, warm-started from the shifted previous solution
+(primal and dual); a failed step applies the previous plan shifted and is recorded as
+``"failed"``.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ from mbopt.ocp.ipopt import run_nlpsol
 from mbopt.ocp.nlp import expand_if_possible
 from mbopt.profiles.profile import Profile
 
-__all__ = ["ControlStep", "NmpcProblem", "NonlinearMpc", "ShootingNlp", "shooting_interval"]
+__all__ = ["ControlStep", "HorizonNlp", "NmpcProblem", "NonlinearMpc", "shooting_interval"]
 
 log = logging.getLogger(__name__)
 
@@ -276,7 +278,7 @@ class ControlStep:
     plan: NDArray[np.float64]
 
 
-class ShootingNlp:
+class HorizonNlp:
     """The horizon NLP of an :class:`NmpcProblem` (Radau collocation), built once.
 
     Each control interval is split into ``substeps`` sub-intervals with Radau IIA
@@ -500,11 +502,11 @@ def _status(ok: bool) -> str:
 
 
 class NonlinearMpc:
-    """Fully converged NMPC: the :class:`ShootingNlp` solved by Ipopt at every step.
+    """Fully converged NMPC: the :class:`HorizonNlp` solved by Ipopt at every step.
 
     Parameters
     ----------
-    problem : NmpcProblem or ShootingNlp
+    problem : NmpcProblem or HorizonNlp
         The problem (or its already built NLP, to share it with an RTI).
     max_iter : int
         Ipopt iteration limit per step.
@@ -524,9 +526,9 @@ class NonlinearMpc:
     ('ok', (3, 2))
     """
 
-    def __init__(self, problem: NmpcProblem | ShootingNlp, *, max_iter: int = 200,
+    def __init__(self, problem: NmpcProblem | HorizonNlp, *, max_iter: int = 200,
                  tol: float = 1e-8, warm_start: bool = True) -> None:
-        self.nlp = problem if isinstance(problem, ShootingNlp) else ShootingNlp(problem)
+        self.nlp = problem if isinstance(problem, HorizonNlp) else HorizonNlp(problem)
         self.problem = self.nlp.problem
         self.warm_start = warm_start
         opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",

@@ -1,6 +1,6 @@
 """Real-time iteration (RTI): one Gauss-Newton SQP step of the NMPC's NLP per sample.
 
-At every step the NLP of :class:`mbopt.mpc.nmpc.ShootingNlp` (objective
+At every step the NLP of :class:`mbopt.mpc.nmpc.HorizonNlp` (objective
 ``||R(z, p)||^2``, constraints ``g(z, p)``) is linearised at the previous solution
 shifted by one interval, with the new initial state and loads in ``p``::
 
@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt._validate import choice, count, positive
 from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
-from mbopt.mpc.nmpc import ControlStep, NmpcProblem, NonlinearMpc, ShootingNlp
+from mbopt.mpc.nmpc import ControlStep, HorizonNlp, NmpcProblem, NonlinearMpc
 
 __all__ = ["QP_SOLVERS", "ClosedLoopResult", "Controller", "OutputFeedback", "RealTimeIteration",
            "simulate_closed_loop"]
@@ -57,7 +57,7 @@ class RealTimeIteration:
 
     Parameters
     ----------
-    problem : NmpcProblem or ShootingNlp
+    problem : NmpcProblem or HorizonNlp
         The problem (or the NLP already built for an NMPC, to share it).
     qp : {"osqp", "qpoases", "qrqp"}
         QP solver.
@@ -87,11 +87,11 @@ class RealTimeIteration:
     'ok'
     """
 
-    def __init__(self, problem: NmpcProblem | ShootingNlp, *, qp: str = "osqp",
+    def __init__(self, problem: NmpcProblem | HorizonNlp, *, qp: str = "osqp",
                  iterations: int = 1, initial_iterations: int = 30,
                  tol: float = 1e-8, qp_tol: float = 1e-7, hessian_reg: float = 1e-8,
                  control_reg: float = 1e-2) -> None:
-        self.nlp = nlp = problem if isinstance(problem, ShootingNlp) else ShootingNlp(problem)
+        self.nlp = nlp = problem if isinstance(problem, HorizonNlp) else HorizonNlp(problem)
         self.problem = nlp.problem
         self.qp = choice("qp", qp, QP_SOLVERS)
         self.iterations = count("iterations", iterations)
@@ -257,7 +257,7 @@ class RealTimeIteration:
 class Controller(Protocol):
     """What :func:`simulate_closed_loop` needs: :class:`NonlinearMpc` or an RTI."""
 
-    nlp: ShootingNlp
+    nlp: HorizonNlp
 
     def reset(self, alpha: ArrayLike | None = None) -> None:
         """Forget the warm start.
@@ -297,7 +297,7 @@ class OutputFeedback:
         Standard deviation of the measurement noise (also the filter's ``R``).
     process_std : float
         The filter's process noise, relative to the states' scale
-        (:attr:`ShootingNlp.x_scale`): it covers the modes the controller lacks.
+        (:attr:`HorizonNlp.x_scale`): it covers the modes the controller lacks.
     seed : int
         Noise seed.
     """

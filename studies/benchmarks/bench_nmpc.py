@@ -3,7 +3,7 @@
 Run ``python -m studies.benchmarks.bench_nmpc [--quick] [--steps K] [--horizon N]``.
 
 Model A (two modes, eq 4.14's moving valley, the default :class:`NmpcProblem`) from
-rest, state feedback, the same NLP (:class:`ShootingNlp`) for every controller: Ipopt
+rest, state feedback, the same NLP (:class:`HorizonNlp`) for every controller: Ipopt
 to convergence at every step (warm-started primal and dual), and one Gauss-Newton QP
 per step solved by OSQP or by qpOASES through ``casadi.conic``. Printed per controller:
 median and largest per-step solve time, closed-loop cost, and as ratios against the
@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from mbopt.models.shape_tracking import ShapeTrackingModel
-from mbopt.mpc.nmpc import NmpcProblem, NonlinearMpc, ShootingNlp
+from mbopt.mpc.nmpc import HorizonNlp, NmpcProblem, NonlinearMpc
 from mbopt.mpc.rti import RealTimeIteration, simulate_closed_loop
 
 
@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, Any]]:
     Parameters
     ----------
     argv : list of str, optional
-        ``[--quick] [--steps K] [--horizon N] [--substeps L] [--modes n]``.
+        ``[--quick] [--steps K] [--horizon N] [--substeps L] [--modes n] [--no-conic]``.
 
     Returns
     -------
@@ -43,17 +43,21 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, Any]]:
     ap.add_argument("--horizon", type=int, default=10)
     ap.add_argument("--substeps", type=int, default=4)
     ap.add_argument("--modes", type=int, default=2)
+    ap.add_argument("--no-conic", action="store_true",
+                    help="skip the qpOASES row (dense, cold-started: slow for large NLPs)")
     args = ap.parse_args(argv)
     if args.quick:
         args.steps, args.horizon, args.substeps = 6, 4, 2
     pb = NmpcProblem(model=ShapeTrackingModel(alpha1=0.1, alpha2=1000.0, n=args.modes),
                      horizon=args.horizon, substeps=args.substeps)
-    nlp = ShootingNlp(pb)
-    controllers = {"nmpc": NonlinearMpc(nlp), "rti-osqp": RealTimeIteration(nlp, qp="osqp"),
-                   "rti-qpoases": RealTimeIteration(nlp, qp="qpoases")}
+    nlp = HorizonNlp(pb)
+    controllers: dict[str, Any] = {"nmpc": NonlinearMpc(nlp),
+                                   "rti-osqp": RealTimeIteration(nlp, qp="osqp")}
+    if not args.no_conic:
+        controllers["rti-qpoases"] = RealTimeIteration(nlp, qp="qpoases")
     rows: dict[str, dict[str, Any]] = {}
     for name, ctl in controllers.items():
-        r = simulate_closed_loop(ctl, steps=args.steps, name=name)  # type: ignore[arg-type]
+        r = simulate_closed_loop(ctl, steps=args.steps, name=name)
         rows[name] = {"median_s": float(np.median(r.solve_s)),
                       "max_s": float(np.max(r.solve_s)), "cost": r.cost,
                       "n_failed": r.n_failed}
