@@ -79,9 +79,10 @@ def test_closed_loop_rti_close_to_nmpc(nlp: HorizonNlp) -> None:
     print(f"RTI loss {loss:.3e}, NMPC cost {res_n.cost:.4f}, time ratio "
           f"{np.median(res_r.solve_s) / np.median(res_n.solve_s):.3f}")
     # the RTI starts from a converged solution and tracks a slowly moving optimum
-    # (the profile's period is 20 samples); measured loss 0.3 % (n = 1) to ~1 %: a
-    # loss below 5 % means it follows the NMPC, not just stays stable; it cannot beat
-    # a converged NMPC by more than the solver tolerance either
+    # (the profile's period is 20 samples); measured loss 9e-4 here, 3e-3 and 1.1e-2
+    # for the benchmark's longer horizons (docs/nmpc.md): a loss below 5 % means it
+    # follows the NMPC, not just stays stable; it cannot beat a converged NMPC by more
+    # than the solver tolerances either
     assert -1e-3 < loss < 0.05
     # warm start: later Ipopt steps need fewer iterations than the cold first one
     assert np.median(res_n.iterations[1:]) < res_n.iterations[0]
