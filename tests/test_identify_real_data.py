@@ -272,3 +272,25 @@ def test_level(ex):
     for v in (lo90, hi90):
         rv = prob.r(np.array([v]))
         assert (float(rv @ rv) - r_min) / s2 == pytest.approx(chi2.ppf(0.9, 1), rel=1e-4)
+
+
+def test_simulate_sensor_writes_si_for_si_experiments(tmp_path):
+    """For an SI experiment simulate-sensor samples in s and m and writes SI units (with
+    the time origin), and identify with the same experiment reads them back: noise-free
+    data give the truth to the solver's tolerance (1e-6)."""
+    from mbopt.jobs.simulate_sensor.run import run_simulate_sensor
+    from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
+
+    phys = PhysicalProperties(**PHYS)
+    ex = experiment_from_dict({
+        "physical": PHYS, "data": {"units": "SI", "time_origin": 3.0},
+        "input": {"kind": "boundary_force", "amplitude": _KAG, "t_on": 0.0,
+                  "t_off": 20 * phys.tau}, "identify": {"multistart": 0}})
+    sim = SensorSimulation(**PH76, noise=0.0, t_end=100 * phys.tau, rate=1 / phys.tau,
+                           sensors=(0.1, 0.15))
+    out = run_simulate_sensor(ex, sim, output=tmp_path / "s.csv")
+    first = (tmp_path / "s.csv").read_text().splitlines()[2].split(",")
+    assert float(first[0]) == pytest.approx(3.0 + phys.tau, rel=1e-12)
+    assert float(first[1]) == pytest.approx(0.1, rel=1e-12)
+    r = run_identify(ex, out.path)
+    np.testing.assert_allclose(r.result.theta, TRUTH, rtol=1e-6)
