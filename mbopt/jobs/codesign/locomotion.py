@@ -486,7 +486,8 @@ def _head_force_stage(problem: Any, fl: PathFollowing, mesh: NDArray[np.float64]
     out = split(r, a3)
     out.update(nlp_cost=r.cost, thesis_designs=thesis,
                scan=[{"alpha3": p["design"]["alpha3"], "cost": p["cost"]} for p in scan],
-               effort_budget=budget, force_bound=bound.tolist(), wall_s=r.wall_s)
+               effort_budget=float(budget) if np.isfinite(budget) else None,
+               force_bound=bound.tolist(), wall_s=r.wall_s)
     # independent check: execute the plan on the plant (mbopt follow's default
     # execution: feedforward plus the passivity law around the plan), score it
     run = with_leg_stiffness(fl, a3).track(r.t, r.x, r.u, xi0=sc.xi0, t_eval=t_all)
