@@ -1,5 +1,6 @@
 """Command-line interface: ``mbopt modes``, ``track``, ``identify``, ``simulate-sensor``,
-``schedule``, ``codesign``, ``follow``, ``reconstruct``, ``study run``, ``study report``.
+``schedule``, ``codesign``, ``follow``, ``mpc``, ``design-experiment``, ``reconstruct``,
+``study run``, ``study report``.
 
 The CLI only parses arguments and prints: each command loads its job's scenario
 (:mod:`mbopt.jobs`), runs it and prints the result. The contract other tools rely on
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import click
+import numpy as np
 
 from mbopt import __version__
 from mbopt._contract import JobContext, run_cli
@@ -170,11 +172,21 @@ def track(scenario: str | None, profile: str | None, expression: str | None,
               help="Profile-likelihood intervals (default: the experiment's setting).")
 @click.option("--multistart", type=int,
               help="Extra space-filling starts (default 8; 0: the initial point only).")
+@click.option("--level", type=float, callback=_finite,
+              help="Confidence level of the intervals, in (0, 1) (default: the "
+                   "experiment's identify.level, 0.95).")
+@click.option("--estimate-initial-state/--no-estimate-initial-state", "estimate_x0",
+              default=None,
+              help="Estimate the initial modal state too, or start from rest "
+                   "(default: the experiment's identify.estimate_initial_state).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the fit (.png, .pdf or .svg).")
 def identify(data: str, experiment_path: str | None, method: str, do_profile: bool | None,
-             multistart: int | None, as_json: bool, plot: str | None) -> None:
+             multistart: int | None, level: float | None, estimate_x0: bool | None,
+             as_json: bool, plot: str | None) -> None:
     """Identify the substrate parameters (beta1, beta2, beta_mu) from sensor data."""
+    from dataclasses import replace
+
     from mbopt.identification.data import read_measurements
     from mbopt.jobs.identify.run import run_identify
     from mbopt.jobs.identify.scenario import load_experiment
@@ -182,12 +194,14 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
     with JobContext("identify", as_json=as_json) as job:
         plot_path = _plot_path(plot, data, experiment_path)
         ex = load_experiment(experiment_path)
-        meas = read_measurements(data)
+        if level is not None:
+            ex = replace(ex, level=level)  # ConfigError unless 0 < level < 1
+        meas = read_measurements(data, experiment=ex)
         if multistart is not None and not 0 <= multistart <= 100:
             raise ConfigError(f"--multistart must be in [0, 100], got {multistart}")
         job.accepted()
         out = run_identify(ex, meas, method=method, profile=do_profile,
-                           multistart=multistart)
+                           multistart=multistart, estimate_initial_state=estimate_x0)
         res, prob = out.result, out.problem
         if plot_path is not None:
             from mbopt.plotting import plot_identification
@@ -197,23 +211,32 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
             return
         from rich.table import Table
 
+        pct = f"{100 * res.level:g}%"
         table = Table(title=f"{ex.name}: {method} ({res.status}, {res.iterations} "
                             f"iterations, {res.wall_s:.3f} s)")
-        for col in ("parameter", "estimate", "std. error", "95% CI (Gauss-Newton)"):
+        for col in ("parameter", "estimate", "std. error", f"{pct} CI (Gauss-Newton)"):
             table.add_column(col, justify="right")
-        if res.profile_ci95 is not None:
-            table.add_column("95% CI (profile)", justify="right")
+        if res.profile_ci is not None:
+            table.add_column(f"{pct} CI (profile)", justify="right")
         for i, name in enumerate(res.names):
             row = [name, f"{res.theta[i]:.4g}", f"{res.stderr[i]:.2g}",
-                   f"[{res.ci95[i, 0]:.4g}, {res.ci95[i, 1]:.4g}]"]
-            if res.profile_ci95 is not None:
-                lo, hi = res.profile_ci95[i]
+                   f"[{res.interval[i, 0]:.4g}, {res.interval[i, 1]:.4g}]"]
+            if res.profile_ci is not None:
+                lo, hi = res.profile_ci[i]
                 # NaN: the profile stays below the threshold up to the bound
                 los = f"<= {prob.lower[i]:.4g} (bound)" if lo != lo else f"{lo:.4g}"
                 his = f">= {prob.upper[i]:.4g} (bound)" if hi != hi else f"{hi:.4g}"
                 row.append(f"[{los}, {his}]")
             table.add_row(*row)
         _print_table(table)
+        if res.physical is not None:
+            ph = res.physical
+            parts = []
+            for k, v in ph["estimates"].items():
+                lo, hi = ph["ci"][k]
+                ci = "" if lo is None else f" [{lo:.4g}, {hi:.4g}]"
+                parts.append(f"{k} = {v:.4g}{ci} {ph['units'][k]}")
+            click.echo(f"physical ({pct} CI, tau = {ph['tau_s']:.4g} s): " + ", ".join(parts))
         if res.identifiable:
             click.echo(f"verdict: identified (residual RMS {res.residual_rms:.3g}, "
                        f"condition {res.condition:.2g})")
@@ -307,12 +330,20 @@ def schedule(scenario: str, transcription: str, as_json: bool, plot: str | None)
 @click.option("--pareto", type=click.IntRange(0, 50), default=0, show_default=True,
               help="Points of the tracking-stiffness Pareto front (epsilon-constraint).")
 def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int) -> None:
-    """Co-design the leg stiffnesses alpha3, alpha4 of model A with a certified margin."""
-    from mbopt.jobs.codesign.run import solve_codesign
-    from mbopt.jobs.codesign.scenario import load_codesign
+    """Co-design the legs: model A's stiffnesses (and damping) under a certified margin, or,
+    for a file with ``[codesign] model = "B"``, model B's leg stiffness and path-following
+    gains with the head-force trajectory."""
+    from mbopt.io.toml import read_toml
 
     with JobContext("codesign", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
+        raw = read_toml(scenario, "scenario")
+        if isinstance(raw.get("codesign"), dict) and raw["codesign"].get("model") == "B":
+            _codesign_b(job, scenario, pareto=pareto, plot_path=plot_path)
+            return
+        from mbopt.jobs.codesign.run import solve_codesign
+        from mbopt.jobs.codesign.scenario import load_codesign
+
         pb = load_codesign(scenario)
         job.accepted()
         res = solve_codesign(pb, pareto=pareto)
@@ -327,11 +358,43 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int) -> Non
         grid = ("no grid design meets the margin" if gb is None else
                 f"best grid design alpha3={gb['design']['alpha3']:g}, "
                 f"alpha4={gb['design']['alpha4']:g}: cost {gb['cost']:.6g}")
-        click.echo(f"alpha3={d['design']['alpha3']:.6g}, alpha4={d['design']['alpha4']:.6g}: "
-                   f"cost {d['cost']:.6g} (tracking {d['tracking_cost']:.6g}, stiffness "
-                   f"{d['stiffness_cost']:.6g}); spectral abscissa "
+        damping = (f", alpha_w={d['design']['alpha_w']:.4g}, "
+                   f"alpha_psi={d['design']['alpha_psi']:.4g}" if d.get("design_damping")
+                   else "")
+        scen = d.get("scenarios") or []
+        agg = f"; {d['aggregate']} over {len(scen)} scenarios" if len(scen) > 1 else ""
+        click.echo(f"alpha3={d['design']['alpha3']:.6g}, alpha4={d['design']['alpha4']:.6g}"
+                   f"{damping}: cost {d['cost']:.6g} (tracking {d['tracking_cost']:.6g}, "
+                   f"stiffness {d['stiffness_cost']:.6g}){agg}; spectral abscissa "
                    f"{d['spectral_abscissa']:.4g}; {grid} ({d['solver_status']}, "
                    f"{d['wall_s']:.1f} s)")
+
+
+def _codesign_b(job: JobContext, scenario: str, *, pareto: int,
+                plot_path: Path | None) -> None:
+    from mbopt.jobs.codesign.locomotion import run_codesign_locomotion
+    from mbopt.jobs.codesign.locomotion_scenario import load_codesign_locomotion
+
+    if pareto or plot_path is not None:
+        raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
+                          "file's [codesign] table sets its effort front")
+    pb = load_codesign_locomotion(scenario)
+    job.accepted()
+    res = run_codesign_locomotion(pb)
+    d = res.to_dict()
+    if job.emit(d):
+        return
+    g = d["design"]
+
+    def vec(v: Any) -> str:
+        return "(" + ", ".join(f"{x:.3g}" for x in np.atleast_1d(v)) + ")"
+
+    thesis = ", ".join(f"alpha3={t['design']['alpha3']:g}: {t['cost']:.6g}"
+                       for t in d["thesis_designs"])
+    click.echo(f"model B: alpha3={g['alpha3']:.4g}, Lambda={vec(g['Lambda'])}, "
+               f"L={vec(g['L'])}: cost {d['cost']:.6g} (tracking {d['tracking_cost']:.6g}, "
+               f"effort {d['effort_cost']:.6g}); thesis {thesis} ({d['solver_status']}, "
+               f"{d['wall_s']:.1f} s)")
 
 
 @cli.command()
@@ -385,6 +448,82 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
                        f"{b['integrated_head_error']:.4g}, effort {b['effort']:.4g} "
                        f"({out.solver_status}, {d['iterations']} iterations, "
                        f"{d['solve_s']:.1f} s)")
+
+
+@cli.command()
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--steps", type=click.IntRange(min=1, max=1_000_000),
+              help="Closed-loop steps (default: the scenario's mpc.steps).")
+@click.option("--backend", help="QP backend (default: the scenario's mpc.backend): osqp, "
+                                "casadi-osqp, casadi-proxqp, casadi-daqp, casadi-qpoases.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--plot", help="Write a figure of the closed loop (.png, .pdf or .svg).")
+def mpc(scenario: str, steps: int | None, backend: str | None, as_json: bool,
+        plot: str | None) -> None:
+    """Linear MPC of model A with actuators: the closed loop of a scenario."""
+    from mbopt._progress import progress
+    from mbopt.errors import SolverError
+    from mbopt.mpc.run import run_mpc
+    from mbopt.mpc.scenario import load_mpc_scenario
+
+    with JobContext("mpc", as_json=as_json) as job:
+        plot_path = _plot_path(plot, scenario)
+        sc = load_mpc_scenario(scenario).with_steps(steps, backend)
+        job.accepted()
+        with progress("MPC", total=float(sc["mpc"]["steps"])) as advance:
+            res = run_mpc(sc, callback=lambda k: advance(k + 1))
+        if plot_path is not None:
+            res.plot(plot_path)
+        d = res.to_dict()
+        if res.status == "failed":
+            raise SolverError(f"every one of the {d['steps']} MPC steps failed "
+                              f"({', '.join(d['solver_statuses'])})",
+                              status=d["solver_statuses"][0])
+        if job.emit(d):
+            return
+        click.echo(f"{sc.name}: J = {d['closed_loop_cost']:.6g} over {d['steps']} steps, "
+                   f"{d['backend']} {1e3 * d['per_step_median_s']:.2f} ms median / "
+                   f"{1e3 * d['per_step_max_s']:.2f} ms max per step, "
+                   f"{d['failed_steps']} failed, max violation "
+                   f"{d['max_constraint_violation']:.2e}")
+
+
+@cli.command("design-experiment")
+@click.option("--experiment", "experiment_path", type=click.Path(dir_okay=False),
+              help="Baseline experiment TOML (default: the thesis's force experiment).")
+@click.option("--sensors", type=click.IntRange(1, 20), default=2, show_default=True,
+              help="Number of sensors to place.")
+@click.option("--criterion", type=click.Choice(["D", "A", "E"]), default="D",
+              show_default=True, help="D: max log det F; A: min sum of squared relative "
+                                      "standard errors; E: max smallest eigenvalue.")
+@click.option("-o", "--output", help="Write the designed experiment (TOML, read by "
+                                     "identify --experiment and simulate-sensor).")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def design_experiment(experiment_path: str | None, sensors: int, criterion: str,
+                      output: str | None, as_json: bool) -> None:
+    """Place sensors for identifying the substrate (optimal experiment design)."""
+    from mbopt.io.atomic import check_output
+    from mbopt.jobs.design_experiment import (
+        DesignSettings,
+        run_design_experiment,
+        write_designed_experiment,
+    )
+    from mbopt.jobs.identify.scenario import load_experiment
+
+    with JobContext("design-experiment", as_json=as_json) as job:
+        out = (check_output(output, option="--output", suffixes=(".toml",),
+                            inputs=(experiment_path,)) if output else None)
+        settings = DesignSettings(sensors=sensors, criterion=criterion)
+        ex = load_experiment(experiment_path) if experiment_path else None
+        job.accepted()
+        res = run_design_experiment(ex, settings=settings)
+        if out is not None:
+            write_designed_experiment(res, out)
+        if job.emit(res.to_dict()):
+            return
+        click.echo(res.summary())
+        if out is not None:
+            click.echo(f"wrote {out}")
 
 
 @cli.command()
@@ -468,6 +607,11 @@ def study_run(study_file: str, workers: int, scheduler: str | None, out_dir: str
             click.echo(f"failed {r['point']}: {r['error']}")
         if len(failed) > 5:
             click.echo(f"... and {len(failed) - 5} more failed points (see the table)")
+        if d.get("retried"):
+            click.echo(f"{d['retried']} tasks resubmitted after lost workers")
+        if d.get("lost"):
+            click.echo(f"{d['lost']} points lost with their Dask workers; run again to "
+                       f"compute them")
 
 
 @study.command("report")
