@@ -61,6 +61,10 @@ def test_every_command_matches_its_schema(tmp_path: Path) -> None:
         "schedule": ("schedule", str(_small_schedule(tmp_path))),
         "follow": ("follow", str(_small_follow(tmp_path))),
         "codesign": ("codesign", str(_small_codesign(tmp_path))),
+        "mpc": ("mpc", str(ROOT / "problems/mpc/benchmark_n2.toml"), "--steps", "5"),
+        "design-experiment": ("design-experiment",),
+        "reconstruct": ("reconstruct", str(ROOT / "problems/reconstruct/static.csv"),
+                        "--scenario", str(ROOT / "problems/reconstruct/static.toml")),
     }
     for command, args in runs.items():
         code, doc = _run(*args)
