@@ -20,7 +20,15 @@ nav:
   - "Tutorial: optimal control": tutorial-optimal-control.md
   - CLI reference: cli.md
   - Design studies: studies.md
+  - "Study report: chapter-6 coverage": reports/ch6_coverage/report.md
+  - "Study report: co-design weight": reports/codesign_weight/report.md
+  - "Study report: co-design margin": reports/codesign_margin/report.md
   - Co-design: codesign.md
+  - "Co-design: model B": codesign-locomotion.md
+  - "Benchmarks: co-design": benchmarks-codesign.md
+  - "MPC of model A": mpc.md
+  - "Nonlinear MPC and estimators": nmpc.md
+  - Experiment design: experiment-design.md
   - Substrate reconstruction: reconstruction.md
   - API reference: api.md
   - Reproduction: reproduction.md
