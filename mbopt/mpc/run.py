@@ -4,6 +4,18 @@
 model, the controller, the simulated plant and the plant's cost; :func:`run_mpc` runs
 the closed loop and returns an :class:`MpcResult` whose ``to_dict()`` is the JSON
 contract (``status`` is ``"failed"`` only when every step's QP failed).
+
+With ``[controller] kind = "nmpc"`` or ``"rti"`` the scenario is the nonlinear MPC of
+model A with the leg stiffnesses as controls (:mod:`mbopt.mpc.nmpc`,
+:mod:`mbopt.mpc.rti`): :func:`build_nonlinear` makes the :class:`NmpcProblem` and the
+controller, :func:`run_mpc` runs :func:`mbopt.mpc.rti.simulate_closed_loop` (state
+feedback, or output feedback through a Kalman filter with ``[estimator] kind =
+"kalman"``) and returns a :class:`NonlinearMpcResult` whose ``to_dict()`` has the same
+contract keys: ``closed_loop_cost`` is then the NLP's stage cost summed on the plant
+(tracking cost scaled by the cost of the beam at rest over one horizon, plus the
+gains' regularisation), ``max_constraint_violation`` the largest violation of the
+gains' box and rate bounds by the applied gains, ``backend`` ``"ipopt"`` or
+``"rti-<qp>"``.
 """
 
 from __future__ import annotations
@@ -15,17 +27,28 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
+from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.mpc import rti as rti_mod
 from mbopt.mpc.actuators import Actuator
-from mbopt.mpc.closed_loop import ClosedLoopResult, plot_closed_loop, run_closed_loop
+from mbopt.mpc.closed_loop import (
+    VIOLATION_FLOOR,
+    ClosedLoopResult,
+    plot_closed_loop,
+    run_closed_loop,
+)
 from mbopt.mpc.cost import FieldCost, point_outputs
+from mbopt.mpc.nmpc import ControlStep, NmpcProblem, NonlinearMpc
 from mbopt.mpc.plant import ModelAPlant
 from mbopt.mpc.qp import ModelAMpc, MpcSettings
 from mbopt.mpc.reference import Reference
 from mbopt.mpc.scenario import MpcScenario, load_mpc_scenario
+from mbopt.profiles.profile import Profile
 
-__all__ = ["MpcBuild", "MpcResult", "build", "run_mpc"]
+__all__ = ["MpcBuild", "MpcResult", "NonlinearBuild", "NonlinearMpcResult", "build",
+           "build_nonlinear", "run_mpc"]
 
 log = logging.getLogger(__name__)
 
@@ -180,8 +203,239 @@ class MpcResult:
         return plot_closed_loop(self.loop, path, cost=self.build.cost)
 
 
+# ------------------------------------------------------------------ NMPC / RTI
+@dataclass(frozen=True)
+class NonlinearBuild:
+    """The pieces of an NMPC or RTI scenario.
+
+    Parameters
+    ----------
+    problem : NmpcProblem
+        The receding-horizon problem (controller model, profile, bounds, weights).
+    controller : NonlinearMpc or RealTimeIteration
+        The controller.
+    plant : ShapeTrackingModel
+        The simulated plant (the controller's model or one with more modes).
+    feedback : OutputFeedback or None
+        Output feedback (``None``: state feedback).
+    """
+
+    problem: NmpcProblem
+    controller: Any
+    plant: ShapeTrackingModel
+    feedback: rti_mod.OutputFeedback | None
+
+
+def _model(sc: MpcScenario, modes: int) -> ShapeTrackingModel:
+    b = sc["beam"]
+    return ShapeTrackingModel(alpha1=b["alpha1"], alpha2=b["alpha2"], n=modes,
+                              normalization=b["normalization"],
+                              antisymmetric=b["antisymmetric"], variant=b["variant"],
+                              rigid=b["rigid"])
+
+
+def _profile(r: dict[str, Any]) -> Profile:
+    expr = f"({float(r['amplitude'])!r}) * ({r['shape']})"
+    if r["temporal"] == "sin":
+        expr += f" * sin(({float(r['frequency'])!r}) * t)"
+    return Profile(expr, name="reference")
+
+
+def build_nonlinear(scenario: MpcScenario) -> NonlinearBuild:
+    """Build the NMPC or RTI controller and the plant of a scenario.
+
+    Parameters
+    ----------
+    scenario : MpcScenario
+        A scenario with ``controller.kind`` ``"nmpc"`` or ``"rti"``.
+
+    Returns
+    -------
+    NonlinearBuild
+        Problem, controller, plant and feedback.
+
+    Raises
+    ------
+    ConfigError
+        If ``controller.kind`` is ``"linear"``.
+    """
+    sc = scenario
+    c, g, est = sc["controller"], sc["gains"], sc["estimator"]
+    if c["kind"] not in ("nmpc", "rti"):
+        raise ConfigError(f"build_nonlinear needs controller.kind 'nmpc' or 'rti', got "
+                          f"{c['kind']!r}")
+    model = _model(sc, sc["beam"]["modes"])
+    pm = sc["plant"]["modes"]
+    plant = _model(sc, pm) if pm not in (0, sc["beam"]["modes"]) else model
+    ws = model.omega1 if g["omega_star"] == "fundamental" else float(g["omega_star"])
+    problem = NmpcProblem(
+        model=model, profile=_profile(sc["reference"]), horizon=c["horizon"], h=c["h"],
+        substeps=c["substeps"], alpha3_bounds=tuple(c["alpha3_bounds"]),
+        alpha4_bounds=tuple(c["alpha4_bounds"]), alpha3_rate=c["alpha3_rate"],
+        alpha4_rate=c["alpha4_rate"], alpha_w=g["alpha_w"], alpha_psi=g["alpha_psi"],
+        omega_star=ws, weight_psi=c["weight_psi"], weight_u=c["weight_u"],
+        weight_du=c["weight_du"], alpha_nominal=tuple(c["alpha_nominal"]))
+    ctl: Any
+    if c["kind"] == "nmpc":
+        ctl = NonlinearMpc(problem, max_iter=c["iterations"] or 200)
+    else:
+        ctl = rti_mod.RealTimeIteration(problem, qp=c["qp"], iterations=c["iterations"] or 1)
+    fb = (rti_mod.OutputFeedback(positions=tuple(est["sensors"]), noise_std=est["noise_std"],
+                                 process_std=est["process_std"], seed=est["seed"])
+          if est["kind"] == "kalman" else None)
+    return NonlinearBuild(problem=problem, controller=ctl, plant=plant, feedback=fb)
+
+
+class _Reporting:
+    """A controller that calls ``callback(k)`` after its ``k``-th step (progress)."""
+
+    def __init__(self, inner: Any, callback: Any) -> None:
+        self.inner = inner
+        self.nlp = inner.nlp
+        self.callback = callback
+        self.k = 0
+
+    def reset(self, alpha: Any = None) -> None:
+        self.inner.reset(alpha)
+        self.k = 0
+
+    def step(self, x0: Any, t0: float) -> ControlStep:
+        c: ControlStep = self.inner.step(x0, t0)
+        if self.callback is not None:
+            self.callback(self.k)
+        self.k += 1
+        return c
+
+
+def _gain_violation(problem: NmpcProblem, controls: NDArray[np.float64]) -> float:
+    """Largest violation of the box and rate bounds by the applied gains."""
+    if controls.size == 0:
+        return 0.0
+    prev = np.vstack([np.asarray(problem.alpha_nominal, dtype=float), controls[:-1]])
+    v = np.concatenate([(problem.lower - controls).ravel(), (controls - problem.upper).ravel(),
+                        (np.abs(controls - prev) - problem.max_step).ravel()])
+    worst = float(max(0.0, v.max()))
+    return worst if worst > VIOLATION_FLOOR else 0.0
+
+
+@dataclass(frozen=True)
+class NonlinearMpcResult:
+    """Outcome of :func:`run_mpc` for an NMPC or RTI scenario.
+
+    Parameters
+    ----------
+    scenario : MpcScenario
+        What was run.
+    build : NonlinearBuild
+        Its pieces.
+    loop : mbopt.mpc.rti.ClosedLoopResult
+        Per-step records.
+    setup_time : float
+        Seconds to build the NLP and the controller.
+    """
+
+    scenario: MpcScenario
+    build: NonlinearBuild
+    loop: rti_mod.ClosedLoopResult
+    setup_time: float
+
+    @property
+    def status(self) -> str:
+        """``"failed"`` when every step failed, else ``"ok"`` (as the linear MPC)."""
+        return "failed" if self.loop.n_failed == len(self.loop.statuses) else "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (the ``mbopt mpc --json`` contract).
+
+        Returns
+        -------
+        dict
+            ``per_step_median_s, per_step_max_s, closed_loop_cost,
+            max_constraint_violation, failed_steps, backend, status`` and context.
+        """
+        sc, lp, pb = self.scenario, self.loop, self.build.problem
+        at = np.isclose(lp.controls, pb.lower, rtol=0, atol=1e-6 * (pb.upper - pb.lower)) | \
+            np.isclose(lp.controls, pb.upper, rtol=0, atol=1e-6 * (pb.upper - pb.lower))
+        est = sc["estimator"]["kind"]
+        return {
+            "steps": len(lp.statuses),
+            "closed_loop_cost": lp.cost,
+            "per_step_median_s": float(np.median(lp.solve_s)),
+            "per_step_max_s": float(np.max(lp.solve_s)),
+            "max_constraint_violation": _gain_violation(pb, lp.controls),
+            "failed_steps": lp.n_failed,
+            "iterations_median": float(np.median(lp.iterations)),
+            "backend": "ipopt" if sc["controller"]["kind"] == "nmpc" else lp.controller,
+            "status": self.status,
+            "controller": sc["controller"]["kind"],
+            "estimator": est,
+            "scenario": sc.name,
+            "modes": sc["beam"]["modes"],
+            "plant_modes": self.build.plant.n,
+            "horizon": pb.horizon,
+            "dt": pb.h,
+            "inputs": ["alpha3", "alpha4"],
+            "input_bound_active_steps": int(np.sum(np.any(at, axis=1))),
+            "solver_statuses": sorted(set(lp.solver_statuses)),
+            "tracking_cost": lp.tracking_cost,
+            "alpha_final": lp.controls[-1].tolist(),
+            "setup_s": self.setup_time,
+        }
+
+    def plot(self, path: str | Path) -> Path:
+        """Draw the gains, the stage cost and the solve times over the run.
+
+        Parameters
+        ----------
+        path : str or Path
+            Figure file (``.png``, ``.pdf``, ``.svg``), written atomically.
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from mbopt.io.atomic import save_figure
+
+        lp = self.loop
+        tk = lp.t[:-1]
+        fig, ax = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        ax[0].step(tk, lp.controls, where="post")
+        ax[0].legend(["alpha3", "alpha4"])
+        ax[0].set_ylabel("gains")
+        ax[1].plot(tk, lp.stage_cost)
+        ax[1].set_ylabel("stage cost")
+        ax[2].semilogy(tk, np.maximum(lp.solve_s, 1e-7) * 1e3)
+        ax[2].set_ylabel("solve time [ms]")
+        ax[2].set_xlabel("t")
+        fig.suptitle(f"{self.scenario.name}: {self.to_dict()['backend']}")
+        try:
+            return save_figure(fig, path)
+        finally:
+            plt.close(fig)
+
+
+def _run_nonlinear(sc: MpcScenario, callback: Any) -> NonlinearMpcResult:
+    t0 = time.perf_counter()
+    b = build_nonlinear(sc)
+    setup = time.perf_counter() - t0
+    loop = rti_mod.simulate_closed_loop(
+        _Reporting(b.controller, callback), steps=sc["mpc"]["steps"], plant=b.plant,
+        feedback=b.feedback,
+        name="nmpc" if sc["controller"]["kind"] == "nmpc" else f"rti-{sc['controller']['qp']}")
+    log.info("%s %s: J = %.6g, %d failed steps", sc["controller"]["kind"].upper(), sc.name,
+             loop.cost, loop.n_failed)
+    return NonlinearMpcResult(scenario=sc, build=b, loop=loop, setup_time=setup)
+
+
 def run_mpc(scenario: MpcScenario | str | Path, *, steps: int | None = None,
-            backend: str | None = None, callback: Any = None) -> MpcResult:
+            backend: str | None = None, callback: Any = None
+            ) -> MpcResult | NonlinearMpcResult:
     """Run an MPC scenario in closed loop.
 
     Parameters
@@ -191,17 +445,20 @@ def run_mpc(scenario: MpcScenario | str | Path, *, steps: int | None = None,
     steps : int, optional
         Override ``mpc.steps``.
     backend : str, optional
-        Override ``mpc.backend``.
+        Override ``mpc.backend`` (linear MPC only).
     callback : callable, optional
         Called with the step index after each step (progress).
 
     Returns
     -------
-    MpcResult
-        Closed-loop records and summary.
+    MpcResult or NonlinearMpcResult
+        Closed-loop records and summary (:class:`NonlinearMpcResult` for
+        ``controller.kind`` ``"nmpc"`` or ``"rti"``).
     """
     sc = scenario if isinstance(scenario, MpcScenario) else load_mpc_scenario(scenario)
     sc = sc.with_steps(steps, backend)
+    if sc["controller"]["kind"] != "linear":
+        return _run_nonlinear(sc, callback)
     t0 = time.perf_counter()
     b = build(sc)
     setup = time.perf_counter() - t0

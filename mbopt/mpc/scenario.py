@@ -50,6 +50,33 @@ Every key is optional; the defaults are the benchmark (``problems/mpc/benchmark_
     delay = 0
     seed = 0
 
+    [controller]                # what closes the loop
+    kind = "linear"             # "linear" (the tables above), "nmpc" or "rti"
+    # nmpc / rti only: model A with the leg stiffnesses (alpha3, alpha4) as controls
+    # (mbopt.mpc.nmpc.NmpcProblem); [beam], [gains] (damping), [reference], mpc.steps
+    # and plant.modes are shared with the linear MPC, the other [mpc], [actuators],
+    # [constraints] and [plant] keys are linear-only
+    qp = "osqp"                 # rti: "osqp", "qpoases" or "qrqp"
+    iterations = 1              # rti: SQP iterations per step; nmpc: Ipopt max_iter = 200
+    horizon = 10
+    h = 0.6283185307179586      # interval length = sampling time (pi / 5)
+    substeps = 4                # even
+    alpha3_bounds = [1.0, 100.0]
+    alpha4_bounds = [0.0, 50.0]
+    alpha3_rate = 100.0
+    alpha4_rate = 50.0
+    weight_psi = 1.0
+    weight_u = 1e-3
+    weight_du = 1e-2
+    alpha_nominal = [10.0, 20.0]
+
+    [estimator]                 # nmpc / rti only
+    kind = "state"              # or "kalman": output feedback through a Kalman filter
+    sensors = [0.1, 0.3, 0.5, 0.7, 0.9]
+    noise_std = 1e-4
+    process_std = 0.05
+    seed = 0
+
 Unknown tables or keys are errors naming the key.
 """
 
@@ -59,14 +86,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
 from mbopt.jobs.track.scenario import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.mpc.backends import BACKENDS
 
-__all__ = ["SCHEMA", "MpcScenario", "load_mpc_scenario", "mpc_scenario_from_dict"]
+__all__ = ["CONTROLLERS", "SCHEMA", "MpcScenario", "load_mpc_scenario", "mpc_scenario_from_dict"]
 
+#: Controller kinds of the ``[controller]`` table.
+CONTROLLERS = ("linear", "nmpc", "rti")
 
 #: The ``mbopt mpc`` scenario file.
 SCHEMA: Schema = {
@@ -112,7 +143,38 @@ SCHEMA: Schema = {
         "delay": Key("int", 0, minimum=0, maximum=100),
         "seed": Key("int", 0, minimum=0),
     },
+    "controller": {
+        "kind": Key("str", "linear", choices=CONTROLLERS, doc="linear MPC, NMPC or RTI"),
+        "qp": Key("str", "osqp", choices=("osqp", "qpoases", "qrqp"), doc="RTI QP solver"),
+        "iterations": Key("int", 0, minimum=0, maximum=10_000,
+                          doc="RTI SQP iterations per step (0: 1); NMPC Ipopt max_iter "
+                              "(0: 200)"),
+        "horizon": Key("int", 10, minimum=1, maximum=500),
+        "h": Key("float", float(np.pi / 5), minimum=0.0, strict=True, maximum=100.0,
+                 doc="interval length = sampling time"),
+        "substeps": Key("int", 4, minimum=2, maximum=200, doc="even"),
+        "alpha3_bounds": Key("floats", (1.0, 100.0), minimum=0.0, length=(2,)),
+        "alpha4_bounds": Key("floats", (0.0, 50.0), minimum=0.0, length=(2,)),
+        "alpha3_rate": Key("float", 100.0, minimum=0.0),
+        "alpha4_rate": Key("float", 50.0, minimum=0.0),
+        "weight_psi": Key("float", 1.0, minimum=0.0),
+        "weight_u": Key("float", 1e-3, minimum=0.0),
+        "weight_du": Key("float", 1e-2, minimum=0.0),
+        "alpha_nominal": Key("floats", (10.0, 20.0), minimum=0.0, length=(2,)),
+    },
+    "estimator": {
+        "kind": Key("str", "state", choices=("state", "kalman")),
+        "sensors": Key("floats", (0.1, 0.3, 0.5, 0.7, 0.9), minimum=0.0, maximum=1.0,
+                       doc="positions measuring w and psi"),
+        "noise_std": Key("float", 1e-4, minimum=0.0, strict=True),
+        "process_std": Key("float", 0.05, minimum=0.0, strict=True),
+        "seed": Key("int", 0, minimum=0),
+    },
 }
+
+#: ``[plant]`` keys the NMPC / RTI closed loop cannot simulate, with their neutral value.
+_LINEAR_ONLY_PLANT = {"gain_scale": 1.0, "noise_std": 0.0, "input_disturbance": [],
+                      "delay": 0}
 
 
 @dataclass(frozen=True)
@@ -151,6 +213,37 @@ class MpcScenario:
         if pm and pm < v["beam"]["modes"]:
             raise ConfigError(f"plant.modes must be 0 or >= beam.modes = "
                               f"{v['beam']['modes']}, got {pm}")
+        ctl = v["controller"]
+        if ctl["kind"] != "linear":
+            self._check_nonlinear(ctl)
+
+    def _check_nonlinear(self, ctl: dict[str, Any]) -> None:
+        v = self.values
+        if ctl["substeps"] % 2:
+            raise ConfigError(f"controller.substeps must be even (Simpson's rule), got "
+                              f"{ctl['substeps']}")
+        for name in ("alpha3_bounds", "alpha4_bounds"):
+            lo, hi = ctl[name]
+            if not hi > lo:
+                raise ConfigError(f"controller.{name} must satisfy lo < hi, got [{lo}, {hi}]")
+        for j, name in enumerate(("alpha3_bounds", "alpha4_bounds")):
+            lo, hi = ctl[name]
+            a = ctl["alpha_nominal"][j]
+            if not lo <= a <= hi:
+                raise ConfigError(f"controller.alpha_nominal[{j}] must lie in "
+                                  f"controller.{name} = [{lo}, {hi}], got {a}")
+        for key, neutral in _LINEAR_ONLY_PLANT.items():
+            if _plain(v["plant"][key]) != neutral:
+                raise ConfigError(f"plant.{key} is not supported by controller.kind = "
+                                  f"{ctl['kind']!r} (expected {neutral!r}, got "
+                                  f"{v['plant'][key]!r})")
+        if v["constraints"]["positions"]:
+            raise ConfigError(f"constraints.positions is not supported by controller.kind "
+                              f"= {ctl['kind']!r} (expected [], got "
+                              f"{list(v['constraints']['positions'])})")
+        if v["estimator"]["kind"] == "kalman" and not v["estimator"]["sensors"]:
+            raise ConfigError("estimator.sensors must not be empty for estimator.kind = "
+                              "'kalman', got []")
 
     def __getitem__(self, table: str) -> dict[str, Any]:
         """One table.
@@ -192,6 +285,10 @@ class MpcScenario:
         return mpc_scenario_from_dict(raw, name=self.name)
 
 
+def _plain(x: Any) -> Any:
+    return list(x) if isinstance(x, tuple) else x
+
+
 def mpc_scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> MpcScenario:
     """Validate a parsed document.
 
@@ -212,7 +309,7 @@ def mpc_scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> M
     ConfigError
         Naming the offending ``table.key``.
     """
-    plain = {t: {k: (list(x) if isinstance(x, tuple) else x) for k, x in tab.items()}
+    plain = {t: {k: _plain(x) for k, x in tab.items()}
              if isinstance(tab, dict) else tab for t, tab in data.items()}
     return MpcScenario(values=validate(plain, SCHEMA, what="MPC scenario"), name=name)
 
