@@ -106,6 +106,17 @@ def _run_job(job: str, problem: dict[str, Any], options: dict[str, Any],
             p.write_text(to_toml(problem), encoding="utf-8")
             cd = load_codesign(p)
         return solve_codesign(cd, **options).to_dict()
+    if job == "mpc":
+        from mbopt.mpc.run import run_mpc
+        from mbopt.mpc.scenario import mpc_scenario_from_dict
+
+        res = run_mpc(mpc_scenario_from_dict(problem, name=name), **options)
+        d = res.to_dict()
+        if res.status == "failed":  # as mbopt mpc: every step failed
+            raise SolverError(f"every one of the {d['steps']} MPC steps failed "
+                              f"({', '.join(d['solver_statuses'])})",
+                              status=d["solver_statuses"][0])
+        return d
     if job == "schedule":
         import tempfile
 

@@ -5,7 +5,7 @@ A study is a TOML file::
     [study]
     name = "ch4_grid"                       # default: the file's stem
     problem = "problems/shape_tracking/valley.toml"   # relative to this file, or the repo
-    job = "track"                           # "schedule", "follow", "identify", "codesign"
+    job = "track"                           # "schedule", "follow", "identify", "codesign", "mpc"
     record = ["eps_w", "eps_psi", "stable"] # fields of the job's to_dict() (dotted: "gains.alpha3")
     data = "problems/sensing/ph76_force.csv"  # identify only: the measurements
     options = { controller = "passivity" }  # keyword arguments of the job's runner
@@ -71,7 +71,7 @@ __all__ = ["JOBS", "SCHEMA", "Point", "Study", "apply_overrides", "digest", "exp
            "load_study", "study_from_dict"]
 
 #: The jobs a study can run.
-JOBS = ("track", "schedule", "follow", "identify", "codesign")
+JOBS = ("track", "schedule", "follow", "identify", "codesign", "mpc")
 
 #: Runner keyword arguments a study may set in ``[study] options``, per job.
 OPTIONS: dict[str, dict[str, Key]] = {
@@ -86,6 +86,9 @@ OPTIONS: dict[str, dict[str, Key]] = {
                  "profile": Key("bool", None),
                  "multistart": Key("int", None, minimum=0, maximum=100)},
     "codesign": {"max_iter": Key("int", 300, minimum=1, maximum=100_000)},
+    "mpc": {"steps": Key("int", None, minimum=1, maximum=1_000_000),
+            "backend": Key("str", None, choices=("osqp", "casadi-osqp", "casadi-proxqp",
+                                                 "casadi-daqp", "casadi-qpoases"))},
 }
 
 #: The study file (``[vary]`` and ``[study] options`` are checked separately: their
@@ -129,6 +132,8 @@ def _job_schema(job: str) -> Schema:
         from mbopt.jobs.follow.scenario import SCHEMA as S
     elif job == "codesign":
         from mbopt.jobs.codesign.scenario import SCHEMA as S
+    elif job == "mpc":
+        from mbopt.mpc.scenario import SCHEMA as S
     else:
         from mbopt.jobs.identify.scenario import SCHEMA as S
     return S
@@ -152,6 +157,10 @@ def _check_problem(job: str) -> Callable[[dict[str, Any]], Any]:
         return lambda d: validate(d, FS)
     if job == "codesign":
         return _check_codesign
+    if job == "mpc":
+        from mbopt.mpc.scenario import mpc_scenario_from_dict
+
+        return mpc_scenario_from_dict  # the full validation (no model is built)
     from mbopt.jobs.schedule.scenario import SCHEMA as SS
 
     return lambda d: validate(d, SS)
