@@ -405,7 +405,8 @@ class NonlinearMpcResult:
         lp = self.loop
         tk = lp.t[:-1]
         fig, ax = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-        ax[0].step(tk, lp.controls, where="post")
+        # the last gain held to the end of its interval
+        ax[0].step(lp.t, np.vstack([lp.controls, lp.controls[-1:]]), where="post")
         ax[0].legend(["alpha3", "alpha4"])
         ax[0].set_ylabel("gains")
         ax[1].plot(tk, lp.stage_cost)
