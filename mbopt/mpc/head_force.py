@@ -1,0 +1,591 @@
+"""Receding-horizon head-force control of model B (MPC on the quasi-static plant).
+
+At each sampling instant ``t_k`` (the points of the head-force OCP's control mesh,
+:attr:`mbopt.control.optimal.HeadForceOCP.mesh`) the controller solves the head-force
+OCP of :mod:`mbopt.control.optimal` over the mesh intervals that start in
+``[t_k, t_k + H)`` from the plant's current state ``(xi, xi')``, applies the first
+interval's force to the plant (the fused CVODES plant that ``mbopt follow`` scores its
+runs on, :class:`mbopt.control.fused_plant.FusedPlant`), and repeats::
+
+    minimise   sum_i int_{t_i}^{t_i + h_i} |eta(s*) - head|^2
+                        + w_theta (theta_eta(s*) - theta)^2 + rho |F|^2 dt
+    subject to the quasi-static plant from (xi, xi')(t_k),
+               |F_i| <= F_max,i,  |F_{i+1} - F_i| <= rate (h_i + h_{i+1}) / 2
+               (F_{-1}: the force applied on the previous interval),
+               sum_i int |F|^2 dt <= B - spent   (so the run's effort stays within B)
+
+The NLP (:class:`HeadForceHorizon`) is Radau collocation (the interval function of
+:class:`mbopt.ocp.collocation.Collocation` on :meth:`HeadForceOCP.problem`'s dynamics
+and cost) over ``N`` slots, built ONCE: the current state, the interval lengths
+``h_i`` (absolute times ``t_k + sum h``), the previous force and the horizon's effort
+budget are its parameters. Windows shorter than ``N`` intervals (near the end, or with
+the whole remaining time as horizon: a shrinking horizon) pad the NLP with intervals of
+zero length, whose states are held and whose forces are pinned to the last live
+force. Each step is warm-started from the shifted previous solution (primal and dual);
+a failed step applies the previous plan shifted. With ``horizon = inf`` and no
+mismatch, the closed loop is the open-loop optimum re-solved along its own trajectory
+(Bellman's principle), so it reproduces ``mbopt follow --controller optimal`` to the
+transcription accuracy.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from mbopt._validate import choice, count, float_array, positive
+from mbopt.control.follow_result import PathFollowingResult, _Reporter
+from mbopt.control.fused_plant import _P_FF, FusedPlant
+from mbopt.control.optimal import HeadForceOCP, passivity_guess
+from mbopt.control.passivity import PathFollowing
+from mbopt.errors import ConfigError, SolverError
+from mbopt.ocp.collocation import Collocation
+
+__all__ = ["BUDGET_RULES", "HeadForceHorizon", "HeadForceMpc", "HeadForceMpcResult", "MpcStep",
+           "passivity_under_disturbance"]
+
+log = logging.getLogger(__name__)
+
+#: Effort bounds of a window (:class:`HeadForceMpc`).
+BUDGET_RULES = ("pro-rata", "remaining", "none")
+
+IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+# interval length standing for "no previous force" (the first rate constraint is void)
+_NO_PREVIOUS = 1e9
+# weight of |F|^2 on padding intervals (their forces are otherwise free in a box)
+_PAD_WEIGHT = 1e-6
+
+
+@dataclass(frozen=True)
+class MpcStep:
+    """One receding-horizon step.
+
+    Parameters
+    ----------
+    t : float
+        Step start.
+    force : ndarray, shape (3,)
+        Applied force.
+    status : str
+        ``"ok"``, or ``"failed"`` (the previous plan, shifted, was applied).
+    solver_status : str
+        Ipopt's status.
+    iterations : int
+        Ipopt iterations.
+    wall_s : float
+        Solve time.
+    objective : float
+        Predicted cost of the plan (``nan`` on failure).
+    intervals : int
+        Live intervals of the window.
+    """
+
+    t: float
+    force: NDArray[np.float64]
+    status: str
+    solver_status: str
+    iterations: int
+    wall_s: float
+    objective: float
+    intervals: int
+
+
+class HeadForceHorizon:
+    """The horizon NLP of the head-force MPC (Radau collocation), built once.
+
+    Variables ``z = (vec(X_1..X_N), vec(Xc), vec(U))``: node states after the first,
+    collocation states and forces, interval-major. Parameters ``p = (x0 (6), t0,
+    h (N), h_prev, F_prev (3), budget, pad (N))``.
+
+    Parameters
+    ----------
+    ocp : HeadForceOCP
+        Scenario, weights, rate limit and Newton steps.
+    intervals : int
+        Slots ``N``.
+    force_bound : ndarray, shape (3,)
+        ``F_max``.
+    degree : int
+        Radau collocation degree.
+    """
+
+    def __init__(self, ocp: HeadForceOCP, *, intervals: int,
+                 force_bound: NDArray[np.float64], degree: int = 3) -> None:
+        N = self.N = count("intervals", intervals, minimum=1, maximum=5000)
+        bound = np.asarray(force_bound, dtype=float).ravel()
+        if bound.shape != (3,) or np.any(~(bound > 0)):
+            raise ConfigError(f"force_bound must be 3 positive numbers, got {bound.tolist()}")
+        self.force_bound = bound
+        prob = ocp.problem(np.zeros(3), force_bound=bound, budget=1.0)
+        coll = Collocation(degree=degree)
+        self.d = d = coll.degree
+        fun = coll.interval(prob).map(N)
+        nx = self.nx = 6
+        x0, t0 = ca.MX.sym("x0", nx), ca.MX.sym("t0")
+        h, h_prev = ca.MX.sym("h", N), ca.MX.sym("h_prev")
+        u_prev, budget, pad = ca.MX.sym("u_prev", 3), ca.MX.sym("budget"), ca.MX.sym("pad", N)
+        X = ca.MX.sym("X", nx, N)
+        Xc = ca.MX.sym("Xc", nx, d * N)
+        U = ca.MX.sym("U", 3, N)
+        starts = ca.horzcat(x0, X[:, :-1])
+        tk = t0 + ca.vertcat(0, ca.cumsum(h)[:-1])
+        eqs, x_end, Q = fun(starts, Xc, U, tk.T, h.T)
+        gs = [ca.vec(eqs), ca.vec(X - x_end)]
+        lbg = [np.zeros(nx * d * N), np.zeros(nx * N)]
+        ubg = [np.zeros(nx * d * N), np.zeros(nx * N)]
+        rate = ocp.force_rate
+        self.has_rate = rate is not None
+        if rate is not None:
+            hh = ca.vertcat(h_prev, h)
+            lim = ca.mtimes(ca.DM(rate), 0.5 * (hh[:-1] + hh[1:]).T)  # (3, N)
+            dU = U - ca.horzcat(u_prev, U[:, :-1])
+            gs += [ca.vec(dU - lim), ca.vec(dU + lim)]
+            lbg += [np.full(3 * N, -np.inf), np.zeros(3 * N)]
+            ubg += [np.zeros(3 * N), np.full(3 * N, np.inf)]
+        gs.append(ca.sum2(Q[1, :]) - budget)
+        lbg.append(np.array([-np.inf]))
+        ubg.append(np.array([0.0]))
+        cost = ca.sum2(Q[0, :])
+        f = cost + _PAD_WEIGHT * ca.dot(pad, ca.sum1(U**2).T)
+        self.z = ca.vertcat(ca.vec(X), ca.vec(Xc), ca.vec(U))
+        self.p = ca.vertcat(x0, t0, h, h_prev, u_prev, budget, pad)
+        self.nlp = {"x": self.z, "p": self.p, "f": f, "g": ca.vertcat(*gs)}
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        self.lbx = np.r_[np.full(nx * (d + 1) * N, -np.inf), np.tile(-bound, N)]
+        self.ubx = np.r_[np.full(nx * (d + 1) * N, np.inf), np.tile(bound, N)]
+        self.quadratures = ca.Function("horizon_quadratures", [self.z, self.p],
+                                       [cost, ca.sum2(Q[1, :])], ["z", "p"],
+                                       ["cost", "effort"])
+        self.tau = np.asarray(coll.points)
+        # blocks of z and g, each (rows per slot, slots), for the shift
+        self._z_blocks = [nx, nx * d, 3]
+        self._g_blocks = [nx * d, nx] + ([3, 3] if self.has_rate else [])
+
+    def parameters(self, x0: NDArray[np.float64], t0: float, h: NDArray[np.float64], *,
+                   h_prev: float, u_prev: NDArray[np.float64], budget: float
+                   ) -> NDArray[np.float64]:
+        """The parameter vector of a step.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (6,)
+            ``(xi, xi')`` now.
+        t0 : float
+            Time now.
+        h : ndarray, shape (n,)
+            Lengths of the window's ``n <= N`` live intervals (padded with zeros).
+        h_prev : float
+            Length of the previous interval (``inf``: no previous force).
+        u_prev : ndarray, shape (3,)
+            Force applied on the previous interval.
+        budget : float
+            Effort bound of the window.
+
+        Returns
+        -------
+        ndarray
+            ``p``.
+        """
+        hv = np.zeros(self.N)
+        hv[:len(h)] = h
+        pad = (hv == 0.0).astype(float)
+        hp = _NO_PREVIOUS if not np.isfinite(h_prev) else float(h_prev)
+        return np.r_[np.asarray(x0, dtype=float).ravel(), t0, hv, hp,
+                     np.asarray(u_prev, dtype=float).ravel(), budget, pad]
+
+    def pack(self, X: NDArray[np.float64], U: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Variables from node states ``(N + 1, 6)`` and forces ``(N, 3)``.
+
+        Parameters
+        ----------
+        X : ndarray, shape (N + 1, 6)
+            Node states (the first is the parameter ``x0``).
+        U : ndarray, shape (N, 3)
+            Forces.
+
+        Returns
+        -------
+        ndarray
+            ``z`` (collocation states linearly interpolated).
+        """
+        a, b = X[:-1], X[1:]
+        cols = a[:, None, :] + self.tau[None, :, None] * (b - a)[:, None, :]
+        Uc = np.clip(U, -self.force_bound, self.force_bound)
+        return np.r_[X[1:].ravel(), cols.reshape(-1), Uc.ravel()]
+
+    def unpack(self, z: NDArray[np.float64]) -> tuple[NDArray[np.float64],
+                                                      NDArray[np.float64]]:
+        """Node states after the first ``(N, 6)`` and forces ``(N, 3)`` of ``z``.
+
+        Parameters
+        ----------
+        z : ndarray
+            Variables.
+
+        Returns
+        -------
+        X, U : ndarray
+            States at the slot ends and forces.
+        """
+        N, nx = self.N, self.nx
+        return (z[:nx * N].reshape(N, nx), z[nx * (self.d + 1) * N:].reshape(N, 3))
+
+    def _shift(self, v: NDArray[np.float64], blocks: list[int]) -> NDArray[np.float64]:
+        out, i = [], 0
+        for rows in blocks:
+            b = v[i:i + rows * self.N].reshape(self.N, rows)
+            out.append(np.r_[b[1:], b[-1:]].ravel())
+            i += rows * self.N
+        return np.r_[np.concatenate(out), v[i:]]
+
+    def shift(self, z: NDArray[np.float64], lam_g: NDArray[np.float64],
+              lam_x: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+        """A solution shifted by one slot (the last slot repeated).
+
+        Parameters
+        ----------
+        z, lam_g, lam_x : ndarray
+            Variables and multipliers.
+
+        Returns
+        -------
+        z, lam_g, lam_x : ndarray
+            Shifted copies.
+        """
+        return (self._shift(z, self._z_blocks), self._shift(lam_g, self._g_blocks),
+                self._shift(lam_x, self._z_blocks))
+
+
+@dataclass(frozen=True)
+class HeadForceMpcResult:
+    """A closed-loop MPC run, scored on the plant.
+
+    Parameters
+    ----------
+    run : PathFollowingResult
+        The plant under the applied forces (``controller = "mpc"``).
+    mesh : ndarray
+        Sampling instants.
+    forces : ndarray, shape (N, 3)
+        Applied forces.
+    steps : tuple of MpcStep
+        Per-step records.
+    horizon : float
+        ``H`` (``inf``: shrinking horizon).
+    objective : float
+        The OCP's cost of the executed run (head error, orientation and effort terms,
+        the orientation term by the trapezoidal rule on the output samples).
+    """
+
+    run: PathFollowingResult
+    mesh: NDArray[np.float64]
+    forces: NDArray[np.float64]
+    steps: tuple[MpcStep, ...]
+    horizon: float
+    objective: float
+
+    @property
+    def failed_steps(self) -> int:
+        """Steps that applied the shifted previous plan."""
+        return sum(s.status != "ok" for s in self.steps)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary.
+
+        Returns
+        -------
+        dict
+            The follow numbers of :meth:`PathFollowingResult.to_dict`, plus
+            ``head_error_cost`` (``int |e_head|^2 dt``), ``objective``, ``horizon``
+            (``None`` for the shrinking horizon), ``steps``, ``failed_steps``,
+            ``iterations``, ``per_step_median_s``, ``per_step_max_s`` and ``status``
+            (``"ok"`` when no step failed).
+        """
+        wall = np.array([s.wall_s for s in self.steps])
+        d = self.run.to_dict()
+        d.update(head_error_cost=self.run.integrated_head_error, objective=self.objective,
+                 horizon=None if math.isinf(self.horizon) else self.horizon,
+                 steps=len(self.steps), failed_steps=self.failed_steps,
+                 iterations=int(sum(s.iterations for s in self.steps)),
+                 per_step_median_s=float(np.median(wall)),
+                 per_step_max_s=float(wall.max()),
+                 status="ok" if self.failed_steps == 0 else "failed")
+        return d
+
+
+def _objective(run: PathFollowingResult, ocp: HeadForceOCP) -> float:
+    e = run.orientation_error
+    trap = float(np.sum(0.5 * (e[1:] ** 2 + e[:-1] ** 2) * np.diff(run.t)))
+    return (run.integrated_head_error + ocp.weight_orientation * trap
+            + ocp.weight_effort * run.effort)
+
+
+class HeadForceMpc:
+    """Receding-horizon head-force control on the quasi-static plant.
+
+    Parameters
+    ----------
+    ocp : HeadForceOCP
+        The controller's model (its scenario), mesh, weights and limits.
+    horizon : float
+        ``H`` in time units; ``inf``: the whole remaining time (shrinking horizon).
+    force_bound : array_like, shape (3,)
+        ``F_max`` (resolve the OCP's default with :meth:`limits`).
+    effort_budget : float
+        ``B``, the bound on the run's effort.
+    max_iter : int
+        Ipopt iterations per step.
+    tol : float
+        Ipopt tolerance.
+    warm_start : bool
+        Warm-start Ipopt from the shifted primal and dual solution.
+    budget_rule : {"pro-rata", "remaining", "none"}
+        Effort bound of a window: ``(B - spent) (t_end_window - t_k) / (T - t_k)``
+        (default), ``B - spent``, or none (only the ``rho |F|^2`` term). The first two
+        are equal for the shrinking horizon. ``"remaining"`` guarantees a run's effort
+        at most ``B``, but a short horizon spends the budget early and then cannot
+        follow (the plant needs force to move against its damping).
+    """
+
+    def __init__(self, ocp: HeadForceOCP, *, horizon: float, force_bound: Any,
+                 effort_budget: float, max_iter: int = 200, tol: float = 1e-8,
+                 warm_start: bool = True, budget_rule: str = "pro-rata") -> None:
+        self.budget_rule = choice("budget_rule", budget_rule, BUDGET_RULES)
+        if not isinstance(ocp, HeadForceOCP):
+            raise ConfigError(f"ocp must be a HeadForceOCP, got {type(ocp).__name__}")
+        self.horizon = float(horizon)
+        if not self.horizon > 0:
+            raise ConfigError(f"horizon must be positive (inf: shrinking), got {horizon!r}")
+        self.ocp, self.mesh = ocp, ocp.mesh
+        self.budget = positive("effort_budget", effort_budget)
+        h = np.diff(self.mesh)
+        self.windows = [self._window(k) for k in range(h.size)]
+        N = max(len(w) for w in self.windows)
+        self.nlp = HeadForceHorizon(ocp, intervals=N, force_bound=np.asarray(
+            force_bound, dtype=float))
+        self.warm_start = warm_start
+        opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                                "ipopt.max_iter": count("max_iter", max_iter),
+                                "ipopt.tol": positive("tol", tol)}
+        self.cold = ca.nlpsol("head_force_mpc_cold", "ipopt", self.nlp.nlp, opts)
+        opts.update({"ipopt.warm_start_init_point": "yes",
+                     "ipopt.warm_start_bound_push": 1e-9,
+                     "ipopt.warm_start_bound_frac": 1e-9,
+                     "ipopt.warm_start_slack_bound_push": 1e-9,
+                     "ipopt.warm_start_slack_bound_frac": 1e-9,
+                     "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-5})
+        self.warm = ca.nlpsol("head_force_mpc", "ipopt", self.nlp.nlp, opts) \
+            if warm_start else self.cold
+
+    @staticmethod
+    def limits(ocp: HeadForceOCP, xi0: NDArray[np.float64], *, samples: int = 301
+               ) -> tuple[NDArray[np.float64], float]:
+        """The force bound and effort budget :meth:`HeadForceOCP.solve` would use.
+
+        Parameters
+        ----------
+        ocp : HeadForceOCP
+            The OCP (explicit ``force_bound``/``effort_budget`` are returned as given).
+        xi0 : ndarray
+            Initial rigid coordinates.
+        samples : int
+            Output samples of the passivity baseline (as in ``solve``).
+
+        Returns
+        -------
+        force_bound, effort_budget
+            ``F_max`` and ``B``.
+        """
+        t_all = np.union1d(np.linspace(0.0, ocp.t_end, samples), ocp.mesh)
+        base = ocp.follow.simulate(ocp.t_end, xi0=np.asarray(xi0, dtype=float), t_eval=t_all)
+        bound = ocp.force_bound if ocp.force_bound is not None else \
+            np.abs(base.force).max(axis=0)
+        budget = float(ocp.effort_budget if ocp.effort_budget is not None
+                       else (1.0 - ocp.effort_margin) * base.effort)
+        return np.asarray(bound, dtype=float), budget
+
+    def _window_budget(self, k: int, n: int, spent: float) -> float:
+        tm, left = self.mesh, max(self.budget - spent, 0.0)
+        if self.budget_rule == "none":
+            return 1e20
+        if self.budget_rule == "remaining":
+            return left
+        return left * min(1.0, float(tm[k + n] - tm[k]) / float(tm[-1] - tm[k]))
+
+    def _window(self, k: int) -> NDArray[np.float64]:
+        tm = self.mesh
+        j = int(np.searchsorted(tm, tm[k] + self.horizon * (1 + 1e-12), side="right")) - 1
+        return np.diff(tm[k:max(j, k + 1) + 1])
+
+    def run(self, plant: PathFollowing, xi0: NDArray[np.float64], *,
+            samples: int = 301, rtol: float = 1e-9,
+            guess: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+            disturbance: Any = None) -> HeadForceMpcResult:
+        """Close the loop on ``plant`` from rest at ``xi0``.
+
+        Parameters
+        ----------
+        plant : PathFollowing
+            The simulated plant (the controller's scenario, or a mismatched one).
+        xi0 : ndarray
+            Initial rigid coordinates.
+        samples : int
+            Output samples of the scored run.
+        rtol : float
+            Integrator tolerance (as :meth:`PathFollowing.replay`).
+        guess : (X, U), optional
+            Node states ``(N + 1, 6)`` and forces ``(N, 3)`` on the whole mesh for the
+            first solve (default: the controller's passivity run).
+        disturbance : array_like, shape (3,), optional
+            Constant force added to the applied force on the plant (not known to the
+            controller); the result's ``effort`` is the controller's ``int |F|^2 dt``.
+
+        Returns
+        -------
+        HeadForceMpcResult
+            The run, its steps and numbers.
+
+        Raises
+        ------
+        SolverError
+            If the plant's integration fails.
+        """
+        if not isinstance(plant, PathFollowing) or plant.variant != "consistent":
+            raise ConfigError("plant must be a consistent-variant PathFollowing")
+        nlp, tm = self.nlp, self.mesh
+        dist = np.zeros(3) if disturbance is None else float_array(
+            "disturbance", disturbance).ravel()
+        if dist.shape != (3,) or not np.all(np.isfinite(dist)):
+            raise ConfigError(f"disturbance must be 3 finite numbers, got {dist.tolist()}")
+        x_start = np.r_[np.asarray(xi0, dtype=float), 0.0, 0.0, 0.0]
+        if guess is None:
+            base = self.ocp.follow.simulate(self.ocp.t_end, xi0=x_start[:3],
+                                            t_eval=np.union1d(tm, np.linspace(
+                                                0, self.ocp.t_end, 11)))
+            guess = passivity_guess(base, tm)
+        Xg, Ug = (np.asarray(a, dtype=float) for a in guess)
+        fused = FusedPlant(plant)
+        y = np.r_[x_start, 0.0, 0.0]
+        u_prev, h_prev, spent = np.zeros(3), math.inf, 0.0
+        z = lam_g = lam_x = None
+        forces, steps = [], []
+        for k, hw in enumerate(self.windows):
+            n = len(hw)
+            t0 = float(tm[k])
+            p = nlp.parameters(y[:6], t0, hw, h_prev=h_prev, u_prev=u_prev,
+                               budget=self._window_budget(k, n, spent))
+            if z is None:
+                idx = np.r_[np.arange(k, k + n + 1), np.full(nlp.N - n, k + n)]
+                z0 = nlp.pack(Xg[idx], Ug[np.minimum(idx[:-1], len(Ug) - 1)])
+            args: dict[str, Any] = {"x0": z0 if z is None else z, "p": p, "lbx": nlp.lbx,
+                                    "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": nlp.ubg}
+            solver = self.cold
+            if z is not None and self.warm_start and lam_g is not None:
+                args.update(lam_g0=lam_g, lam_x0=lam_x)
+                solver = self.warm
+            t_start = time.perf_counter()
+            sol = solver(**args)
+            wall = time.perf_counter() - t_start
+            st = solver.stats()
+            status = str(st.get("return_status", "unknown"))
+            zs = np.asarray(sol["x"]).ravel()
+            ok = status in IPOPT_SUCCESS and bool(np.all(np.isfinite(zs)))
+            if ok:
+                z, lam_g, lam_x = zs, np.asarray(sol["lam_g"]).ravel(), \
+                    np.asarray(sol["lam_x"]).ravel()
+                obj = float(sol["f"])
+            else:
+                log.warning("head-force MPC step at t=%.4g failed (%s): applying the "
+                            "previous plan", t0, status)
+                z = np.asarray(args["x0"], dtype=float)
+                lam_g = lam_x = None
+                obj = float("nan")
+            F = np.clip(nlp.unpack(z)[1][0], -nlp.force_bound, nlp.force_bound)
+            steps.append(MpcStep(t=t0, force=F.copy(), status="ok" if ok else "failed",
+                                 solver_status=status, iterations=int(st.get("iter_count", -1)),
+                                 wall_s=wall, objective=obj, intervals=n))
+            forces.append(F)
+            # apply the first force over [t_k, t_k+1] on the plant
+            t1 = float(tm[k + 1])
+            P = FusedPlant.law_params("replay", np.array([t0, t1]), (F + dist)[None, :])
+            try:
+                y = np.asarray(fused.cvodes(rtol, rtol * 1e-3, 1)(
+                    x0=y, p=np.r_[t0, t1 - t0, P[0]])["xf"]).ravel()
+            except RuntimeError as exc:
+                raise SolverError(f"integration of the plant failed on [{t0:g}, {t1:g}]: "
+                                  f"{str(exc).strip()[-200:]}",
+                                  status="integrator_failed") from None
+            spent += float(F @ F) * (t1 - t0)
+            u_prev, h_prev = F, t1 - t0
+            if lam_g is not None and lam_x is not None:
+                z, lam_g, lam_x = nlp.shift(z, lam_g, lam_x)
+            else:
+                z = nlp.shift(z, np.zeros(nlp.lbg.size), np.zeros(nlp.lbx.size))[0]
+        U = np.array(forces)
+        out_t = np.union1d(np.linspace(0.0, float(tm[-1]), count("samples", samples,
+                                                                 minimum=2)), tm)
+        run = plant.replay(tm, U + dist, xi0=x_start[:3], t_eval=out_t, rtol=rtol)
+        effort = float(np.sum(np.sum(U**2, axis=1) * np.diff(tm)))  # exact: U is constant
+        run = replace(run, controller="mpc", effort=effort, force=run.force - dist)
+        return HeadForceMpcResult(run=run, mesh=tm.copy(), forces=U, steps=tuple(steps),
+                                  horizon=float(self.horizon),
+                                  objective=_objective(run, self.ocp))
+
+
+
+def passivity_under_disturbance(plant: PathFollowing, xi0: NDArray[np.float64], t_end: float,
+                                disturbance: Any, *, samples: int = 301, rtol: float = 1e-7
+                                ) -> PathFollowingResult:
+    """The passivity law (eq 5.72) on ``plant`` with a constant force added to its output.
+
+    The baseline of a disturbed MPC run: the fused plant of
+    :meth:`PathFollowing.simulate` with the disturbance as its feedforward input.
+
+    Parameters
+    ----------
+    plant : PathFollowing
+        The plant and the law's gains.
+    xi0 : ndarray
+        Initial rigid coordinates (at rest).
+    t_end : float
+        Horizon.
+    disturbance : array_like, shape (3,)
+        Constant force added to the law's.
+    samples : int
+        Output samples.
+    rtol : float
+        Integrator tolerance (as :meth:`PathFollowing.simulate`).
+
+    Returns
+    -------
+    PathFollowingResult
+        The run; ``force`` is the law's and ``effort`` the law's ``int |F|^2 dt`` by the
+        trapezoidal rule on the output samples.
+
+    Raises
+    ------
+    SolverError
+        If CVODES fails.
+    """
+    dist = float_array("disturbance", disturbance).ravel()
+    if dist.shape != (3,) or not np.all(np.isfinite(dist)):
+        raise ConfigError(f"disturbance must be 3 finite numbers, got {dist.tolist()}")
+    ts = np.linspace(0.0, positive("t_end", t_end), count("samples", samples, minimum=2))
+    P = FusedPlant.law_params("passivity")
+    P[0, _P_FF:_P_FF + 3] = dist
+    y0 = np.r_[np.asarray(xi0, dtype=float), np.zeros(5)]
+    res, _ = FusedPlant(plant).run(ts, np.array([0.0, t_end]), P, y0, rtol=rtol,
+                                   atol=rtol * 1e-2, controller="passivity",
+                                   progress=_Reporter(None, t_end))
+    F = res.force - dist
+    f2 = np.sum(F**2, axis=1)
+    effort = float(np.sum(0.5 * (f2[1:] + f2[:-1]) * np.diff(ts)))
+    return replace(res, force=F, effort=effort)

@@ -1,0 +1,126 @@
+"""Receding-horizon head-force control of model B against the open-loop optimum and the
+passivity law (chapter-5 scenario, short horizons)."""
+
+import numpy as np
+import pytest
+
+from mbopt.control import PathFollowing
+from mbopt.control.optimal import HeadForceOCP, passivity_guess
+from mbopt.errors import ConfigError
+from mbopt.geometry import PlanarCurve
+from mbopt.models.floating import FloatingFrameModel
+from mbopt.mpc.head_force import HeadForceMpc, passivity_under_disturbance
+
+OFFSET = np.array([0.1, -0.2, 0.1])  # problems/locomotion/*.toml [initial]
+T_END = 6.0
+
+
+def scenario(alpha3: float = 20.0) -> PathFollowing:
+    m = FloatingFrameModel(n=1, frame="fixed", alpha3=alpha3)
+    return PathFollowing(model=m, curve=PlanarCurve.thesis_path(), speed=0.03, alpha3=alpha3)
+
+
+@pytest.fixture(scope="module")
+def follow():
+    return scenario()
+
+
+def head_ocp(follow, dt_max, **kw):
+    return HeadForceOCP(follow=follow, t_end=T_END, dt_max=dt_max, dt_min=0.1, growth=1.5,
+                        force_rate=[2.0, 2.0, 2.0], execution="open-loop", **kw)
+
+
+@pytest.fixture(scope="module")
+def limits(follow):
+    xi0 = follow.target(0.0)[0] + OFFSET
+    return xi0, HeadForceMpc.limits(head_ocp(follow, 1.0), xi0, samples=61)
+
+
+@pytest.mark.timeout(120)
+def test_shrinking_horizon_reproduces_the_open_loop_optimum(follow, limits):
+    """With the whole remaining time as horizon and the controller's own plant, the
+    closed loop is the open-loop optimum re-solved along its trajectory: the same forces
+    and scores as HeadForceOCP.solve (the second method: mbopt.ocp's transcription and
+    solve_ocp) to the transcription accuracy."""
+    xi0, (bound, budget) = limits
+    ocp = head_ocp(follow, 1.0)
+    open_loop = head_ocp(follow, 1.0, force_bound=bound, effort_budget=budget).solve(
+        xi0, samples=61)
+    mpc = HeadForceMpc(ocp, horizon=float("inf"), force_bound=bound, effort_budget=budget)
+    assert len(ocp.mesh) - 1 == mpc.nlp.N
+    res = mpc.run(follow, xi0, samples=61)
+    d = res.to_dict()
+    assert d["status"] == "ok" and d["failed_steps"] == 0 and d["horizon"] is None
+    # step 0 is the open-loop NLP with x0 as a parameter: equal optimum to Ipopt's tol
+    assert res.steps[0].objective == pytest.approx(open_loop.ocp.cost, rel=1e-6)
+    # later steps start from the CVODES plant state, which differs from the collocation
+    # nodes by the transcription error (replay_defect ~1e-6 on this mesh)
+    assert res.forces == pytest.approx(open_loop.ocp.u, abs=1e-4)
+    ref = open_loop.replay
+    assert d["head_error_cost"] == pytest.approx(ref.integrated_head_error, rel=1e-4)
+    assert d["effort"] == pytest.approx(ref.effort, rel=1e-4)
+    assert d["effort"] <= budget * (1 + 1e-6)  # the budget holds (Ipopt's tolerance)
+    assert d["max_head_error"] == pytest.approx(ref.head_error.max(), rel=1e-6)
+    assert d["per_step_max_s"] >= d["per_step_median_s"] > 0
+
+
+@pytest.mark.timeout(120)
+def test_receding_horizon_rejects_a_disturbance(follow, limits):
+    """An unknown constant lateral force on the plant: the open-loop optimum applied
+    blindly drifts off the path; the MPC (2-unit horizon on a 0.25 mesh, effort bounded
+    by the passivity law's on the disturbed plant, pro-rata per window) keeps the head
+    error below both, with less effort than the law."""
+    xi0, (bound, budget) = limits
+    dist = np.array([0.0, 0.05, 0.0])
+    plan = head_ocp(follow, 0.25, force_bound=bound, effort_budget=budget).solve(
+        xi0, samples=61).ocp
+    blind = follow.replay(plan.t, plan.u + dist, xi0=xi0, samples=61)
+    law = passivity_under_disturbance(follow, xi0, T_END, dist, samples=61)
+    mpc = HeadForceMpc(head_ocp(follow, 0.25), horizon=2.0, force_bound=bound,
+                       effort_budget=law.effort)
+    res = mpc.run(follow, xi0, samples=61, disturbance=dist)
+    d = res.to_dict()
+    assert d["status"] == "ok" and d["steps"] == len(mpc.mesh) - 1
+    # measured (int |e_head|^2 dt): MPC 0.0193, passivity 0.0279, blind 4.86; the
+    # margins are far above the integrators' 1e-7 tolerance
+    assert d["head_error_cost"] < 0.8 * law.integrated_head_error
+    assert d["head_error_cost"] < 0.01 * blind.integrated_head_error
+    # each window's bound is at most the budget left, so the run's (exact) effort is
+    # within it (Ipopt's tolerance); measured 0.254 against 0.355
+    assert d["effort"] <= law.effort * (1 + 1e-6)
+    assert d["effort"] == pytest.approx(
+        float(np.sum(np.sum(res.forces**2, axis=1) * np.diff(res.mesh))), rel=1e-12)
+    # the undisturbed replay of the same plan is the open-loop optimum (no drift)
+    assert blind.integrated_head_error > 100 * plan.cost
+
+
+def test_failed_steps_apply_the_shifted_plan(follow, limits):
+    """One Ipopt iteration per step never converges: each step applies the previous plan
+    shifted, i.e. the initial guess (the passivity run's interval forces) in turn."""
+    xi0, (bound, budget) = limits
+    ocp = head_ocp(follow, 1.0)
+    mesh = ocp.mesh
+    base = follow.simulate(T_END, xi0=xi0, t_eval=np.union1d(mesh, np.linspace(0, T_END, 11)))
+    guess = passivity_guess(base, mesh)
+    mpc = HeadForceMpc(ocp, horizon=float("inf"), force_bound=bound, effort_budget=budget,
+                       max_iter=1)
+    res = mpc.run(follow, xi0, samples=11, guess=guess)
+    d = res.to_dict()
+    assert d["status"] == "failed" and d["failed_steps"] == len(mesh) - 1
+    # exact copies of the clipped guess (no arithmetic on them)
+    assert res.forces == pytest.approx(np.clip(guess[1], -bound, bound), abs=0)
+
+
+def test_validation(follow, limits):
+    _, (bound, budget) = limits
+    ocp = head_ocp(follow, 2.0)
+    with pytest.raises(ConfigError, match="horizon"):
+        HeadForceMpc(ocp, horizon=0.0, force_bound=bound, effort_budget=budget)
+    with pytest.raises(ConfigError, match="budget_rule"):
+        HeadForceMpc(ocp, horizon=1.0, force_bound=bound, effort_budget=budget,
+                     budget_rule="greedy")
+    with pytest.raises(ConfigError, match="force_bound"):
+        HeadForceMpc(ocp, horizon=1.0, force_bound=[1.0, -1.0, 1.0], effort_budget=budget)
+    mpc = HeadForceMpc(ocp, horizon=1.0, force_bound=bound, effort_budget=budget)
+    with pytest.raises(ConfigError, match="disturbance"):
+        mpc.run(follow, np.zeros(3), disturbance=[1.0, 2.0])
