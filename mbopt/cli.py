@@ -454,13 +454,15 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--steps", type=click.IntRange(min=1, max=1_000_000),
               help="Closed-loop steps (default: the scenario's mpc.steps).")
-@click.option("--backend", help="QP backend (default: the scenario's mpc.backend): osqp, "
+@click.option("--backend", help="QP backend of the linear MPC (default: the scenario's "
+                                "mpc.backend): osqp, "
                                 "casadi-osqp, casadi-proxqp, casadi-daqp, casadi-qpoases.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the closed loop (.png, .pdf or .svg).")
 def mpc(scenario: str, steps: int | None, backend: str | None, as_json: bool,
         plot: str | None) -> None:
-    """Linear MPC of model A with actuators: the closed loop of a scenario."""
+    """Model-A MPC of a scenario: linear MPC with actuators, or NMPC/RTI of the leg
+    stiffnesses ([controller] kind)."""
     from mbopt._progress import progress
     from mbopt.errors import SolverError
     from mbopt.mpc.run import run_mpc
