@@ -124,3 +124,31 @@ def test_validation(follow, limits):
     mpc = HeadForceMpc(ocp, horizon=1.0, force_bound=bound, effort_budget=budget)
     with pytest.raises(ConfigError, match="disturbance"):
         mpc.run(follow, np.zeros(3), disturbance=[1.0, 2.0])
+
+
+def test_follow_scenario_job(tmp_path):
+    """The job body on the shipped scenario (shortened to 6 units, 1.0 mesh): a mismatched
+    plant (alpha3 = 0.5 against the controller's 20) with a lateral push; the MPC beats
+    the passivity law run on the same plant at an effort within the law's, and bad
+    [mpc] keys are input errors."""
+    from mbopt.jobs.follow.scenario import load_follow
+    from mbopt.mpc.head_force import run_follow_mpc
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    text = ((root / "problems/locomotion/a3_20_v0.03.toml").read_text()
+            .replace("samples = 301", "samples = 31\nt_end = 6.0")
+            .replace("dt_max = 2.5", "dt_max = 0.5"))
+    path = tmp_path / "f.toml"
+    path.write_text(text)
+    sc = load_follow(path)
+    out = run_follow_mpc(sc, {"horizon": 2.0, "plant_alpha3": 0.5,
+                              "disturbance": [0.0, 0.05, 0.0], "effort_budget": 0.4})
+    d = out.to_dict()
+    assert d["scenario"] == "f" and d["controller"] == "mpc" and d["status"] == "ok"
+    # measured: MPC 0.0196 at effort 0.279, passivity 0.0279 at 0.622 (int |e_head|^2 dt)
+    assert d["head_error_cost"] < 0.9 * d["passivity"]["integrated_head_error"]
+    assert d["effort"] <= 0.4 * (1 + 1e-6)  # Ipopt's constraint tolerance
+    for bad, needle in (({"horizon": -1.0}, "horizon"), ({"budget_rule": "x"}, "budget_rule"),
+                        ({"disturbance": [1.0]}, "disturbance"), ({"speed": 1.0}, "speed")):
+        with pytest.raises(ConfigError, match=needle):
+            run_follow_mpc(sc, bad)

@@ -33,8 +33,9 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -46,10 +47,15 @@ from mbopt.control.fused_plant import _P_FF, FusedPlant
 from mbopt.control.optimal import HeadForceOCP, passivity_guess
 from mbopt.control.passivity import PathFollowing
 from mbopt.errors import ConfigError, SolverError
+from mbopt.io.schema import Key, Schema
+
+if TYPE_CHECKING:  # pragma: no cover
+    from mbopt.jobs.follow.scenario import FollowScenario
 from mbopt.ocp.collocation import Collocation
 
-__all__ = ["BUDGET_RULES", "HeadForceHorizon", "HeadForceMpc", "HeadForceMpcResult", "MpcStep",
-           "passivity_under_disturbance"]
+__all__ = ["BUDGET_RULES", "MPC_SCHEMA", "FollowMpcOutcome", "HeadForceHorizon", "HeadForceMpc",
+           "HeadForceMpcResult", "MpcStep",
+           "passivity_under_disturbance", "run_follow_mpc"]
 
 log = logging.getLogger(__name__)
 
@@ -353,11 +359,14 @@ class HeadForceMpc:
         are equal for the shrinking horizon. ``"remaining"`` guarantees a run's effort
         at most ``B``, but a short horizon spends the budget early and then cannot
         follow (the plant needs force to move against its damping).
+    degree : int
+        Radau collocation degree.
     """
 
     def __init__(self, ocp: HeadForceOCP, *, horizon: float, force_bound: Any,
                  effort_budget: float, max_iter: int = 200, tol: float = 1e-8,
-                 warm_start: bool = True, budget_rule: str = "pro-rata") -> None:
+                 warm_start: bool = True, budget_rule: str = "pro-rata",
+                 degree: int = 3) -> None:
         self.budget_rule = choice("budget_rule", budget_rule, BUDGET_RULES)
         if not isinstance(ocp, HeadForceOCP):
             raise ConfigError(f"ocp must be a HeadForceOCP, got {type(ocp).__name__}")
@@ -370,7 +379,7 @@ class HeadForceMpc:
         self.windows = [self._window(k) for k in range(h.size)]
         N = max(len(w) for w in self.windows)
         self.nlp = HeadForceHorizon(ocp, intervals=N, force_bound=np.asarray(
-            force_bound, dtype=float))
+            force_bound, dtype=float), degree=degree)
         self.warm_start = warm_start
         opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                                 "ipopt.max_iter": count("max_iter", max_iter),
@@ -589,3 +598,106 @@ def passivity_under_disturbance(plant: PathFollowing, xi0: NDArray[np.float64], 
     f2 = np.sum(F**2, axis=1)
     effort = float(np.sum(0.5 * (f2[1:] + f2[:-1]) * np.diff(ts)))
     return replace(res, force=F, effort=effort)
+
+
+#: The keys of the ``[mpc]`` table of a follow scenario (:func:`run_follow_mpc`).
+MPC_SCHEMA: dict[str, Key] = {
+    "horizon": Key("float_or_choice", 10.0, minimum=0.0, strict=True, maximum=1e5,
+                   choices=("whole",), doc="H; \"whole\": the remaining time"),
+    "budget_rule": Key("str", "pro-rata", choices=BUDGET_RULES),
+    "effort_budget": Key("float", None, minimum=0.0, strict=True, maximum=1e12,
+                         doc="default: the [optimal] budget"),
+    "max_iter": Key("int", 200, minimum=1, maximum=100_000),
+    "tol": Key("float", 1e-8, minimum=0.0, strict=True, maximum=1.0),
+    "plant_alpha3": Key("float", None, minimum=0.0, strict=True, maximum=1e4,
+                        doc="leg stiffness of the simulated plant (model mismatch)"),
+    "disturbance": Key("floats", (0.0, 0.0, 0.0), minimum=-1e3, maximum=1e3, length=(3,),
+                       doc="constant force added on the plant"),
+}
+
+
+@dataclass(frozen=True)
+class FollowMpcOutcome:
+    """A head-force MPC run of a follow scenario, with the passivity law beside it.
+
+    Parameters
+    ----------
+    mpc : HeadForceMpcResult
+        The closed loop.
+    passivity : PathFollowingResult
+        The passivity law on the same plant and disturbance.
+    scenario : str
+        Scenario name.
+    """
+
+    mpc: HeadForceMpcResult
+    passivity: PathFollowingResult
+    scenario: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``mbopt follow --controller mpc`` JSON.
+
+        Returns
+        -------
+        dict
+            :meth:`HeadForceMpcResult.to_dict`, the passivity numbers under
+            ``"passivity"`` and ``"scenario"``.
+        """
+        base = self.passivity.to_dict()
+        return {**self.mpc.to_dict(), "scenario": self.scenario,
+                "passivity": {k: base[k] for k in ("max_head_error", "rms_head_error",
+                                                   "max_orientation_error", "effort",
+                                                   "integrated_head_error")}}
+
+
+def run_follow_mpc(scenario: FollowScenario, mpc: Mapping[str, Any] | None = None
+                   ) -> FollowMpcOutcome:
+    """Run a follow scenario under the head-force MPC (the body of a CLI command).
+
+    The controller's model, mesh, weights and limits are the scenario's and its
+    ``[optimal]`` table's (as ``mbopt follow --controller optimal``); ``mpc`` is the
+    ``[mpc]`` table (:data:`MPC_SCHEMA`).
+
+    Parameters
+    ----------
+    scenario : FollowScenario
+        The scenario.
+    mpc : mapping, optional
+        The ``[mpc]`` table as parsed (validated here).
+
+    Returns
+    -------
+    FollowMpcOutcome
+        The closed loop and the passivity baseline.
+
+    Raises
+    ------
+    ConfigError
+        If a key is invalid.
+    SolverError
+        If the plant's integration fails.
+    """
+    from mbopt.io.schema import validate
+
+    schema: Schema = {"mpc": MPC_SCHEMA}
+    v = validate({"mpc": dict(mpc or {})}, schema)["mpc"]
+    opt = {k: val for k, val in scenario.optimal.items()
+           if k not in ("transcription", "substeps", "degree", "max_iter")}
+    fl = scenario.controller
+    ocp = HeadForceOCP(follow=fl, t_end=scenario.t_end, **opt)
+    bound, budget = HeadForceMpc.limits(ocp, scenario.xi0, samples=scenario.samples)
+    if v["effort_budget"] is not None:
+        budget = v["effort_budget"]
+    horizon = math.inf if v["horizon"] == "whole" else float(v["horizon"])
+    ctl = HeadForceMpc(ocp, horizon=horizon, force_bound=bound, effort_budget=budget,
+                       max_iter=v["max_iter"], tol=v["tol"], budget_rule=v["budget_rule"],
+                       degree=scenario.optimal.get("degree", 3))
+    plant = fl
+    if v["plant_alpha3"] is not None:
+        a3 = v["plant_alpha3"]
+        plant = replace(fl, model=replace(fl.model, alpha3=a3), alpha3=a3)
+    dist = np.asarray(v["disturbance"], dtype=float)
+    res = ctl.run(plant, scenario.xi0, samples=scenario.samples, disturbance=dist)
+    law = passivity_under_disturbance(plant, scenario.xi0, scenario.t_end, dist,
+                                      samples=scenario.samples)
+    return FollowMpcOutcome(mpc=res, passivity=law, scenario=scenario.name)
