@@ -29,6 +29,7 @@ nav:
   - "MPC of model A": mpc.md
   - "Nonlinear MPC and estimators": nmpc.md
   - Experiment design: experiment-design.md
+  - Online estimation: online-estimation.md
   - Substrate reconstruction: reconstruction.md
   - API reference: api.md
   - Reproduction: reproduction.md
