@@ -62,6 +62,9 @@ def test_shrinking_horizon_reproduces_the_open_loop_optimum(follow, limits):
     assert d["effort"] <= budget * (1 + 1e-6)  # the budget holds (Ipopt's tolerance)
     assert d["max_head_error"] == pytest.approx(ref.head_error.max(), rel=1e-6)
     assert d["per_step_max_s"] >= d["per_step_median_s"] > 0
+    # step-by-step plant states = the scored replay: the same CVODES plant, restarted at
+    # other output times (rtol 1e-9, atol 1e-12; measured 6e-11)
+    assert d["replay_defect"] < 1e-9
 
 
 @pytest.mark.timeout(120)

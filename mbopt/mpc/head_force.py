@@ -289,6 +289,10 @@ class HeadForceMpcResult:
     objective : float
         The OCP's cost of the executed run (head error, orientation and effort terms,
         the orientation term by the trapezoidal rule on the output samples).
+    replay_defect : float
+        Largest ``|xi|`` difference at the mesh points between the step-by-step plant
+        states the controller saw and the scored replay of the applied forces (about
+        the integrator tolerance; large if the replay left the symbolic plant).
     """
 
     run: PathFollowingResult
@@ -297,6 +301,7 @@ class HeadForceMpcResult:
     steps: tuple[MpcStep, ...]
     horizon: float
     objective: float
+    replay_defect: float = 0.0
 
     @property
     def failed_steps(self) -> int:
@@ -312,7 +317,8 @@ class HeadForceMpcResult:
             The follow numbers of :meth:`PathFollowingResult.to_dict`, plus
             ``head_error_cost`` (``int |e_head|^2 dt``), ``objective``, ``horizon``
             (``None`` for the shrinking horizon), ``steps``, ``failed_steps``,
-            ``iterations``, ``per_step_median_s``, ``per_step_max_s`` and ``status``
+            ``iterations``, ``replay_defect``, ``per_step_median_s``, ``per_step_max_s``
+            and ``status``
             (``"ok"`` when no step failed).
         """
         wall = np.array([s.wall_s for s in self.steps])
@@ -320,6 +326,7 @@ class HeadForceMpcResult:
         d.update(head_error_cost=self.run.integrated_head_error, objective=self.objective,
                  horizon=None if math.isinf(self.horizon) else self.horizon,
                  steps=len(self.steps), failed_steps=self.failed_steps,
+                 replay_defect=self.replay_defect,
                  iterations=int(sum(s.iterations for s in self.steps)),
                  per_step_median_s=float(np.median(wall)),
                  per_step_max_s=float(wall.max()),
@@ -485,7 +492,7 @@ class HeadForceMpc:
         y = np.r_[x_start, 0.0, 0.0]
         u_prev, h_prev, spent = np.zeros(3), math.inf, 0.0
         z = lam_g = lam_x = None
-        forces, steps = [], []
+        forces, steps, seen = [], [], [x_start[:3]]
         for k, hw in enumerate(self.windows):
             n = len(hw)
             t0 = float(tm[k])
@@ -532,6 +539,7 @@ class HeadForceMpc:
                 raise SolverError(f"integration of the plant failed on [{t0:g}, {t1:g}]: "
                                   f"{str(exc).strip()[-200:]}",
                                   status="integrator_failed") from None
+            seen.append(y[:3].copy())
             spent += float(F @ F) * (t1 - t0)
             u_prev, h_prev = F, t1 - t0
             if lam_g is not None and lam_x is not None:
@@ -544,9 +552,10 @@ class HeadForceMpc:
         run = plant.replay(tm, U + dist, xi0=x_start[:3], t_eval=out_t, rtol=rtol)
         effort = float(np.sum(np.sum(U**2, axis=1) * np.diff(tm)))  # exact: U is constant
         run = replace(run, controller="mpc", effort=effort, force=run.force - dist)
+        defect = float(np.abs(run.xi[np.searchsorted(out_t, tm)] - np.array(seen)).max())
         return HeadForceMpcResult(run=run, mesh=tm.copy(), forces=U, steps=tuple(steps),
                                   horizon=float(self.horizon),
-                                  objective=_objective(run, self.ocp))
+                                  objective=_objective(run, self.ocp), replay_defect=defect)
 
 
 
