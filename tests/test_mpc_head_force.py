@@ -127,6 +127,10 @@ def test_validation(follow, limits):
     mpc = HeadForceMpc(ocp, horizon=1.0, force_bound=bound, effort_budget=budget)
     with pytest.raises(ConfigError, match="disturbance"):
         mpc.run(follow, np.zeros(3), disturbance=[1.0, 2.0])
+    with pytest.raises(ConfigError, match="guess"):
+        mpc.run(follow, np.zeros(3), guess=(np.zeros((2, 6)), np.zeros((1, 3))))
+    with pytest.raises(ConfigError, match="xi0"):
+        mpc.run(follow, [0.0, np.nan, 0.0])
 
 
 def test_follow_scenario_job(tmp_path):

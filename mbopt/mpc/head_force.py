@@ -471,6 +471,8 @@ class HeadForceMpc:
 
         Raises
         ------
+        ConfigError
+            If the plant, the initial state, the guess or the disturbance is invalid.
         SolverError
             If the plant's integration fails.
         """
@@ -481,13 +483,19 @@ class HeadForceMpc:
             "disturbance", disturbance).ravel()
         if dist.shape != (3,) or not np.all(np.isfinite(dist)):
             raise ConfigError(f"disturbance must be 3 finite numbers, got {dist.tolist()}")
-        x_start = np.r_[np.asarray(xi0, dtype=float), 0.0, 0.0, 0.0]
+        xi_start = float_array("xi0", xi0).ravel()
+        if xi_start.shape != (3,) or not np.all(np.isfinite(xi_start)):
+            raise ConfigError(f"xi0 must be 3 finite numbers, got {xi_start.tolist()}")
+        x_start = np.r_[xi_start, 0.0, 0.0, 0.0]
         if guess is None:
             base = self.ocp.follow.simulate(self.ocp.t_end, xi0=x_start[:3],
                                             t_eval=np.union1d(tm, np.linspace(
                                                 0, self.ocp.t_end, 11)))
             guess = passivity_guess(base, tm)
         Xg, Ug = (np.asarray(a, dtype=float) for a in guess)
+        if Xg.shape != (tm.size, 6) or Ug.shape != (tm.size - 1, 3):
+            raise ConfigError(f"guess must be node states ({tm.size}, 6) and forces "
+                              f"({tm.size - 1}, 3), got {Xg.shape} and {Ug.shape}")
         fused = FusedPlant(plant)
         y = np.r_[x_start, 0.0, 0.0]
         u_prev, h_prev, spent = np.zeros(3), math.inf, 0.0
