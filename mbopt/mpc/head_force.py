@@ -12,7 +12,7 @@ runs on, :class:`mbopt.control.fused_plant.FusedPlant`), and repeats::
     subject to the quasi-static plant from (xi, xi')(t_k),
                |F_i| <= F_max,i,  |F_{i+1} - F_i| <= rate (h_i + h_{i+1}) / 2
                (F_{-1}: the force applied on the previous interval),
-               sum_i int |F|^2 dt <= B - spent   (so the run's effort stays within B)
+               sum_i int |F|^2 dt <= b_k   (b_k: a share of B - spent, budget_rule)
 
 The NLP (:class:`HeadForceHorizon`) is Radau collocation (the interval function of
 :class:`mbopt.ocp.collocation.Collocation` on :meth:`HeadForceOCP.problem`'s dynamics
@@ -21,11 +21,12 @@ and cost) over ``N`` slots, built ONCE: the current state, the interval lengths
 budget are its parameters. Windows shorter than ``N`` intervals (near the end, or with
 the whole remaining time as horizon: a shrinking horizon) pad the NLP with intervals of
 zero length, whose states are held and whose forces are pinned to the last live
-force. Each step is warm-started from the shifted previous solution (primal and dual);
-a failed step applies the previous plan shifted. With ``horizon = inf`` and no
-mismatch, the closed loop is the open-loop optimum re-solved along its own trajectory
+force (by the rate limit, and a ``1e-6 |F|^2`` term). Each step is warm-started from
+the shifted previous solution (primal and dual); a failed step applies the previous
+plan shifted. With ``horizon = inf`` and no mismatch, the closed loop is the open-loop optimum re-solved along its own trajectory
 (Bellman's principle), so it reproduces ``mbopt follow --controller optimal`` to the
-transcription accuracy.
+transcription accuracy. :func:`run_follow_mpc` is the body of a follow command with an
+``[mpc]`` table (:data:`MPC_SCHEMA`), model mismatch and disturbance included.
 """
 
 from __future__ import annotations
