@@ -16,17 +16,18 @@ runs on, :class:`mbopt.control.fused_plant.FusedPlant`), and repeats::
 
 The NLP (:class:`HeadForceHorizon`) is Radau collocation (the interval function of
 :class:`mbopt.ocp.collocation.Collocation` on :meth:`HeadForceOCP.problem`'s dynamics
-and cost) over ``N`` slots, built ONCE: the current state, the interval lengths
-``h_i`` (absolute times ``t_k + sum h``), the previous force and the horizon's effort
-budget are its parameters. Windows shorter than ``N`` intervals (near the end, or with
-the whole remaining time as horizon: a shrinking horizon) pad the NLP with intervals of
-zero length, whose states are held and whose forces are pinned to the last live
-force (by the rate limit, and a ``1e-6 |F|^2`` term). Each step is warm-started from
-the shifted previous solution (primal and dual); a failed step applies the previous
-plan shifted. With ``horizon = inf`` and no mismatch, the closed loop is the open-loop optimum re-solved along its own trajectory
-(Bellman's principle), so it reproduces ``mbopt follow --controller optimal`` to the
-transcription accuracy. :func:`run_follow_mpc` is the body of a follow command with an
-``[mpc]`` table (:data:`MPC_SCHEMA`), model mismatch and disturbance included.
+and cost) over ``N`` slots, built ONCE: the current state, the interval lengths ``h_i``
+(absolute times ``t_k + sum h``), the previous force and the horizon's effort budget are
+its parameters. Windows shorter than ``N`` intervals (near the end, or with the whole
+remaining time as horizon: a shrinking horizon) pad the NLP with intervals of zero
+length, whose states are held and whose forces are pinned to the last live force (by the
+rate limit, and a ``1e-6 |F|^2`` term). Each step is warm-started from the shifted
+previous solution (primal and dual); a failed step applies the previous plan shifted.
+With ``horizon = inf`` and no mismatch, the closed loop is the open-loop optimum
+re-solved along its own trajectory (Bellman's principle), so it reproduces ``mbopt
+follow --controller optimal`` to the transcription accuracy. :func:`run_follow_mpc` is
+the body of a follow command with an ``[mpc]`` table (:data:`MPC_SCHEMA`), model
+mismatch and disturbance included.
 """
 
 from __future__ import annotations
