@@ -159,3 +159,17 @@ def test_follow_scenario_job(tmp_path):
                         ({"disturbance": [1.0]}, "disturbance"), ({"speed": 1.0}, "speed")):
         with pytest.raises(ConfigError, match=needle):
             run_follow_mpc(sc, bad)
+
+
+def test_leaving_the_path_is_a_solver_error(follow, limits):
+    """A push far beyond the force bound (3 against F_max,2 = 1.34) drives the body off the
+    path, where the symbolic closest points leave the closest branch: the run stops with
+    a SolverError (status projection_failed) instead of scoring a wrong plant."""
+    from mbopt.errors import SolverError
+
+    xi0, (bound, budget) = limits
+    mpc = HeadForceMpc(head_ocp(follow, 1.0), horizon=2.0, force_bound=bound,
+                       effort_budget=budget)
+    with pytest.raises(SolverError, match="closest branch") as err:
+        mpc.run(follow, xi0, samples=11, disturbance=[0.0, 3.0, 0.0])
+    assert err.value.status == "projection_failed"

@@ -476,7 +476,9 @@ class HeadForceMpc:
         ConfigError
             If the plant, the initial state, the guess or the disturbance is invalid.
         SolverError
-            If the plant's integration fails.
+            If the plant's integration fails, or the plant leaves the branch of the
+            symbolic closest points (checked after every step against a Newton polish
+            and a scan of the curve, :meth:`FusedPlant.projection_defect`).
         """
         if not isinstance(plant, PathFollowing) or plant.variant != "consistent":
             raise ConfigError("plant must be a consistent-variant PathFollowing")
@@ -499,6 +501,7 @@ class HeadForceMpc:
             raise ConfigError(f"guess must be node states ({tm.size}, 6) and forces "
                               f"({tm.size - 1}, 3), got {Xg.shape} and {Ug.shape}")
         fused = FusedPlant(plant)
+        plant_fun = fused.plant()
         y = np.r_[x_start, 0.0, 0.0]
         u_prev, h_prev, spent = np.zeros(3), math.inf, 0.0
         z = lam_g = lam_x = None
@@ -549,6 +552,12 @@ class HeadForceMpc:
                 raise SolverError(f"integration of the plant failed on [{t0:g}, {t1:g}]: "
                                   f"{str(exc).strip()[-200:]}",
                                   status="integrator_failed") from None
+            s_bar = np.asarray(plant_fun(t1, y, P[0])[5]).reshape(1, -1)
+            if fused.projection_defect(y[None, :3], s_bar) is not None:
+                raise SolverError(f"the plant left the closest branch of the symbolic "
+                                  f"closest points at t = {t1:g} (the state is off the "
+                                  "path); the MPC run is not scored",
+                                  status="projection_failed")
             seen.append(y[:3].copy())
             spent += float(F @ F) * (t1 - t0)
             u_prev, h_prev = F, t1 - t0
