@@ -65,6 +65,10 @@ def test_shrinking_horizon_reproduces_the_open_loop_optimum(follow, limits):
     # step-by-step plant states = the scored replay: the same CVODES plant, restarted at
     # other output times (rtol 1e-9, atol 1e-12; measured 6e-11)
     assert d["replay_defect"] < 1e-9
+    # a scored run that is not the controlled one is not "ok"
+    from dataclasses import replace
+
+    assert replace(res, replay_defect=1e-3).to_dict()["status"] == "failed"
 
 
 @pytest.mark.timeout(120)

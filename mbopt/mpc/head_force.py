@@ -55,8 +55,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from mbopt.jobs.follow.scenario import FollowScenario
 from mbopt.ocp.collocation import Collocation
 
-__all__ = ["BUDGET_RULES", "MPC_SCHEMA", "FollowMpcOutcome", "HeadForceHorizon", "HeadForceMpc",
-           "HeadForceMpcResult", "MpcStep",
+__all__ = ["BUDGET_RULES", "MPC_SCHEMA", "REPLAY_TOLERANCE", "FollowMpcOutcome",
+           "HeadForceHorizon", "HeadForceMpc", "HeadForceMpcResult", "MpcStep",
            "passivity_under_disturbance", "run_follow_mpc"]
 
 log = logging.getLogger(__name__)
@@ -65,6 +65,10 @@ log = logging.getLogger(__name__)
 BUDGET_RULES = ("pro-rata", "remaining", "none")
 
 IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+#: Largest replay defect of a run scored ``"ok"`` (1000 times the default tolerance of
+#: the plant's integration).
+REPLAY_TOLERANCE = 1e-6
 
 # interval length standing for "no previous force" (the first rate constraint is void)
 _NO_PREVIOUS = 1e9
@@ -320,8 +324,8 @@ class HeadForceMpcResult:
             ``head_error_cost`` (``int |e_head|^2 dt``), ``objective``, ``horizon``
             (``None`` for the shrinking horizon), ``steps``, ``failed_steps``,
             ``iterations``, ``replay_defect``, ``per_step_median_s``, ``per_step_max_s``
-            and ``status``
-            (``"ok"`` when no step failed).
+            and ``status`` (``"ok"`` when no step failed and the replay defect is at
+            most :data:`REPLAY_TOLERANCE`).
         """
         wall = np.array([s.wall_s for s in self.steps])
         d = self.run.to_dict()
@@ -332,7 +336,8 @@ class HeadForceMpcResult:
                  iterations=int(sum(s.iterations for s in self.steps)),
                  per_step_median_s=float(np.median(wall)),
                  per_step_max_s=float(wall.max()),
-                 status="ok" if self.failed_steps == 0 else "failed")
+                 status="ok" if self.failed_steps == 0
+                 and self.replay_defect <= REPLAY_TOLERANCE else "failed")
         return d
 
 
@@ -572,6 +577,10 @@ class HeadForceMpc:
         effort = float(np.sum(np.sum(U**2, axis=1) * np.diff(tm)))  # exact: U is constant
         run = replace(run, controller="mpc", effort=effort, force=run.force - dist)
         defect = float(np.abs(run.xi[np.searchsorted(out_t, tm)] - np.array(seen)).max())
+        if defect > REPLAY_TOLERANCE:
+            log.warning("the replay of the applied forces departs from the step-by-step "
+                        "closed loop by %.3g: the scored run is not the controlled one",
+                        defect)
         return HeadForceMpcResult(run=run, mesh=tm.copy(), forces=U, steps=tuple(steps),
                                   horizon=float(self.horizon),
                                   objective=_objective(run, self.ocp), replay_defect=defect)
