@@ -297,7 +297,7 @@ class HeadForceMpcResult:
         the orientation term by the trapezoidal rule on the output samples).
     replay_defect : float
         Largest ``|xi|`` difference at the mesh points between the step-by-step plant
-        states the controller saw and the scored replay of the applied forces (about
+        states the controller saw and the scored output integration (about
         the integrator tolerance; large if the replay left the symbolic plant).
     """
 
@@ -510,7 +510,7 @@ class HeadForceMpc:
         y = np.r_[x_start, 0.0, 0.0]
         u_prev, h_prev, spent = np.zeros(3), math.inf, 0.0
         z = lam_g = lam_x = None
-        forces, steps, seen = [], [], [x_start[:3]]
+        forces, steps, ys = [], [], [y.copy()]
         for k, hw in enumerate(self.windows):
             n = len(hw)
             t0 = float(tm[k])
@@ -563,7 +563,7 @@ class HeadForceMpc:
                                   f"closest points at t = {t1:g} (the state is off the "
                                   "path); the MPC run is not scored",
                                   status="projection_failed")
-            seen.append(y[:3].copy())
+            ys.append(y.copy())
             spent += float(F @ F) * (t1 - t0)
             u_prev, h_prev = F, t1 - t0
             if lam_g is not None and lam_x is not None:
@@ -573,18 +573,42 @@ class HeadForceMpc:
         U = np.array(forces)
         out_t = np.union1d(np.linspace(0.0, float(tm[-1]), count("samples", samples,
                                                                  minimum=2)), tm)
-        run = plant.replay(tm, U + dist, xi0=x_start[:3], t_eval=out_t, rtol=rtol)
+        run, defect = self._score(fused, tm, U + dist, ys, out_t, rtol)
         effort = float(np.sum(np.sum(U**2, axis=1) * np.diff(tm)))  # exact: U is constant
-        run = replace(run, controller="mpc", effort=effort, force=run.force - dist)
-        defect = float(np.abs(run.xi[np.searchsorted(out_t, tm)] - np.array(seen)).max())
+        run = replace(run, effort=effort, force=run.force - dist)
         if defect > REPLAY_TOLERANCE:
-            log.warning("the replay of the applied forces departs from the step-by-step "
-                        "closed loop by %.3g: the scored run is not the controlled one",
-                        defect)
+            log.warning("the output integration departs from the step-by-step closed "
+                        "loop by %.3g", defect)
         return HeadForceMpcResult(run=run, mesh=tm.copy(), forces=U, steps=tuple(steps),
                                   horizon=float(self.horizon),
                                   objective=_objective(run, self.ocp), replay_defect=defect)
 
+
+    @staticmethod
+    def _score(fused: FusedPlant, tm: NDArray[np.float64], F: NDArray[np.float64],
+               ys: list[NDArray[np.float64]], out_t: NDArray[np.float64], rtol: float
+               ) -> tuple[PathFollowingResult, float]:
+        """The closed loop at the output times: each mesh interval integrated again from
+        the plant state the controller saw (an open-loop replay of the applied forces
+        would not be the controlled run: on long runs it drifts from it), and the
+        largest ``|xi|`` gap between the interval ends and the next states."""
+        parts, gap = [], 0.0
+        for k in range(tm.size - 1):
+            ts = out_t[(out_t >= tm[k]) & (out_t <= tm[k + 1])]
+            P = FusedPlant.law_params("replay", tm[k:k + 2], F[k:k + 1])
+            res, _ = fused.run(ts, tm[k:k + 2], P, ys[k], rtol=rtol, atol=rtol * 1e-3,
+                               controller="mpc", progress=_Reporter(None, 1.0))
+            gap = max(gap, float(np.abs(res.xi[-1] - ys[k + 1][:3]).max()))
+            parts.append(res if k == 0 else res.subset(np.arange(1, ts.size)))
+        last = parts[-1]
+        run = PathFollowingResult(
+            t=np.concatenate([r.t for r in parts]), xi=np.vstack([r.xi for r in parts]),
+            head_error=np.concatenate([r.head_error for r in parts]),
+            orientation_error=np.concatenate([r.orientation_error for r in parts]),
+            force=np.vstack([r.force for r in parts]),
+            lyapunov=np.concatenate([r.lyapunov for r in parts]), effort=last.effort,
+            integrated_head_error=last.integrated_head_error, controller="mpc")
+        return run, gap
 
 
 def passivity_under_disturbance(plant: PathFollowing, xi0: NDArray[np.float64], t_end: float,
