@@ -28,6 +28,7 @@ nav:
   - "Benchmarks: co-design": benchmarks-codesign.md
   - "MPC of model A": mpc.md
   - "Nonlinear MPC and estimators": nmpc.md
+  - "MPC of model B: head forces": mpc-model-b.md
   - Experiment design: experiment-design.md
   - Online estimation: online-estimation.md
   - Substrate reconstruction: reconstruction.md

@@ -399,9 +399,10 @@ def _codesign_b(job: JobContext, scenario: str, *, pareto: int,
 
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
-@click.option("--controller", type=click.Choice(["passivity", "optimal"]),
+@click.option("--controller", type=click.Choice(["passivity", "optimal", "mpc"]),
               default="passivity", show_default=True,
-              help="Passivity law (eq 5.72) or Ipopt-optimised head forces.")
+              help="Passivity law (eq 5.72), Ipopt-optimised head forces, or the "
+                   "receding-horizon head-force MPC ([mpc] table).")
 @click.option("--transcription", type=click.Choice(["multiple-shooting", "collocation"]),
               default=None, help="OCP transcription (default: the scenario's [optimal]).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
@@ -423,6 +424,9 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
     with JobContext("follow", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
         sc = load_follow(scenario)
+        if controller == "mpc":
+            _follow_mpc(job, sc, plot_path)
+            return
         job.accepted()
         from mbopt._progress import progress
 
@@ -448,6 +452,31 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
                        f"{b['integrated_head_error']:.4g}, effort {b['effort']:.4g} "
                        f"({out.solver_status}, {d['iterations']} iterations, "
                        f"{d['solve_s']:.1f} s)")
+
+
+def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
+    from mbopt.errors import SolverError
+    from mbopt.jobs.follow.mpc import run_follow_mpc
+
+    job.accepted()
+    out = run_follow_mpc(sc, sc.mpc)
+    if plot_path is not None:
+        from mbopt.plotting import plot_follow
+
+        plot_follow(sc.controller, out.mpc.run, plot_path, baseline=out.passivity)
+    d = out.to_dict()
+    if d["status"] != "ok":
+        raise SolverError(f"head-force MPC: {d['failed_steps']} of {d['steps']} steps failed, "
+                          f"replay defect {d['replay_defect']:.2g}", status="mpc_failed")
+    d["controller"] = "mpc"
+    if job.emit(d):
+        return
+    h = "whole" if d["horizon"] is None else f"{d['horizon']:g}"
+    click.echo(f"mpc H={h}: head error cost {d['head_error_cost']:.4g} (passivity "
+               f"{d['passivity']['integrated_head_error']:.4g}), effort {d['effort']:.4g} "
+               f"(passivity {d['passivity']['effort']:.4g}), {d['steps']} steps, "
+               f"{d['failed_steps']} failed, median {d['per_step_median_s']:.2f} s/step, "
+               f"max {d['per_step_max_s']:.2f} s")
 
 
 @cli.command()

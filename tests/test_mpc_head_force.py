@@ -142,8 +142,8 @@ def test_follow_scenario_job(tmp_path):
     plant (alpha3 = 0.5 against the controller's 20) with a lateral push; the MPC beats
     the passivity law run on the same plant at an effort within the law's, and bad
     [mpc] keys are input errors."""
+    from mbopt.jobs.follow.mpc import run_follow_mpc
     from mbopt.jobs.follow.scenario import load_follow
-    from mbopt.mpc.head_force import run_follow_mpc
 
     root = __import__("pathlib").Path(__file__).resolve().parents[1]
     text = ((root / "problems/locomotion/a3_20_v0.03.toml").read_text()

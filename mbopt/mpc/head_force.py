@@ -35,9 +35,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -49,15 +48,12 @@ from mbopt.control.fused_plant import _P_FF, FusedPlant
 from mbopt.control.optimal import HeadForceOCP, passivity_guess
 from mbopt.control.passivity import PathFollowing
 from mbopt.errors import ConfigError, SolverError
-from mbopt.io.schema import Key, Schema
-
-if TYPE_CHECKING:  # pragma: no cover
-    from mbopt.jobs.follow.scenario import FollowScenario
+from mbopt.io.schema import Key
 from mbopt.ocp.collocation import Collocation
 
-__all__ = ["BUDGET_RULES", "MPC_SCHEMA", "REPLAY_TOLERANCE", "FollowMpcOutcome",
+__all__ = ["BUDGET_RULES", "MPC_SCHEMA", "REPLAY_TOLERANCE",
            "HeadForceHorizon", "HeadForceMpc", "HeadForceMpcResult", "MpcStep",
-           "passivity_under_disturbance", "run_follow_mpc"]
+           "passivity_under_disturbance"]
 
 log = logging.getLogger(__name__)
 
@@ -675,90 +671,3 @@ MPC_SCHEMA: dict[str, Key] = {
     "disturbance": Key("floats", (0.0, 0.0, 0.0), minimum=-1e3, maximum=1e3, length=(3,),
                        doc="constant force added on the plant"),
 }
-
-
-@dataclass(frozen=True)
-class FollowMpcOutcome:
-    """A head-force MPC run of a follow scenario, with the passivity law beside it.
-
-    Parameters
-    ----------
-    mpc : HeadForceMpcResult
-        The closed loop.
-    passivity : PathFollowingResult
-        The passivity law on the same plant and disturbance.
-    scenario : str
-        Scenario name.
-    """
-
-    mpc: HeadForceMpcResult
-    passivity: PathFollowingResult
-    scenario: str
-
-    def to_dict(self) -> dict[str, Any]:
-        """The ``mbopt follow --controller mpc`` JSON.
-
-        Returns
-        -------
-        dict
-            :meth:`HeadForceMpcResult.to_dict`, the passivity numbers under
-            ``"passivity"`` and ``"scenario"``.
-        """
-        base = self.passivity.to_dict()
-        return {**self.mpc.to_dict(), "scenario": self.scenario,
-                "passivity": {k: base[k] for k in ("max_head_error", "rms_head_error",
-                                                   "max_orientation_error", "effort",
-                                                   "integrated_head_error")}}
-
-
-def run_follow_mpc(scenario: FollowScenario, mpc: Mapping[str, Any] | None = None
-                   ) -> FollowMpcOutcome:
-    """Run a follow scenario under the head-force MPC (the body of a CLI command).
-
-    The controller's model, mesh, weights and limits are the scenario's and its
-    ``[optimal]`` table's (as ``mbopt follow --controller optimal``); ``mpc`` is the
-    ``[mpc]`` table (:data:`MPC_SCHEMA`).
-
-    Parameters
-    ----------
-    scenario : FollowScenario
-        The scenario.
-    mpc : mapping, optional
-        The ``[mpc]`` table as parsed (validated here).
-
-    Returns
-    -------
-    FollowMpcOutcome
-        The closed loop and the passivity baseline.
-
-    Raises
-    ------
-    ConfigError
-        If a key is invalid.
-    SolverError
-        If the plant's integration fails.
-    """
-    from mbopt.io.schema import validate
-
-    schema: Schema = {"mpc": MPC_SCHEMA}
-    v = validate({"mpc": dict(mpc or {})}, schema)["mpc"]
-    opt = {k: val for k, val in scenario.optimal.items()
-           if k not in ("transcription", "substeps", "degree", "max_iter")}
-    fl = scenario.controller
-    ocp = HeadForceOCP(follow=fl, t_end=scenario.t_end, **opt)
-    bound, budget = HeadForceMpc.limits(ocp, scenario.xi0, samples=scenario.samples)
-    if v["effort_budget"] is not None:
-        budget = v["effort_budget"]
-    horizon = math.inf if v["horizon"] == "whole" else float(v["horizon"])
-    ctl = HeadForceMpc(ocp, horizon=horizon, force_bound=bound, effort_budget=budget,
-                       max_iter=v["max_iter"], tol=v["tol"], budget_rule=v["budget_rule"],
-                       degree=scenario.optimal.get("degree", 3))
-    plant = fl
-    if v["plant_alpha3"] is not None:
-        a3 = v["plant_alpha3"]
-        plant = replace(fl, model=replace(fl.model, alpha3=a3), alpha3=a3)
-    dist = np.asarray(v["disturbance"], dtype=float)
-    res = ctl.run(plant, scenario.xi0, samples=scenario.samples, disturbance=dist)
-    law = passivity_under_disturbance(plant, scenario.xi0, scenario.t_end, dist,
-                                      samples=scenario.samples)
-    return FollowMpcOutcome(mpc=res, passivity=law, scenario=scenario.name)

@@ -25,6 +25,7 @@ from mbopt.geometry.curves import PlanarCurve
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
 from mbopt.models.floating import FloatingFrameModel
+from mbopt.mpc.head_force import MPC_SCHEMA
 
 __all__ = ["MAX_SAMPLES", "SCHEMA", "FollowScenario", "load_follow"]
 
@@ -74,6 +75,7 @@ SCHEMA: Schema = {
         "execution": Key("str", "tracking", choices=("tracking", "open-loop")),
         "effort_margin": Key("float", 1e-3, minimum=0.0, maximum=0.5),
     },
+    "mpc": MPC_SCHEMA,
 }
 
 
@@ -93,6 +95,8 @@ class FollowScenario:
         Initial rigid state ``(d1, d2, theta)``.
     optimal : dict
         The validated ``[optimal]`` table.
+    mpc : dict
+        The validated ``[mpc]`` table (``mbopt follow --controller mpc``).
     name : str
         Label, usually the file name.
     """
@@ -102,6 +106,7 @@ class FollowScenario:
     samples: int
     xi0: NDArray[np.float64]
     optimal: dict[str, Any] = field(default_factory=dict)
+    mpc: dict[str, Any] = field(default_factory=dict)
     name: str = "scenario"
 
     def __post_init__(self) -> None:
@@ -111,6 +116,7 @@ class FollowScenario:
         xi0.setflags(write=False)
         object.__setattr__(self, "xi0", xi0)
         object.__setattr__(self, "optimal", dict(self.optimal))
+        object.__setattr__(self, "mpc", dict(self.mpc))
 
 
 def scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> FollowScenario:
@@ -161,7 +167,7 @@ def scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> Follo
                         L=np.diag(v["gains"]["L"]), s0=s0, variant=variant)
     xi0 = ctl.target(0.0)[0] + np.asarray(v["initial"]["offset"])
     return FollowScenario(controller=ctl, t_end=t_end, samples=sim["samples"], xi0=xi0,
-                          optimal=v["optimal"], name=name)
+                          optimal=v["optimal"], mpc=v["mpc"], name=name)
 
 
 def load_follow(path: str | Path) -> FollowScenario:
