@@ -50,7 +50,7 @@ def test_the_converted_sweeps_hold_the_thesis_settings() -> None:
     conv = load_study(ROOT / "studies/ch4_convergence.toml")
     assert [p.overrides["beam.modes"] for p in conv.points] == [2, 4, 6, 8]  # Table 4.4
     ch5 = load_study(ROOT / "studies/ch5_scenarios.toml")
-    files = sorted(p.stem for p in (ROOT / "problems/locomotion").glob("*.toml"))
+    files = sorted(p.stem for p in (ROOT / "problems/locomotion").glob("a3_*.toml"))  # chapter 5
     assert sorted(p.overrides["case"] for p in ch5.points) == files
     for p in ch5.points:  # each case is its problem file's (alpha3, v, dt_max)
         text = (ROOT / "problems/locomotion" / f"{p.overrides['case']}.toml").read_text()
