@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt._validate import count, nonnegative, positive
 from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.mpc._warmstart import WarmStart
 from mbopt.numerics.expm import expm_taylor, squarings_for
 from mbopt.ocp.ipopt import run_nlpsol
 from mbopt.ocp.nlp import expand_if_possible
@@ -548,7 +549,7 @@ class NonlinearMpc:
         self.solver = ca.nlpsol("nmpc", "ipopt", nlp, opts)
         self.cold_solver = (ca.nlpsol("nmpc_cold", "ipopt", nlp, self._opts_cold)
                             if warm_start else self.solver)
-        self.reset()
+        self._warm = WarmStart(self.nlp)
 
     def reset(self, alpha: ArrayLike | None = None) -> None:
         """Forget the warm start; ``alpha`` is the control applied before the first step.
@@ -558,11 +559,12 @@ class NonlinearMpc:
         alpha : array_like, optional
             Default ``alpha_nominal``.
         """
-        self.alpha_prev = np.asarray(self.problem.alpha_nominal if alpha is None else alpha,
-                                     dtype=float).copy()
-        self._z: NDArray[np.float64] | None = None
-        self._lam_g: NDArray[np.float64] | None = None
-        self._lam_x: NDArray[np.float64] | None = None
+        self._warm.reset(alpha)
+
+    @property
+    def alpha_prev(self) -> NDArray[np.float64]:
+        """Gains applied on the previous interval (``alpha_nominal`` after a reset)."""
+        return self._warm.alpha_prev
 
     def solve(self, x0: ArrayLike, t0: float, *, z0: NDArray[np.float64] | None = None,
               lam_g: NDArray[np.float64] | None = None,
@@ -618,24 +620,17 @@ class NonlinearMpc:
         ControlStep
             Applied gains, status, iterations, wall time, plan.
         """
-        nlp = self.nlp
-        z0 = lg = lx = None
-        if self._z is not None:
-            z0, lg, lx = nlp.shift(self._z, self._lam_g, self._lam_x)
+        warm = self._warm
+        z0, lg, lx = warm.shifted()
         sol, status, iters, wall = self.solve(x0, t0, z0=z0, lam_g=lg, lam_x=lx)
         ok = status in IPOPT_SUCCESS and bool(np.all(np.isfinite(sol["x"])))
         if ok:
-            self._z, self._lam_g, self._lam_x = sol["x"], sol["lam_g"], sol["lam_x"]
-            A = np.clip(nlp.split(sol["x"])[1], self.problem.lower, self.problem.upper)
+            A = warm.accept(sol["x"], sol["lam_g"], sol["lam_x"])
             obj = float(sol["f"][0])
         else:
             log.warning("NMPC step at t=%.4g failed (%s): applying the previous plan",
                         t0, status)
-            A = (nlp.split(z0)[1] if z0 is not None
-                 else np.tile(self.alpha_prev, (nlp.N, 1)))
-            self._z = z0 if z0 is not None else None
-            self._lam_g = self._lam_x = None
+            A = warm.reject(z0)
             obj = float("nan")
-        self.alpha_prev = A[0].copy()
-        return ControlStep(alpha=A[0].copy(), status=_status(ok), solver_status=status,
+        return ControlStep(alpha=warm.advance(A), status=_status(ok), solver_status=status,
                            iterations=iters, wall_s=wall, objective=obj, plan=A)

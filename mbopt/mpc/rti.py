@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt._validate import choice, count, positive
 from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.mpc._warmstart import WarmStart
 from mbopt.mpc.nmpc import ControlStep, HorizonNlp, NmpcProblem, NonlinearMpc
 
 __all__ = ["QP_SOLVERS", "ClosedLoopResult", "Controller", "OutputFeedback", "RealTimeIteration",
@@ -124,6 +125,7 @@ class RealTimeIteration:
                              "print_info": False})
             self._conic = ca.conic("rti_qp", self.qp, {"h": self._sp_H,
                                                        "a": self.lin.sparsity_out(4)}, opts)
+        self._warm = WarmStart(nlp)
         self.reset()
 
     def reset(self, alpha: ArrayLike | None = None) -> None:
@@ -134,10 +136,13 @@ class RealTimeIteration:
         alpha : array_like, optional
             Default ``alpha_nominal``.
         """
-        self.alpha_prev = np.asarray(self.problem.alpha_nominal if alpha is None else alpha,
-                                     dtype=float).copy()
-        self._z: NDArray[np.float64] | None = None
+        self._warm.reset(alpha)
         self._y: NDArray[np.float64] | None = None
+
+    @property
+    def alpha_prev(self) -> NDArray[np.float64]:
+        """Gains applied on the previous interval (``alpha_nominal`` after a reset)."""
+        return self._warm.alpha_prev
 
     # ------------------------------------------------------------------ one QP
     def _qp(self, z: NDArray[np.float64], p: NDArray[np.float64]
@@ -228,26 +233,22 @@ class RealTimeIteration:
         ControlStep
             Applied gains, status, QP iterations, wall time, plan.
         """
-        nlp = self.nlp
-        first = self._z is None
-        z0 = None if first else nlp.shift(self._z)[0]  # type: ignore[arg-type]
+        nlp, warm = self.nlp, self._warm
+        first = warm.first
+        z0 = warm.shifted()[0]
         z, status, iters, wall, _ = self.solve(
             x0, t0, z0=z0, iterations=self.initial_iterations if first else None)
         if z is not None and np.all(np.isfinite(z)):
-            self._z = z
-            A = np.clip(nlp.split(z)[1], self.problem.lower, self.problem.upper)
+            A = warm.accept(z)
             p = nlp.parameters(x0, t0, self.alpha_prev)
             obj = float(ca.sumsqr(nlp.residual(z, p)))
             ok = True
         else:
             log.warning("RTI step at t=%.4g failed (%s): applying the previous plan",
                         t0, status)
-            A = (nlp.split(z0)[1] if z0 is not None
-                 else np.tile(self.alpha_prev, (nlp.N, 1)))
-            self._z = z0
+            A = warm.reject(z0)
             obj, ok = float("nan"), False
-        self.alpha_prev = A[0].copy()
-        return ControlStep(alpha=A[0].copy(), status="ok" if ok else "failed",
+        return ControlStep(alpha=warm.advance(A), status="ok" if ok else "failed",
                            solver_status=status, iterations=iters, wall_s=wall,
                            objective=obj, plan=A)
 
