@@ -1,7 +1,9 @@
 """The result of a path-following run, and the progress reports of its integration.
 
 :class:`PathFollowingResult` is what :meth:`mbopt.control.passivity.PathFollowing.simulate`,
-``replay`` and ``track`` return, whichever integrator produced it.
+``replay`` and ``track`` return, whichever integrator produced it;
+:class:`ProgressReporter` turns an integrator's time into the fractions a
+:data:`Progress` hook receives.
 """
 
 from __future__ import annotations
@@ -13,15 +15,25 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["PathFollowingResult", "Progress"]
+__all__ = ["PathFollowingResult", "Progress", "ProgressReporter"]
 
 #: A progress hook: called with the fraction of the run done, in ``[0, 1]``.
 Progress = Callable[[float], None]
 
 
-class _Reporter:
-    """Forwards the fraction of ``[0, t_end]`` done to a progress hook: increasing, at
-    most every half per cent, and 1 at the end."""
+class ProgressReporter:
+    """Forwards the fraction of ``[0, t_end]`` done to a progress hook.
+
+    Called with the integrator's current time, it reports increasing fractions, at most
+    every half per cent, and 1 at the end.
+
+    Parameters
+    ----------
+    progress : Progress or None
+        The hook (``None``: report nothing).
+    t_end : float
+        The time that counts as the whole run.
+    """
 
     def __init__(self, progress: Progress | None, t_end: float) -> None:
         self.fn, self.t_end, self.last = progress, float(t_end), -1.0
@@ -33,6 +45,10 @@ class _Reporter:
         if f >= self.last + 0.005 or (f == 1.0 and self.last < 1.0):
             self.last = f
             self.fn(f)
+
+
+# the former private name (mbopt.control.passivity still imports it)
+_Reporter = ProgressReporter
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from mbopt.control.follow_result import PathFollowingResult, _Reporter
+from mbopt.control.follow_result import PathFollowingResult, ProgressReporter
 from mbopt.control.quasi_static import (
     NEWTON_STEPS,
     PathScenario,
@@ -29,7 +29,7 @@ from mbopt.control.quasi_static import (
 )
 from mbopt.errors import SolverError
 
-__all__ = ["FusedPlant"]
+__all__ = ["P_FF", "FusedPlant"]
 
 # CVODES runs at this fraction of the requested tolerances. At equal nominal tolerances
 # its global error on the 30-unit test run is 20x that of SciPy's BDF in the state
@@ -46,6 +46,10 @@ _BLOCKS = (64, 16, 4, 1)
 # weight of the feedback, feedforward force, interval of the reference and its Hermite
 # data (states and rates at both ends).
 _P_TARGET, _P_FEEDBACK, _P_FF, _P_TA, _P_TB, _P_XA, _P_XB = 0, 1, 2, 5, 6, 7, 13
+#: Column of the first of the three feedforward forces in a row of
+#: :meth:`FusedPlant.law_params` (columns ``P_FF .. P_FF + 2``): a force added to the
+#: law's output, e.g. a disturbance under the passivity law.
+P_FF = _P_FF
 _NP = 19
 
 
@@ -200,7 +204,7 @@ class FusedPlant:
 
     def run(self, ts: NDArray[np.float64], breaks: NDArray[np.float64],
             P: NDArray[np.float64], y0: NDArray[np.float64], *, rtol: float,
-            atol: float, controller: str, progress: _Reporter
+            atol: float, controller: str, progress: ProgressReporter
             ) -> tuple[PathFollowingResult, NDArray[np.float64]]:
         """Integrate the fused plant with CVODES.
 

@@ -14,7 +14,8 @@ runs on, :class:`mbopt.control.fused_plant.FusedPlant`), and repeats::
                (F_{-1}: the force applied on the previous interval),
                sum_i int |F|^2 dt <= b_k   (b_k: a share of B - spent, budget_rule)
 
-The NLP (:class:`HeadForceHorizon`) is Radau collocation (the interval function of
+The NLP (:class:`~mbopt.mpc.head_force_nlp.HeadForceHorizon`, in
+:mod:`mbopt.mpc.head_force_nlp`) is Radau collocation (the interval function of
 :class:`mbopt.ocp.collocation.Collocation` on :meth:`HeadForceOCP.problem`'s dynamics
 and cost) over ``N`` slots, built ONCE: the current state, the interval lengths ``h_i``
 (absolute times ``t_k + sum h``), the previous force and the horizon's effort budget are
@@ -25,9 +26,9 @@ rate limit, and a ``1e-6 |F|^2`` term). Each step is warm-started from the shift
 previous solution (primal and dual); a failed step applies the previous plan shifted.
 With ``horizon = inf`` and no mismatch, the closed loop is the open-loop optimum
 re-solved along its own trajectory (Bellman's principle), so it reproduces ``mbopt
-follow --controller optimal`` to the transcription accuracy. :func:`run_follow_mpc` is
-the body of a follow command with an ``[mpc]`` table (:data:`MPC_SCHEMA`), model
-mismatch and disturbance included.
+follow --controller optimal`` to the transcription accuracy.
+:func:`mbopt.jobs.follow.mpc.run_follow_mpc` is the body of a follow command with an
+``[mpc]`` table (:data:`MPC_SCHEMA`), model mismatch and disturbance included.
 """
 
 from __future__ import annotations
@@ -43,13 +44,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt._validate import choice, count, float_array, positive
-from mbopt.control.follow_result import PathFollowingResult, _Reporter
-from mbopt.control.fused_plant import _P_FF, FusedPlant
+from mbopt.control.follow_result import PathFollowingResult, ProgressReporter
+from mbopt.control.fused_plant import P_FF, FusedPlant
 from mbopt.control.optimal import HeadForceOCP, passivity_guess
 from mbopt.control.passivity import PathFollowing
 from mbopt.errors import ConfigError, SolverError
 from mbopt.io.schema import Key
-from mbopt.ocp.collocation import Collocation
+from mbopt.mpc.head_force_nlp import HeadForceHorizon
 
 __all__ = ["BUDGET_RULES", "MPC_SCHEMA", "REPLAY_TOLERANCE",
            "HeadForceHorizon", "HeadForceMpc", "HeadForceMpcResult", "MpcStep",
@@ -65,11 +66,6 @@ IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: Largest replay defect of a run scored ``"ok"`` (1000 times the default tolerance of
 #: the plant's integration).
 REPLAY_TOLERANCE = 1e-6
-
-# interval length standing for "no previous force" (the first rate constraint is void)
-_NO_PREVIOUS = 1e9
-# weight of |F|^2 on padding intervals (their forces are otherwise free in a box)
-_PAD_WEIGHT = 1e-6
 
 
 @dataclass(frozen=True)
@@ -104,172 +100,6 @@ class MpcStep:
     wall_s: float
     objective: float
     intervals: int
-
-
-class HeadForceHorizon:
-    """The horizon NLP of the head-force MPC (Radau collocation), built once.
-
-    Variables ``z = (vec(X_1..X_N), vec(Xc), vec(U))``: node states after the first,
-    collocation states and forces, interval-major. Parameters ``p = (x0 (6), t0,
-    h (N), h_prev, F_prev (3), budget, pad (N))``.
-
-    Parameters
-    ----------
-    ocp : HeadForceOCP
-        Scenario, weights, rate limit and Newton steps.
-    intervals : int
-        Slots ``N``.
-    force_bound : ndarray, shape (3,)
-        ``F_max``.
-    degree : int
-        Radau collocation degree.
-    """
-
-    def __init__(self, ocp: HeadForceOCP, *, intervals: int,
-                 force_bound: NDArray[np.float64], degree: int = 3) -> None:
-        N = self.N = count("intervals", intervals, minimum=1, maximum=5000)
-        bound = np.asarray(force_bound, dtype=float).ravel()
-        if bound.shape != (3,) or np.any(~(bound > 0)):
-            raise ConfigError(f"force_bound must be 3 positive numbers, got {bound.tolist()}")
-        self.force_bound = bound
-        prob = ocp.problem(np.zeros(3), force_bound=bound, budget=1.0)
-        coll = Collocation(degree=degree)
-        self.d = d = coll.degree
-        fun = coll.interval(prob).map(N)
-        nx = self.nx = 6
-        x0, t0 = ca.MX.sym("x0", nx), ca.MX.sym("t0")
-        h, h_prev = ca.MX.sym("h", N), ca.MX.sym("h_prev")
-        u_prev, budget, pad = ca.MX.sym("u_prev", 3), ca.MX.sym("budget"), ca.MX.sym("pad", N)
-        X = ca.MX.sym("X", nx, N)
-        Xc = ca.MX.sym("Xc", nx, d * N)
-        U = ca.MX.sym("U", 3, N)
-        starts = ca.horzcat(x0, X[:, :-1])
-        tk = t0 + ca.vertcat(0, ca.cumsum(h)[:-1])
-        eqs, x_end, Q = fun(starts, Xc, U, tk.T, h.T)
-        gs = [ca.vec(eqs), ca.vec(X - x_end)]
-        lbg = [np.zeros(nx * d * N), np.zeros(nx * N)]
-        ubg = [np.zeros(nx * d * N), np.zeros(nx * N)]
-        rate = ocp.force_rate
-        self.has_rate = rate is not None
-        if rate is not None:
-            hh = ca.vertcat(h_prev, h)
-            lim = ca.mtimes(ca.DM(rate), 0.5 * (hh[:-1] + hh[1:]).T)  # (3, N)
-            dU = U - ca.horzcat(u_prev, U[:, :-1])
-            gs += [ca.vec(dU - lim), ca.vec(dU + lim)]
-            lbg += [np.full(3 * N, -np.inf), np.zeros(3 * N)]
-            ubg += [np.zeros(3 * N), np.full(3 * N, np.inf)]
-        gs.append(ca.sum2(Q[1, :]) - budget)
-        lbg.append(np.array([-np.inf]))
-        ubg.append(np.array([0.0]))
-        cost = ca.sum2(Q[0, :])
-        f = cost + _PAD_WEIGHT * ca.dot(pad, ca.sum1(U**2).T)
-        self.z = ca.vertcat(ca.vec(X), ca.vec(Xc), ca.vec(U))
-        self.p = ca.vertcat(x0, t0, h, h_prev, u_prev, budget, pad)
-        self.nlp = {"x": self.z, "p": self.p, "f": f, "g": ca.vertcat(*gs)}
-        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
-        self.lbx = np.r_[np.full(nx * (d + 1) * N, -np.inf), np.tile(-bound, N)]
-        self.ubx = np.r_[np.full(nx * (d + 1) * N, np.inf), np.tile(bound, N)]
-        self.quadratures = ca.Function("horizon_quadratures", [self.z, self.p],
-                                       [cost, ca.sum2(Q[1, :])], ["z", "p"],
-                                       ["cost", "effort"])
-        self.tau = np.asarray(coll.points)
-        # blocks of z and g, each (rows per slot, slots), for the shift
-        self._z_blocks = [nx, nx * d, 3]
-        self._g_blocks = [nx * d, nx] + ([3, 3] if self.has_rate else [])
-
-    def parameters(self, x0: NDArray[np.float64], t0: float, h: NDArray[np.float64], *,
-                   h_prev: float, u_prev: NDArray[np.float64], budget: float
-                   ) -> NDArray[np.float64]:
-        """The parameter vector of a step.
-
-        Parameters
-        ----------
-        x0 : ndarray, shape (6,)
-            ``(xi, xi')`` now.
-        t0 : float
-            Time now.
-        h : ndarray, shape (n,)
-            Lengths of the window's ``n <= N`` live intervals (padded with zeros).
-        h_prev : float
-            Length of the previous interval (``inf``: no previous force).
-        u_prev : ndarray, shape (3,)
-            Force applied on the previous interval.
-        budget : float
-            Effort bound of the window.
-
-        Returns
-        -------
-        ndarray
-            ``p``.
-        """
-        hv = np.zeros(self.N)
-        hv[:len(h)] = h
-        pad = (hv == 0.0).astype(float)
-        hp = _NO_PREVIOUS if not np.isfinite(h_prev) else float(h_prev)
-        return np.r_[np.asarray(x0, dtype=float).ravel(), t0, hv, hp,
-                     np.asarray(u_prev, dtype=float).ravel(), budget, pad]
-
-    def pack(self, X: NDArray[np.float64], U: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Variables from node states ``(N + 1, 6)`` and forces ``(N, 3)``.
-
-        Parameters
-        ----------
-        X : ndarray, shape (N + 1, 6)
-            Node states (the first is the parameter ``x0``).
-        U : ndarray, shape (N, 3)
-            Forces.
-
-        Returns
-        -------
-        ndarray
-            ``z`` (collocation states linearly interpolated).
-        """
-        a, b = X[:-1], X[1:]
-        cols = a[:, None, :] + self.tau[None, :, None] * (b - a)[:, None, :]
-        Uc = np.clip(U, -self.force_bound, self.force_bound)
-        return np.r_[X[1:].ravel(), cols.reshape(-1), Uc.ravel()]
-
-    def unpack(self, z: NDArray[np.float64]) -> tuple[NDArray[np.float64],
-                                                      NDArray[np.float64]]:
-        """Node states after the first ``(N, 6)`` and forces ``(N, 3)`` of ``z``.
-
-        Parameters
-        ----------
-        z : ndarray
-            Variables.
-
-        Returns
-        -------
-        X, U : ndarray
-            States at the slot ends and forces.
-        """
-        N, nx = self.N, self.nx
-        return (z[:nx * N].reshape(N, nx), z[nx * (self.d + 1) * N:].reshape(N, 3))
-
-    def _shift(self, v: NDArray[np.float64], blocks: list[int]) -> NDArray[np.float64]:
-        out, i = [], 0
-        for rows in blocks:
-            b = v[i:i + rows * self.N].reshape(self.N, rows)
-            out.append(np.r_[b[1:], b[-1:]].ravel())
-            i += rows * self.N
-        return np.r_[np.concatenate(out), v[i:]]
-
-    def shift(self, z: NDArray[np.float64], lam_g: NDArray[np.float64],
-              lam_x: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-        """A solution shifted by one slot (the last slot repeated).
-
-        Parameters
-        ----------
-        z, lam_g, lam_x : ndarray
-            Variables and multipliers.
-
-        Returns
-        -------
-        z, lam_g, lam_x : ndarray
-            Shifted copies.
-        """
-        return (self._shift(z, self._z_blocks), self._shift(lam_g, self._g_blocks),
-                self._shift(lam_x, self._z_blocks))
 
 
 @dataclass(frozen=True)
@@ -593,7 +423,7 @@ class HeadForceMpc:
             ts = out_t[(out_t >= tm[k]) & (out_t <= tm[k + 1])]
             P = FusedPlant.law_params("replay", tm[k:k + 2], F[k:k + 1])
             res, _ = fused.run(ts, tm[k:k + 2], P, ys[k], rtol=rtol, atol=rtol * 1e-3,
-                               controller="mpc", progress=_Reporter(None, 1.0))
+                               controller="mpc", progress=ProgressReporter(None, 1.0))
             gap = max(gap, float(np.abs(res.xi[-1] - ys[k + 1][:3]).max()))
             parts.append(res if k == 0 else res.subset(np.arange(1, ts.size)))
         last = parts[-1]
@@ -646,11 +476,11 @@ def passivity_under_disturbance(plant: PathFollowing, xi0: NDArray[np.float64], 
         raise ConfigError(f"disturbance must be 3 finite numbers, got {dist.tolist()}")
     ts = np.linspace(0.0, positive("t_end", t_end), count("samples", samples, minimum=2))
     P = FusedPlant.law_params("passivity")
-    P[0, _P_FF:_P_FF + 3] = dist
+    P[0, P_FF:P_FF + 3] = dist
     y0 = np.r_[np.asarray(xi0, dtype=float), np.zeros(5)]
     res, _ = FusedPlant(plant).run(ts, np.array([0.0, t_end]), P, y0, rtol=rtol,
                                    atol=rtol * 1e-2, controller="passivity",
-                                   progress=_Reporter(None, t_end))
+                                   progress=ProgressReporter(None, t_end))
     F = res.force - dist
     f2 = np.sum(F**2, axis=1)
     effort = float(np.sum(0.5 * (f2[1:] + f2[:-1]) * np.diff(ts)))
