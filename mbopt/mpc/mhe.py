@@ -16,6 +16,11 @@ estimate of its second state (the smoothed estimate) with the fixed weight ``P0`
 changing parameter is followed. One solver per window length ``1 .. N`` is built once
 (the window grows at the start); every solve is warm-started from the previous
 window's solution, shifted.
+
+:class:`LinearMhe` is the same window for a linear model ``x+ = A x + B u``,
+``y = C x`` without bounds: the window's least-squares problem is then linear, its
+minimiser a fixed linear map of the window's data, so each window length's map is
+factored once and a step is one matrix-vector product (no iterations, no solver).
 """
 
 from __future__ import annotations
@@ -27,11 +32,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import solve_triangular
 
 from mbopt._validate import count
 from mbopt.errors import ConfigError
 
-__all__ = ["MheEstimate", "MovingHorizonEstimator", "discrete_model"]
+__all__ = ["LinearMhe", "MheEstimate", "MovingHorizonEstimator", "discrete_model"]
 
 #: Ipopt statuses taken as a solution. A warm start that is already optimal to
 #: round-off ends with "Search_Direction_Becomes_Too_Small" (the step is below
@@ -365,3 +371,144 @@ class MovingHorizonEstimator:
         return MheEstimate(x=X[-1].copy(), p=np.asarray(p, dtype=float).copy(),
                            status="ok" if ok else "failed", solver_status=status,
                            iterations=iters, wall_s=wall, window=X)
+
+
+class LinearMhe:
+    """Unconstrained MHE of a linear model, in closed form.
+
+    The window of :class:`MovingHorizonEstimator` for ``x+ = A x + B u + w``,
+    ``y = C x + v``::
+
+        minimise ||x_0 - xbar||^2_{P^-1} + sum_{k<n} ||x_{k+1} - A x_k - B u_k||^2_{Q^-1}
+                 + sum_{k<=n} ||y_k - C x_k||^2_{R^-1}
+
+    is a linear least-squares problem whose matrix depends only on the window length
+    ``n``: its solution is ``X = G_n d`` with ``d`` the weighted data. ``G_n`` is
+    computed once per window length (QR of the stacked residual matrix), so a step is a
+    matrix-vector product; an iterative NLP solver would find the same point at a
+    hundred times the cost. While the window grows (``n < N``) the prior is the
+    initial one, ``(x0, P0)``: the window is then the full-information problem, whose
+    last state is the Kalman filter's filtered estimate (for the same ``P0, Q, R``).
+    Once it slides, the prior of its first state is the previous window's estimate of
+    that state (the smoothed estimate, as :class:`MovingHorizonEstimator`) with the
+    covariance ``P_arrival``.
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        Model matrices, ``(nx, nx)``, ``(nx, nu)``, ``(ny, nx)``.
+    window : int
+        ``N``: the window holds ``N + 1`` measurements and ``N`` inputs.
+    Q, R, P0 : array_like
+        Process-noise, measurement-noise and initial prior covariances (positive
+        definite matrices or diagonals).
+    P_arrival : array_like, optional
+        Covariance of the sliding window's arrival prior (default ``P0``).
+
+    Examples
+    --------
+    >>> mhe = LinearMhe(A=[[0.9]], B=[[1.0]], C=[[1.0]], window=3, Q=1.0, R=1.0, P0=1.0)
+    >>> mhe.reset(x=[0.0])
+    >>> round(float(mhe.step(y=[1.0], u=None).x[0]), 6)
+    0.5
+    """
+
+    def __init__(self, *, A: ArrayLike, B: ArrayLike, C: ArrayLike, window: int,
+                 Q: ArrayLike, R: ArrayLike, P0: ArrayLike,
+                 P_arrival: ArrayLike | None = None) -> None:
+        self.A = np.array(A, dtype=float, ndmin=2)
+        nx = self.A.shape[0]
+        self.B = np.array(B, dtype=float, ndmin=2)
+        self.C = np.array(C, dtype=float, ndmin=2)
+        if (self.A.shape != (nx, nx) or self.B.shape[0] != nx or self.C.shape[1] != nx
+                or not all(np.all(np.isfinite(m)) for m in (self.A, self.B, self.C))):
+            raise ConfigError(f"A, B, C must be finite ({nx}, {nx}), ({nx}, nu), (ny, {nx}) "
+                              f"matrices, got {self.A.shape}, {self.B.shape}, "
+                              f"{self.C.shape}")
+        self.nx, self.nu, self.ny = nx, self.B.shape[1], self.C.shape[0]
+        self.N = count("window", window, minimum=1, maximum=1000)
+        self.Wq = _inv_sqrt("Q", Q, nx)
+        self.Wr = _inv_sqrt("R", R, self.ny)
+        W0 = _inv_sqrt("P0", P0, nx)
+        Wa = W0 if P_arrival is None else _inv_sqrt("P_arrival", P_arrival, nx)
+        self._WqB = self.Wq @ self.B
+        # G[n]: growing windows (prior P0); "slide": the full window, arrival prior
+        self._grow = [self._operator(n, W0) for n in range(self.N + 1)]
+        self._slide = self._operator(self.N, Wa)
+        self._W0, self._Wa = W0, Wa
+        self.reset(x=np.zeros(nx))
+
+    def _operator(self, n: int, W0: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``G`` with ``vec(X) = G d``, ``d = (W0 xbar, Wq B u_k, Wr y_k)``."""
+        nx, ny = self.nx, self.ny
+        rows = nx * (n + 1) + ny * (n + 1)
+        J = np.zeros((rows, nx * (n + 1)))
+        J[:nx, :nx] = W0
+        WqA, WrC = self.Wq @ self.A, self.Wr @ self.C
+        for k in range(n):
+            r = nx * (k + 1)
+            J[r:r + nx, nx * k:nx * (k + 1)] = -WqA
+            J[r:r + nx, nx * (k + 1):nx * (k + 2)] = self.Wq
+        r0 = nx * (n + 1)
+        for k in range(n + 1):
+            J[r0 + ny * k:r0 + ny * (k + 1), nx * k:nx * (k + 1)] = WrC
+        Qf, Rf = np.linalg.qr(J)
+        return np.asarray(solve_triangular(Rf, Qf.T))
+
+    def reset(self, *, x: ArrayLike) -> None:
+        """Start again with the prior mean ``x`` of the first state.
+
+        Parameters
+        ----------
+        x : array_like
+            Prior mean of the first state (covariance ``P0``).
+        """
+        self._xbar = np.asarray(x, dtype=float).ravel().copy()
+        if self._xbar.shape != (self.nx,):
+            raise ConfigError(f"x must have {self.nx} entries, got {self._xbar.shape}")
+        self._Y: list[NDArray[np.float64]] = []
+        self._U: list[NDArray[np.float64]] = []
+        self._X: NDArray[np.float64] | None = None
+        self._sliding = False
+
+    def step(self, y: ArrayLike, u: ArrayLike | None) -> MheEstimate:
+        """Add a measurement (and the input that led to it) and estimate.
+
+        Parameters
+        ----------
+        y : array_like, shape (ny,)
+            The new measurement.
+        u : array_like, shape (nu,), optional
+            The input applied from the previous measurement to this one (ignored at
+            the first call; ``None``: zero).
+
+        Returns
+        -------
+        MheEstimate
+            The current state's estimate and the window (``p`` empty, status ``"ok"``,
+            ``solver_status`` ``"closed_form"``).
+        """
+        t0 = time.perf_counter()
+        ya = np.asarray(y, dtype=float).ravel()
+        if ya.shape != (self.ny,):
+            raise ConfigError(f"y must have {self.ny} entries, got {ya.shape}")
+        if self._Y:
+            ua = np.zeros(self.nu) if u is None else np.asarray(u, dtype=float).ravel()
+            if ua.shape != (self.nu,):
+                raise ConfigError(f"u must have {self.nu} entries, got {ua.shape}")
+            self._U.append(self._WqB @ ua)
+        self._Y.append(self.Wr @ ya)
+        if len(self._Y) > self.N + 1:  # slide: the arrival prior moves to the new x_0
+            self._Y.pop(0)
+            self._U.pop(0)
+            if self._X is not None:
+                self._xbar = self._X[1].copy()
+            self._sliding = True
+        n = len(self._Y) - 1
+        G, W0 = (self._slide, self._Wa) if self._sliding else (self._grow[n], self._W0)
+        d = np.concatenate([W0 @ self._xbar, *self._U, *self._Y])
+        X = (G @ d).reshape(n + 1, self.nx)
+        self._X = X
+        return MheEstimate(x=X[-1].copy(), p=np.zeros(0), status="ok",
+                           solver_status="closed_form", iterations=0,
+                           wall_s=time.perf_counter() - t0, window=X)

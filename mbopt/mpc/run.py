@@ -3,7 +3,11 @@
 :func:`build` turns an :class:`~mbopt.mpc.scenario.MpcScenario` into the controller's
 model, the controller, the simulated plant and the plant's cost; :func:`run_mpc` runs
 the closed loop and returns an :class:`MpcResult` whose ``to_dict()`` is the JSON
-contract (``status`` is ``"failed"`` only when every step's QP failed).
+contract (``status`` is ``"failed"`` only when every step's QP failed). With
+``[estimator] kind = "kalman"`` or ``"mhe"`` the linear loop is closed through output
+feedback (:class:`~mbopt.mpc.closed_loop.OutputFeedback`): ``w`` and ``psi`` of the
+plant at the sensors, with noise, and the modal state estimated on the controller's
+model.
 
 With ``[controller] kind = "nmpc"`` or ``"rti"`` the scenario is the nonlinear MPC of
 model A with the leg stiffnesses as controls (:mod:`mbopt.mpc.nmpc`,
@@ -36,6 +40,7 @@ from mbopt.mpc.actuators import Actuator
 from mbopt.mpc.closed_loop import (
     VIOLATION_FLOOR,
     ClosedLoopResult,
+    OutputFeedback,
     plot_closed_loop,
     run_closed_loop,
 )
@@ -166,7 +171,10 @@ class MpcResult:
         -------
         dict
             ``per_step_median_s, per_step_max_s, closed_loop_cost,
-            max_constraint_violation, failed_steps, backend, status`` and context.
+            max_constraint_violation, failed_steps, backend, status`` and context;
+            ``estimator``, ``estimation_rms`` (RMS over the steps of the norm of the
+            modal state's estimation error against the plant's state projected on the
+            controller's model) and ``estimator_median_s``.
         """
         sc = self.scenario
         lp = self.loop
@@ -351,12 +359,16 @@ class NonlinearMpcResult:
         -------
         dict
             ``per_step_median_s, per_step_max_s, closed_loop_cost,
-            max_constraint_violation, failed_steps, backend, status`` and context.
+            max_constraint_violation, failed_steps, backend, status`` and context
+            (``estimation_rms``: RMS over the steps of the norm of the estimate's
+            error against the plant's leading modes).
         """
         sc, lp, pb = self.scenario, self.loop, self.build.problem
         at = np.isclose(lp.controls, pb.lower, rtol=0, atol=1e-6 * (pb.upper - pb.lower)) | \
             np.isclose(lp.controls, pb.upper, rtol=0, atol=1e-6 * (pb.upper - pb.lower))
         est = sc["estimator"]["kind"]
+        idx = rti_mod._truncation(self.build.plant, pb.model)
+        err = lp.estimates - lp.states[:-1, idx]
         return {
             "steps": len(lp.statuses),
             "closed_loop_cost": lp.cost,
@@ -369,6 +381,7 @@ class NonlinearMpcResult:
             "status": self.status,
             "controller": sc["controller"]["kind"],
             "estimator": est,
+            "estimation_rms": float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))),
             "scenario": sc.name,
             "modes": sc["beam"]["modes"],
             "plant_modes": self.build.plant.n,
@@ -463,14 +476,17 @@ def run_mpc(scenario: MpcScenario | str | Path, *, steps: int | None = None,
     t0 = time.perf_counter()
     b = build(sc)
     setup = time.perf_counter() - t0
-    pt, cons = sc["plant"], sc["constraints"]
+    pt, cons, est = sc["plant"], sc["constraints"], sc["estimator"]
     pos = cons["positions"]
+    fb = None if est["kind"] == "state" else OutputFeedback(
+        kind=est["kind"], sensors=tuple(est["sensors"]), noise_std=est["noise_std"],
+        process_std=est["process_std"], window=est["window"], seed=est["seed"])
     loop = run_closed_loop(
         b.controller, b.model, cost=b.cost, steps=sc["mpc"]["steps"], plant=b.plant,
         noise_std=pt["noise_std"], input_disturbance=pt["input_disturbance"] or None,
         delay=pt["delay"], seed=pt["seed"], output_positions=pos or None,
         y_lower=cons["y_lower"] if pos else None, y_upper=cons["y_upper"] if pos else None,
-        callback=callback)
+        feedback=fb, callback=callback)
     log.info("MPC %s: J = %.6g, %d failed steps", sc.name, loop.closed_loop_cost,
              loop.failed_steps)
     return MpcResult(scenario=sc, build=b, loop=loop, setup_time=setup)

@@ -70,12 +70,18 @@ Every key is optional; the defaults are the benchmark (``problems/mpc/benchmark_
     weight_du = 1e-2
     alpha_nominal = [10.0, 20.0]
 
-    [estimator]                 # nmpc / rti only
-    kind = "state"              # or "kalman": output feedback through a Kalman filter
-    sensors = [0.1, 0.3, 0.5, 0.7, 0.9]
-    noise_std = 1e-4
-    process_std = 0.05
+    [estimator]                 # what the controller is given
+    kind = "state"              # the plant's state; "kalman": output feedback through a
+                                # Kalman filter; "mhe" (linear only): through the
+                                # moving-horizon estimator (mbopt.mpc.mhe.LinearMhe)
+    sensors = [0.1, 0.3, 0.5, 0.7, 0.9]   # w and psi measured at each
+    noise_std = 1e-4            # measurement noise (also the estimator's R)
+    process_std = 0.05          # estimator's process noise, relative to the states' scale
+    window = 10                 # mhe: window length N
     seed = 0
+
+With a linear controller and output feedback, ``plant.noise_std`` (noise on the modal
+state, state feedback) must be 0.
 
 Unknown tables or keys are errors naming the key.
 """
@@ -93,6 +99,7 @@ from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
 from mbopt.jobs.track.scenario import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.mpc.backends import BACKENDS
+from mbopt.mpc.closed_loop import ESTIMATORS
 
 __all__ = ["CONTROLLERS", "SCHEMA", "MpcScenario", "load_mpc_scenario", "mpc_scenario_from_dict"]
 
@@ -163,11 +170,13 @@ SCHEMA: Schema = {
         "alpha_nominal": Key("floats", (10.0, 20.0), minimum=0.0, length=(2,)),
     },
     "estimator": {
-        "kind": Key("str", "state", choices=("state", "kalman")),
+        "kind": Key("str", "state", choices=ESTIMATORS,
+                    doc="state feedback, Kalman filter or moving-horizon estimator"),
         "sensors": Key("floats", (0.1, 0.3, 0.5, 0.7, 0.9), minimum=0.0, maximum=1.0,
                        doc="positions measuring w and psi"),
         "noise_std": Key("float", 1e-4, minimum=0.0, strict=True),
         "process_std": Key("float", 0.05, minimum=0.0, strict=True),
+        "window": Key("int", 10, minimum=1, maximum=1000, doc="MHE window length N"),
         "seed": Key("int", 0, minimum=0),
     },
 }
@@ -213,9 +222,18 @@ class MpcScenario:
         if pm and pm < v["beam"]["modes"]:
             raise ConfigError(f"plant.modes must be 0 or >= beam.modes = "
                               f"{v['beam']['modes']}, got {pm}")
-        ctl = v["controller"]
+        ctl, est = v["controller"], v["estimator"]
+        if est["kind"] != "state" and not est["sensors"]:
+            raise ConfigError(f"estimator.sensors must not be empty for estimator.kind = "
+                              f"{est['kind']!r} (expected at least one position in [0, 1], "
+                              f"got [])")
         if ctl["kind"] != "linear":
             self._check_nonlinear(ctl)
+        elif est["kind"] != "state" and v["plant"]["noise_std"] > 0:
+            raise ConfigError(f"plant.noise_std is the state-feedback noise; with "
+                              f"estimator.kind = {est['kind']!r} the measurement noise is "
+                              f"estimator.noise_std (expected plant.noise_std = 0.0, got "
+                              f"{v['plant']['noise_std']})")
 
     def _check_nonlinear(self, ctl: dict[str, Any]) -> None:
         v = self.values
@@ -241,9 +259,10 @@ class MpcScenario:
             raise ConfigError(f"constraints.positions is not supported by controller.kind "
                               f"= {ctl['kind']!r} (expected [], got "
                               f"{list(v['constraints']['positions'])})")
-        if v["estimator"]["kind"] == "kalman" and not v["estimator"]["sensors"]:
-            raise ConfigError("estimator.sensors must not be empty for estimator.kind = "
-                              "'kalman', got []")
+        if v["estimator"]["kind"] == "mhe":
+            raise ConfigError(f"estimator.kind = 'mhe' is for controller.kind = 'linear' "
+                              f"only (expected 'state' or 'kalman' with controller.kind = "
+                              f"{ctl['kind']!r}, got 'mhe')")
 
     def __getitem__(self, table: str) -> dict[str, Any]:
         """One table.
