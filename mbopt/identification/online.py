@@ -15,16 +15,15 @@ first state and ``log theta``), solved by damped Gauss-Newton (Levenberg-Marquar
 iterations on the exact residual Jacobian, warm-started from the previous window.
 Unlike :class:`mbopt.mpc.mhe.MovingHorizonEstimator` (multiple shooting, a general
 NLP solver), the residual is one CasADi function built once per window length in
-milliseconds.
+milliseconds. :func:`track_substrate` simulates a substrate change and runs the
+estimator on it; its record, :class:`~mbopt.identification.online_result.OnlineResult`,
+is in :mod:`mbopt.identification.online_result`.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import time
-from dataclasses import dataclass, field
-from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -33,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt._validate import count, positive, real
 from mbopt.errors import ConfigError
 from mbopt.identification.experiment import Experiment
+from mbopt.identification.online_result import ESTIMATED, OnlineResult
 from mbopt.models.sensing import SensingModel
 from mbopt.numerics.expm import expm_taylor, squarings_for
 
@@ -42,9 +42,6 @@ log = logging.getLogger(__name__)
 
 #: Smallest relative noise the estimator's weights assume by default.
 NOISE_FLOOR = 1e-2
-
-#: The substrate parameters estimated online, in this order.
-ESTIMATED = ("beta1", "beta2", "beta_mu")
 
 
 def discrete_sensing(model: SensingModel, *, dt: float, sensors: ArrayLike,
@@ -333,114 +330,6 @@ def _diag(name: str, v: ArrayLike, n: int) -> NDArray[np.float64]:
     if not np.all(np.isfinite(a)) or np.any(a <= 0):
         raise ConfigError(f"{name} must hold {n} positive finite values, got {a}")
     return a
-
-
-@dataclass(frozen=True)
-class OnlineResult:
-    """An online estimation run on a changing substrate.
-
-    Parameters
-    ----------
-    t : ndarray, shape (K,)
-        Sample times.
-    truth : ndarray, shape (K, 3)
-        True ``(beta1, beta2, beta_mu)``.
-    estimate : ndarray, shape (K, 3)
-        Estimates after each sample.
-    status : list of str
-        Ipopt's status per step.
-    step_s : ndarray, shape (K,)
-        Wall time per step.
-    change_time : float
-        When the substrate changed.
-    settle_after : float
-        Time after the change from which :meth:`to_dict` reports the settled error.
-    stats : dict
-        Settings.
-    """
-
-    t: NDArray[np.float64]
-    truth: NDArray[np.float64]
-    estimate: NDArray[np.float64]
-    status: list[str]
-    step_s: NDArray[np.float64]
-    change_time: float
-    settle_after: float = 0.0
-    stats: dict[str, Any] = field(default_factory=dict)
-
-    def lag(self, *, parameter: int = 0, within: float = 0.1) -> float:
-        """Time after the change until the estimate stays within ``within`` of the truth.
-
-        Parameters
-        ----------
-        parameter : int
-            Index into :data:`ESTIMATED`.
-        within : float
-            Relative tolerance.
-
-        Returns
-        -------
-        float
-            The lag (``inf`` if it never settles).
-        """
-        rel = np.abs(self.estimate[:, parameter] / self.truth[:, parameter] - 1.0)
-        after = self.t >= self.change_time
-        bad = np.nonzero(after & (rel > within))[0]
-        if bad.size == 0:
-            return 0.0
-        last = int(bad[-1])
-        return math.inf if last == self.t.size - 1 else float(self.t[last + 1]
-                                                              - self.change_time)
-
-    def settled_error(self, *, parameter: int = 0, after: float) -> float:
-        """RMS relative error of the estimate from ``change_time + after`` on.
-
-        Parameters
-        ----------
-        parameter : int
-            Index into :data:`ESTIMATED`.
-        after : float
-            Time after the change.
-
-        Returns
-        -------
-        float
-            The error (``nan`` if the run ends before).
-        """
-        sel = self.t >= self.change_time + after
-        if not np.any(sel):
-            return math.nan
-        rel = self.estimate[sel, parameter] / self.truth[sel, parameter] - 1.0
-        return float(np.sqrt(np.mean(rel**2)))
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary.
-
-        Returns
-        -------
-        dict
-            Lag per parameter (``None`` if it never settles within 10 %), settled RMS
-            relative error from ``change_time + settle_after`` on, failed steps and
-            per-step times.
-        """
-        lag = {n: self.lag(parameter=i) for i, n in enumerate(ESTIMATED)}
-        return {"lag": {n: (v if math.isfinite(v) else None) for n, v in lag.items()},
-                "settled_error": {n: _finite(self.settled_error(parameter=i,
-                                                                after=self.settle_after))
-                                  for i, n in enumerate(ESTIMATED)},
-                "settle_after": self.settle_after,
-                "failed_steps": sum(s not in _OK for s in self.status),
-                "steps": len(self.status),
-                "per_step_median_s": float(np.median(self.step_s)),
-                "per_step_max_s": float(np.max(self.step_s)),
-                "status": "ok", **self.stats}
-
-
-_OK = ("ok",)
-
-
-def _finite(v: float) -> float | None:
-    return v if math.isfinite(v) else None
 
 
 def track_substrate(experiment: Experiment | None = None, *,
