@@ -19,8 +19,8 @@ window's solution, shifted.
 
 :class:`LinearMhe` is the same window for a linear model ``x+ = A x + B u``,
 ``y = C x`` without bounds: the window's least-squares problem is then linear, its
-minimiser a fixed linear map of the window's data, so each window length's map is
-factored once and a step is one matrix-vector product (no iterations, no solver).
+normal matrix fixed per window length, so each is factored once (banded Cholesky) and
+a step is one banded solve (no iterations, no solver).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import solve_triangular
+from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from mbopt._validate import count
 from mbopt.errors import ConfigError
@@ -382,16 +382,16 @@ class LinearMhe:
         minimise ||x_0 - xbar||^2_{P^-1} + sum_{k<n} ||x_{k+1} - A x_k - B u_k||^2_{Q^-1}
                  + sum_{k<=n} ||y_k - C x_k||^2_{R^-1}
 
-    is a linear least-squares problem whose matrix depends only on the window length
-    ``n``: its solution is ``X = G_n d`` with ``d`` the weighted data. ``G_n`` is
-    computed once per window length (QR of the stacked residual matrix), so a step is a
-    matrix-vector product; an iterative NLP solver would find the same point at a
-    hundred times the cost. While the window grows (``n < N``) the prior is the
-    initial one, ``(x0, P0)``: the window is then the full-information problem, whose
-    last state is the Kalman filter's filtered estimate (for the same ``P0, Q, R``).
-    Once it slides, the prior of its first state is the previous window's estimate of
-    that state (the smoothed estimate, as :class:`MovingHorizonEstimator`) with the
-    covariance ``P_arrival``.
+    is a linear least-squares problem whose normal matrix ``H`` depends only on the
+    window length ``n``: it is block-tridiagonal, so its banded Cholesky factor
+    (:func:`scipy.linalg.cholesky_banded`, bandwidth ``2 nx - 1``) is computed once per
+    window length and a step is one right-hand side and one banded solve, ``O(n nx^2)``
+    (an iterative NLP solver would find the same point at a hundred times the cost).
+    While the window grows (``n < N``) the prior is the initial one, ``(x0, P0)``: the
+    window is then the full-information problem, whose last state is the Kalman
+    filter's filtered estimate for the same ``P0, Q, R``. Once it slides, the prior of
+    its first state is the previous window's estimate of that state (the smoothed
+    estimate, as :class:`MovingHorizonEstimator`) with the covariance ``P_arrival``.
 
     Parameters
     ----------
@@ -427,33 +427,40 @@ class LinearMhe:
                               f"{self.C.shape}")
         self.nx, self.nu, self.ny = nx, self.B.shape[1], self.C.shape[0]
         self.N = count("window", window, minimum=1, maximum=1000)
-        self.Wq = _inv_sqrt("Q", Q, nx)
-        self.Wr = _inv_sqrt("R", R, self.ny)
+        Wq, Wr = _inv_sqrt("Q", Q, nx), _inv_sqrt("R", R, self.ny)
         W0 = _inv_sqrt("P0", P0, nx)
         Wa = W0 if P_arrival is None else _inv_sqrt("P_arrival", P_arrival, nx)
-        self._WqB = self.Wq @ self.B
-        # G[n]: growing windows (prior P0); "slide": the full window, arrival prior
-        self._grow = [self._operator(n, W0) for n in range(self.N + 1)]
-        self._slide = self._operator(self.N, Wa)
-        self._W0, self._Wa = W0, Wa
+        self._Qi, Ri = Wq.T @ Wq, Wr.T @ Wr
+        self._I0, self._Ia = W0.T @ W0, Wa.T @ Wa  # prior information matrices
+        self._QiB = self._Qi @ self.B
+        self._CtRi = self.C.T @ Ri
+        self._CtRiC = self._CtRi @ self.C
+        # banded Cholesky factors: growing windows (prior P0), the sliding window
+        self._grow = [self._factor(n, self._I0) for n in range(self.N + 1)]
+        self._slide = self._factor(self.N, self._Ia)
         self.reset(x=np.zeros(nx))
 
-    def _operator(self, n: int, W0: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``G`` with ``vec(X) = G d``, ``d = (W0 xbar, Wq B u_k, Wr y_k)``."""
-        nx, ny = self.nx, self.ny
-        rows = nx * (n + 1) + ny * (n + 1)
-        J = np.zeros((rows, nx * (n + 1)))
-        J[:nx, :nx] = W0
-        WqA, WrC = self.Wq @ self.A, self.Wr @ self.C
+    def _factor(self, n: int, I0: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Upper banded Cholesky factor of the window's normal matrix ``H``."""
+        nx = self.nx
+        A, Qi = self.A, self._Qi
+        diag = [self._CtRiC.copy() for _ in range(n + 1)]
+        diag[0] += I0
+        AtQiA = A.T @ Qi @ A
         for k in range(n):
-            r = nx * (k + 1)
-            J[r:r + nx, nx * k:nx * (k + 1)] = -WqA
-            J[r:r + nx, nx * (k + 1):nx * (k + 2)] = self.Wq
-        r0 = nx * (n + 1)
-        for k in range(n + 1):
-            J[r0 + ny * k:r0 + ny * (k + 1), nx * k:nx * (k + 1)] = WrC
-        Qf, Rf = np.linalg.qr(J)
-        return np.asarray(solve_triangular(Rf, Qf.T))
+            diag[k] += AtQiA
+            diag[k + 1] += Qi
+        off = -(A.T @ Qi)  # block (k, k + 1) of H
+        u = 2 * nx - 1
+        m = nx * (n + 1)
+        ab = np.zeros((u + 1, m))
+        iu, ju = np.triu_indices(nx)
+        io, jo = np.indices((nx, nx)).reshape(2, -1)
+        for k in range(n + 1):  # ab[u + i - j, j] = H[i, j] for i <= j
+            ab[u + iu - ju, nx * k + ju] = diag[k][iu, ju]
+            if k < n:
+                ab[u + io - nx - jo, nx * (k + 1) + jo] = off[io, jo]
+        return np.asarray(cholesky_banded(ab, lower=False))
 
     def reset(self, *, x: ArrayLike) -> None:
         """Start again with the prior mean ``x`` of the first state.
@@ -466,8 +473,8 @@ class LinearMhe:
         self._xbar = np.asarray(x, dtype=float).ravel().copy()
         if self._xbar.shape != (self.nx,):
             raise ConfigError(f"x must have {self.nx} entries, got {self._xbar.shape}")
-        self._Y: list[NDArray[np.float64]] = []
-        self._U: list[NDArray[np.float64]] = []
+        self._Y: list[NDArray[np.float64]] = []   # C' R^-1 y_k
+        self._U: list[NDArray[np.float64]] = []   # Q^-1 B u_k
         self._X: NDArray[np.float64] | None = None
         self._sliding = False
 
@@ -496,8 +503,8 @@ class LinearMhe:
             ua = np.zeros(self.nu) if u is None else np.asarray(u, dtype=float).ravel()
             if ua.shape != (self.nu,):
                 raise ConfigError(f"u must have {self.nu} entries, got {ua.shape}")
-            self._U.append(self._WqB @ ua)
-        self._Y.append(self.Wr @ ya)
+            self._U.append(self._QiB @ ua)
+        self._Y.append(self._CtRi @ ya)
         if len(self._Y) > self.N + 1:  # slide: the arrival prior moves to the new x_0
             self._Y.pop(0)
             self._U.pop(0)
@@ -505,9 +512,14 @@ class LinearMhe:
                 self._xbar = self._X[1].copy()
             self._sliding = True
         n = len(self._Y) - 1
-        G, W0 = (self._slide, self._Wa) if self._sliding else (self._grow[n], self._W0)
-        d = np.concatenate([W0 @ self._xbar, *self._U, *self._Y])
-        X = (G @ d).reshape(n + 1, self.nx)
+        L, I0 = (self._slide, self._Ia) if self._sliding else (self._grow[n], self._I0)
+        b = np.array(self._Y)  # H X = b, block k of b: the data touching x_k
+        b[0] += I0 @ self._xbar
+        if n:
+            Uq = np.array(self._U)
+            b[1:] += Uq
+            b[:-1] -= Uq @ self.A  # rows: (A' Q^-1 B u_k)' = (Q^-1 B u_k)' A
+        X = cho_solve_banded((L, False), b.ravel()).reshape(n + 1, self.nx)
         self._X = X
         return MheEstimate(x=X[-1].copy(), p=np.zeros(0), status="ok",
                            solver_status="closed_form", iterations=0,

@@ -176,7 +176,8 @@ SCHEMA: Schema = {
                        doc="positions measuring w and psi"),
         "noise_std": Key("float", 1e-4, minimum=0.0, strict=True),
         "process_std": Key("float", 0.05, minimum=0.0, strict=True),
-        "window": Key("int", 10, minimum=1, maximum=1000, doc="MHE window length N"),
+        "window": Key("int", 10, minimum=1, maximum=200,
+                      doc="MHE window length N (setup time grows as N^2)"),
         "seed": Key("int", 0, minimum=0),
     },
 }
