@@ -32,11 +32,14 @@ __all__ = ["BACKENDS", "CasadiConicBackend", "OsqpBackend", "QpBackend", "QpOutc
 
 log = logging.getLogger(__name__)
 
-#: Names :func:`make_backend` accepts (``casadi-<plugin>`` for the conic plugins).
+#: Names :func:`make_backend` accepts: ``osqp`` and ``casadi-<plugin>`` solve the sparse
+#: QP; ``condensed-<plugin>`` solve the condensed QP (:mod:`mbopt.mpc.condensed`, the
+#: states eliminated) with a dense active-set solver.
 #: HPIPM is not among them: CasADi's interface needs the variables ordered stage by
 #: stage (``x0, u0, x1, ...``) with its structure options, which this QP's layout is not.
 BACKENDS: tuple[str, ...] = ("osqp", "casadi-qpoases", "casadi-daqp", "casadi-osqp",
-                             "casadi-proxqp")
+                             "casadi-proxqp", "condensed-daqp", "condensed-qpoases",
+                             "condensed-pdas")
 
 
 @dataclass(frozen=True)
@@ -251,21 +254,27 @@ def _dm(M: sp.csc_matrix) -> ca.DM:
     return ca.DM(spy, M.data.tolist())
 
 
-def make_backend(name: str, *, eps: float = 1e-6) -> QpBackend:
+def make_backend(name: str, *, eps: float = 1e-6) -> Any:
     """A backend by name.
 
     Parameters
     ----------
     name : str
-        ``"osqp"`` or ``"casadi-<plugin>"`` (see :data:`BACKENDS`).
+        ``"osqp"``, ``"casadi-<plugin>"`` or ``"condensed-<plugin>"`` (see
+        :data:`BACKENDS`).
     eps : float
         Tolerance of OSQP (the CasADi plugins use their own tight defaults).
 
     Returns
     -------
-    QpBackend
-        A new, not yet set up, backend.
+    QpBackend or CondensedBackend
+        A new, not yet set up, backend (a
+        :class:`~mbopt.mpc.condensed.CondensedBackend` for the condensed names).
     """
+    if name.startswith("condensed-") and name in BACKENDS:
+        from mbopt.mpc.condensed import CondensedBackend
+
+        return CondensedBackend(name.removeprefix("condensed-"))
     if name == "osqp":
         return OsqpBackend(eps=eps)
     if name.startswith("casadi-") and name in BACKENDS:

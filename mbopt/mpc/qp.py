@@ -20,6 +20,7 @@ steps, so the backend (:mod:`mbopt.mpc.backends`) is set up once. The terminal w
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -30,7 +31,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import choice, count, positive
 from mbopt.errors import ConfigError
-from mbopt.mpc.backends import QpOutcome, make_backend
+from mbopt.mpc.backends import make_backend
+from mbopt.mpc.condensed import CondensedQp
 from mbopt.mpc.plant import DiscretePlant
 
 __all__ = ["ModelAMpc", "MpcSettings", "Plan", "terminal_dare"]
@@ -49,6 +51,13 @@ def _vec(name: str, value: Any, n: int, default: float) -> NDArray[np.float64]:
     if a.shape != (n,) or np.any(np.isnan(a)):
         raise ConfigError(f"{name} must be one number or {n} numbers, got {np.shape(value)}")
     return a
+
+
+def _state(z0: ArrayLike, nz: int) -> NDArray[np.float64]:
+    z = np.array(z0, dtype=float).ravel()
+    if z.shape != (nz,) or not np.all(np.isfinite(z)):
+        raise ConfigError(f"z0 must be {nz} finite numbers, got shape {z.shape}")
+    return z
 
 
 @dataclass(frozen=True)
@@ -108,7 +117,7 @@ class Plan:
     iterations : int
         Backend iterations.
     solve_time : float
-        Seconds in the backend.
+        Wall-clock seconds of the whole step (bounds, solve, unpacking).
     objective : float
         QP objective (the predicted cost over the horizon, slack penalty included).
     """
@@ -269,10 +278,16 @@ class ModelAMpc:
             hi += [np.tile(yhi, N), np.full(nE, np.inf), np.full(nE, np.inf)]
         A = sp.vstack(rows, format="csc")
         lb, ub = np.concatenate(lo), np.concatenate(hi)
-        self.backend.setup(H, g, A, lb, ub)
+        du_vec = None if s.du_max is None else _vec("du_max", s.du_max, nu, np.inf)
+        if getattr(self.backend, "formulation", "sparse") == "condensed":
+            self._qp["condensed"] = CondensedQp(
+                self.backend, A=np.asarray(pl.A, dtype=float),
+                B=np.asarray(pl.B, dtype=float), Q=self.Q, R=self.R, P=P, horizon=N,
+                ulo=ulo, uhi=uhi, du=du_vec, C=C, ylo=ylo, yhi=yhi, rho=s.soft_penalty)
+        else:
+            self.backend.setup(H, g, A, lb, ub)
         self._qp.update(N=N, nz=nz, nu=nu, nc=nc, nZ=nZ, nU=nU, nv=nv, lb=lb, ub=ub,
-                        rate_row=rate_row, du=None if s.du_max is None else
-                        _vec("du_max", s.du_max, nu, np.inf), P=P, H=H, g=g, A=A,
+                        rate_row=rate_row, du=du_vec, P=P, H=H, g=g, A=A,
                         ulo=ulo, uhi=uhi, C=C, ylo=ylo, yhi=yhi)
 
     def qp_data(self) -> dict[str, Any]:
@@ -304,9 +319,7 @@ class ModelAMpc:
             Bounds of the QP's rows.
         """
         q = self._qp
-        z = np.array(z0, dtype=float).ravel()
-        if z.shape != (q["nz"],) or not np.all(np.isfinite(z)):
-            raise ConfigError(f"z0 must be {q['nz']} finite numbers, got shape {z.shape}")
+        z = _state(z0, q["nz"])
         lb, ub = q["lb"].copy(), q["ub"].copy()
         lb[:q["nz"]] = z
         ub[:q["nz"]] = z
@@ -333,15 +346,21 @@ class ModelAMpc:
             Inputs, predicted states, slacks and the backend's report (check
             ``ok``: a failed solve is returned, not raised).
         """
-        lb, ub = self.bounds(z0, u_prev)
-        out: QpOutcome = self.backend.solve(lb, ub)
-        return self._unpack(out)
-
-    def _unpack(self, out: QpOutcome) -> Plan:
+        t0 = time.perf_counter()
         q = self._qp
-        v = out.v
         N, nz, nu, nc, nZ, nU = q["N"], q["nz"], q["nu"], q["nc"], q["nZ"], q["nU"]
-        return Plan(u=v[nZ:nZ + nU].reshape(N, nu), z=v[:nZ].reshape(N + 1, nz),
-                    slack=v[nZ + nU:].reshape(N, nc), ok=out.ok, status=out.status,
-                    iterations=out.iterations, solve_time=out.solve_time,
-                    objective=out.objective)
+        cond: CondensedQp | None = q.get("condensed")
+        if cond is not None:
+            z = _state(z0, nz)
+            up = np.zeros(nu) if u_prev is None else np.array(u_prev, float).ravel()
+            out, Z = cond.solve(z, up)
+            v = out.v
+            u, e = v[:nU], v[nU:]
+        else:
+            lb, ub = self.bounds(z0, u_prev)
+            out = self.backend.solve(lb, ub)
+            v = out.v
+            Z, u, e = v[:nZ].reshape(N + 1, nz), v[nZ:nZ + nU], v[nZ + nU:]
+        return Plan(u=u.reshape(N, nu), z=Z, slack=e.reshape(N, nc), ok=out.ok,
+                    status=out.status, iterations=out.iterations,
+                    solve_time=time.perf_counter() - t0, objective=out.objective)

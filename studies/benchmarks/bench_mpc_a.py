@@ -5,8 +5,11 @@ Run ``python -m studies.benchmarks.bench_mpc_a [--modes 2] [--steps 50]
 
 The problem is the benchmark of ``problems/mpc/benchmark_n2.toml`` (or ``--modes 8``).
 For each backend the closed loop is run for ``--steps`` steps through
-:func:`mbopt.mpc.run.run_mpc` and the median and largest QP time per step are reported
-with the closed-loop cost over those steps. In the same run a minimal hand-written
+:func:`mbopt.mpc.run.run_mpc` and the median and largest time per step (the whole
+controller step: bounds or linear term, solve, unpacking) are reported with the
+closed-loop cost over those steps. The ``condensed-*`` backends solve the condensed QP
+(:mod:`mbopt.mpc.condensed`); ``condensed-pdas`` warm-starts an active-set method from
+the previous step's active set. In the same run a minimal hand-written
 OSQP formulation of the same QP (the discrete matrices stacked directly with
 ``scipy.sparse``, no slacks, no rate rows, one ``update(l, u)`` per step, warm-started)
 solves the same closed loop: its per-step median is the floor that the library's
@@ -162,8 +165,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--modes", type=int, default=2, choices=(2, 8))
     ap.add_argument("--steps", type=int, default=50)
-    ap.add_argument("--backends", default="osqp,casadi-qpoases,casadi-daqp,casadi-osqp,"
-                    "casadi-proxqp")
+    ap.add_argument("--backends", default=",".join(BACKENDS))
     ap.add_argument("--no-do-mpc", action="store_true", help="skip the do-mpc comparison")
     args = ap.parse_args(argv)
     sc = load_mpc_scenario(f"problems/mpc/benchmark_n{args.modes}.toml")
@@ -174,27 +176,31 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                        N=mp["horizon"], umax=mp["u_max"], steps=args.steps, eps=mp["eps"])
     out: dict[str, Any] = {"minimal_osqp": ref}
     print(f"model A MPC, n = {args.modes}, N = {mp['horizon']}, {args.steps} steps")
-    print(f"{'backend':18s} {'median ms':>10s} {'max ms':>10s} {'ratio':>7s} {'J':>12s} fail")
-    print(f"{'minimal OSQP':18s} {1e3 * ref['median_s']:10.2f} {1e3 * ref['max_s']:10.2f} "
-          f"{1.0:7.2f} {ref['cost']:12.7g}    0")
+    print("ratio: median step / the minimal OSQP QP's; do-mpc x: do-mpc's median step / "
+          "this one's")
+    print(f"{'backend':18s} {'median ms':>10s} {'max ms':>10s} {'ratio':>7s} "
+          f"{'do-mpc x':>8s} {'J':>12s} fail")
+    print(f"{'minimal OSQP':18s} {1e3 * ref['median_s']:10.3f} {1e3 * ref['max_s']:10.2f} "
+          f"{1.0:7.2f} {'':>8s} {ref['cost']:12.7g}    0")
     dm = None if args.no_do_mpc else do_mpc_loop(
         d.A, d.B, b.controller.Q, b.controller.R, b.model.initial_state(), N=mp["horizon"],
         umax=mp["u_max"], steps=args.steps, dt=mp["dt"])
     if dm is not None:
         out["do_mpc"] = {**dm, "ratio": dm["median_s"] / ref["median_s"]}
-        print(f"{'do-mpc (Ipopt)':18s} {1e3 * dm['median_s']:10.2f} {1e3 * dm['max_s']:10.2f} "
-              f"{out['do_mpc']['ratio']:7.2f} {dm['cost']:12.7g}    -")
+        print(f"{'do-mpc (Ipopt)':18s} {1e3 * dm['median_s']:10.3f} {1e3 * dm['max_s']:10.2f} "
+              f"{out['do_mpc']['ratio']:7.2f} {1.0:8.1f} {dm['cost']:12.7g}    -")
     for name in args.backends.split(","):
         if name not in BACKENDS:
             raise SystemExit(f"unknown backend {name!r}; choose from {', '.join(BACKENDS)}")
         r = run_mpc(sc, steps=args.steps, backend=name).to_dict()
         ratio = r["per_step_median_s"] / ref["median_s"]
+        speedup = dm["median_s"] / r["per_step_median_s"] if dm is not None else float("nan")
         out[name] = {**{k: r[k] for k in ("per_step_median_s", "per_step_max_s",
                                            "closed_loop_cost", "failed_steps")},
-                     "ratio": ratio}
-        print(f"{name:18s} {1e3 * r['per_step_median_s']:10.2f} "
-              f"{1e3 * r['per_step_max_s']:10.2f} {ratio:7.2f} {r['closed_loop_cost']:12.7g} "
-              f"{r['failed_steps']:4d}")
+                     "ratio": ratio, "do_mpc_speedup": speedup}
+        print(f"{name:18s} {1e3 * r['per_step_median_s']:10.3f} "
+              f"{1e3 * r['per_step_max_s']:10.2f} {ratio:7.2f} {speedup:8.1f} "
+              f"{r['closed_loop_cost']:12.7g} {r['failed_steps']:4d}")
     return out
 
 

@@ -1,0 +1,191 @@
+"""The condensed MPC QP (mbopt.mpc.condensed) and the warm-started box-QP active-set method
+(mbopt.mpc.box_qp): against the sparse QP on OSQP, against cvxpy, and the benchmark."""
+
+import numpy as np
+import pytest
+
+from mbopt.errors import ConfigError
+from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.mpc import Actuator, FieldCost, ModelAMpc, ModelAPlant, MpcSettings, Reference
+from mbopt.mpc import point_outputs
+from mbopt.mpc.backends import OsqpBackend
+from mbopt.mpc.box_qp import solve_box_qp
+from mbopt.mpc.closed_loop import run_closed_loop
+from mbopt.mpc.condensed import condense
+from mbopt.mpc.run import run_mpc
+
+GAINS = {"alpha3": 100.0, "alpha4": 1.0, "alpha_w": 10.0, "alpha_psi": 10.0}
+FORCES = tuple(Actuator("force", position=x) for x in (0.0, 0.5, 1.0))
+
+
+def _plant(n=2):
+    m = ShapeTrackingModel(alpha1=0.1, alpha2=1000.0, n=n)
+    return ModelAPlant(m, m.parameters(**GAINS), FORCES, Reference())
+
+
+def _mpc(pl, backend, **settings):
+    c = FieldCost(pl, input_weight=1e-3)
+    s = MpcSettings(**{"horizon": 20, "u_lower": -0.02, "u_upper": 0.02, **settings})
+    return ModelAMpc(pl.discretise(0.1), c.Q, c.R, s, backend=backend, eps=1e-9), c
+
+
+def _cvxpy_first_input(mpc, z0, u_prev):
+    """The MPC over states and inputs (not condensed), stated in cvxpy, Clarabel at 1e-12."""
+    import cvxpy as cp
+
+    q, pl = mpc.qp_data(), mpc.plant
+    N, nz, nu, nc = q["N"], q["nz"], q["nu"], q["nc"]
+    Z, U = cp.Variable((nz, N + 1)), cp.Variable((nu, N))
+    Lq = np.linalg.cholesky(mpc.Q + 1e-14 * np.eye(nz))  # Q is semidefinite (exosystem)
+    Lr = np.linalg.cholesky(mpc.R)
+    obj = cp.sum_squares(Lq.T @ Z) + cp.sum_squares(Lr.T @ U)  # terminal = stage weight
+    cons = [Z[:, 0] == z0, Z[:, 1:] == pl.A @ Z[:, :N] + pl.B @ U,
+            cp.abs(U) <= 0.02]
+    if q["du"] is not None:
+        D = cp.hstack([cp.reshape(U[:, 0] - u_prev, (nu, 1), order="F"),
+                       U[:, 1:] - U[:, :N - 1]])
+        cons.append(cp.abs(D) <= q["du"][:, None])
+    if nc:
+        E = cp.Variable((nc, N), nonneg=True)
+        Y = q["C"] @ Z[:, 1:]
+        cons += [Y <= q["yhi"][:, None] + E, Y >= q["ylo"][:, None] - E]
+        obj = obj + mpc.settings.soft_penalty * cp.sum(E)
+    prob = cp.Problem(cp.Minimize(obj), cons)
+    prob.solve(solver="CLARABEL", tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
+    assert prob.status == "optimal"
+    return U.value[:, 0], prob.value
+
+
+def test_condensation_reproduces_the_predicted_cost():
+    """The condensed objective 1/2 U'HU + (F z0)'U + z0'c z0 equals the cost of the
+    simulated prediction z_{k+1} = A z_k + B u_k for random U and z0 (an identity:
+    round-off, 1e-12 relative)."""
+    pl = _plant().discretise(0.1)
+    rng = np.random.default_rng(3)
+    nz, nu, N = pl.nz, pl.nu, 7
+    Q = np.diag(rng.uniform(0.5, 2.0, nz))
+    R = np.diag(rng.uniform(0.5, 2.0, nu))
+    P = 3.0 * Q
+    cd = condense(np.asarray(pl.A), np.asarray(pl.B), Q, R, P, horizon=N)
+    z0, U = rng.normal(size=nz), rng.normal(size=(N, nu))
+    z, J = z0, 0.0
+    for k in range(N):
+        J += z @ Q @ z + U[k] @ R @ U[k]
+        z = pl.A @ z + pl.B @ U[k]
+    J += z @ P @ z
+    u = U.ravel()
+    Jc = 0.5 * u @ cd.H @ u + (cd.F @ z0) @ u + z0 @ cd.c @ z0
+    assert Jc == pytest.approx(J, rel=1e-12)
+    assert np.allclose(cd.Phi[-nz:] @ z0 + cd.Gamma[-nz:] @ u, z, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.timeout(120)
+def test_condensed_active_set_backends_match_cvxpy_with_rate_and_soft_output_bounds():
+    """DAQP and qpOASES on the condensed QP, with an active input bound, an active rate
+    bound and a softened deflection bound at x = 0.5, give the first input and the optimal
+    value of the non-condensed problem stated in cvxpy (Clarabel at 1e-12): 1e-7 on
+    inputs of size 2e-2 and 1e-7 relative on the value (active-set solutions are exact;
+    the margin is Clarabel's tolerance)."""
+    pl = _plant()
+    bench, c = _mpc(pl, OsqpBackend(eps=1e-9))
+    res = run_closed_loop(bench, pl, cost=c, steps=15)
+    z, u_prev = res.z[-1], res.u[-1]
+    C = point_outputs(pl, [0.5])
+    kw = {"du_max": 0.004, "output_C": C, "y_lower": -0.004, "y_upper": 0.004,
+          "soft_penalty": 10.0}
+    u_ref, val = _cvxpy_first_input(_mpc(pl, "osqp", **kw)[0], z, u_prev)
+    for name in ("condensed-daqp", "condensed-qpoases"):
+        mpc, _ = _mpc(pl, name, **kw)
+        p = mpc.plan(z, u_prev)
+        assert p.ok, (name, p.status)
+        assert np.abs(p.u[0] - u_ref).max() < 1e-7, name
+        assert p.objective == pytest.approx(val, rel=1e-7), name
+        # input bound active (held to the solvers' round-off on the bound, 1e-10)
+        assert np.abs(p.u).max() == pytest.approx(0.02, abs=1e-10)
+        assert p.slack.max() > 1e-6  # the soft bound is binding somewhere
+        # the predicted states are the dynamics' (condensation, round-off)
+        assert np.allclose(p.z[1:], p.z[:-1] @ mpc.plant.A.T + p.u @ mpc.plant.B.T,
+                           rtol=1e-10, atol=1e-13)
+
+
+@pytest.mark.timeout(240)
+def test_warm_started_active_set_reaches_the_benchmark_cost_in_one_iteration():
+    """The benchmark (problems/mpc/benchmark_n{2,8}.toml) with the condensed QP solved by
+    the warm-started primal-dual active-set method: J = 0.039121 and 0.028471 (the
+    independent implementation's digits, 1e-4 relative as specified), the same closed
+    loop as the sparse QP on OSQP at 1e-9 (1e-8 relative: both exact to their tolerance),
+    and the shifted previous active set is right in most steps (one linear solve)."""
+    for name, J in (("benchmark_n2", 0.039121), ("benchmark_n8", 0.028471)):
+        r = run_mpc(f"problems/mpc/{name}.toml", backend="condensed-pdas")
+        d = r.to_dict()
+        assert d["closed_loop_cost"] == pytest.approx(J, rel=1e-4)
+        assert d["failed_steps"] == 0 and d["status"] == "ok"
+        ref = run_mpc(f"problems/mpc/{name}.toml", steps=40).to_dict()
+        r40 = run_mpc(f"problems/mpc/{name}.toml", steps=40, backend="condensed-pdas")
+        assert r40.to_dict()["closed_loop_cost"] == pytest.approx(ref["closed_loop_cost"],
+                                                                   rel=1e-8)
+        assert np.median(r.loop.iterations) == 1
+        cond = r.build.controller._qp["condensed"]
+        assert cond.warm_solved + cond.fallbacks == 200 and cond.warm_solved >= 190
+
+
+def test_fallback_to_daqp_when_the_active_set_does_not_settle(monkeypatch):
+    """When the warm-started method gives up, DAQP solves the step: the plan is the same
+    (exact active-set solutions; 1e-10) and the fallback is counted."""
+    import mbopt.mpc.condensed as cmod
+
+    pl = _plant()
+    z = pl.initial_state(0.7)
+    z[1] = 0.01
+    ref, _ = _mpc(pl, "condensed-daqp")
+    u_ref = ref.plan(z).u
+    mpc, _ = _mpc(pl, "condensed-pdas")
+    real = cmod.solve_box_qp
+    monkeypatch.setattr(cmod, "solve_box_qp",
+                        lambda *a, **k: real(*a, **{**k, "max_iter": 0}))
+    p = mpc.plan(z)
+    cond = mpc._qp["condensed"]
+    assert p.ok and cond.fallbacks == 1 and cond.warm_solved == 0
+    assert np.abs(p.u - u_ref).max() < 1e-10
+    monkeypatch.setattr(cmod, "solve_box_qp", real)
+    p2 = mpc.plan(z)
+    assert p2.ok and cond.warm_solved == 1 and np.abs(p2.u - u_ref).max() < 1e-10
+
+
+def test_box_qp_against_cvxpy_from_cold_and_from_a_wrong_guess():
+    """Random strictly convex box QPs (n = 30, about half the bounds active, one-sided
+    and infinite bounds included): the active-set solution equals Clarabel's at 1e-12 to
+    1e-7, from no guess and from the opposite guess; with one iteration allowed from a
+    wrong guess it reports non-convergence rather than a wrong answer."""
+    import cvxpy as cp
+
+    rng = np.random.default_rng(11)
+    for trial in range(5):
+        n = 30
+        M = rng.normal(size=(n, n))
+        H = M @ M.T + 0.5 * np.eye(n)
+        g = rng.normal(size=n) * 30
+        lo, hi = -np.ones(n), np.ones(n)
+        lo[:3], hi[3:5] = -np.inf, np.inf
+        x = cp.Variable(n)
+        cons = [x[i] >= lo[i] for i in range(n) if np.isfinite(lo[i])]
+        cons += [x[i] <= hi[i] for i in range(n) if np.isfinite(hi[i])]
+        cp.Problem(cp.Minimize(0.5 * cp.quad_form(x, cp.psd_wrap(H)) + g @ x),
+                   cons).solve(solver="CLARABEL", tol_gap_abs=1e-12, tol_gap_rel=1e-12,
+                               tol_feas=1e-12)
+        r = solve_box_qp(H, g, lo, hi, max_iter=50)
+        assert r.converged, trial
+        assert np.abs(r.x - x.value).max() < 1e-7
+        assert r.lower.sum() + r.upper.sum() > 5  # bounds are active
+        r2 = solve_box_qp(H, g, lo, hi, lower=r.upper, upper=r.lower, max_iter=50)
+        assert r2.converged and np.abs(r2.x - x.value).max() < 1e-7
+        r3 = solve_box_qp(H, g, lo, hi, lower=r.upper, upper=r.lower, max_iter=1)
+        assert not r3.converged
+
+
+def test_warm_started_backend_refuses_constraint_rows():
+    """condensed-pdas handles input bounds only: a rate bound is a clear error naming the
+    backend to use instead."""
+    pl = _plant()
+    with pytest.raises(ConfigError, match="input bounds only.*condensed-daqp"):
+        _mpc(pl, "condensed-pdas", du_max=0.004)
