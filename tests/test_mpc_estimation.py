@@ -14,6 +14,7 @@ from scipy.linalg import expm
 
 from mbopt.errors import ConfigError
 from mbopt.mpc.closed_loop import (
+    ClosedLoopResult,
     ModalEstimator,
     OutputFeedback,
     modal_estimator,
@@ -35,12 +36,12 @@ def bench() -> MpcBuild:
 
 
 @pytest.fixture(scope="module")
-def state_run(bench: MpcBuild):  # type: ignore[no-untyped-def]
+def state_run(bench: MpcBuild) -> ClosedLoopResult:
     return run_closed_loop(bench.controller, bench.model, cost=bench.cost, steps=STEPS)
 
 
 def _loop(b: MpcBuild, fb: OutputFeedback, est: ModalEstimator | None = None,
-          steps: int = STEPS):  # type: ignore[no-untyped-def]
+          steps: int = STEPS) -> ClosedLoopResult:
     return run_closed_loop(b.controller, b.model, cost=b.cost, steps=steps, feedback=fb,
                            estimator=est)
 
@@ -117,8 +118,8 @@ def test_linear_mhe_matches_the_ipopt_mhe_once_sliding() -> None:
     assert worst < 1e-7
 
 
-def test_zero_noise_output_feedback_equals_state_feedback(bench: MpcBuild,
-                                                          state_run) -> None:  # type: ignore[no-untyped-def]
+def test_zero_noise_output_feedback_equals_state_feedback(
+        bench: MpcBuild, state_run: ClosedLoopResult) -> None:
     # no noise, no mismatch, the correct initial estimate (the plant starts at rest and
     # the estimators at zero): every innovation is zero, the estimate is the state
     for kind in ("kalman", "mhe"):
@@ -132,8 +133,8 @@ def test_zero_noise_output_feedback_equals_state_feedback(bench: MpcBuild,
         assert d["estimator"] == kind and d["estimator_median_s"] > 0
 
 
-def test_small_noise_cost_approaches_state_feedback(bench: MpcBuild,
-                                                    state_run) -> None:  # type: ignore[no-untyped-def]
+def test_small_noise_cost_approaches_state_feedback(
+        bench: MpcBuild, state_run: ClosedLoopResult) -> None:
     J0 = state_run.closed_loop_cost
     x_rms = float(np.sqrt(np.mean(np.sum(state_run.z[:-1, :bench.model.nx] ** 2, axis=1))))
     losses, rms = {}, {}
@@ -144,7 +145,7 @@ def test_small_noise_cost_approaches_state_feedback(bench: MpcBuild,
             rms[kind, noise] = r.estimation_rms
             # the cost is quadratic in the state and the controller acts on the
             # estimate: the relative loss is of the order of the squared relative
-            # estimation error (measured: 2e-7 and 4e-5, bound 1e-4 and 3e-3)
+            # estimation error (measured over 80 steps: 3e-7 and 4e-5, bounds 3e-5 and 2e-3)
             assert losses[kind, noise] < (r.estimation_rms / x_rms) ** 2
     for kind in ("kalman", "mhe"):
         # ten times less noise, at least ten times less loss (second order: 100)
