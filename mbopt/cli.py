@@ -484,8 +484,10 @@ def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
 @click.option("--steps", type=click.IntRange(min=1, max=1_000_000),
               help="Closed-loop steps (default: the scenario's mpc.steps).")
 @click.option("--backend", help="QP backend of the linear MPC (default: the scenario's "
-                                "mpc.backend): osqp, "
-                                "casadi-osqp, casadi-proxqp, casadi-daqp, casadi-qpoases.")
+                                "mpc.backend): osqp, casadi-osqp, casadi-proxqp, "
+                                "casadi-daqp, casadi-qpoases (sparse QP); condensed-daqp, "
+                                "condensed-qpoases, condensed-pdas (condensed QP, "
+                                "fastest; pdas: input bounds only).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the closed loop (.png, .pdf or .svg).")
 def mpc(scenario: str, steps: int | None, backend: str | None, as_json: bool,
@@ -516,7 +518,10 @@ def mpc(scenario: str, steps: int | None, backend: str | None, as_json: bool,
                    f"{d['backend']} {1e3 * d['per_step_median_s']:.2f} ms median / "
                    f"{1e3 * d['per_step_max_s']:.2f} ms max per step, "
                    f"{d['failed_steps']} failed, max violation "
-                   f"{d['max_constraint_violation']:.2e}")
+                   f"{d['max_constraint_violation']:.2e}"
+                   + ("" if d.get("estimator", "state") == "state" or
+                      d.get("estimation_rms") is None else
+                      f", {d['estimator']} estimate RMS {d['estimation_rms']:.2e}"))
 
 
 @cli.command("design-experiment")

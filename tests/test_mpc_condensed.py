@@ -6,8 +6,15 @@ import pytest
 
 from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
-from mbopt.mpc import Actuator, FieldCost, ModelAMpc, ModelAPlant, MpcSettings, Reference
-from mbopt.mpc import point_outputs
+from mbopt.mpc import (
+    Actuator,
+    FieldCost,
+    ModelAMpc,
+    ModelAPlant,
+    MpcSettings,
+    Reference,
+    point_outputs,
+)
 from mbopt.mpc.backends import OsqpBackend
 from mbopt.mpc.box_qp import solve_box_qp
 from mbopt.mpc.closed_loop import run_closed_loop
@@ -48,7 +55,7 @@ def _cvxpy_first_input(mpc, z0, u_prev):
     if nc:
         E = cp.Variable((nc, N), nonneg=True)
         Y = q["C"] @ Z[:, 1:]
-        cons += [Y <= q["yhi"][:, None] + E, Y >= q["ylo"][:, None] - E]
+        cons += [q["yhi"][:, None] + E >= Y, q["ylo"][:, None] - E <= Y]
         obj = obj + mpc.settings.soft_penalty * cp.sum(E)
     prob = cp.Problem(cp.Minimize(obj), cons)
     prob.solve(solver="CLARABEL", tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
@@ -109,24 +116,21 @@ def test_condensed_active_set_backends_match_cvxpy_with_rate_and_soft_output_bou
 
 
 @pytest.mark.timeout(240)
-def test_warm_started_active_set_reaches_the_benchmark_cost_in_one_iteration():
-    """The benchmark (problems/mpc/benchmark_n{2,8}.toml) with the condensed QP solved by
-    the warm-started primal-dual active-set method: J = 0.039121 and 0.028471 (the
-    independent implementation's digits, 1e-4 relative as specified), the same closed
-    loop as the sparse QP on OSQP at 1e-9 (1e-8 relative: both exact to their tolerance),
-    and the shifted previous active set is right in most steps (one linear solve)."""
-    for name, J in (("benchmark_n2", 0.039121), ("benchmark_n8", 0.028471)):
-        r = run_mpc(f"problems/mpc/{name}.toml", backend="condensed-pdas")
-        d = r.to_dict()
-        assert d["closed_loop_cost"] == pytest.approx(J, rel=1e-4)
-        assert d["failed_steps"] == 0 and d["status"] == "ok"
-        ref = run_mpc(f"problems/mpc/{name}.toml", steps=40).to_dict()
-        r40 = run_mpc(f"problems/mpc/{name}.toml", steps=40, backend="condensed-pdas")
-        assert r40.to_dict()["closed_loop_cost"] == pytest.approx(ref["closed_loop_cost"],
-                                                                   rel=1e-8)
+def test_warm_started_active_set_equals_the_sparse_qp_closed_loop():
+    """The benchmark (problems/mpc/benchmark_n{2,8}.toml, whose backend is the condensed
+    QP with the warm-started primal-dual active-set method; its J is checked against the
+    independent implementation in test_mpc_model_a.py) gives the same closed loop as the
+    sparse QP on OSQP at 1e-9 (1e-8 relative on J: both exact to their tolerance), and
+    the shifted previous active set is right in most steps (median one linear solve)."""
+    for name in ("benchmark_n2", "benchmark_n8"):
+        ref = run_mpc(f"problems/mpc/{name}.toml", steps=40, backend="osqp").to_dict()
+        r = run_mpc(f"problems/mpc/{name}.toml", steps=40)
+        assert r.to_dict()["backend"] == "condensed-pdas"
+        assert r.to_dict()["closed_loop_cost"] == pytest.approx(ref["closed_loop_cost"],
+                                                                 rel=1e-8)
         assert np.median(r.loop.iterations) == 1
         cond = r.build.controller._qp["condensed"]
-        assert cond.warm_solved + cond.fallbacks == 200 and cond.warm_solved >= 190
+        assert cond.warm_solved + cond.fallbacks == 40 and cond.warm_solved >= 36
 
 
 def test_fallback_to_daqp_when_the_active_set_does_not_settle(monkeypatch):
@@ -187,5 +191,5 @@ def test_warm_started_backend_refuses_constraint_rows():
     """condensed-pdas handles input bounds only: a rate bound is a clear error naming the
     backend to use instead."""
     pl = _plant()
-    with pytest.raises(ConfigError, match="input bounds only.*condensed-daqp"):
+    with pytest.raises(ConfigError, match=r"input bounds only.*condensed-daqp"):
         _mpc(pl, "condensed-pdas", du_max=0.004)

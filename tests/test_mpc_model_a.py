@@ -295,7 +295,7 @@ def test_harness_with_mismatch_delay_noise_and_scenario_errors(tmp_path):
     raw["plant"].update(modes=4, gain_scale=1.1, delay=1, noise_std=1e-5,
                         input_disturbance=[0.001, 0.0, 0.0])
     raw["constraints"].update(positions=[0.5], y_lower=-0.02, y_upper=0.02)
-    raw["mpc"]["eps"] = 1e-6
+    raw["mpc"].update(eps=1e-6, backend="osqp")  # the condensed-pdas default has no rows
     res = run_mpc(mpc_scenario_from_dict(raw, name="mismatch"), steps=20)
     d = res.to_dict()
     assert d["plant_modes"] == 4 and d["steps"] == 20 and d["failed_steps"] == 0
