@@ -47,10 +47,6 @@ class ProgressReporter:
             self.fn(f)
 
 
-# the former private name (mbopt.control.passivity still imports it)
-_Reporter = ProgressReporter
-
-
 @dataclass(frozen=True)
 class PathFollowingResult:
     """Closed-loop trajectory and its error measures.

@@ -24,8 +24,8 @@ from mbopt.control.quasi_static import (
     NEWTON_STEPS,
     PathScenario,
     SymbolicScenario,
-    _expand,
-    _mod_2pi,
+    expand,
+    mod_2pi,
 )
 from mbopt.errors import SolverError
 
@@ -106,7 +106,7 @@ class FusedPlant:
             Cx = m.coriolis(z, ca.vertcat(dxi, ca.MX.zeros(3 * m.n)))[:3, :3]
         xd, dxd, ddxd, eta = self.symbolic.target(t, xi[2])
         g = xd - xi
-        g = ca.vertcat(g[:2], _mod_2pi(g[2] + np.pi) - np.pi)
+        g = ca.vertcat(g[:2], mod_2pi(g[2] + np.pi) - np.pi)
         dg = dxd - dxi
         lam, L = ca.DM(self.Lambda), ca.DM(self.L)
         wT, wF = p[_P_TARGET], p[_P_FEEDBACK]
@@ -125,7 +125,7 @@ class FusedPlant:
         beta = dg + lam @ g
         V = 0.5 * ca.bilin(Mx, beta, beta) + ca.bilin(ca.DM(self.Lambda @ self.L), g, g)
         e2 = ca.sumsqr(eta - head)
-        self._fun = _expand(ca.Function(
+        self._fun = expand(ca.Function(
             "path_following_plant", [t, y, p],
             [ca.vertcat(dxi, ddxi, ca.sumsqr(F), e2), F, g, V, e2, s_bar],
             ["t", "y", "p"], ["ydot", "F", "gamma", "V", "e_head2", "s_bar"]))

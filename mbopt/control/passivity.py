@@ -53,7 +53,7 @@ from mbopt._validate import choice, count, float_array, positive
 from mbopt.beam.groups import Groups
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
-from mbopt.control.follow_result import PathFollowingResult, Progress, _Reporter
+from mbopt.control.follow_result import PathFollowingResult, Progress, ProgressReporter
 from mbopt.control.fused_plant import FusedPlant
 from mbopt.control.quasi_static import CLOSEST_POINT_DERIVATIVES as CLOSEST_POINT_DERIVATIVES
 from mbopt.control.quasi_static import NEWTON_STEPS, SymbolicScenario
@@ -371,7 +371,7 @@ class PathFollowing:
 
     def _run_fused(self, ts: NDArray[np.float64], breaks: NDArray[np.float64],
                    P: NDArray[np.float64], y0: NDArray[np.float64], *, rtol: float,
-                   atol: float, controller: str, progress: _Reporter
+                   atol: float, controller: str, progress: ProgressReporter
                    ) -> PathFollowingResult | None:
         """Integrate the fused plant with CVODES (:meth:`FusedPlant.run`); ``None`` if
         the projection check fails."""
@@ -476,7 +476,7 @@ class PathFollowing:
         xi = self.target(0.0)[0] if xi0 is None else np.asarray(xi0, dtype=float)
         ts = self._output_times(t_end, samples, t_eval)
         y0 = np.r_[xi, 0, 0, 0, 0, 0]
-        report = _Reporter(progress, float(ts[-1]))
+        report = ProgressReporter(progress, float(ts[-1]))
         if integrator == "cvodes":
             res = self._run_fused(ts, np.array([0.0, ts[-1]]), self._law_params("passivity"),
                                   y0, rtol=rtol, atol=rtol * 1e-2, controller="passivity",
@@ -656,7 +656,7 @@ class PathFollowing:
         ts = self._output_times(float(tm[-1]), samples, t_eval)
         y = np.r_[self.target(0.0)[0] if xi0 is None else np.asarray(xi0, dtype=float),
                   0, 0, 0, 0, 0]
-        report = _Reporter(progress, float(ts[-1]))
+        report = ProgressReporter(progress, float(ts[-1]))
         if integrator == "cvodes":
             res = self._run_fused(ts, tm, params, y, rtol=rtol, atol=rtol * 1e-3,
                                   controller=name, progress=report)

@@ -20,7 +20,14 @@ from mbopt._validate import choice, count
 from mbopt.geometry.curves import PlanarCurve
 from mbopt.models.floating import FloatingFrameModel
 
-__all__ = ["CLOSEST_POINT_DERIVATIVES", "NEWTON_STEPS", "PathScenario", "SymbolicScenario"]
+__all__ = [
+    "CLOSEST_POINT_DERIVATIVES",
+    "NEWTON_STEPS",
+    "PathScenario",
+    "SymbolicScenario",
+    "expand",
+    "mod_2pi",
+]
 
 
 class PathScenario(Protocol):
@@ -77,8 +84,20 @@ CLOSEST_POINT_DERIVATIVES = ("implicit", "unrolled")
 _IMPLICIT_STEPS = 2
 
 
-def _expand(fun: ca.Function) -> ca.Function:
-    """``fun`` as an SX function when it can be expanded (interpolants cannot)."""
+def expand(fun: ca.Function) -> ca.Function:
+    """``fun`` as an SX function when it can be expanded (interpolants cannot).
+
+    Parameters
+    ----------
+    fun : casadi.Function
+        An MX function.
+
+    Returns
+    -------
+    casadi.Function
+        ``fun.expand()``, or ``fun`` itself when it holds MX-only primitives (the
+        interpolants of a sampled curve).
+    """
     try:
         return fun.expand()
     except RuntimeError:  # pragma: no cover - MX-only primitives (sampled curves)
@@ -97,14 +116,25 @@ def _frozen(s: Any, bound: float) -> Any:
     return ca.floor(s * scale + 0.5) / scale
 
 
-def _mod_2pi(x: Any) -> Any:
-    """``x mod 2 pi`` in ``[0, 2 pi)``, as numpy's ``%`` computes it."""
+def mod_2pi(x: Any) -> Any:
+    """``x mod 2 pi`` in ``[0, 2 pi)``, as numpy's ``%`` computes it.
+
+    Parameters
+    ----------
+    x : casadi.SX, casadi.MX, casadi.DM or float
+        An angle or an expression of one.
+
+    Returns
+    -------
+    casadi.SX, casadi.MX, casadi.DM or float
+        ``x - 2 pi floor(x / (2 pi))``, of the type of ``x``.
+    """
     return x - 2 * np.pi * ca.floor(x / (2 * np.pi))
 
 
 def _unwrap_correction(dd: Any) -> Any:
     """What :func:`numpy.unwrap` adds to a step ``dd`` (0 unless ``|dd| >= pi``)."""
-    return ca.if_else(ca.fabs(dd) < np.pi, 0.0, _mod_2pi(dd + np.pi) - np.pi - dd)
+    return ca.if_else(ca.fabs(dd) < np.pi, 0.0, mod_2pi(dd + np.pi) - np.pi - dd)
 
 
 class SymbolicScenario:
@@ -226,7 +256,7 @@ class SymbolicScenario:
             xi, s_star = ca.MX.sym("xi", 3), ca.MX.sym("s_star")
             q, head, _ = self.deformation(xi, s_star, steps,
                                           implicit=derivatives == "implicit")
-            self._aux[key] = _expand(ca.Function("quasi_static", [xi, s_star], [q, head],
+            self._aux[key] = expand(ca.Function("quasi_static", [xi, s_star], [q, head],
                                                  ["xi", "s_star"], ["q", "head"]))
         fun: ca.Function = self._aux[key]
         return fun

@@ -142,7 +142,7 @@ MUTANTS: tuple[Mutant, ...] = (
            'ddxi = ca.solve(Mx, F + ca.mtimes(Cx, dxi), "symbolicqr")',
            "fused plant, eq 5.68: sign of the Coriolis force", LAW),
     Mutant("fused_angle_wrap_drop", FP,
-           "g = ca.vertcat(g[:2], _mod_2pi(g[2] + np.pi) - np.pi)",
+           "g = ca.vertcat(g[:2], mod_2pi(g[2] + np.pi) - np.pi)",
            "g = ca.vertcat(g[:2], g[2])",
            "fused plant: orientation error not taken modulo 2 pi", LAW),
     Mutant("fused_desired_deflection_sign", QS,
