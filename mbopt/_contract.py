@@ -26,7 +26,7 @@ import click
 
 from mbopt.errors import ConfigError, SolverError
 
-__all__ = ["JobContext", "run_cli", "run_main"]
+__all__ = ["JobContext", "is_interrupt", "run_cli", "run_main"]
 
 log = logging.getLogger(__name__)
 
@@ -128,14 +128,32 @@ class JobContext:
         from mbopt.jobs.report import failure, to_json
 
         if isinstance(exc, KeyboardInterrupt) or (
-                isinstance(exc, SolverError) and _is_interrupt(exc)):
+                isinstance(exc, SolverError) and is_interrupt(exc)):
             click.echo(to_json(failure(self.command, "interrupted", status="interrupted")))
         elif isinstance(exc, SolverError):
             click.echo(to_json(failure(self.command, _one_line(exc),
                                        solver_status=exc.status)))
 
 
-def _is_interrupt(exc: SolverError) -> bool:
+def is_interrupt(exc: SolverError) -> bool:
+    """Whether a solver failure is a Ctrl-C that the solver caught.
+
+    Ipopt (and the wrappers around it) catch SIGINT and return a status instead of
+    raising :class:`KeyboardInterrupt`; such a failure is the user's interrupt, not the
+    problem's answer.
+
+    Parameters
+    ----------
+    exc : SolverError
+        The failure.
+
+    Returns
+    -------
+    bool
+        ``True`` when SIGINT arrived during this process's run and the failure's status
+        is one an interrupted solve reports (``NonIpopt_Exception_Thrown``,
+        ``User_Requested_Stop`` or ``interrupted``).
+    """
     return _Interrupts.seen and exc.status in _INTERRUPT_STATUSES
 
 
@@ -162,7 +180,7 @@ def _contract(fn: Callable[[], Any]) -> Any:
     except ConfigError as exc:
         _fail(2, _one_line(exc))
     except SolverError as exc:
-        if _is_interrupt(exc):
+        if is_interrupt(exc):
             _fail(130, "interrupted")
         _fail(3, f"solver failed (status {exc.status}): {_one_line(exc)}")
     except RecursionError:

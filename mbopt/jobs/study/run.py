@@ -237,9 +237,9 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
     except (KeyboardInterrupt, SystemExit):
         raise
     except SolverError as exc:
-        from mbopt._contract import _is_interrupt
+        from mbopt._contract import is_interrupt
 
-        if _is_interrupt(exc):  # Ctrl-C swallowed by the solver: not the point's answer
+        if is_interrupt(exc):  # Ctrl-C swallowed by the solver: not the point's answer
             raise KeyboardInterrupt from None
         row.update(status="failed", error=f"solver failed (status {exc.status}): "
                                           f"{_one_line(exc)}")
