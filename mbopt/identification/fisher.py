@@ -400,7 +400,7 @@ class FisherModel:
         theta = ca.MX.sym("theta", 3)
         fixed = m.parameters(**ex.parameter_dict(beta1=1.0, beta2=1.0, beta_mu=1.0))
         p = ca.vertcat(theta, ca.DM(fixed[3:]))
-        A, B = m._jac(p)
+        A, B = m.jacobian_function(p)
         Bu = ca.mtimes(B, ca.DM(self.u0))
         Z = ca.vertcat(ca.horzcat(A * h, Bu * h), ca.MX.zeros(1, nx + 1))
         E = expm_taylor(Z, squarings_for(norm), TAYLOR_DEGREE)

@@ -145,7 +145,7 @@ class SensorProblem:
         self._theta = theta
         self._p = self._full_parameters(theta)
         self._x0 = theta[self.n_params:] if ns else ca.MX.zeros(m.nx, 1)
-        A, B = m._jac(self._p)  # symbolic in theta
+        A, B = m.jacobian_function(self._p)  # symbolic in theta
         self._maps = self._step_maps(A, B)
         X = self._shoot()
         r = self._residual_of(X)

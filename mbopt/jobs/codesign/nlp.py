@@ -37,7 +37,7 @@ from mbopt.jobs.codesign.blocks import (
     gains_expr,
 )
 from mbopt.jobs.codesign.scenario import CodesignProblem
-from mbopt.ocp.ipopt import Ipopt
+from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt
 from mbopt.ocp.multi import aggregate
 
 __all__ = ["CERTIFICATE_SLACK", "NLP_PARAMETERS", "CodesignNlp", "lyapunov_residual",
@@ -49,7 +49,6 @@ log = logging.getLogger(__name__)
 CERTIFICATE_SLACK = 1e-3
 #: The NLP's parameters ``p``, in order.
 NLP_PARAMETERS = (*PARAMETER_NAMES, "margin", "w_track", "w_stiff")
-_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 def tril(n: int) -> list[tuple[int, int]]:
@@ -218,7 +217,7 @@ class CodesignNlp:
             _, tb = scipy.linalg.matrix_balance(A0, permute=False)
             tv = np.diag(tb)
             Tm, Ti = ca.DM(np.diag(tv)), ca.DM(np.diag(1.0 / tv))
-            A = Ti @ m._jac(gains_expr(problem, D, W3))[0] @ Tm
+            A = Ti @ m.jacobian_function(gains_expr(problem, D, W3))[0] @ Tm
             # trace P <= 1 / (2 slack): P stays bounded as the margin becomes active (the
             # feasible set is closed) at the price of certifying sigma + slack
             gs.append(ca.vertcat(lyapunov_residual(A, Lm, sigma), ca.sumsqr(lv)))
@@ -321,7 +320,7 @@ class CodesignNlp:
         gv = np.asarray(sol["g"]).ravel()
         viol = np.maximum(np.maximum(self.lbg - gv, gv - ubg), 0.0)
         by_group = {k: float(viol[s].max(initial=0.0)) for k, s in self.groups.items()}
-        if status not in _SUCCESS:
+        if status not in IPOPT_SUCCESS:
             worst = max(by_group, key=lambda k: by_group[k])
             raise SolverError(f"codesign failed: {status}; largest violation "
                               f"{by_group[worst]:.2e} in {worst} constraints",

@@ -56,7 +56,7 @@ def gain_interval_function(model: ShapeTrackingModel, *, h: float, substeps: int
     nx, nw, nq = model.nx, model.nw, model.nq
     dt = h / substeps
     p = ca.MX.sym("p", 5)
-    A, B = model._jac(p)  # (p) -> (A, B)
+    A, B = model.jacobian_function(p)  # (p) -> (A, B)
     n_aug = nx + 2 * nq
     Z = ca.MX.zeros(n_aug, n_aug)
     Z[:nx, :nx] = A * dt
