@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt._validate import choice, count
 from mbopt.errors import ConfigError, SolverError
 from mbopt.identification.fisher import ExperimentDesign, FisherModel
+from mbopt.ocp.ipopt import IPOPT_SUCCESS
 
 __all__ = ["CRITERIA", "DesignOptimum", "better", "criterion_value", "optimise_design",
            "relative_information"]
@@ -45,8 +46,6 @@ __all__ = ["CRITERIA", "DesignOptimum", "better", "criterion_value", "optimise_d
 log = logging.getLogger(__name__)
 
 CRITERIA = ("D", "A", "E")
-#: Ipopt's statuses that count as converged.
-_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 def relative_information(F: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
@@ -294,7 +293,7 @@ def optimise_design(fm: FisherModel, design: ExperimentDesign, *, criterion: str
             ubx.append(math.inf)
         sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         last = str(solver.stats().get("return_status", "unknown"))
-        if last not in _OK:
+        if last not in IPOPT_SUCCESS:
             continue
         converged += 1
         z = np.asarray(sol["x"]).ravel()

@@ -51,6 +51,7 @@ from mbopt.control.passivity import PathFollowing
 from mbopt.errors import ConfigError, SolverError
 from mbopt.io.schema import Key
 from mbopt.mpc.head_force_nlp import HeadForceHorizon
+from mbopt.ocp.ipopt import IPOPT_SUCCESS
 
 __all__ = ["BUDGET_RULES", "MPC_SCHEMA", "REPLAY_TOLERANCE",
            "HeadForceHorizon", "HeadForceMpc", "HeadForceMpcResult", "MpcStep",
@@ -60,8 +61,6 @@ log = logging.getLogger(__name__)
 
 #: Effort bounds of a window (:class:`HeadForceMpc`).
 BUDGET_RULES = ("pro-rata", "remaining", "none")
-
-IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 #: Largest replay defect of a run scored ``"ok"`` (1000 times the default tolerance of
 #: the plant's integration).

@@ -24,11 +24,28 @@ from mbopt.ocp.nlp import TranscribedNLP
 from mbopt.ocp.problem import OptimalControlProblem
 from mbopt.ocp.result import OcpResult
 
-__all__ = ["Ipopt", "OcpSolver", "Transcription", "solve_ocp"]
+__all__ = ["IPOPT_SUCCESS", "IPOPT_SUCCESS_WARM", "Ipopt", "OcpSolver", "Transcription",
+           "solve_ocp"]
 
 log = logging.getLogger(__name__)
 
-SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: Ipopt return statuses that count as a solution, in every module that calls Ipopt:
+#: ``"Solve_Succeeded"``: the scaled KKT error (primal and dual infeasibility,
+#: complementarity) is below ``tol``; ``"Solved_To_Acceptable_Level"``: it stayed below
+#: the looser ``acceptable_tol`` for ``acceptable_iter`` consecutive iterations, which
+#: is still a KKT point to that tolerance (callers also check that the solution is
+#: finite).
+IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+#: :data:`IPOPT_SUCCESS` and ``"Search_Direction_Becomes_Too_Small"``, for warm-started
+#: re-solves (the moving-horizon estimator): a warm start already optimal to round-off
+#: ends with a step below machine precision relative to the iterate, which is the
+#: optimum. From a cold start the same status can mean stagnation away from a KKT
+#: point, so it is not in :data:`IPOPT_SUCCESS`.
+IPOPT_SUCCESS_WARM = (*IPOPT_SUCCESS, "Search_Direction_Becomes_Too_Small")
+
+# the former name (mbopt.ocp.multi imports it)
+SUCCESS = IPOPT_SUCCESS
 
 
 class Transcription(Protocol):
@@ -229,7 +246,7 @@ class OcpSolver:
         viol = tr.violations(g)
         log.info("%s/%s: %s in %d iterations, %.2f s", problem.name, method.name, status,
                  int(st.get("iter_count", -1)), wall)
-        if status not in SUCCESS:
+        if status not in IPOPT_SUCCESS:
             worst = max(viol, key=lambda k: viol[k]) if viol else "none"
             raise SolverError(f"{problem.name} ({method.name}) failed: {status}; largest "
                               f"violation {viol.get(worst, 0.0):.2e} in {worst} "
