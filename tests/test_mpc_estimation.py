@@ -13,14 +13,9 @@ import pytest
 from scipy.linalg import expm
 
 from mbopt.errors import ConfigError
-from mbopt.mpc.closed_loop import (
-    ClosedLoopResult,
-    ModalEstimator,
-    OutputFeedback,
-    modal_estimator,
-    run_closed_loop,
-    state_scale,
-)
+from mbopt.mpc.closed_loop import ClosedLoopResult, run_closed_loop
+from mbopt.mpc.estimation import LinearOutputFeedback as OutputFeedback
+from mbopt.mpc.estimation import ModalEstimator, modal_estimator, state_scale
 from mbopt.mpc.mhe import LinearMhe, MovingHorizonEstimator
 from mbopt.mpc.run import MpcBuild, build, run_mpc
 from mbopt.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict

@@ -40,11 +40,11 @@ from mbopt.mpc.actuators import Actuator
 from mbopt.mpc.closed_loop import (
     VIOLATION_FLOOR,
     ClosedLoopResult,
-    OutputFeedback,
     plot_closed_loop,
     run_closed_loop,
 )
 from mbopt.mpc.cost import FieldCost, point_outputs
+from mbopt.mpc.estimation import LinearOutputFeedback as OutputFeedback
 from mbopt.mpc.nmpc import ControlStep, NmpcProblem, NonlinearMpc
 from mbopt.mpc.plant import ModelAPlant
 from mbopt.mpc.qp import ModelAMpc, MpcSettings

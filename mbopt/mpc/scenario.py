@@ -99,7 +99,7 @@ from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
 from mbopt.jobs.track.scenario import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.mpc.backends import BACKENDS
-from mbopt.mpc.closed_loop import ESTIMATORS
+from mbopt.mpc.estimation import ESTIMATORS
 
 __all__ = ["CONTROLLERS", "SCHEMA", "MpcScenario", "load_mpc_scenario", "mpc_scenario_from_dict"]
 
