@@ -193,3 +193,22 @@ def test_warm_started_backend_refuses_constraint_rows():
     pl = _plant()
     with pytest.raises(ConfigError, match=r"input bounds only.*condensed-daqp"):
         _mpc(pl, "condensed-pdas", du_max=0.004)
+
+
+@pytest.mark.timeout(180)
+def test_deflection_bound_scenario_solves_every_step_and_holds_the_bound():
+    """problems/mpc/deflection_bound.toml (active soft bound |w(0.5)| <= 0.009 and an
+    active rate bound): condensed qpOASES and DAQP solve every step, agree on J to 1e-8
+    relative (exact active-set solutions, KKT-checked) and hold the bound on the plant to
+    1e-9 (the exact penalty is above the multipliers, so the slack is zero)."""
+    J = {}
+    for be in ("condensed-qpoases", "condensed-daqp"):
+        r = run_mpc("problems/mpc/deflection_bound.toml", steps=60, backend=be)
+        d = r.to_dict()
+        assert d["failed_steps"] == 0, be
+        assert np.abs(r.loop.outputs).max() <= 0.009 + 1e-9
+        assert np.abs(r.loop.outputs).max() > 0.009 - 1e-6  # the bound is active
+        du = np.abs(np.diff(np.vstack([np.zeros(3), r.loop.u]), axis=0)).max()
+        assert du == pytest.approx(0.004, abs=1e-9)  # the rate bound is active
+        J[be] = d["closed_loop_cost"]
+    assert J["condensed-daqp"] == pytest.approx(J["condensed-qpoases"], rel=1e-8)
