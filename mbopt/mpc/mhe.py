@@ -36,14 +36,9 @@ from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from mbopt._validate import count
 from mbopt.errors import ConfigError
+from mbopt.ocp.ipopt import IPOPT_SUCCESS_WARM
 
 __all__ = ["LinearMhe", "MheEstimate", "MovingHorizonEstimator", "discrete_model"]
-
-#: Ipopt statuses taken as a solution. A warm start that is already optimal to
-#: round-off ends with "Search_Direction_Becomes_Too_Small" (the step is below
-#: machine precision relative to the iterate): that is the optimum, not a failure.
-IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level",
-                 "Search_Direction_Becomes_Too_Small")
 
 
 def discrete_model(dynamics: ca.Function, *, dt: float, p_nominal: ArrayLike,
@@ -363,7 +358,7 @@ class MovingHorizonEstimator:
         X, p, status, iters, wall = self.solve_window(
             np.array(self._Y), np.array(self._U).reshape(n, self.nu), xbar=self._xbar,
             pbar=self._pbar, guess=guess)
-        ok = status in IPOPT_SUCCESS and bool(np.all(np.isfinite(X)))
+        ok = status in IPOPT_SUCCESS_WARM and bool(np.all(np.isfinite(X)))
         if ok:
             self._X, self._pbar = X, p.copy()
         elif guess is not None:  # keep the previous estimate, propagated
