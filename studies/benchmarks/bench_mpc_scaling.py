@@ -68,11 +68,11 @@ COST_RTOL = 1e-4
 #: Columns of the table.
 FIELDS = ("backend", "horizon", "modes", "steps", "status", "median_ms", "max_ms",
           "setup_s", "wall_s", "peer_median_ms", "ratio", "cost", "peer_cost",
-          "cost_rel_diff", "failed_steps", "variables", "budget_s", "note")
+          "cost_rel_diff", "failed_steps", "variables", "budget_s", "load", "note")
 
 _INT = ("horizon", "modes", "steps", "failed_steps", "variables")
 _FLOAT = ("median_ms", "max_ms", "setup_s", "wall_s", "peer_median_ms", "ratio", "cost",
-          "peer_cost", "cost_rel_diff", "budget_s")
+          "peer_cost", "cost_rel_diff", "budget_s", "load")
 
 
 class _OverBudgetError(Exception):
@@ -141,8 +141,14 @@ def grid_points(horizons: list[int], modes: list[int], *, grid: str,
     return sorted(pts)
 
 
+def _load() -> float | None:
+    """The 1-minute load average (``None`` where the system has none)."""
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+
+
 def _row(**kw: Any) -> dict[str, Any]:
     row: dict[str, Any] = dict.fromkeys(FIELDS)
+    row["load"] = _load()
     row.update(kw)
     return row
 
@@ -329,6 +335,13 @@ def fit_slopes(rows: list[dict[str, Any]]) -> dict[str, dict[int, float]]:
     return out
 
 
+def _label(backend: str, slopes: dict[str, dict[int, float]]) -> str:
+    per = slopes.get(backend, {})
+    if not per:
+        return backend
+    return f"{backend} (slope " + " / ".join(f"{v:.2f}" for v in per.values()) + ")"
+
+
 def plot_scaling(rows: list[dict[str, Any]], path: str | Path, *, line_modes: list[int],
                  line_horizon: int, note: str = "") -> Path:
     """Two log-log panels: time against N (at each ``line_modes``), against n.
@@ -360,6 +373,8 @@ def plot_scaling(rows: list[dict[str, Any]], path: str | Path, *, line_modes: li
     names = [PEER, *sorted({r["backend"] for r in ok} - {PEER})]
     colors = {b: ("k" if b == PEER else f"C{i}") for i, b in enumerate(names)}
     styles = ["-", "--", ":", "-."]
+    slopes = {b: {n: v for n, v in per.items() if n in line_modes}
+              for b, per in fit_slopes(ok).items()}
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.6))
     for j, n in enumerate(line_modes):
         for b in names:
@@ -367,7 +382,7 @@ def plot_scaling(rows: list[dict[str, Any]], path: str | Path, *, line_modes: li
                          if r["backend"] == b and r["modes"] == n)
             if pts:
                 ax[0].loglog(*zip(*pts, strict=True), styles[j % 4], marker="o", ms=3,
-                             color=colors[b], label=f"{b}" if j == 0 else None)
+                             color=colors[b], label=_label(b, slopes) if j == 0 else None)
     for b in names:
         pts = sorted((r["modes"], r["median_ms"]) for r in ok
                      if r["backend"] == b and r["horizon"] == line_horizon)
@@ -501,9 +516,6 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                          line_horizon=args.line_horizon)
     rows = {(r["backend"], r["horizon"], r["modes"], r["steps"]): r
             for r in read_table(table)}
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    note = (f"{args.steps} steps per point, median of the QP solve per step; shared "
-            f"machine (load {load:.1f} on {os.cpu_count()} cores at start): timings noisy")
     computed = resumed = 0
     t_start = time.perf_counter()
     for i, (N, n) in enumerate(points):
@@ -547,6 +559,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     sel = [r for (b, N, n, s), r in rows.items()
            if b in wanted and s == args.steps and (N, n) in set(points)]
     slopes = fit_slopes(sel)
+    loads = [r["load"] for r in sel if r["load"] is not None]
+    lt = f"load average {min(loads):.1f} to {max(loads):.1f}" if loads else "load unknown"
+    note = (f"{args.steps} steps per point, median of the QP solve per step; shared "
+            f"machine ({lt} on {os.cpu_count()} cores while measuring): timings noisy")
     _print_table(sel, slopes, note)
     fig = plot_scaling(sel, fig_path, line_modes=line_modes, line_horizon=args.line_horizon,
                        note=note)
