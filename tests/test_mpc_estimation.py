@@ -1,5 +1,5 @@
 """Output feedback of the linear model-A MPC: Kalman filter and moving-horizon estimator
-(mbopt.mpc.closed_loop.OutputFeedback / ModalEstimator, mbopt.mpc.mhe.LinearMhe)."""
+(mbopt.mpc.estimation.LinearOutputFeedback / ModalEstimator, mbopt.mpc.mhe.LinearMhe)."""
 
 from __future__ import annotations
 

@@ -47,6 +47,7 @@ from mbopt.errors import ConfigError, SolverError
 from mbopt.identification.data import Measurements
 from mbopt.identification.experiment import Experiment
 from mbopt.identification.problem import SensorProblem
+from mbopt.ocp.ipopt import IPOPT_SUCCESS
 
 __all__ = ["METHODS", "IdentificationResult", "Minimum", "identify", "start_points"]
 
@@ -345,7 +346,7 @@ def _solve_ipopt(problem: SensorProblem, x0: NDArray[np.float64], transcription:
     if fix is not None:
         theta[fix[0]] = fix[1]
     return {"theta": theta, "z": z, "status": status,
-            "success": status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"),
+            "success": status in IPOPT_SUCCESS,
             "iterations": int(st.get("iter_count", -1)),
             "nfev": int(st.get("n_call_nlp_f", -1))}
 

@@ -40,7 +40,6 @@ from mbopt.mpc.nonlinear_loop import (
     ClosedLoopResult,
     Controller,
     OutputFeedback,
-    controller_state_indices,
     simulate_closed_loop,
 )
 
@@ -257,6 +256,3 @@ class RealTimeIteration:
                            solver_status=status, iterations=iters, wall_s=wall,
                            objective=obj, plan=A)
 
-
-# the former private name (mbopt.mpc.run still uses it)
-_truncation = controller_state_indices

@@ -5,7 +5,7 @@ model, the controller, the simulated plant and the plant's cost; :func:`run_mpc`
 the closed loop and returns an :class:`MpcResult` whose ``to_dict()`` is the JSON
 contract (``status`` is ``"failed"`` only when every step's QP failed). With
 ``[estimator] kind = "kalman"`` or ``"mhe"`` the linear loop is closed through output
-feedback (:class:`~mbopt.mpc.closed_loop.OutputFeedback`): ``w`` and ``psi`` of the
+feedback (:class:`~mbopt.mpc.estimation.LinearOutputFeedback`): ``w`` and ``psi`` of the
 plant at the sensors, with noise, and the modal state estimated on the controller's
 model.
 
@@ -44,8 +44,9 @@ from mbopt.mpc.closed_loop import (
     run_closed_loop,
 )
 from mbopt.mpc.cost import FieldCost, point_outputs
-from mbopt.mpc.estimation import LinearOutputFeedback as OutputFeedback
+from mbopt.mpc.estimation import LinearOutputFeedback
 from mbopt.mpc.nmpc import ControlStep, NmpcProblem, NonlinearMpc
+from mbopt.mpc.nonlinear_loop import controller_state_indices
 from mbopt.mpc.plant import ModelAPlant
 from mbopt.mpc.qp import ModelAMpc, MpcSettings
 from mbopt.mpc.reference import Reference
@@ -367,7 +368,7 @@ class NonlinearMpcResult:
         at = np.isclose(lp.controls, pb.lower, rtol=0, atol=1e-6 * (pb.upper - pb.lower)) | \
             np.isclose(lp.controls, pb.upper, rtol=0, atol=1e-6 * (pb.upper - pb.lower))
         est = sc["estimator"]["kind"]
-        idx = rti_mod._truncation(self.build.plant, pb.model)
+        idx = controller_state_indices(self.build.plant, pb.model)
         err = lp.estimates - lp.states[:-1, idx]
         return {
             "steps": len(lp.statuses),
@@ -478,7 +479,7 @@ def run_mpc(scenario: MpcScenario | str | Path, *, steps: int | None = None,
     setup = time.perf_counter() - t0
     pt, cons, est = sc["plant"], sc["constraints"], sc["estimator"]
     pos = cons["positions"]
-    fb = None if est["kind"] == "state" else OutputFeedback(
+    fb = None if est["kind"] == "state" else LinearOutputFeedback(
         kind=est["kind"], sensors=tuple(est["sensors"]), noise_std=est["noise_std"],
         process_std=est["process_std"], window=est["window"], seed=est["seed"])
     loop = run_closed_loop(

@@ -44,9 +44,6 @@ IPOPT_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: point, so it is not in :data:`IPOPT_SUCCESS`.
 IPOPT_SUCCESS_WARM = (*IPOPT_SUCCESS, "Search_Direction_Becomes_Too_Small")
 
-# the former name (mbopt.ocp.multi imports it)
-SUCCESS = IPOPT_SUCCESS
-
 
 class Transcription(Protocol):
     """What :func:`solve_ocp` needs from a transcription."""

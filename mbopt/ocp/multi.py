@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from mbopt._validate import choice, float_array
 from mbopt.errors import ConfigError, SolverError
 from mbopt.ocp.design import DesignVariables
-from mbopt.ocp.ipopt import SUCCESS, Ipopt, Transcription, run_nlpsol
+from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt, Transcription, run_nlpsol
 from mbopt.ocp.nlp import TranscribedNLP
 from mbopt.ocp.problem import OptimalControlProblem
 from mbopt.ocp.result import OcpResult
@@ -377,7 +377,7 @@ class MultiScenarioSolver:
         viol = {k: float(v[s].max(initial=0.0)) for k, s in self.groups.items()}
         log.info("%s/%s: %s in %d iterations, %.2f s", pb.name, self.method.name, status,
                  int(st.get("iter_count", -1)), wall)
-        if status not in SUCCESS:
+        if status not in IPOPT_SUCCESS:
             worst = max(viol, key=lambda k: viol[k]) if viol else "none"
             raise SolverError(f"{pb.name} ({self.method.name}) failed: {status}; largest "
                               f"violation {viol.get(worst, 0.0):.2e} in {worst} "

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from mbopt.errors import ConfigError, SolverError
 from mbopt.jobs.schedule.exact import interval_function, rollout
 from mbopt.jobs.schedule.scenario import ScheduleProblem
-from mbopt.ocp.ipopt import Ipopt, Transcription, solve_ocp
+from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt, Transcription, solve_ocp
 from mbopt.ocp.nlp import expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem
 
@@ -242,7 +242,7 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
     ctrl = np.clip(zs[m.nx * N:].reshape(N, 2), [lo3, lo4], [hi3, hi4])
     g = np.asarray(sol["g"]).ravel()
     viol = float(np.max(np.maximum(lbg - g, g - ubg), initial=0.0))
-    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+    if status not in IPOPT_SUCCESS:
         raise SolverError(f"schedule OCP failed: {status}; largest constraint violation "
                           f"{viol:.2e}; try more intervals or looser rate limits",
                           status=status)

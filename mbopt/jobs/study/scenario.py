@@ -66,6 +66,7 @@ import numpy as np
 from mbopt.errors import ConfigError
 from mbopt.io.schema import REQUIRED, Key, Schema, dotted_keys, validate, validate_value
 from mbopt.io.toml import read_toml
+from mbopt.mpc.backends import BACKENDS
 
 __all__ = ["JOBS", "SCHEMA", "Point", "Study", "apply_overrides", "digest", "expand_points",
            "load_study", "study_from_dict"]
@@ -87,8 +88,7 @@ OPTIONS: dict[str, dict[str, Key]] = {
                  "multistart": Key("int", None, minimum=0, maximum=100)},
     "codesign": {"max_iter": Key("int", 300, minimum=1, maximum=100_000)},
     "mpc": {"steps": Key("int", None, minimum=1, maximum=1_000_000),
-            "backend": Key("str", None, choices=("osqp", "casadi-osqp", "casadi-proxqp",
-                                                 "casadi-daqp", "casadi-qpoases"))},
+            "backend": Key("str", None, choices=BACKENDS)},
 }
 
 #: The study file (``[vary]`` and ``[study] options`` are checked separately: their
