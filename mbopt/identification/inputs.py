@@ -126,7 +126,7 @@ class Load:
                 raise ConfigError("input.signal = 'series' needs input.column (a column of "
                                   "the data file) or input.file")
             if self.series_t:
-                self._check_series(np.asarray(self.series_t), np.asarray(self.series_v),
+                self.check_series(np.asarray(self.series_t), np.asarray(self.series_v),
                                    "input.file")
         else:
             if self.expression is None:
@@ -148,7 +148,21 @@ class Load:
             Profile(self.distribution, name="input.distribution")
 
     @staticmethod
-    def _check_series(t: NDArray[np.float64], v: NDArray[np.float64], what: str) -> None:
+    def check_series(t: NDArray[np.float64], v: NDArray[np.float64], what: str) -> None:
+        """Check a measured load series: matching lengths, finite, increasing times.
+
+        Parameters
+        ----------
+        t, v : ndarray
+            Times and values.
+        what : str
+            Name used in the error message.
+
+        Raises
+        ------
+        ConfigError
+            Naming ``what`` and the offending values.
+        """
         if t.size == 0 or t.size != v.size:
             raise ConfigError(f"{what}: the load series needs as many values as times "
                               f"({t.size} times, {v.size} values)")
@@ -189,7 +203,7 @@ class Load:
         if self.kind == "point_force":
             out[:model.nw] = st[:, 0, 0]
         else:
-            out[model.nw:] = st[model._ip, 0, 2]
+            out[model.nw:] = st[model.rotation_modes, 0, 2]
         return A * out
 
     def series(self, data_series: Mapping[str, tuple[NDArray[np.float64],
@@ -279,7 +293,7 @@ class Loading:
         for j, ld in enumerate(self.loads):
             if ld.signal == "series":
                 t, v = ld.series(self.data_series)
-                Load._check_series(t, v, f"input {ld.column or j}")
+                Load.check_series(t, v, f"input {ld.column or j}")
                 self._series[j] = (t, v)
         self.linear = any(ld.signal == "expression" or (ld.signal == "series"
                                                          and ld.interpolation == "linear")

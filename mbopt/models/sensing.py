@@ -141,6 +141,20 @@ class SensingModel(FieldSizes):
         object.__setattr__(self, "_jac", jac)
 
     @property
+    def rotation_modes(self) -> NDArray[np.int_]:
+        """Indices of the modes that carry a rotation field ``Psi_i`` in the Galerkin system.
+
+        The rotation equation is written for these modes only (the rigid translation has
+        no rotation field); the output and load matrices for ``psi`` use them.
+
+        Returns
+        -------
+        ndarray of int
+            Mode indices (a copy).
+        """
+        return np.array(self._ip, copy=True)
+
+    @property
     def jacobian_function(self) -> ca.Function:
         """The linearisation ``p -> (A, B)`` as a CasADi function (built once, read-only).
 

@@ -125,6 +125,20 @@ class ShapeTrackingModel(FieldSizes):
         object.__setattr__(self, "_jac", jac)
 
     @property
+    def rotation_modes(self) -> NDArray[np.int_]:
+        """Indices of the modes that carry a rotation field ``Psi_i`` in the Galerkin system.
+
+        The rotation equation is written for these modes only (the rigid translation has
+        no rotation field); the output and load matrices for ``psi`` use them.
+
+        Returns
+        -------
+        ndarray of int
+            Mode indices (a copy).
+        """
+        return np.array(self._ip, copy=True)
+
+    @property
     def jacobian_function(self) -> ca.Function:
         """The linearisation ``p -> (A, B)`` as a CasADi function (built once, read-only).
 
@@ -248,11 +262,28 @@ class ShapeTrackingModel(FieldSizes):
         A, B : ndarray
             Shapes ``(nx, nx)`` and ``(nx, nq)``.
         """
-        pv = self._check_p(p)
+        pv = self.check_gains(p)
         A, B = self._jac(pv)
         return np.asarray(A), np.asarray(B)
 
-    def _check_p(self, p: ArrayLike) -> NDArray[np.float64]:
+    def check_gains(self, p: ArrayLike) -> NDArray[np.float64]:
+        """Validate a gain vector ``p = (alpha3, alpha4, alpha_w, alpha_psi, omega_star)``.
+
+        Parameters
+        ----------
+        p : array_like, shape (5,)
+            Gains.
+
+        Returns
+        -------
+        ndarray, shape (5,)
+            The gains as floats (a new array).
+
+        Raises
+        ------
+        ConfigError
+            Not 5 finite numbers, a negative gain or ``omega_star <= 0``.
+        """
         pv = np.asarray(p, dtype=float).ravel()
         if pv.shape != (5,) or not np.all(np.isfinite(pv)):
             raise ConfigError(f"p must be 5 finite numbers {GAIN_NAMES}, got {pv}")

@@ -101,7 +101,7 @@ class ModelAPlant:
 
     def __post_init__(self) -> None:
         m = self.model
-        pv = m._check_p(self.p)
+        pv = m.check_gains(self.p)
         object.__setattr__(self, "p", pv)
         object.__setattr__(self, "actuators", tuple(self.actuators))
         A, Bm = m.state_space(pv)

@@ -86,7 +86,7 @@ def simulate(model: ShapeTrackingModel, profile: Profile, t: ArrayLike, *,
         if not np.all(np.isfinite(P)) or np.any(P[:, :4] < 0) or np.any(P[:, 4] <= 0):
             raise ConfigError("gain schedule gives negative gains or omega_star <= 0")
     else:
-        pv = model._check_p(np.asarray(p, dtype=float))
+        pv = model.check_gains(np.asarray(p, dtype=float))
         P = np.tile(pv, (len(ta), 1))
         if not allow_unstable:
             model.require_stable(pv)
