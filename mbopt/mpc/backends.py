@@ -27,8 +27,8 @@ from numpy.typing import NDArray
 from mbopt._validate import positive
 from mbopt.errors import ConfigError
 
-__all__ = ["BACKENDS", "CasadiConicBackend", "OsqpBackend", "QpBackend", "QpOutcome",
-           "make_backend"]
+__all__ = ["BACKENDS", "CONDENSED_PLUGINS", "CasadiConicBackend", "CondensedBackend",
+           "OsqpBackend", "QpBackend", "QpOutcome", "make_backend"]
 
 log = logging.getLogger(__name__)
 
@@ -254,6 +254,48 @@ def _dm(M: sp.csc_matrix) -> ca.DM:
     return ca.DM(spy, M.data.tolist())
 
 
+#: CasADi conic plugins usable on the condensed QP, with their quiet defaults.
+CONDENSED_PLUGINS: dict[str, dict[str, Any]] = {
+    # eps_prox = 0: plain active set on a positive definite Hessian (no output slacks);
+    # with slacks the Hessian is only semidefinite and DAQP needs its proximal-point
+    # iterations (set in CondensedQp).
+    # primal_tol/eta_prox: DAQP's defaults (1e-6) leave errors of that size in the
+    # slacks; tightened to the 1e-9 of the other backends
+    "daqp": {"daqp": {"eps_prox": 0.0, "iter_limit": 10000, "primal_tol": 1e-10,
+                      "eta_prox": 1e-10}},
+    "qpoases": {"printLevel": "none", "sparse": False},
+    # warm-started primal-dual active set (mbopt.mpc.box_qp) on QPs with input bounds
+    # only, DAQP (cold) when it does not settle
+    "pdas": {"daqp": {"eps_prox": 0.0, "iter_limit": 10000, "primal_tol": 1e-10}},
+}
+
+
+class CondensedBackend:
+    """A named dense active-set solver for the condensed QP
+    (:class:`~mbopt.mpc.condensed.CondensedQp`).
+
+    Parameters
+    ----------
+    plugin : str
+        CasADi conic plugin, one of :data:`CONDENSED_PLUGINS`.
+    options : dict, optional
+        Plugin options (merged over the quiet defaults).
+    """
+
+    formulation = "condensed"
+
+    def __init__(self, plugin: str, *, options: dict[str, Any] | None = None):
+        if plugin not in CONDENSED_PLUGINS:
+            raise ConfigError(f"condensed backend plugin must be one of "
+                              f"{', '.join(CONDENSED_PLUGINS)}, got {plugin!r}")
+        self.conic = "daqp" if plugin == "pdas" else plugin
+        if not ca.has_conic(self.conic):
+            raise ConfigError(f"CasADi has no conic plugin {self.conic!r} in this build")
+        self.plugin = plugin
+        self.name = f"condensed-{plugin}"
+        self.options = {"error_on_fail": False, **CONDENSED_PLUGINS[plugin], **(options or {})}
+
+
 def make_backend(name: str, *, eps: float = 1e-6) -> Any:
     """A backend by name.
 
@@ -272,8 +314,6 @@ def make_backend(name: str, *, eps: float = 1e-6) -> Any:
         :class:`~mbopt.mpc.condensed.CondensedBackend` for the condensed names).
     """
     if name.startswith("condensed-") and name in BACKENDS:
-        from mbopt.mpc.condensed import CondensedBackend
-
         return CondensedBackend(name.removeprefix("condensed-"))
     if name == "osqp":
         return OsqpBackend(eps=eps)
