@@ -4,8 +4,11 @@ The pieces, one per module: :mod:`~mbopt.mpc.reference` (separable reference and
 exosystem), :mod:`~mbopt.mpc.actuators` (point and distributed forces and torques),
 :mod:`~mbopt.mpc.plant` (the augmented LTI plant, exact discretisation),
 :mod:`~mbopt.mpc.cost` (field-norm quadratic forms), :mod:`~mbopt.mpc.qp` (the sparse
-QP built once), :mod:`~mbopt.mpc.backends` (OSQP and CasADi conic solvers),
-:mod:`~mbopt.mpc.closed_loop` (the harness), :mod:`~mbopt.mpc.scenario` and
+QP built once), :mod:`~mbopt.mpc.condensed` (the same QP with the states eliminated),
+:mod:`~mbopt.mpc.box_qp` (warm-started active set for box-constrained QPs),
+:mod:`~mbopt.mpc.backends` (OSQP and CasADi conic solvers),
+:mod:`~mbopt.mpc.closed_loop` (the harness), :mod:`~mbopt.mpc.estimation` (output
+feedback: Kalman filter and linear MHE), :mod:`~mbopt.mpc.scenario` and
 :mod:`~mbopt.mpc.run` (the ``mbopt mpc`` job).
 """
 
