@@ -98,6 +98,7 @@ def multi_sum(short: CodesignProblem):
 
 
 def test_a_shared_design_beats_every_single_scenario_design_on_the_aggregate(short,
+                                                                           fixed,
                                                                            multi_sum):
     multi = replace(short, scenarios=_scenarios())
     r = multi_sum
@@ -105,9 +106,16 @@ def test_a_shared_design_beats_every_single_scenario_design_on_the_aggregate(sho
     _check_schema(r)
     agg = aggregate_cost(multi, [s["tracking_cost"] for s in r.scenarios])
     assert r.tracking_cost == pytest.approx(agg, rel=1e-12)
-    # each scenario alone: its optimum evaluated on all three (simulated)
+    # each scenario alone: its optimum evaluated on all three (simulated). The step
+    # scenario is the short problem's own profile, so its single-scenario optimum is the
+    # module's `fixed` solve (the same deterministic NLP, not solved twice)
+    def same(a: Profile, b: Profile) -> bool:  # the same eta(x, t) expression
+        return (a.name, str(a.expression)) == (b.name, str(b.expression))
+
+    assert same(_scenarios()[0].profile, short.profile)
     for sc in _scenarios():
-        single = solve_codesign(replace(short, profile=sc.profile))
+        single = fixed if same(sc.profile, short.profile) else \
+            solve_codesign(replace(short, profile=sc.profile))
         other = aggregate_cost(multi, scenario_costs(multi, [single.alpha3, single.alpha4]))
         # the shared optimum minimises the NLP's aggregate; the NLP and the simulation
         # agree to ~1e-5 relative here, hence 1e-4

@@ -320,13 +320,17 @@ def test_piped_text_is_not_hard_wrapped() -> None:
 def test_study_script_ctrl_c_is_exit_130(tmp_path: Path) -> None:
     proc = subprocess.Popen([sys.executable, "-m", "studies.ch6_tables", str(tmp_path)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    log = tmp_path / "rows.jsonl"
+    # the result log's lock exists once main() runs under the contract (the log itself
+    # only after the first row, 51 identifications later): the signal lands inside the
+    # first row's computation
+    lock = tmp_path / "rows.jsonl.lock"
     end = time.monotonic() + 240
-    while not log.exists() and time.monotonic() < end and proc.poll() is None:
-        time.sleep(0.05)  # the result log exists once main() runs under the contract
+    while not lock.exists() and time.monotonic() < end and proc.poll() is None:
+        time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode in (130, 0), err  # 0: it finished before the signal
+    # the whole study takes minutes, so it cannot have finished (exit 0) before the signal
+    assert proc.returncode == 130, err
     assert "Traceback" not in err
 
 

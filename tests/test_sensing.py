@@ -311,15 +311,16 @@ def test_cli_simulate_sensor_roundtrip(tmp_path):
     (("identify", "/no/such.csv"), 2, "cannot read data"),
     (("identify", str(SENSING / "force.toml")), 2, "lacks column"),
     (("simulate-sensor", "--beta1", "1", "--beta2", "1", "--beta-mu", "1", "--sensors",
-      "0.5,2", "-o", "/tmp/mbopt_x.csv"), 2, "sensors[1] must be in [0, 1]"),
+      "0.5,2", "-o", "{out}"), 2, "sensors[1] must be in [0, 1]"),
     (("simulate-sensor", "--beta1", "-1", "--beta2", "1", "--beta-mu", "1", "-o",
-      "/tmp/mbopt_x.csv"), 2, "beta1 must be in (0, 1000]"),
+      "{out}"), 2, "beta1 must be in (0, 1000]"),
     (("simulate-sensor", "--beta1", "1", "--beta2", "1", "--beta-mu", "1", "--sensors",
-      "a,b", "-o", "/tmp/mbopt_x.csv"), 2, "comma-separated"),
+      "a,b", "-o", "{out}"), 2, "comma-separated"),
 ])
-def test_cli_errors(args, code, needle):
+def test_cli_errors(args, code, needle, tmp_path):
     """Bad input: one line on stderr, exit 2."""
-    r = run(*args)
+    # the output path is per test (no shared file between parallel test processes)
+    r = run(*(a.replace("{out}", str(tmp_path / "x.csv")) for a in args))
     assert r.returncode == code, (r.stdout, r.stderr)
     assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr
 

@@ -100,7 +100,9 @@ def test_ocp_benchmark_quick():
     converge to 1e-8 or tighter on a strictly feasible, regular problem)."""
     from studies.benchmarks import bench_ocp
 
-    rows = bench_ocp.main(["--quick"])
+    # one Ipopt run per formulation: --repeat only sets how many timings are medianed,
+    # and no timing is asserted here
+    rows = bench_ocp.main(["--quick", "--repeat", "1"])
     ref = rows["ipopt, exact Hessian"]
     assert ref["status"] == "Solve_Succeeded"
     for r in rows.values():
