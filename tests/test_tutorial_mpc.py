@@ -137,9 +137,9 @@ def test_costs_by_a_second_method() -> None:
     steps = load_mpc_scenario(LAYOUT)["mpc"]["steps"]
     J0 = _plant_cost_by_ode(LAYOUT, np.zeros((steps, 3)))
     assert pytest.approx(0.0515648, abs=1e-7) == J0
-    # the horizon study: N = 40 with the stage terminal weight against the
-    # infinite-horizon (DARE) terminal weight at N = 20; the page quotes 0.0490676 for
-    # both N = 20 and N = 40, 6 digits, so 1e-6 relative
+    # the horizon study: the page quotes J = 0.0490676 for N = 20 and N = 40 with the
+    # stage terminal weight (P = Q); the infinite-horizon terminal weight (DARE), a
+    # different route to the long-horizon limit, gives the same to the 6 digits quoted
     raw = {k: dict(v) for k, v in load_mpc_scenario(LAYOUT).values.items()}
     raw["mpc"]["terminal"] = "dare"
     J_dare = run_mpc(mpc_scenario_from_dict(raw)).to_dict()["closed_loop_cost"]
