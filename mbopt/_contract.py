@@ -11,6 +11,7 @@ the interrupt, so such a failure is reported as the interrupt it is.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import logging
 import os
 import signal
@@ -200,41 +201,51 @@ def _contract(fn: Callable[[], Any]) -> Any:
             signal.signal(signal.SIGINT, previous)
 
 
-@contextlib.contextmanager
-def _native_stderr_to_log() -> Iterator[None]:
-    """Send what compiled code (CasADi, Ipopt) writes on file descriptor 2 to the log.
+def _flush_c_stdio() -> None:
+    """``fflush(NULL)``: write out what compiled code left in C's stdio buffers."""
+    with contextlib.suppress(OSError, AttributeError, TypeError):
+        ctypes.CDLL(None).fflush(None)
 
-    Python's ``sys.stderr`` keeps the terminal (the one-line errors, progress bars);
-    native warnings such as CasADi's are logged at debug level (``-vv``) at the end.
+
+@contextlib.contextmanager
+def _native_to_log(fd_expected: int, name: str) -> Iterator[None]:
+    """Send what compiled code writes on file descriptor 1 or 2 to the log.
+
+    Python's ``sys.stdout`` / ``sys.stderr`` keep the terminal (JSON, one-line errors,
+    progress bars); what CasADi, Ipopt or qpOASES print from C (warnings, qpOASES's
+    licence banner, which would break ``--json``) is logged at debug level (``-vv``) at
+    the end.
     """
+    stream = getattr(sys, name)
     try:
-        fd = sys.stderr.fileno()
-        sys.stderr.flush()
+        fd = stream.fileno()
+        stream.flush()
     except (AttributeError, OSError, ValueError):  # not a real file: leave it alone
         yield
         return
-    if fd != 2:
+    if fd != fd_expected:
         yield
         return
-    saved = os.dup(2)
-    old_stderr = sys.stderr
+    saved = os.dup(fd)
     sink = tempfile.TemporaryFile()  # noqa: SIM115 - closed in the finally below
     try:
-        sys.stderr = os.fdopen(os.dup(saved), "w", buffering=1, encoding="utf-8",
-                               errors="replace")
-        os.dup2(sink.fileno(), 2)
+        setattr(sys, name, os.fdopen(os.dup(saved), "w", buffering=1, encoding="utf-8",
+                                     errors="replace"))
+        os.dup2(sink.fileno(), fd)
         yield
     finally:
+        replaced = getattr(sys, name)
         with contextlib.suppress(OSError, ValueError):
-            sys.stderr.flush()
-        os.dup2(saved, 2)
+            replaced.flush()
+        _flush_c_stdio()  # C's stdout is block-buffered on a pipe: empty it into the sink
+        os.dup2(saved, fd)
         os.close(saved)
         with contextlib.suppress(OSError, ValueError):
-            sys.stderr.close()
-        sys.stderr = old_stderr
+            replaced.close()
+        setattr(sys, name, stream)
         sink.seek(0)
         for line in sink.read().decode("utf-8", "replace").splitlines():
-            log.debug("native: %s", line)
+            log.debug("native %s: %s", name, line)
         sink.close()
 
 
@@ -249,7 +260,7 @@ def run_cli(group: click.Group, argv: Sequence[str] | None) -> None:
         Arguments (default ``sys.argv[1:]``).
     """
     def go() -> Any:
-        with _native_stderr_to_log():
+        with _native_to_log(2, "stderr"), _native_to_log(1, "stdout"):
             return group.main(args=list(argv) if argv is not None else None,
                               prog_name="mbopt", standalone_mode=False)
 

@@ -14,8 +14,11 @@ OSQP, ProxQP, whatever the CasADi build has) with the sparsity fixed at set-up.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -28,7 +31,8 @@ from mbopt._validate import positive
 from mbopt.errors import ConfigError
 
 __all__ = ["BACKENDS", "CONDENSED_PLUGINS", "CasadiConicBackend", "CondensedBackend",
-           "OsqpBackend", "QpBackend", "QpOutcome", "make_backend"]
+           "OsqpBackend", "QpBackend", "QpOutcome", "casadi_output_to_log", "make_backend",
+           "make_conic"]
 
 log = logging.getLogger(__name__)
 
@@ -210,8 +214,8 @@ class CasadiConicBackend:
         Hc, Acs = sp.csc_matrix(H), sp.csc_matrix(A)
         Hd = _dm(Hc)
         Ad = _dm(Acs)
-        self._solver = ca.conic("mpc_qp", self.plugin, {"h": Hd.sparsity(), "a": Ad.sparsity()},
-                                self.options)
+        self._solver = make_conic("mpc_qp", self.plugin,
+                                  {"h": Hd.sparsity(), "a": Ad.sparsity()}, self.options)
         self._H, self._g = Hc, np.asarray(g, dtype=float)
         self._args = {"h": Hd, "a": Ad, "g": ca.DM(self._g)}
 
@@ -245,6 +249,58 @@ class CasadiConicBackend:
         obj = float(0.5 * v @ (self._H @ v) + self._g @ v) if ok else float("nan")
         return QpOutcome(v=v, ok=ok, status=status, iterations=it, solve_time=dt,
                          objective=obj)
+
+
+def make_conic(name: str, plugin: str, sparsity: dict[str, Any],
+               options: dict[str, Any]) -> ca.Function:
+    """``casadi.conic`` with what the plugin prints while it is built sent to the log.
+
+    qpOASES prints its licence banner on construction through CasADi's output stream,
+    which is Python's ``sys.stdout``, whatever ``printLevel`` says; on a command's
+    ``--json`` output that would break the JSON. The text is logged at debug level.
+
+    Parameters
+    ----------
+    name, plugin : str
+        Function name and conic plugin.
+    sparsity : dict
+        ``{"h": ..., "a": ...}`` sparsity patterns.
+    options : dict
+        Plugin options.
+
+    Returns
+    -------
+    casadi.Function
+        The QP solver.
+    """
+    with casadi_output_to_log(plugin):
+        return ca.conic(name, plugin, sparsity, options)
+
+
+@contextlib.contextmanager
+def casadi_output_to_log(label: str) -> Iterator[None]:
+    """Log at debug level what CasADi prints on Python's ``sys.stdout`` in the block.
+
+    Use it around whatever builds a solver's memory: the conic's construction and
+    ``Function.buffer()``, which each create a qpOASES object and its banner.
+
+    Parameters
+    ----------
+    label : str
+        Prefix of the log lines.
+
+    Yields
+    ------
+    None
+    """
+    buf = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(buf):
+            yield
+    finally:
+        for line in buf.getvalue().splitlines():
+            if line.strip():
+                log.debug("%s: %s", label, line)
 
 
 def _dm(M: sp.csc_matrix) -> ca.DM:

@@ -37,7 +37,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError
-from mbopt.mpc.backends import CondensedBackend, QpOutcome
+from mbopt.mpc.backends import (
+    CondensedBackend,
+    QpOutcome,
+    casadi_output_to_log,
+    make_conic,
+)
 from mbopt.mpc.box_qp import solve_box_qp
 
 __all__ = ["Condensation", "CondensedQp", "condense"]
@@ -198,8 +203,9 @@ class CondensedQp:
             opts["daqp"] = {**opts.get("daqp", {}), "eps_prox": 1e-2}
         Hs = ca.Sparsity.dense(nv, nv)
         As = ca.DM(Arow).sparsity() if Arow.size else ca.Sparsity(0, nv)
-        self._solver = ca.conic("mpc_condensed", backend.conic, {"h": Hs, "a": As}, opts)
-        self._buf, self._eval = self._solver.buffer()
+        self._solver = make_conic("mpc_condensed", backend.conic, {"h": Hs, "a": As}, opts)
+        with casadi_output_to_log(backend.conic):  # a new memory: qpOASES's banner
+            self._buf, self._eval = self._solver.buffer()
         # buffers (kept alive as attributes: the solver reads them through memoryviews)
         self._h: NDArray[np.float64] = np.ascontiguousarray(H.ravel(order="F"), dtype=float)
         self._a: NDArray[np.float64] = (np.array(ca.DM(Arow).nonzeros(), dtype=float)

@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import choice, count, positive
 from mbopt.mpc._warmstart import WarmStart
+from mbopt.mpc.backends import make_conic
 from mbopt.mpc.nmpc import ControlStep, HorizonNlp, NmpcProblem
 from mbopt.mpc.nonlinear_loop import (
     ClosedLoopResult,
@@ -127,8 +128,8 @@ class RealTimeIteration:
             else:
                 opts.update({"print_iter": False, "print_header": False,
                              "print_info": False})
-            self._conic = ca.conic("rti_qp", self.qp, {"h": self._sp_H,
-                                                       "a": self.lin.sparsity_out(4)}, opts)
+            self._conic = make_conic("rti_qp", self.qp, {"h": self._sp_H,
+                                                         "a": self.lin.sparsity_out(4)}, opts)
         self._warm = WarmStart(nlp)
         self.reset()
 
