@@ -95,14 +95,17 @@ def test_ch5_study_fast(tmp_path):
 
 
 def test_ocp_benchmark_quick():
-    """The OCP benchmark runs (quick: half a time unit) and the peer is a second method:
+    """The OCP benchmark runs (0.35 time units: the dense SLSQP peer takes ~10 s instead
+    of ~150 s at --quick's half unit, 276 variables) and the peer is a second method:
     SciPy's SLSQP on the same NLP reaches Ipopt's objective to 1e-6 relative (both
-    converge to 1e-8 or tighter on a strictly feasible, regular problem)."""
+    converge to 1e-8 or tighter on a strictly feasible, regular problem; the horizon
+    does not enter that bound; measured at 0.35: 3.8e-7 for SLSQP and L-BFGS, 6.8e-7
+    for the earlier formulation)."""
     from studies.benchmarks import bench_ocp
 
     # one Ipopt run per formulation: --repeat only sets how many timings are medianed,
     # and no timing is asserted here
-    rows = bench_ocp.main(["--quick", "--repeat", "1"])
+    rows = bench_ocp.main(["--t-end", "0.35", "--repeat", "1"])
     ref = rows["ipopt, exact Hessian"]
     assert ref["status"] == "Solve_Succeeded"
     for r in rows.values():

@@ -102,9 +102,11 @@ def test_schedule_documents_round_trip_as_toml() -> None:
 
 
 def test_resume_after_killing_the_whole_process(tmp_path: Path) -> None:
-    vary = {"gains.alpha3": [1.0 + 3.0 * i for i in range(20)], "gains.alpha4": [0.0, 20.0]}
+    # 20 points (about 0.5 s each in-process on a loaded machine): the kill after three
+    # rows is mid-run, and the reference and the resume stay short
+    vary = {"gains.alpha3": [1.0 + 6.0 * i for i in range(10)], "gains.alpha4": [0.0, 20.0]}
     path = _study(tmp_path, vary)
-    n = 40
+    n = 20
     ref = run_study(load_study(path), tmp_path / "ref")
     assert ref.ran == n and ref.counts == {"ok": n}
     out = tmp_path / "killed"
@@ -250,7 +252,9 @@ beta_mu = 3.76
 
 
 def test_ctrl_c_is_exit_130_and_keeps_the_rows(tmp_path: Path) -> None:
-    path = _study(tmp_path, {"gains.alpha3": [1.0 + 2.0 * i for i in range(40)],
+    # 20 points: the signal after two rows is mid-run, and the resume stays short
+    n = 20
+    path = _study(tmp_path, {"gains.alpha3": [1.0 + 8.0 * i for i in range(10)],
                              "gains.alpha4": [0.0, 20.0]})
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "mbopt", "study", "run", str(path), "--out",
@@ -267,9 +271,9 @@ def test_ctrl_c_is_exit_130_and_keeps_the_rows(tmp_path: Path) -> None:
     assert proc.returncode == 130, stderr
     assert json.loads(stdout)["status"] == "interrupted"
     kept = read_results(out)
-    assert 2 <= len(kept) < 80
+    assert 2 <= len(kept) < n
     again = run_study(load_study(path), out)
-    assert again.skipped == len(kept) and len(read_results(out)) == 80
+    assert again.skipped == len(kept) and len(read_results(out)) == n
 
 
 def test_schedule_and_follow_points_match_their_jobs(tmp_path: Path) -> None:
