@@ -18,6 +18,7 @@ nav:
   - "Theory: model C": theory/model-c.md
   - "Tutorial: identification": tutorial-identify.md
   - "Tutorial: optimal control": tutorial-optimal-control.md
+  - "Tutorial: MPC for a new actuator layout": tutorial-mpc.md
   - CLI reference: cli.md
   - Design studies: studies.md
   - "Study report: chapter-6 coverage": reports/ch6_coverage/report.md

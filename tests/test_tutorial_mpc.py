@@ -36,8 +36,6 @@ SCHEMA = json.loads((ROOT / "docs" / "schemas" / "mpc.schema.json").read_text())
 
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 _FENCE = re.compile(r"^```(\w+)\n(.*?)^```", flags=re.S | re.M)
-# qpOASES prints its licence banner on stdout whenever a solver is created
-_BANNER = re.compile(r"\n*qpOASES -- An Implementation.*?for more details\.\n+", flags=re.S)
 # the quoted closed-loop costs (6 significant digits, as the page prints them)
 J_LAYOUT = 0.0490676
 J_CONSTRAINED = 0.0496555
@@ -114,7 +112,7 @@ def test_python_blocks_print_what_the_page_says(monkeypatch: pytest.MonkeyPatch,
         with contextlib.redirect_stdout(buf):
             exec(compile(code, str(PAGE), "exec"), ns)  # the page's own code
         if text is not None:
-            _assert_same_output(_BANNER.sub("", buf.getvalue()), text)
+            _assert_same_output(buf.getvalue(), text)  # no solver banner in the output
     # section 7 wrote its figure
     assert (ROOT / "out" / "tutorial_mpc_python.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # section 7: BVLS on the condensed QP reproduces the applied input; the active-set
@@ -187,10 +185,11 @@ def test_cli_commands_of_the_page(tmp_path: Path) -> None:
                           "bounds only")
     assert f"\n{err}\n$ echo $?\n2\n" in text
     # section 5: the constrained file itself, with the backend it names; qpOASES's
-    # banner precedes the result line on stdout
+    # licence banner goes to the debug log, so stdout is the one result line
     proc = _cli(str(CONSTRAINED.relative_to(ROOT)))
     assert proc.returncode == 0, proc.stderr
-    last = proc.stdout.strip().splitlines()[-1]
+    assert len(proc.stdout.strip().splitlines()) == 1, proc.stdout
+    last = proc.stdout.strip()
     m = re.match(r"tutorial_constrained: J = (\S+) over 200 steps, condensed-qpoases .*, "
                  r"0 failed, max violation 0\.00e\+00$", last)
     assert m is not None, last
