@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -304,7 +305,8 @@ def run_closed_loop(controller: ModelAMpc, model: ModelAPlant, *, cost: FieldCos
 
 
 def plot_closed_loop(result: ClosedLoopResult, path: str | Path, *,
-                     cost: FieldCost | None = None) -> Path:
+                     cost: FieldCost | None = None,
+                     input_labels: Sequence[str] | None = None) -> Path:
     """Inputs, tracking term, outputs and solve times over the run.
 
     Parameters
@@ -315,6 +317,8 @@ def plot_closed_loop(result: ClosedLoopResult, path: str | Path, *,
         Figure file (``.png``, ``.pdf``, ``.svg``), written atomically.
     cost : FieldCost, optional
         To draw the tracking term ``z' Q z`` (default: the stage cost).
+    input_labels : sequence of str, optional
+        Legend entries of the inputs (default ``u1, u2, ...``).
 
     Returns
     -------
@@ -334,17 +338,27 @@ def plot_closed_loop(result: ClosedLoopResult, path: str | Path, *,
     track = result.stage_cost if cost is None else cost.tracking(result.z[:-1])
     ax[0, 0].plot(tk, track)
     ax[0, 0].set_ylabel("tracking term")
-    ax[0, 1].step(tk, result.u, where="post")
+    nu = result.u.shape[1]
+    labels = [f"u{j + 1}" for j in range(nu)] if input_labels is None else list(input_labels)
+    if len(labels) != nu:
+        raise ConfigError(f"input_labels must have {nu} entries, got {len(labels)}")
+    ax[0, 1].step(tk, result.u, where="post", label=labels)
+    ax[0, 1].legend(fontsize="small")
     ax[0, 1].set_ylabel("inputs u")
     if result.outputs.shape[1]:
         ax[1, 0].plot(t, result.outputs)
-    ax[1, 0].set_ylabel("deflection at output points")
+        ax[1, 0].set_ylabel("deflection at output points")
+    else:  # no [constraints] points: the panel shows the worst violation instead
+        ax[1, 0].plot(tk, result.violation)
+        ax[1, 0].set_ylabel("input-bound violation")
+        ax[1, 0].text(0.02, 0.9, "no output points", transform=ax[1, 0].transAxes,
+                      fontsize="small")
     ax[1, 1].semilogy(tk, np.maximum(result.solve_time, 1e-7) * 1e3)
     bad = ~result.ok
     if bad.any():
         ax[1, 1].plot(tk[bad], result.solve_time[bad] * 1e3, "rx", label="failed")
         ax[1, 1].legend()
-    ax[1, 1].set_ylabel(f"{result.backend} solve time [ms]")
+    ax[1, 1].set_ylabel(f"{result.backend} step time [ms]")
     for a in ax[1]:
         a.set_xlabel("t")
     try:

@@ -209,7 +209,10 @@ class MpcResult:
         Path
             The file written.
         """
-        return plot_closed_loop(self.loop, path, cost=self.build.cost)
+        labels = [a.kind.replace("_", " ") + (f" x={a.position:g}" if a.position is not None
+                                              else f" {a.pattern}")
+                  for a in self.build.model.actuators]
+        return plot_closed_loop(self.loop, path, cost=self.build.cost, input_labels=labels)
 
 
 # ------------------------------------------------------------------ NMPC / RTI
