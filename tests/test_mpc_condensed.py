@@ -212,3 +212,27 @@ def test_deflection_bound_scenario_solves_every_step_and_holds_the_bound():
         assert du == pytest.approx(0.004, abs=1e-9)  # the rate bound is active
         J[be] = d["closed_loop_cost"]
     assert J["condensed-daqp"] == pytest.approx(J["condensed-qpoases"], rel=1e-8)
+
+
+@pytest.mark.timeout(120)
+def test_one_input_bound_per_actuator():
+    """mpc.u_max may give one bound per actuator: the middle force limited to 0.005 is
+    held to round-off (1e-12) while the others reach 0.02, the condensed and the sparse
+    QP give the same closed loop (1e-8 relative), and a list of the wrong length is a
+    ConfigError naming the expected count."""
+    from mbopt.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
+
+    raw = {k: dict(v) for k, v in load_mpc_scenario(
+        "problems/mpc/benchmark_n2.toml").values.items()}
+    raw["mpc"]["u_max"] = [0.02, 0.005, 0.02]
+    sc = mpc_scenario_from_dict(raw, name="per_input")
+    assert sc.input_bound().tolist() == [0.02, 0.005, 0.02]
+    r = run_mpc(sc, steps=30)
+    u = np.abs(r.loop.u).max(axis=0)
+    assert u[1] == pytest.approx(0.005, abs=1e-12)
+    assert u[0] == pytest.approx(0.02, abs=1e-12)
+    ref = run_mpc(sc, steps=30, backend="osqp").to_dict()["closed_loop_cost"]
+    assert r.to_dict()["closed_loop_cost"] == pytest.approx(ref, rel=1e-8)
+    raw["mpc"]["u_max"] = [0.02, 0.01]
+    with pytest.raises(ConfigError, match=r"mpc\.u_max must be one number or 3 numbers"):
+        mpc_scenario_from_dict(raw)

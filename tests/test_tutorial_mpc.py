@@ -202,7 +202,7 @@ def test_scenarios_are_what_the_page_says() -> None:
     assert lay["actuators"] == {"forces": (), "torques": (0.25, 0.75),
                                 "force_patterns": ("sin(pi*x)",), "torque_patterns": ()}
     assert (lay["mpc"]["backend"], lay["mpc"]["u_max"], lay["mpc"]["horizon"],
-            lay["mpc"]["steps"], lay["mpc"]["du_max"]) == ("condensed-pdas", 0.02, 20, 200, 0.0)
+            lay["mpc"]["steps"], lay["mpc"]["du_max"]) == ("condensed-pdas", (0.02,), 20, 200, 0.0)
     assert lay["constraints"]["positions"] == ()
     # the constrained file is the layout file plus the marked changes, nothing else
     changed = {(t, k) for t in lay.values for k in lay[t] if lay[t][k] != con[t][k]}

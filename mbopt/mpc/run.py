@@ -128,7 +128,7 @@ def build(scenario: MpcScenario, *, backend: str | None = None) -> MpcBuild:
     cost_m = FieldCost(model, input_weight=mp["input_weight"])
     pos = cons["positions"]
     settings = MpcSettings(
-        horizon=mp["horizon"], u_lower=-mp["u_max"], u_upper=mp["u_max"],
+        horizon=mp["horizon"], u_lower=-sc.input_bound(), u_upper=sc.input_bound(),
         du_max=mp["du_max"] or None,
         output_C=point_outputs(model, pos) if pos else None,
         y_lower=cons["y_lower"] if pos else None, y_upper=cons["y_upper"] if pos else None,
@@ -180,8 +180,8 @@ class MpcResult:
         sc = self.scenario
         lp = self.loop
         st = sorted(set(lp.status))
-        umax = sc["mpc"]["u_max"]
-        active = int(np.sum(np.any(np.abs(lp.u) >= umax * (1 - 1e-6), axis=1)))
+        umax = sc.input_bound()
+        active = int(np.sum(np.any(np.abs(lp.u) >= umax[None, :] * (1 - 1e-6), axis=1)))
         return {
             **lp.to_dict(),
             "status": self.status,

@@ -29,7 +29,7 @@ Every key is optional; the defaults are the benchmark (``problems/mpc/benchmark_
     dt = 0.1
     horizon = 20
     steps = 200
-    u_max = 0.02                # |u_j| <= u_max
+    u_max = 0.02                # |u_j| <= u_max (or one number per actuator)
     du_max = 0.0                # rate bound per step (0: none)
     input_weight = 1e-3
     terminal = "stage"          # or "dare"
@@ -93,6 +93,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
@@ -128,7 +129,10 @@ SCHEMA: Schema = {
         "dt": Key("float", 0.1, minimum=0.0, strict=True, maximum=100.0),
         "horizon": Key("int", 20, minimum=1, maximum=2000),
         "steps": Key("int", 200, minimum=1, maximum=1_000_000),
-        "u_max": Key("float", 0.02, minimum=0.0, strict=True, doc="input bound"),
+        "u_max": Key("floats", (0.02,), minimum=0.0, strict=True, scalar=True,
+                     doc="input bound |u_j| <= u_max: one number for every input, or one "
+                         "per actuator (forces, torques, force patterns, torque patterns, "
+                         "in that order)"),
         "du_max": Key("float", 0.0, minimum=0.0, doc="input-rate bound per step (0: none)"),
         "input_weight": Key("float", 1e-3, minimum=0.0, strict=True),
         "terminal": Key("str", "stage", choices=("stage", "dare")),
@@ -215,6 +219,9 @@ class MpcScenario:
         if nu == 0:
             raise ConfigError("actuators: give at least one of forces, torques, "
                               "force_patterns, torque_patterns")
+        if len(v["mpc"]["u_max"]) not in (1, nu):
+            raise ConfigError(f"mpc.u_max must be one number or {nu} numbers (one per "
+                              f"actuator), got {len(v['mpc']['u_max'])}")
         dist = v["plant"]["input_disturbance"]
         if dist and len(dist) != nu:
             raise ConfigError(f"plant.input_disturbance must have {nu} entries (one per "
@@ -264,6 +271,20 @@ class MpcScenario:
             raise ConfigError(f"estimator.kind = 'mhe' is for controller.kind = 'linear' "
                               f"only (expected 'state' or 'kalman' with controller.kind = "
                               f"{ctl['kind']!r}, got 'mhe')")
+
+    def input_bound(self) -> NDArray[np.float64]:
+        """The input bound ``u_max`` per input.
+
+        Returns
+        -------
+        ndarray, shape (nu,)
+            ``mpc.u_max`` repeated for every input when it is one number.
+        """
+        a = self.values["actuators"]
+        nu = sum(len(a[k]) for k in ("forces", "torques", "force_patterns",
+                                     "torque_patterns"))
+        u = np.asarray(self.values["mpc"]["u_max"], dtype=float)
+        return np.full(nu, u[0]) if u.size == 1 else u.copy()
 
     def __getitem__(self, table: str) -> dict[str, Any]:
         """One table.

@@ -32,7 +32,7 @@ from mbopt.mpc.scenario import load_mpc_scenario
 
 
 def minimal_osqp(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0: np.ndarray,
-                 *, N: int, umax: float, steps: int, eps: float) -> dict[str, Any]:
+                 *, N: int, umax: Any, steps: int, eps: float) -> dict[str, Any]:
     """Closed loop with a minimal hand-written OSQP QP (same problem, same plant).
 
     Parameters
@@ -43,7 +43,7 @@ def minimal_osqp(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0:
         Initial augmented state.
     N : int
         Horizon.
-    umax : float
+    umax : float or array_like, shape (nu,)
         Input bound.
     steps : int
         Closed-loop steps.
@@ -64,8 +64,9 @@ def minimal_osqp(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0:
     Aeq = sp.hstack([Ax, Bu])
     Ain = sp.hstack([sp.csc_matrix((N * nu, (N + 1) * nz)), sp.eye(N * nu)])
     Acon = sp.vstack([Aeq, Ain], format="csc")
-    lo = np.r_[np.zeros((N + 1) * nz), -umax * np.ones(N * nu)]
-    hi = np.r_[np.zeros((N + 1) * nz), umax * np.ones(N * nu)]
+    ub = np.tile(np.broadcast_to(np.asarray(umax, dtype=float), (nu,)), N)
+    lo = np.r_[np.zeros((N + 1) * nz), -ub]
+    hi = np.r_[np.zeros((N + 1) * nz), ub]
     s = osqp.OSQP()
     s.setup(sp.triu(H, format="csc"), np.zeros(H.shape[0]), Acon, lo, hi, verbose=False,
             eps_abs=eps, eps_rel=eps, polishing=True, warm_starting=True, max_iter=20000)
@@ -83,7 +84,7 @@ def minimal_osqp(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0:
 
 
 def do_mpc_loop(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0: np.ndarray,
-                *, N: int, umax: float, steps: int, dt: float) -> dict[str, Any] | None:
+                *, N: int, umax: Any, steps: int, dt: float) -> dict[str, Any] | None:
     """The same closed loop with do-mpc (optional; ``None`` when it is not installed).
 
     do-mpc states the discrete model and the objective symbolically and solves each step
@@ -97,7 +98,7 @@ def do_mpc_loop(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0: 
         Initial augmented state.
     N : int
         Horizon.
-    umax : float
+    umax : float or array_like, shape (nu,)
         Input bound.
     steps : int
         Closed-loop steps.
@@ -133,8 +134,9 @@ def do_mpc_loop(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0: 
     mpc.set_objective(lterm=x.T @ ca.DM(Q) @ x + u.T @ ca.DM(R) @ u,
                       mterm=x.T @ ca.DM(Q) @ x)
     mpc.set_rterm(u=0.0)
-    mpc.bounds["lower", "_u", "u"] = -umax * np.ones(nu)
-    mpc.bounds["upper", "_u", "u"] = umax * np.ones(nu)
+    ub = np.broadcast_to(np.asarray(umax, dtype=float), (nu,))
+    mpc.bounds["lower", "_u", "u"] = -ub
+    mpc.bounds["upper", "_u", "u"] = ub
     mpc.setup()
     z = z0.copy()
     mpc.x0 = z
@@ -173,7 +175,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     d = b.controller.plant
     mp = sc["mpc"]
     ref = minimal_osqp(d.A, d.B, b.controller.Q, b.controller.R, b.model.initial_state(),
-                       N=mp["horizon"], umax=mp["u_max"], steps=args.steps, eps=mp["eps"])
+                       N=mp["horizon"], umax=sc.input_bound(), steps=args.steps,
+                       eps=mp["eps"])
     out: dict[str, Any] = {"minimal_osqp": ref}
     print(f"model A MPC, n = {args.modes}, N = {mp['horizon']}, {args.steps} steps")
     print("ratio: median step / the minimal OSQP QP's; do-mpc x: do-mpc's median step / "
@@ -184,7 +187,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
           f"{1.0:7.2f} {'':>8s} {ref['cost']:12.7g}    0")
     dm = None if args.no_do_mpc else do_mpc_loop(
         d.A, d.B, b.controller.Q, b.controller.R, b.model.initial_state(), N=mp["horizon"],
-        umax=mp["u_max"], steps=args.steps, dt=mp["dt"])
+        umax=sc.input_bound(), steps=args.steps, dt=mp["dt"])
     if dm is not None:
         out["do_mpc"] = {**dm, "ratio": dm["median_s"] / ref["median_s"]}
         print(f"{'do-mpc (Ipopt)':18s} {1e3 * dm['median_s']:10.3f} {1e3 * dm['max_s']:10.2f} "

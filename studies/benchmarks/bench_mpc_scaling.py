@@ -171,7 +171,7 @@ def measure_peer(sc: MpcScenario) -> dict[str, Any]:
     b = build(sc, backend="osqp")
     d, c = b.controller.plant, b.controller
     r = minimal_osqp(d.A, d.B, c.Q, c.R, b.model.initial_state(), N=mp["horizon"],
-                     umax=mp["u_max"], steps=mp["steps"], eps=mp["eps"])
+                     umax=sc.input_bound(), steps=mp["steps"], eps=mp["eps"])
     wall = time.perf_counter() - t0
     nz, nu = d.B.shape
     med = 1e3 * r["median_s"]
