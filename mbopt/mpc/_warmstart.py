@@ -12,15 +12,30 @@ starting point. :class:`WarmStart` holds that state and those rules, once.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-if TYPE_CHECKING:
-    from mbopt.mpc.nmpc import HorizonNlp
 
-__all__ = ["WarmStart"]
+class HorizonNlpLike(Protocol):
+    """What the warm start needs of :class:`mbopt.mpc.nmpc.HorizonNlp` (typing only, so
+    this module does not import the NLP module that imports it)."""
+
+    N: int
+    problem: Any
+
+    def shift(self, z: NDArray[np.float64], lam_g: NDArray[np.float64] | None = None,
+              lam_x: NDArray[np.float64] | None = None
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None,
+                         NDArray[np.float64] | None]:
+        """Shift a solution by one interval."""
+
+    def split(self, z: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """States and gains of a variable vector."""
+
+
+__all__ = ["HorizonNlpLike", "WarmStart"]
 
 
 class WarmStart:
@@ -40,7 +55,7 @@ class WarmStart:
         Previous solution and its multipliers (``None``: none kept).
     """
 
-    def __init__(self, nlp: HorizonNlp) -> None:
+    def __init__(self, nlp: HorizonNlpLike) -> None:
         self.nlp = nlp
         self.alpha_prev: NDArray[np.float64] = np.zeros(2)
         self.z: NDArray[np.float64] | None = None
