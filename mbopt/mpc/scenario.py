@@ -98,7 +98,7 @@ from numpy.typing import NDArray
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
-from mbopt.jobs.track.scenario import BEAM_SCHEMA, GAIN_SCHEMA
+from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.mpc.backends import BACKENDS
 from mbopt.mpc.estimation import ESTIMATORS
 

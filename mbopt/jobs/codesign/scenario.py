@@ -32,7 +32,8 @@ from mbopt._validate import count, nonnegative, positive
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
-from mbopt.jobs.track.scenario import BEAM_SCHEMA, GAIN_SCHEMA, PROFILE_SCHEMA, scenario_from_dict
+from mbopt.jobs.track.scenario import PROFILE_SCHEMA, scenario_from_dict
+from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.profiles.profile import Profile
 

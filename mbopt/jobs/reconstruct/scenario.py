@@ -32,7 +32,7 @@ from mbopt.beam.groups import Groups
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
-from mbopt.jobs.track.scenario import BEAM_SCHEMA, GAIN_SCHEMA
+from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.reconstruct.basis import MAX_TERMS, ProfileBasis
 from mbopt.reconstruct.static import Prior

@@ -40,10 +40,10 @@ from typing import TYPE_CHECKING, Any
 
 from mbopt._validate import choice, count, nonnegative, positive, real
 from mbopt.beam.groups import Groups
-from mbopt.beam.modes import ALPHA1_RANGE, ALPHA2_RANGE
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
+from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.profiles.profile import Profile
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -54,23 +54,6 @@ __all__ = ["SCHEMA", "TrackScenario", "load_scenario", "scenario_from_dict"]
 PROFILE_KINDS = ("valley", "valley_sin", "expression")
 
 #: Accepted nondimensional ranges shared by the model-A jobs (track, schedule).
-BEAM_SCHEMA: dict[str, Key] = {
-    "alpha1": Key("float", 0.1, minimum=ALPHA1_RANGE[0], maximum=ALPHA1_RANGE[1], doc="kG/E"),
-    "alpha2": Key("float", 1000.0, minimum=ALPHA2_RANGE[0], maximum=ALPHA2_RANGE[1],
-                  doc="A l^2 / I"),
-    "modes": Key("int", 2, minimum=1, maximum=60, doc="number of modes"),
-    "normalization": Key("str", "midpoint", choices=("midpoint", "max", "mass")),
-    "antisymmetric": Key("str", "end", choices=("end", "psi_mid", "max")),
-    "variant": Key("str", "consistent", choices=("consistent", "compact")),
-}
-GAIN_SCHEMA: dict[str, Key] = {
-    "alpha3": Key("float", 10.0, minimum=0.0, maximum=1e6, doc="linear leg stiffness"),
-    "alpha4": Key("float", 0.0, minimum=0.0, maximum=1e6, doc="rotational leg stiffness"),
-    "alpha_w": Key("float", 10.0, minimum=0.0, maximum=1e6, doc="damping of w"),
-    "alpha_psi": Key("float", 10.0, minimum=0.0, maximum=1e6, doc="damping of psi"),
-    "omega_star": Key("float_or_choice", "fundamental", minimum=0.0, strict=True,
-                      maximum=1e6, choices=("fundamental",), doc="damping frequency"),
-}
 PROFILE_SCHEMA: dict[str, Key] = {
     "kind": Key("str", "valley", choices=PROFILE_KINDS),
     "amplitude": Key("float", 0.1, minimum=-10.0, maximum=10.0,
