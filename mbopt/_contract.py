@@ -25,21 +25,12 @@ from typing import Any
 
 import click
 
+from mbopt._interrupts import Interrupts, is_interrupt
 from mbopt.errors import ConfigError, SolverError
 
 __all__ = ["JobContext", "is_interrupt", "run_cli", "run_main"]
 
 log = logging.getLogger(__name__)
-
-_INTERRUPT_STATUSES = ("NonIpopt_Exception_Thrown", "User_Requested_Stop",
-                       "interrupted")
-
-
-class _Interrupts:
-    """Whether SIGINT arrived during this process's run."""
-
-    seen = False
-
 
 #: Seconds a run may take to unwind after Ctrl-C before the process is ended with 130
 #: (compiled code can swallow the KeyboardInterrupt; files are written atomically and
@@ -55,11 +46,11 @@ def _force_exit() -> None:  # pragma: no cover - runs only when an interrupt was
 
 
 def _on_sigint(signum: int, frame: FrameType | None) -> None:
-    if not _Interrupts.seen:
+    if not Interrupts.seen:
         timer = threading.Timer(INTERRUPT_GRACE_S, _force_exit)
         timer.daemon = True
         timer.start()
-    _Interrupts.seen = True
+    Interrupts.seen = True
     raise KeyboardInterrupt
 
 
@@ -136,35 +127,13 @@ class JobContext:
                                        solver_status=exc.status)))
 
 
-def is_interrupt(exc: SolverError) -> bool:
-    """Whether a solver failure is a Ctrl-C that the solver caught.
-
-    Ipopt (and the wrappers around it) catch SIGINT and return a status instead of
-    raising :class:`KeyboardInterrupt`; such a failure is the user's interrupt, not the
-    problem's answer.
-
-    Parameters
-    ----------
-    exc : SolverError
-        The failure.
-
-    Returns
-    -------
-    bool
-        ``True`` when SIGINT arrived during this process's run and the failure's status
-        is one an interrupted solve reports (``NonIpopt_Exception_Thrown``,
-        ``User_Requested_Stop`` or ``interrupted``).
-    """
-    return _Interrupts.seen and exc.status in _INTERRUPT_STATUSES
-
-
 def _contract(fn: Callable[[], Any]) -> Any:
     previous = signal.getsignal(signal.SIGINT)
     try:
         signal.signal(signal.SIGINT, _on_sigint)
     except ValueError:  # pragma: no cover - not the main thread
         previous = None
-    _Interrupts.seen = False
+    Interrupts.seen = False
     logging.captureWarnings(True)  # numerical warnings go to the log (-v), not stderr
     try:
         with warnings.catch_warnings():

@@ -237,7 +237,7 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
     except (KeyboardInterrupt, SystemExit):
         raise
     except SolverError as exc:
-        from mbopt._contract import is_interrupt
+        from mbopt._interrupts import is_interrupt
 
         if is_interrupt(exc):  # Ctrl-C swallowed by the solver: not the point's answer
             raise KeyboardInterrupt from None
