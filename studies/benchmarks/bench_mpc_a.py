@@ -53,7 +53,7 @@ def minimal_osqp(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0:
     Returns
     -------
     dict
-        ``median_s``, ``max_s``, ``cost``.
+        ``median_s``, ``max_s``, ``cost`` and the per-step times ``times_s``.
     """
     import osqp
 
@@ -80,7 +80,8 @@ def minimal_osqp(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0:
         u = r.x[(N + 1) * nz:(N + 1) * nz + nu]
         J += float(z @ Q @ z + u @ R @ u)
         z = A @ z + B @ u
-    return {"median_s": float(np.median(ts)), "max_s": float(np.max(ts)), "cost": J}
+    return {"median_s": float(np.median(ts)), "max_s": float(np.max(ts)), "cost": J,
+            "times_s": ts}
 
 
 def do_mpc_loop(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0: np.ndarray,
