@@ -20,7 +20,9 @@ window's solution, shifted.
 :class:`LinearMhe` is the same window for a linear model ``x+ = A x + B u``,
 ``y = C x`` without bounds: the window's least-squares problem is then linear, its
 normal matrix fixed per window length, so each is factored once (banded Cholesky) and
-a step is one banded solve (no iterations, no solver).
+a step is one banded solve (no iterations, no solver). :class:`TimeVaryingMhe` is the
+window for ``x+ = A_k x + b_k`` with per-step matrices (model A with the applied leg
+stiffnesses, the nonlinear MPC's output feedback): one banded factorisation per step.
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ from mbopt._validate import count
 from mbopt.errors import ConfigError
 from mbopt.ocp.ipopt import IPOPT_SUCCESS_WARM
 
-__all__ = ["LinearMhe", "MheEstimate", "MovingHorizonEstimator", "discrete_model"]
+__all__ = ["LinearMhe", "MheEstimate", "MovingHorizonEstimator", "TimeVaryingMhe",
+           "discrete_model"]
 
 
 def discrete_model(dynamics: ca.Function, *, dt: float, p_nominal: ArrayLike,
@@ -515,6 +518,188 @@ class LinearMhe:
             b[1:] += Uq
             b[:-1] -= Uq @ self.A  # rows: (A' Q^-1 B u_k)' = (Q^-1 B u_k)' A
         X = cho_solve_banded((L, False), b.ravel()).reshape(n + 1, self.nx)
+        self._X = X
+        return MheEstimate(x=X[-1].copy(), p=np.zeros(0), status="ok",
+                           solver_status="closed_form", iterations=0,
+                           wall_s=time.perf_counter() - t0, window=X)
+
+
+def _banded_normal(diag: list[NDArray[np.float64]], off: list[NDArray[np.float64]]
+                   ) -> NDArray[np.float64]:
+    """Upper banded storage of a symmetric block-tridiagonal matrix.
+
+    ``diag[k]`` is block ``(k, k)``, ``off[k]`` block ``(k, k + 1)``; the result ``ab``
+    holds ``H[i, j]`` (``i <= j``) at ``ab[u + i - j, j]`` with ``u = 2 nx - 1``, the
+    layout of :func:`scipy.linalg.cholesky_banded` (``lower=False``).
+    """
+    nx = diag[0].shape[0]
+    u, m = 2 * nx - 1, nx * len(diag)
+    ab = np.zeros((u + 1, m))
+    iu, ju = np.triu_indices(nx)
+    io, jo = np.indices((nx, nx)).reshape(2, -1)
+    for k, d in enumerate(diag):
+        ab[u + iu - ju, nx * k + ju] = d[iu, ju]
+        if k < len(off):
+            ab[u + io - nx - jo, nx * (k + 1) + jo] = off[k][io, jo]
+    return ab
+
+
+class TimeVaryingMhe:
+    """Unconstrained MHE of a linear time-varying model with known offsets, closed form.
+
+    The window of :class:`LinearMhe` for ``x_{k+1} = A_k x_k + b_k + w_k``,
+    ``y_k = C x_k + v_k``, where ``A_k`` and ``b_k`` are given at each step: model A
+    with the leg stiffnesses as controls is bilinear, but for the applied gains
+    ``alpha_k`` and the reference's loads (both known to the controller) its exact
+    interval is affine in the state, ``x+ = Phi(alpha_k) x + b_k``
+    (:meth:`mbopt.mpc.nmpc_problem.NmpcProblem.interval`). The window's problem::
+
+        minimise ||x_0 - xbar||^2_{P_a^-1} + sum_{k<n} ||x_{k+1} - A_k x_k - b_k||^2_{Q^-1}
+                 + sum_{k<=n} ||y_k - C x_k||^2_{R^-1}
+
+    is therefore a linear least-squares problem, solved exactly by one banded Cholesky
+    factorisation of its block-tridiagonal normal matrix (bandwidth ``2 nx - 1``,
+    ``O(n nx^3)``) per step. The matrix changes with ``A_k``, so unlike
+    :class:`LinearMhe` it is factored at every step; it is still a few hundred
+    microseconds for ``nx = 8``, ``n = 10``, where Ipopt on the same window
+    (:class:`MovingHorizonEstimator`) would iterate to the same minimiser (the
+    problem is a convex quadratic) at tens of milliseconds and a solver per window
+    length. There are no iterations, hence nothing to warm-start: the answer does not
+    depend on a starting point.
+
+    While the window grows (``n < N``) the prior is the initial ``(x0, P0)``: the
+    full-information problem, whose last state is the Kalman filter's filtered
+    estimate for the same ``P0, Q, R`` and the same ``A_k, b_k``. Once it slides, the
+    prior mean of its first state is the previous window's estimate of that state (the
+    smoothed estimate, as :class:`MovingHorizonEstimator` and :class:`LinearMhe`) and
+    its covariance ``P_a`` the time-varying Kalman filter's predicted covariance at
+    that time (the Riccati recursion, run alongside on ``A_k``: the time-varying
+    counterpart of :class:`LinearMhe`'s stationary ``P_arrival``).
+
+    Parameters
+    ----------
+    C : array_like, shape (ny, nx)
+        Output matrix.
+    window : int
+        ``N``: the window holds ``N + 1`` measurements and ``N`` transitions.
+    Q, R, P0 : array_like
+        Process-noise, measurement-noise and initial prior covariances (positive
+        definite matrices or diagonals).
+
+    Examples
+    --------
+    >>> mhe = TimeVaryingMhe(C=[[1.0]], window=3, Q=1.0, R=1.0, P0=1.0)
+    >>> mhe.reset(x=[0.0])
+    >>> round(float(mhe.step([1.0]).x[0]), 6)
+    0.5
+    >>> round(float(mhe.step([1.0], A=[[0.9]]).x[0]), 5)  # KF: 0.45 + 1.405 / 2.405 * 0.55
+    0.77131
+    """
+
+    def __init__(self, *, C: ArrayLike, window: int, Q: ArrayLike, R: ArrayLike,
+                 P0: ArrayLike) -> None:
+        self.C = np.array(C, dtype=float, ndmin=2)
+        if self.C.ndim != 2 or not np.all(np.isfinite(self.C)):
+            raise ConfigError(f"C must be a finite (ny, nx) matrix, got shape {self.C.shape}")
+        self.ny, self.nx = self.C.shape
+        self.N = count("window", window, minimum=1, maximum=1000)
+        Wq, Wr, W0 = (_inv_sqrt("Q", Q, self.nx), _inv_sqrt("R", R, self.ny),
+                      _inv_sqrt("P0", P0, self.nx))
+        self._Qi, self._Ri = Wq.T @ Wq, Wr.T @ Wr
+        self._Q = np.linalg.inv(self._Qi)
+        self._R = np.linalg.inv(self._Ri)
+        self._P0 = np.linalg.inv(W0.T @ W0)
+        self._CtRi = self.C.T @ self._Ri
+        self._CtRiC = self._CtRi @ self.C
+        self.reset(x=np.zeros(self.nx))
+
+    def reset(self, *, x: ArrayLike) -> None:
+        """Start again with the prior mean ``x`` of the first state (covariance ``P0``).
+
+        Parameters
+        ----------
+        x : array_like
+            Prior mean of the first state.
+        """
+        self._xbar = np.asarray(x, dtype=float).ravel().copy()
+        if self._xbar.shape != (self.nx,):
+            raise ConfigError(f"x must have {self.nx} entries, got {self._xbar.shape}")
+        self._Y: list[NDArray[np.float64]] = []   # C' R^-1 y_k
+        self._A: list[NDArray[np.float64]] = []   # A_k of the window's transitions
+        self._b: list[NDArray[np.float64]] = []   # b_k
+        self._Pp: list[NDArray[np.float64]] = []  # predicted covariances P_{k|k-1}
+        self._Pf = self._P0.copy()                # filtered covariance of the last state
+        self._X: NDArray[np.float64] | None = None
+
+    def step(self, y: ArrayLike, *, A: ArrayLike | None = None,
+             offset: ArrayLike | None = None) -> MheEstimate:
+        """Add a measurement (and the transition that led to it) and estimate.
+
+        Parameters
+        ----------
+        y : array_like, shape (ny,)
+            The new measurement.
+        A : array_like, shape (nx, nx), optional
+            ``A_k`` of the transition from the previous measurement's state to this
+            one's (required after the first call, ignored at it).
+        offset : array_like, shape (nx,), optional
+            Its ``b_k`` (default zero).
+
+        Returns
+        -------
+        MheEstimate
+            The current state's estimate and the window (``p`` empty, status ``"ok"``,
+            ``solver_status`` ``"closed_form"``, no iterations).
+        """
+        t0 = time.perf_counter()
+        nx = self.nx
+        ya = np.asarray(y, dtype=float).ravel()
+        if ya.shape != (self.ny,):
+            raise ConfigError(f"y must have {self.ny} entries, got {ya.shape}")
+        if not self._Y:
+            self._Pp.append(self._P0.copy())
+        else:
+            if A is None:
+                raise ConfigError("A (the transition to this measurement) is required "
+                                  "after the first measurement, got None")
+            Ak = np.array(A, dtype=float, ndmin=2)
+            bk = np.zeros(nx) if offset is None else np.asarray(offset, dtype=float).ravel()
+            if Ak.shape != (nx, nx) or bk.shape != (nx,):
+                raise ConfigError(f"A must be {nx}x{nx} and offset have {nx} entries, got "
+                                  f"{Ak.shape} and {bk.shape}")
+            self._A.append(Ak.copy())
+            self._b.append(bk.copy())
+            Pp = Ak @ self._Pf @ Ak.T + self._Q
+            self._Pp.append(0.5 * (Pp + Pp.T))
+        # the Riccati recursion's measurement update (Joseph form): the arrival covariance
+        Pp = self._Pp[-1]
+        K = np.linalg.solve(self.C @ Pp @ self.C.T + self._R, self.C @ Pp).T
+        IKC = np.eye(nx) - K @ self.C
+        Pf = IKC @ Pp @ IKC.T + K @ self._R @ K.T
+        self._Pf = 0.5 * (Pf + Pf.T)
+        self._Y.append(self._CtRi @ ya)
+        if len(self._Y) > self.N + 1:  # slide: the arrival prior moves to the new x_0
+            for lst in (self._Y, self._A, self._b, self._Pp):
+                lst.pop(0)
+            if self._X is not None:
+                self._xbar = self._X[1].copy()
+        n = len(self._Y) - 1
+        I0 = np.linalg.inv(self._Pp[0])
+        diag = [self._CtRiC.copy() for _ in range(n + 1)]
+        rhs = np.array(self._Y)
+        diag[0] += I0
+        rhs[0] += I0 @ self._xbar
+        off = []
+        for k in range(n):
+            AtQi = self._A[k].T @ self._Qi
+            diag[k] += AtQi @ self._A[k]
+            diag[k + 1] += self._Qi
+            off.append(-AtQi)
+            qb = self._Qi @ self._b[k]
+            rhs[k + 1] += qb
+            rhs[k] -= self._A[k].T @ qb
+        L = cholesky_banded(_banded_normal(diag, off), lower=False)
+        X = cho_solve_banded((L, False), rhs.ravel()).reshape(n + 1, nx)
         self._X = X
         return MheEstimate(x=X[-1].copy(), p=np.zeros(0), status="ok",
                            solver_status="closed_form", iterations=0,

@@ -4,28 +4,42 @@
 :class:`mbopt.mpc.nmpc.NonlinearMpc` or the real-time iteration
 :class:`mbopt.mpc.rti.RealTimeIteration`) against a model-A plant, possibly with more
 modes than the controller's model (:func:`controller_state_indices` maps the plant's
-state to the controller's), with state feedback or output feedback through a Kalman
-filter (:class:`OutputFeedback`, :mod:`mbopt.mpc.kalman`), and records per-step solve
-times, iterations, statuses and the closed-loop cost (:class:`ClosedLoopResult`).
-These names are also importable from :mod:`mbopt.mpc.rti`.
+state to the controller's), with state feedback or output feedback
+(:class:`OutputFeedback`): ``w`` and ``psi`` measured at sensors with noise, the
+controller's state estimated by a :class:`LoopEstimator` (:func:`loop_estimator`): the
+time-varying Kalman filter (:class:`KalmanLoopEstimator`, :mod:`mbopt.mpc.kalman`) or
+the moving-horizon estimator (:class:`MheLoopEstimator`,
+:class:`mbopt.mpc.mhe.TimeVaryingMhe`). Both use the model ``x+ = Phi(alpha_k) x + b_k``,
+the controller model's exact interval for the applied gains (known to the controller)
+and the reference's loads, which is affine in the state. The loop records per-step
+solve times, iterations, statuses, the estimator's time and the closed-loop cost
+(:class:`ClosedLoopResult`). These names (but the estimators) are also importable from
+:mod:`mbopt.mpc.rti`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mbopt._validate import count, positive
+from mbopt._validate import choice, count, positive
 from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.mpc.kalman import KalmanFilter, sensor_matrix
+from mbopt.mpc.mhe import TimeVaryingMhe
 from mbopt.mpc.nmpc import ControlStep, HorizonNlp, NonlinearMpc
 
-__all__ = ["ClosedLoopResult", "Controller", "OutputFeedback", "controller_state_indices",
+__all__ = ["ClosedLoopResult", "Controller", "KalmanLoopEstimator", "LoopEstimator",
+           "MheLoopEstimator", "OutputFeedback", "controller_state_indices", "loop_estimator",
            "simulate_closed_loop"]
+
+#: Estimators of the output-feedback loop.
+LOOP_ESTIMATORS = ("kalman", "mhe")
 
 
 class Controller(Protocol):
@@ -61,25 +75,32 @@ class Controller(Protocol):
 
 @dataclass(frozen=True)
 class OutputFeedback:
-    """Output feedback: sensors, noise and the Kalman filter's tuning.
+    """Output feedback: sensors, noise and the estimator's tuning.
 
     Parameters
     ----------
     positions : tuple of float
         Sensor positions (``w`` and ``psi`` measured at each).
     noise_std : float
-        Standard deviation of the measurement noise (also the filter's ``R``).
+        Standard deviation of the measurement noise (also the estimator's ``R``).
     process_std : float
-        The filter's process noise, relative to the states' scale
-        (:attr:`HorizonNlp.x_scale`): it covers the modes the controller lacks.
+        The estimator's process noise, relative to the states' scale
+        (:attr:`HorizonNlp.x_scale`): it covers the modes the controller lacks; also
+        the prior covariance ``P0 = Q`` of the initial state (zero).
     seed : int
         Noise seed.
+    kind : {"kalman", "mhe"}
+        Time-varying Kalman filter or moving-horizon estimator (:func:`loop_estimator`).
+    window : int
+        MHE window ``N`` (``N + 1`` measurements).
     """
 
     positions: tuple[float, ...] = (0.1, 0.3, 0.5, 0.7, 0.9)
     noise_std: float = 1e-4
     process_std: float = 0.05
     seed: int = 0
+    kind: str = "kalman"
+    window: int = 10
 
     def __post_init__(self) -> None:
         pos = tuple(float(x) for x in self.positions)
@@ -88,6 +109,190 @@ class OutputFeedback:
         object.__setattr__(self, "positions", pos)
         positive("noise_std", self.noise_std)
         positive("process_std", self.process_std)
+        choice("kind", self.kind, LOOP_ESTIMATORS)
+        count("window", self.window, minimum=1, maximum=1000)
+
+
+class LoopEstimator(Protocol):
+    """What :func:`simulate_closed_loop` needs of an estimator of the controller's state.
+
+    Each step: :meth:`update` with the step's measurement gives the estimate handed to
+    the controller, then :meth:`predict` with the applied interval's affine model.
+    """
+
+    kind: str
+
+    def reset(self) -> None:
+        """Start again from the prior (zero state, covariance ``P0``)."""
+
+    def update(self, y: ArrayLike) -> NDArray[np.float64]:
+        """Take the step's measurement.
+
+        Parameters
+        ----------
+        y : array_like, shape (ny,)
+            Measurement.
+
+        Returns
+        -------
+        ndarray, shape (nx,)
+            The filtered estimate ``x_{k|k}`` (a new array).
+        """
+
+    def predict(self, A: ArrayLike, offset: ArrayLike) -> None:
+        """Take the transition to the next measurement, ``x+ = A x + offset``.
+
+        Parameters
+        ----------
+        A : array_like, shape (nx, nx)
+            ``Phi(alpha_k)``.
+        offset : array_like, shape (nx,)
+            ``b_k``.
+        """
+
+
+class KalmanLoopEstimator:
+    """The time-varying Kalman filter behind :class:`LoopEstimator`.
+
+    Parameters
+    ----------
+    C : array_like, shape (ny, nx)
+        Output matrix.
+    Q, R, P0 : array_like
+        Process-noise, measurement-noise and initial covariances (matrices).
+    """
+
+    kind = "kalman"
+
+    def __init__(self, *, C: ArrayLike, Q: ArrayLike, R: ArrayLike, P0: ArrayLike) -> None:
+        Cm = np.array(C, dtype=float, ndmin=2)
+        nx = Cm.shape[1]
+        self.kf = KalmanFilter(A=np.eye(nx), B=np.zeros((nx, 1)), C=Cm, Q=Q, R=R)
+        self.P0 = np.array(P0, dtype=float, ndmin=2)
+        if self.P0.shape != (nx, nx):
+            raise ConfigError(f"P0 must be {nx}x{nx}, got {self.P0.shape}")
+        self.reset()
+
+    def reset(self) -> None:
+        """Start again from the prior (zero state, covariance ``P0``)."""
+        self._x, self._P = np.zeros(self.kf.nx), self.P0.copy()
+
+    def update(self, y: ArrayLike) -> NDArray[np.float64]:
+        """Measurement update.
+
+        Parameters
+        ----------
+        y : array_like, shape (ny,)
+            Measurement.
+
+        Returns
+        -------
+        ndarray, shape (nx,)
+            The filtered estimate (a new array).
+        """
+        self._x, self._P, _ = self.kf.update(self._x, self._P, y)
+        return self._x.copy()
+
+    def predict(self, A: ArrayLike, offset: ArrayLike) -> None:
+        """Time update ``x+ = A x + offset``, ``P+ = A P A' + Q``.
+
+        Parameters
+        ----------
+        A : array_like, shape (nx, nx)
+            ``Phi(alpha_k)``.
+        offset : array_like, shape (nx,)
+            ``b_k``.
+        """
+        self._x, self._P = self.kf.predict(self._x, self._P, A=A, offset=offset)
+
+
+class MheLoopEstimator:
+    """The moving-horizon estimator behind :class:`LoopEstimator`.
+
+    :class:`mbopt.mpc.mhe.TimeVaryingMhe`: the window's least-squares problem on
+    ``x+ = Phi(alpha_k) x + b_k`` solved in closed form (the model is affine in the
+    state for the known gains and loads, so the window is a linear least-squares
+    problem: exact in one banded solve, where Ipopt would iterate to the same point).
+    Built once; the transitions are kept in the window.
+
+    Parameters
+    ----------
+    C : array_like, shape (ny, nx)
+        Output matrix.
+    Q, R, P0 : array_like
+        Process-noise, measurement-noise and initial covariances.
+    window : int
+        ``N``.
+    """
+
+    kind = "mhe"
+
+    def __init__(self, *, C: ArrayLike, Q: ArrayLike, R: ArrayLike, P0: ArrayLike,
+                 window: int) -> None:
+        self.mhe = TimeVaryingMhe(C=C, window=window, Q=Q, R=R, P0=P0)
+        self.reset()
+
+    def reset(self) -> None:
+        """Start again from the prior (zero state, covariance ``P0``)."""
+        self.mhe.reset(x=np.zeros(self.mhe.nx))
+        self._pending: tuple[Any, Any] = (None, None)
+
+    def update(self, y: ArrayLike) -> NDArray[np.float64]:
+        """Add the measurement (and the last transition) to the window and solve it.
+
+        Parameters
+        ----------
+        y : array_like, shape (ny,)
+            Measurement.
+
+        Returns
+        -------
+        ndarray, shape (nx,)
+            The window's estimate of the current state (a new array).
+        """
+        A, b = self._pending
+        return self.mhe.step(y, A=A, offset=b).x
+
+    def predict(self, A: ArrayLike, offset: ArrayLike) -> None:
+        """Keep the transition for the next measurement.
+
+        Parameters
+        ----------
+        A : array_like, shape (nx, nx)
+            ``Phi(alpha_k)``.
+        offset : array_like, shape (nx,)
+            ``b_k``.
+        """
+        self._pending = (np.array(A, dtype=float), np.asarray(offset, dtype=float).ravel())
+
+
+def loop_estimator(feedback: OutputFeedback, nlp: HorizonNlp, *,
+                   C: ArrayLike | None = None) -> KalmanLoopEstimator | MheLoopEstimator:
+    """The estimator of the controller model's state for an output-feedback setting.
+
+    Parameters
+    ----------
+    feedback : OutputFeedback
+        Sensors, noise and tuning (``kind`` picks the estimator).
+    nlp : HorizonNlp
+        The controller's NLP (its model and state scale).
+    C : array_like, optional
+        The estimator's output matrix (default :func:`~mbopt.mpc.kalman.sensor_matrix`
+        of the controller's model at the sensors).
+
+    Returns
+    -------
+    KalmanLoopEstimator or MheLoopEstimator
+        With ``Q = P0 = diag((process_std * x_scale)^2)``, ``R = noise_std^2 I``.
+    """
+    model = nlp.problem.model
+    Cm = (sensor_matrix(model, feedback.positions) if C is None
+          else np.array(C, dtype=float, ndmin=2))
+    Q = np.diag((feedback.process_std * nlp.x_scale) ** 2)
+    R = feedback.noise_std ** 2 * np.eye(Cm.shape[0])
+    if feedback.kind == "mhe":
+        return MheLoopEstimator(C=Cm, Q=Q, R=R, P0=Q, window=feedback.window)
+    return KalmanLoopEstimator(C=Cm, Q=Q, R=R, P0=Q)
 
 
 @dataclass(frozen=True)
@@ -119,6 +324,11 @@ class ClosedLoopResult:
         ``"ok"`` / ``"failed"`` per step.
     solver_statuses : tuple of str
         The solvers' own statuses.
+    estimator : str
+        ``"state"``, ``"kalman"`` or ``"mhe"``.
+    estimator_s : ndarray, shape (K,)
+        Seconds in the estimator per step (measurement update, the interval's affine
+        model, time update; empty under state feedback).
     """
 
     controller: str
@@ -132,6 +342,8 @@ class ClosedLoopResult:
     iterations: NDArray[np.int_]
     statuses: tuple[str, ...]
     solver_statuses: tuple[str, ...]
+    estimator: str = "state"
+    estimator_s: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     @property
     def cost(self) -> float:
@@ -154,9 +366,13 @@ class ClosedLoopResult:
         Returns
         -------
         dict
-            ``status``, ``cost``, ``tracking_cost``, timing statistics and trajectories.
+            ``status``, ``cost``, ``tracking_cost``, timing statistics and trajectories,
+            ``estimator`` and ``estimator_median_s`` (``None`` under state feedback).
         """
-        return {"status": self.status, "controller": self.controller, "cost": self.cost,
+        es = self.estimator_s
+        return {"estimator": self.estimator,
+                "estimator_median_s": float(np.median(es)) if es.size else None,
+                "status": self.status, "controller": self.controller, "cost": self.cost,
                 "tracking_cost": self.tracking_cost, "steps": len(self.statuses),
                 "n_failed": self.n_failed,
                 "solve_s_median": float(np.median(self.solve_s)),
@@ -212,6 +428,7 @@ def controller_state_indices(plant: ShapeTrackingModel,
 def simulate_closed_loop(controller: Controller, *, steps: int,
                          plant: ShapeTrackingModel | None = None, plant_substeps: int = 8,
                          feedback: OutputFeedback | None = None,
+                         estimator: LoopEstimator | None = None,
                          name: str | None = None) -> ClosedLoopResult:
     """Run a controller against model A from rest at ``t = 0``.
 
@@ -227,9 +444,12 @@ def simulate_closed_loop(controller: Controller, *, steps: int,
         Exact sub-steps of the plant's simulation per interval.
     feedback : OutputFeedback, optional
         Measure ``w, psi`` at sensors with noise and estimate the controller's state
-        with a time-varying Kalman filter (model ``x+ = Phi(alpha) x + b``, the
-        exact interval of the controller model); default: state feedback (the plant's
-        leading modes).
+        with the time-varying Kalman filter or the MHE (``feedback.kind``) on the model
+        ``x+ = Phi(alpha) x + b``, the exact interval of the controller model; default:
+        state feedback (the plant's leading modes).
+    estimator : LoopEstimator, optional
+        The estimator (default :func:`loop_estimator` of ``feedback``; reset here);
+        requires ``feedback`` (the sensors and the noise).
     name : str, optional
         Controller name in the result (default from its class).
 
@@ -237,22 +457,28 @@ def simulate_closed_loop(controller: Controller, *, steps: int,
     -------
     ClosedLoopResult
         Trajectories, per-step times, iterations and statuses, the closed-loop cost.
-    """
-    from mbopt.mpc.kalman import KalmanFilter, sensor_matrix
 
+    Raises
+    ------
+    ConfigError
+        If ``estimator`` is given without ``feedback``.
+    """
     nlp = controller.nlp
     pb = nlp.problem
     model = pb.model
     plant_m = plant or model
     idx = controller_state_indices(plant_m, model)
     count("steps", steps)
+    if estimator is not None and feedback is None:
+        raise ConfigError("an estimator needs feedback (the sensors and the noise), got "
+                          "feedback=None")
     step_p = pb.interval(plant_m, substeps=plant_substeps)
     M = plant_substeps
     x = np.zeros(plant_m.nx)
     controller.reset()
     alpha_prev = np.asarray(pb.alpha_nominal, dtype=float)
     span = pb.upper - pb.lower
-    kf = None
+    est: LoopEstimator | None = None
     if feedback is not None:
         rng = np.random.default_rng(feedback.seed)
         lin = pb.interval(model)
@@ -260,20 +486,18 @@ def simulate_closed_loop(controller: Controller, *, steps: int,
                        ca.MX.sym("U", model.nq, pb.substeps + 1))
         xf = lin(xs_, a_, u_)[0]
         affine = ca.Function("affine", [xs_, a_, u_], [ca.jacobian(xf, xs_), xf])
-        Cm = sensor_matrix(model, feedback.positions)
         Cp = sensor_matrix(plant_m, feedback.positions)
-        Q = np.diag((feedback.process_std * nlp.x_scale) ** 2)
-        kf = KalmanFilter(A=np.eye(model.nx), B=np.zeros((model.nx, 1)), C=Cm, Q=Q,
-                          R=feedback.noise_std ** 2 * np.eye(Cm.shape[0]))
-        xe, Pe = np.zeros(model.nx), Q.copy()
-    X, E, A, J, S, its, st, sst = [x.copy()], [], [], [], [], [], [], []
+        est = estimator if estimator is not None else loop_estimator(feedback, nlp)
+        est.reset()
+    X, E, A, J, S, its, st, sst, ES = [x.copy()], [], [], [], [], [], [], [], []
     track = 0.0
     for k in range(steps):
         t0 = k * pb.h
-        if kf is not None:
+        if est is not None:
             y = Cp @ x + feedback.noise_std * rng.standard_normal(Cp.shape[0])  # type: ignore[union-attr]
-            xe, Pe, _ = kf.update(xe, Pe, y)
-            xc = xe
+            te = time.perf_counter()
+            xc = est.update(y)
+            te = time.perf_counter() - te
         else:
             xc = x[idx]
         c = controller.step(xc, t0)
@@ -286,11 +510,13 @@ def simulate_closed_loop(controller: Controller, *, steps: int,
                  + pb.weight_u * float(np.sum(((c.alpha - pb.alpha_nominal) / span) ** 2))
                  + pb.weight_du * float(np.sum(((c.alpha - alpha_prev) / span) ** 2)))
         alpha_prev = c.alpha
-        if kf is not None:
+        if est is not None:
+            tp = time.perf_counter()
             Uc = model.loads(pb.profile, t0 + (pb.h / pb.substeps)
                              * np.arange(pb.substeps + 1)).T
             Phi, b = affine(np.zeros(model.nx), c.alpha, Uc)
-            xe, Pe = kf.predict(xe, Pe, A=np.asarray(Phi), offset=np.asarray(b).ravel())
+            est.predict(np.asarray(Phi), np.asarray(b).ravel())
+            ES.append(te + time.perf_counter() - tp)
         X.append(x.copy())
         E.append(np.asarray(xc, dtype=float).copy())
         A.append(c.alpha)
@@ -304,4 +530,6 @@ def simulate_closed_loop(controller: Controller, *, steps: int,
                             estimates=np.array(E), controls=np.array(A),
                             stage_cost=np.array(J), tracking_cost=track,
                             solve_s=np.array(S), iterations=np.array(its, dtype=int),
-                            statuses=tuple(st), solver_statuses=tuple(sst))
+                            statuses=tuple(st), solver_statuses=tuple(sst),
+                            estimator="state" if est is None else est.kind,
+                            estimator_s=np.array(ES, dtype=float))

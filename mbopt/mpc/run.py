@@ -13,13 +13,14 @@ With ``[controller] kind = "nmpc"`` or ``"rti"`` the scenario is the nonlinear M
 model A with the leg stiffnesses as controls (:mod:`mbopt.mpc.nmpc`,
 :mod:`mbopt.mpc.rti`): :func:`build_nonlinear` makes the :class:`NmpcProblem` and the
 controller, :func:`run_mpc` runs :func:`mbopt.mpc.rti.simulate_closed_loop` (state
-feedback, or output feedback through a Kalman filter with ``[estimator] kind =
-"kalman"``) and returns a :class:`NonlinearMpcResult` whose ``to_dict()`` has the same
-contract keys: ``closed_loop_cost`` is then the NLP's stage cost summed on the plant
-(tracking cost scaled by the cost of the beam at rest over one horizon, plus the
-gains' regularisation), ``max_constraint_violation`` the largest violation of the
-gains' box and rate bounds by the applied gains, ``backend`` ``"ipopt"`` or
-``"rti-<qp>"``.
+feedback, or output feedback through the time-varying Kalman filter with ``[estimator]
+kind = "kalman"`` or the moving-horizon estimator with ``kind = "mhe"`` and ``window``,
+:func:`mbopt.mpc.nonlinear_loop.loop_estimator`) and returns a
+:class:`NonlinearMpcResult` whose ``to_dict()`` has the same contract keys:
+``closed_loop_cost`` is then the NLP's stage cost summed on the plant (tracking cost
+scaled by the cost of the beam at rest over one horizon, plus the gains'
+regularisation), ``max_constraint_violation`` the largest violation of the gains' box
+and rate bounds by the applied gains, ``backend`` ``"ipopt"`` or ``"rti-<qp>"``.
 """
 
 from __future__ import annotations
@@ -293,8 +294,9 @@ def build_nonlinear(scenario: MpcScenario) -> NonlinearBuild:
     else:
         ctl = rti_mod.RealTimeIteration(problem, qp=c["qp"], iterations=c["iterations"] or 1)
     fb = (rti_mod.OutputFeedback(positions=tuple(est["sensors"]), noise_std=est["noise_std"],
-                                 process_std=est["process_std"], seed=est["seed"])
-          if est["kind"] == "kalman" else None)
+                                 process_std=est["process_std"], seed=est["seed"],
+                                 kind=est["kind"], window=est["window"])
+          if est["kind"] != "state" else None)
     return NonlinearBuild(problem=problem, controller=ctl, plant=plant, feedback=fb)
 
 
@@ -365,7 +367,8 @@ class NonlinearMpcResult:
             ``per_step_median_s, per_step_max_s, closed_loop_cost,
             max_constraint_violation, failed_steps, backend, status`` and context
             (``estimation_rms``: RMS over the steps of the norm of the estimate's
-            error against the plant's leading modes).
+            error against the plant's leading modes; ``estimator_median_s``: median
+            seconds per step in the estimator, ``None`` under state feedback).
         """
         sc, lp, pb = self.scenario, self.loop, self.build.problem
         at = np.isclose(lp.controls, pb.lower, rtol=0, atol=1e-6 * (pb.upper - pb.lower)) | \
@@ -386,6 +389,8 @@ class NonlinearMpcResult:
             "controller": sc["controller"]["kind"],
             "estimator": est,
             "estimation_rms": float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))),
+            "estimator_median_s": (float(np.median(lp.estimator_s)) if lp.estimator_s.size
+                                   else None),
             "scenario": sc.name,
             "modes": sc["beam"]["modes"],
             "plant_modes": self.build.plant.n,

@@ -72,8 +72,9 @@ Every key is optional; the defaults are the benchmark (``problems/mpc/benchmark_
 
     [estimator]                 # what the controller is given
     kind = "state"              # the plant's state; "kalman": output feedback through a
-                                # Kalman filter; "mhe" (linear only): through the
-                                # moving-horizon estimator (mbopt.mpc.mhe.LinearMhe)
+                                # Kalman filter; "mhe": through the moving-horizon
+                                # estimator (mbopt.mpc.mhe.LinearMhe for the linear MPC,
+                                # TimeVaryingMhe for nmpc / rti)
     sensors = [0.1, 0.3, 0.5, 0.7, 0.9]   # w and psi measured at each
     noise_std = 1e-4            # measurement noise (also the estimator's R)
     process_std = 0.05          # estimator's process noise, relative to the states' scale
@@ -267,10 +268,6 @@ class MpcScenario:
             raise ConfigError(f"constraints.positions is not supported by controller.kind "
                               f"= {ctl['kind']!r} (expected [], got "
                               f"{list(v['constraints']['positions'])})")
-        if v["estimator"]["kind"] == "mhe":
-            raise ConfigError(f"estimator.kind = 'mhe' is for controller.kind = 'linear' "
-                              f"only (expected 'state' or 'kalman' with controller.kind = "
-                              f"{ctl['kind']!r}, got 'mhe')")
 
     def input_bound(self) -> NDArray[np.float64]:
         """The input bound ``u_max`` per input.
