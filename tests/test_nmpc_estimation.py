@@ -22,7 +22,7 @@ from mbopt.mpc.nonlinear_loop import (
     loop_estimator,
     simulate_closed_loop,
 )
-from mbopt.mpc.run import build_nonlinear, run_mpc
+from mbopt.mpc.run import NonlinearMpcResult, build_nonlinear, run_mpc
 from mbopt.mpc.scenario import MpcScenario, load_mpc_scenario, mpc_scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,6 +35,12 @@ def _scenario(**tables: dict[str, Any]) -> MpcScenario:
     for name, keys in tables.items():
         raw[name].update(keys)
     return mpc_scenario_from_dict(raw, name=sc.name)
+
+
+def _run(sc: MpcScenario) -> NonlinearMpcResult:
+    r = run_mpc(sc)
+    assert isinstance(r, NonlinearMpcResult)
+    return r
 
 
 def _ltv_data(T: int, seed: int = 3) -> dict[str, Any]:
@@ -139,8 +145,8 @@ def test_closed_loop_full_window_mhe_equals_kalman_filter() -> None:
     # window holds every measurement: the MHE's estimates are the Kalman filter's, and
     # so is the whole closed loop
     steps = 5
-    runs = {kind: run_mpc(_scenario(plant={"modes": 0}, mpc={"steps": steps},
-                                    estimator={"kind": kind, "window": steps}))
+    runs = {kind: _run(_scenario(plant={"modes": 0}, mpc={"steps": steps},
+                                 estimator={"kind": kind, "window": steps}))
             for kind in ("kalman", "mhe")}
     ek, em = (runs[k].loop.estimates for k in ("kalman", "mhe"))
     scale = runs["kalman"].build.controller.nlp.x_scale
@@ -155,7 +161,7 @@ def test_closed_loop_full_window_mhe_equals_kalman_filter() -> None:
 def test_rti_scenario_with_mhe_runs_like_the_kalman_filter() -> None:
     # problems/mpc/rti_stiffness.toml: plant with three modes, two-mode controller, 6
     # steps; window 3, so the window slides from the fifth measurement on
-    res = {kind: run_mpc(_scenario(estimator={"kind": kind, "window": 3}))
+    res = {kind: _run(_scenario(estimator={"kind": kind, "window": 3}))
            for kind in ("kalman", "mhe")}
     dk, dm = res["kalman"].to_dict(), res["mhe"].to_dict()
     assert dm["estimator"] == "mhe" and dm["status"] == "ok" and dm["failed_steps"] == 0
@@ -213,7 +219,7 @@ def test_feedback_validation() -> None:
         simulate_closed_loop(b.controller, steps=1, estimator=est)
     mhe = TimeVaryingMhe(C=np.eye(2), window=2, Q=1.0, R=1.0, P0=1.0)
     mhe.step(np.zeros(2))
-    with pytest.raises(ConfigError, match="A .* is required"):
+    with pytest.raises(ConfigError, match=r"A .* is required"):
         mhe.step(np.zeros(2))
     with pytest.raises(ConfigError, match=r"A must be 2x2.*got \(3, 3\)"):
         mhe.step(np.zeros(2), A=np.eye(3))
