@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import jsonschema
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ from scipy.linalg import lstsq, sqrtm
 from mbopt.errors import ConfigError
 from mbopt.jobs.report import envelope
 from mbopt.mpc.kalman import KalmanFilter, sensor_matrix
-from mbopt.mpc.mhe import TimeVaryingMhe
+from mbopt.mpc.mhe import MovingHorizonEstimator, TimeVaryingMhe
 from mbopt.mpc.nonlinear_loop import (
     OutputFeedback,
     controller_state_indices,
@@ -107,6 +108,16 @@ def test_full_window_equals_kalman_filter_and_least_squares() -> None:
     # second method: the whole window by scipy's dense least squares (same round-off)
     Z = _lstsq_window(d, 0, T, np.zeros(4), d["P0"])
     np.testing.assert_allclose(est.window, Z, rtol=1e-10, atol=1e-12)
+    # third: the generic Ipopt MHE with (vec(A_k), b_k) as its known input u_k
+    x, u, p = ca.SX.sym("x", 4), ca.SX.sym("u", 20), ca.SX.sym("p", 0)
+    f = ca.Function("f", [x, u, p], [ca.mtimes(ca.reshape(u[:16], 4, 4), x) + u[16:]])
+    h = ca.Function("h", [x, p], [ca.mtimes(ca.DM(d["C"]), x)])
+    ipopt = MovingHorizonEstimator(f, h, window=T, Q=d["Q"], R=d["R"], P0=d["P0"])
+    U = [np.r_[d["A"][k].T.ravel(), d["b"][k]] for k in range(T)]  # casadi: column-major
+    Xi, _, status, _, _ = ipopt.solve_window(d["Y"], np.array(U), xbar=np.zeros(4))
+    assert status == "Solve_Succeeded"
+    # Ipopt's tol 1e-10 on a convex quadratic of O(1) data: 1e-7 absolute is ample
+    np.testing.assert_allclose(Xi, est.window, rtol=0, atol=1e-7)
 
 
 def test_sliding_window_equals_least_squares_with_its_arrival_cost() -> None:

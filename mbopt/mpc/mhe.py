@@ -524,23 +524,35 @@ class LinearMhe:
                            wall_s=time.perf_counter() - t0, window=X)
 
 
-def _banded_normal(diag: list[NDArray[np.float64]], off: list[NDArray[np.float64]]
+_BAND_INDEX: dict[tuple[int, int], tuple[Any, ...]] = {}
+
+
+def _banded_normal(diag: NDArray[np.float64], off: NDArray[np.float64]
                    ) -> NDArray[np.float64]:
     """Upper banded storage of a symmetric block-tridiagonal matrix.
 
-    ``diag[k]`` is block ``(k, k)``, ``off[k]`` block ``(k, k + 1)``; the result ``ab``
-    holds ``H[i, j]`` (``i <= j``) at ``ab[u + i - j, j]`` with ``u = 2 nx - 1``, the
-    layout of :func:`scipy.linalg.cholesky_banded` (``lower=False``).
+    ``diag[k]`` is block ``(k, k)``, ``off[k]`` block ``(k, k + 1)`` (arrays of blocks,
+    shapes ``(n + 1, nx, nx)`` and ``(n, nx, nx)``); the result ``ab`` holds
+    ``H[i, j]`` (``i <= j``) at ``ab[u + i - j, j]`` with ``u = 2 nx - 1``, the layout
+    of :func:`scipy.linalg.cholesky_banded` (``lower=False``). The index arrays are
+    computed once per shape.
     """
-    nx = diag[0].shape[0]
-    u, m = 2 * nx - 1, nx * len(diag)
-    ab = np.zeros((u + 1, m))
-    iu, ju = np.triu_indices(nx)
-    io, jo = np.indices((nx, nx)).reshape(2, -1)
-    for k, d in enumerate(diag):
-        ab[u + iu - ju, nx * k + ju] = d[iu, ju]
-        if k < len(off):
-            ab[u + io - nx - jo, nx * (k + 1) + jo] = off[k][io, jo]
+    n1, nx = diag.shape[0], diag.shape[1]
+    u = 2 * nx - 1
+    idx = _BAND_INDEX.get((n1, nx))
+    if idx is None:
+        iu, ju = np.triu_indices(nx)
+        io, jo = np.indices((nx, nx)).reshape(2, -1)
+        k = np.arange(n1)[:, None]
+        idx = (iu, ju, np.broadcast_to(u + iu - ju, (n1, iu.size)), nx * k + ju,
+               io, jo, np.broadcast_to(u + io - nx - jo, (n1 - 1, io.size)),
+               nx * (k[:-1] + 1) + jo)
+        _BAND_INDEX[(n1, nx)] = idx
+    iu, ju, rd, cd, io, jo, ro, co = idx
+    ab = np.zeros((u + 1, nx * n1))
+    ab[rd, cd] = diag[:, iu, ju]
+    if n1 > 1:
+        ab[ro, co] = off[:, io, jo]
     return ab
 
 
@@ -560,12 +572,15 @@ class TimeVaryingMhe:
     is therefore a linear least-squares problem, solved exactly by one banded Cholesky
     factorisation of its block-tridiagonal normal matrix (bandwidth ``2 nx - 1``,
     ``O(n nx^3)``) per step. The matrix changes with ``A_k``, so unlike
-    :class:`LinearMhe` it is factored at every step; it is still a few hundred
-    microseconds for ``nx = 8``, ``n = 10``, where Ipopt on the same window
-    (:class:`MovingHorizonEstimator`) would iterate to the same minimiser (the
-    problem is a convex quadratic) at tens of milliseconds and a solver per window
-    length. There are no iterations, hence nothing to warm-start: the answer does not
-    depend on a starting point.
+    :class:`LinearMhe` it is factored at every step. Why not Ipopt
+    (:class:`MovingHorizonEstimator`, with ``vec(A_k), b_k`` as its known input): it
+    reaches the same minimiser (a convex quadratic: one Newton step, then its
+    convergence test), but needs a solver built per window length (1.2 s for
+    ``N = 10``, ``nx = 8``), reports a tolerance and a status where this is exact and
+    cannot fail, and took 3.5 ms per step against this class's 0.4 ms on the same
+    windows (model-A size, ``nx = 8``, ten outputs, ``N = 10``; ``docs/nmpc.md``).
+    There are no iterations, hence nothing to warm-start: the answer does not depend
+    on a starting point.
 
     While the window grows (``n < N``) the prior is the initial ``(x0, P0)``: the
     full-information problem, whose last state is the Kalman filter's filtered
@@ -654,8 +669,8 @@ class TimeVaryingMhe:
         t0 = time.perf_counter()
         nx = self.nx
         ya = np.asarray(y, dtype=float).ravel()
-        if ya.shape != (self.ny,):
-            raise ConfigError(f"y must have {self.ny} entries, got {ya.shape}")
+        if ya.shape != (self.ny,) or not np.all(np.isfinite(ya)):
+            raise ConfigError(f"y must have {self.ny} finite entries, got {ya}")
         if not self._Y:
             self._Pp.append(self._P0.copy())
         else:
@@ -667,6 +682,8 @@ class TimeVaryingMhe:
             if Ak.shape != (nx, nx) or bk.shape != (nx,):
                 raise ConfigError(f"A must be {nx}x{nx} and offset have {nx} entries, got "
                                   f"{Ak.shape} and {bk.shape}")
+            if not (np.all(np.isfinite(Ak)) and np.all(np.isfinite(bk))):
+                raise ConfigError("A and offset must be finite, got a NaN or inf entry")
             self._A.append(Ak.copy())
             self._b.append(bk.copy())
             Pp = Ak @ self._Pf @ Ak.T + self._Q
@@ -685,21 +702,22 @@ class TimeVaryingMhe:
                 self._xbar = self._X[1].copy()
         n = len(self._Y) - 1
         I0 = np.linalg.inv(self._Pp[0])
-        diag = [self._CtRiC.copy() for _ in range(n + 1)]
-        rhs = np.array(self._Y)
+        diag = np.repeat(self._CtRiC[None], n + 1, axis=0)
+        rhs = np.array(self._Y)  # H X = rhs, block k: the data touching x_k
         diag[0] += I0
         rhs[0] += I0 @ self._xbar
-        off = []
-        for k in range(n):
-            AtQi = self._A[k].T @ self._Qi
-            diag[k] += AtQi @ self._A[k]
-            diag[k + 1] += self._Qi
-            off.append(-AtQi)
-            qb = self._Qi @ self._b[k]
-            rhs[k + 1] += qb
-            rhs[k] -= self._A[k].T @ qb
-        L = cholesky_banded(_banded_normal(diag, off), lower=False)
-        X = cho_solve_banded((L, False), rhs.ravel()).reshape(n + 1, nx)
+        off = np.zeros((0, nx, nx))
+        if n:
+            As, bs = np.array(self._A), np.array(self._b)
+            AtQi = np.swapaxes(As, 1, 2) @ self._Qi
+            diag[:-1] += AtQi @ As
+            diag[1:] += self._Qi
+            off = -AtQi
+            qb = bs @ self._Qi  # Q^-1 b_k (Q^-1 symmetric), as rows
+            rhs[1:] += qb
+            rhs[:-1] -= np.einsum("kij,ki->kj", As, qb)  # A_k' Q^-1 b_k
+        L = cholesky_banded(_banded_normal(diag, off), lower=False, check_finite=False)
+        X = cho_solve_banded((L, False), rhs.ravel(), check_finite=False).reshape(n + 1, nx)
         self._X = X
         return MheEstimate(x=X[-1].copy(), p=np.zeros(0), status="ok",
                            solver_status="closed_form", iterations=0,
