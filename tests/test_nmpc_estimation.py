@@ -109,9 +109,9 @@ def test_full_window_equals_kalman_filter_and_least_squares() -> None:
     Z = _lstsq_window(d, 0, T, np.zeros(4), d["P0"])
     np.testing.assert_allclose(est.window, Z, rtol=1e-10, atol=1e-12)
     # third: the generic Ipopt MHE with (vec(A_k), b_k) as its known input u_k
-    x, u, p = ca.SX.sym("x", 4), ca.SX.sym("u", 20), ca.SX.sym("p", 0)
-    f = ca.Function("f", [x, u, p], [ca.mtimes(ca.reshape(u[:16], 4, 4), x) + u[16:]])
-    h = ca.Function("h", [x, p], [ca.mtimes(ca.DM(d["C"]), x)])
+    xs, u, p = ca.SX.sym("x", 4), ca.SX.sym("u", 20), ca.SX.sym("p", 0)
+    f = ca.Function("f", [xs, u, p], [ca.mtimes(ca.reshape(u[:16], 4, 4), xs) + u[16:]])
+    h = ca.Function("h", [xs, p], [ca.mtimes(ca.DM(d["C"]), xs)])
     ipopt = MovingHorizonEstimator(f, h, window=T, Q=d["Q"], R=d["R"], P0=d["P0"])
     U = [np.r_[d["A"][k].T.ravel(), d["b"][k]] for k in range(T)]  # casadi: column-major
     Xi, _, status, _, _ = ipopt.solve_window(d["Y"], np.array(U), xbar=np.zeros(4))

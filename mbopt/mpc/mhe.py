@@ -577,8 +577,9 @@ class TimeVaryingMhe:
     reaches the same minimiser (a convex quadratic: one Newton step, then its
     convergence test), but needs a solver built per window length (1.2 s for
     ``N = 10``, ``nx = 8``), reports a tolerance and a status where this is exact and
-    cannot fail, and took 3.5 ms per step against this class's 0.4 ms on the same
-    windows (model-A size, ``nx = 8``, ten outputs, ``N = 10``; ``docs/nmpc.md``).
+    cannot fail, and took 2 to 3.5 ms per solve against 0.5 to 1 ms per step here on
+    the same windows (model-A size, ``nx = 8``, ten outputs, ``N = 10``;
+    ``docs/nmpc.md``).
     There are no iterations, hence nothing to warm-start: the answer does not depend
     on a starting point.
 
