@@ -1,8 +1,18 @@
-"""Shared test configuration: Agg backend, thesis constants."""
+"""Shared test configuration: one BLAS thread, Agg backend, thesis constants."""
 
 import math
+import os
 
-import matplotlib
+# One BLAS thread per process, set before numpy is first imported (and inherited by the
+# CLI subprocesses and Dask workers the tests start): on the 2-core test machine,
+# OpenBLAS's own threads contend with the other test process (pytest -n 2) and with
+# each other; SciPy's SLSQP on the 276-variable OCP of studies/benchmarks/bench_ocp.py
+# spends 0.32 s per iteration in its dense solves with the default threads and 0.015 s
+# with one. Results are unaffected beyond rounding. A value set outside is kept.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 

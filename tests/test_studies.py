@@ -95,8 +95,8 @@ def test_ch5_study_fast(tmp_path):
 
 
 def test_ocp_benchmark_quick():
-    """The OCP benchmark runs (0.35 time units: the dense SLSQP peer takes ~10 s instead
-    of ~150 s at --quick's half unit, 276 variables) and the peer is a second method:
+    """The OCP benchmark runs (0.35 time units, a smaller NLP than --quick's half unit
+    with 276 variables, for the dense SLSQP peer's sake) and the peer is a second method:
     SciPy's SLSQP on the same NLP reaches Ipopt's objective to 1e-6 relative (both
     converge to 1e-8 or tighter on a strictly feasible, regular problem; the horizon
     does not enter that bound; measured at 0.35: 3.8e-7 for SLSQP and L-BFGS, 6.8e-7
