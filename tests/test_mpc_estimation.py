@@ -174,8 +174,9 @@ def test_bad_estimator_input_is_config_error() -> None:
         mpc_scenario_from_dict({"estimator": {"kind": "mhe", "sensors": []}})
     with pytest.raises(ConfigError, match=r"sensors must be a non-empty list.*got \[\]"):
         OutputFeedback(kind="mhe", sensors=())
-    with pytest.raises(ConfigError, match=r"linear.*only.*got 'mhe'"):
-        mpc_scenario_from_dict({"controller": {"kind": "rti"}, "estimator": {"kind": "mhe"}})
+    # the MHE is an option of the NMPC / RTI loop too (tests/test_nmpc_estimation.py)
+    assert mpc_scenario_from_dict({"controller": {"kind": "rti"}, "estimator": {
+        "kind": "mhe"}})["estimator"]["kind"] == "mhe"
     with pytest.raises(ConfigError, match=r"expected plant\.noise_std = 0\.0, got 0\.001"):
         mpc_scenario_from_dict({"plant": {"noise_std": 1e-3},
                                 "estimator": {"kind": "kalman"}})
