@@ -1,5 +1,5 @@
 """Output feedback of the nonlinear MPC / RTI loop of model A through the moving-horizon
-estimator (mbopt.mpc.mhe.TimeVaryingMhe, mbopt.mpc.nonlinear_loop.MheLoopEstimator)."""
+estimator (mbopt.mpc.mhe_linear.TimeVaryingMhe, mbopt.mpc.nonlinear_loop.MheLoopEstimator)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ from scipy.linalg import lstsq, sqrtm
 from mbopt.errors import ConfigError
 from mbopt.jobs.report import envelope
 from mbopt.mpc.kalman import KalmanFilter, sensor_matrix
-from mbopt.mpc.mhe import MovingHorizonEstimator, TimeVaryingMhe
+from mbopt.mpc.mhe import MovingHorizonEstimator
+from mbopt.mpc.mhe_linear import TimeVaryingMhe
 from mbopt.mpc.nonlinear_loop import (
     OutputFeedback,
     controller_state_indices,
