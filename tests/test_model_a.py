@@ -205,3 +205,15 @@ def test_ill_conditioned_basis_refused():
         ShapeTrackingModel(alpha1=ALPHA1, alpha2=ALPHA2, n=32)
     m = ShapeTrackingModel(alpha1=ALPHA1, alpha2=ALPHA2, n=20)
     assert m.is_stable(m.parameters(alpha3=10.0, alpha_w=10.0, alpha_psi=10.0))
+
+
+def test_check_gains_takes_a_solver_bound_relaxation_as_the_bound():
+    """A gain Ipopt returns from the bound 0 may sit up to its bound relaxation (1e-8)
+    below it: check_gains returns 0 for it (as parameters() does), refuses anything
+    further below, and does not modify the caller's array."""
+    m = ShapeTrackingModel(alpha1=0.1, alpha2=1000.0, n=2)
+    p = np.array([10.0, -4.5e-9, 10.0, 10.0, 1.0])
+    assert m.check_gains(p).tolist() == [10.0, 0.0, 10.0, 10.0, 1.0]
+    assert p[1] == -4.5e-9
+    with pytest.raises(ConfigError, match="gains must be >= 0"):
+        m.check_gains([10.0, -1e-6, 10.0, 10.0, 1.0])

@@ -277,16 +277,21 @@ class ShapeTrackingModel(FieldSizes):
         Returns
         -------
         ndarray, shape (5,)
-            The gains as floats (a new array).
+            The gains as floats (a new array); a gain no more than
+            :data:`BOUND_RELAX` below 0 (a solver's bound relaxation) is returned as 0.
 
         Raises
         ------
         ConfigError
             Not 5 finite numbers, a negative gain or ``omega_star <= 0``.
         """
-        pv = np.asarray(p, dtype=float).ravel()
+        pv = np.array(p, dtype=float).ravel()
         if pv.shape != (5,) or not np.all(np.isfinite(pv)):
             raise ConfigError(f"p must be 5 finite numbers {GAIN_NAMES}, got {pv}")
+        # a gain up to a solver's bound relaxation below 0 is the bound itself (as in
+        # parameters()); Ipopt returns such values from a bound at 0
+        small = (pv[:4] < 0) & (pv[:4] >= -BOUND_RELAX)
+        pv[:4][small] = 0.0
         if np.any(pv[:4] < 0) or pv[4] <= 0:
             raise ConfigError(f"gains must be >= 0 and omega_star > 0, got "
                               f"{dict(zip(GAIN_NAMES, pv.tolist(), strict=True))}")
