@@ -55,14 +55,19 @@ def test_benchmarks_run_and_are_accurate():
 
 
 def test_identification_benchmark_quick():
-    """The identification benchmark runs (quick mode: shared-residual peers only) and
-    returns the ratios it prints; no wall-clock assertion."""
+    """The identification benchmark runs (quick mode: the PH76 4 % case, shared-residual
+    peers) and returns the ratios it prints (no wall-clock assertion); every peer reaches
+    the default's minimum: Ipopt with multiple shooting, scipy's least squares and
+    Nelder-Mead on the same residual agree on the objective to 1e-8 relative (measured
+    1e-14; Nelder-Mead's simplex tolerance is the loosest of the three)."""
     from studies.benchmarks import bench_identify
 
-    ratios = bench_identify.main(["--quick"])
-    assert set(ratios) == {"ipopt (multiple shooting)", "least-squares (shared residual)",
-                           "nelder-mead (shared residual)"}
-    assert all(v > 0 for v in ratios.values())
+    out = bench_identify.main(["--quick"])
+    names = {"ipopt (multiple shooting)", "least-squares (shared residual)",
+             "nelder-mead (shared residual)"}
+    assert set(out["ratios"]) == names and set(out["gaps"]) == names
+    assert all(v > 0 for v in out["ratios"].values())
+    assert all(abs(g) < 1e-8 for g in out["gaps"].values()), out["gaps"]
 
 
 def test_ch6_tables_study_first_row(tmp_path):

@@ -161,10 +161,10 @@ def _cases(quick: bool) -> list[tuple[str, Experiment, Measurements]]:
     ex = Experiment()
     ph = {"beta1": 0.80, "beta2": 0.19, "beta_mu": 3.76}
     forcefile = read_measurements(SENSING / "ph76_force.csv")
-    out = [("PH76 force, 4 % noise", ex, simulate_measurements(ex, **ph, noise=0.04, seed=1)),
-           ("ph76_force.csv, 1e-4 jitter", ex, _jittered(forcefile))]
+    out = [("PH76 force, 4 % noise", ex, simulate_measurements(ex, **ph, noise=0.04, seed=1))]
     if quick:
         return out
+    out.append(("ph76_force.csv, 1e-4 jitter", ex, _jittered(forcefile)))
     out.insert(0, ("PH76 force, noise-free", ex, simulate_measurements(ex, **ph, noise=0.0)))
     for csv, toml in (("ph76_force.csv", "force.toml"), ("ph76_force_1pct.csv", "force.toml"),
                       ("ph76_torque.csv", "torque.toml")):
@@ -206,28 +206,30 @@ def _far_starts(ex: Experiment, d: Measurements) -> list[str]:
     return rows
 
 
-def main(argv: list[str] | None = None) -> dict[str, float]:
+def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     """Run the benchmark and print the tables and ratios.
 
     Parameters
     ----------
     argv : list of str, optional
-        ``[--repeat N] [--quick]`` (quick: one repeat, the PH76 4 % and jittered cases
-        only, no thesis-workflow peers, no far-start table).
+        ``[--repeat N] [--quick]`` (quick: one repeat, the PH76 4 % case only, no
+        thesis-workflow peers, no far-start table).
 
     Returns
     -------
     dict
-        On the PH76 4 % case, build + solve time of ``ipopt (multiple shooting)``,
-        ``least-squares (shared residual)`` and ``nelder-mead (shared residual)`` (all
-        from the default's 9 starts) divided by the default's.
+        On the PH76 4 % case, for ``ipopt (multiple shooting)``, ``least-squares (shared
+        residual)`` and ``nelder-mead (shared residual)`` (all from the default's 9
+        starts): ``"ratios"``, their build + solve time divided by the default's, and
+        ``"gaps"``, their best objective relative to the default's (the methods must
+        reach the same minimum).
     """
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
     repeat = 1 if args.quick else args.repeat
-    returned: dict[str, float] = {}
+    returned: dict[str, dict[str, float]] = {}
     summary: list[str] = []
     for label, ex, d in _cases(args.quick):
         ms = replace(ex, transcription="multiple_shooting")
@@ -273,9 +275,11 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                        f"Nelder-Mead {ratio[variants[3][0]]:.2f}x, multiple shooting "
                        f"{ratio[variants[1][0]]:.2f}x the default's build+solve time")
         if label == "PH76 force, 4 % noise":
-            returned = {"ipopt (multiple shooting)": ratio[variants[1][0]],
-                        "least-squares (shared residual)": ratio[variants[2][0]],
-                        "nelder-mead (shared residual)": ratio[variants[3][0]]}
+            names = {"ipopt (multiple shooting)": 1, "least-squares (shared residual)": 2,
+                     "nelder-mead (shared residual)": 3}
+            returned = {"ratios": {k: ratio[variants[i][0]] for k, i in names.items()},
+                        "gaps": {k: (rows[i][3] - rows[0][3]) / rows[0][3]
+                                 for k, i in names.items()}}
     print("\nratios (peer build+solve / default build+solve, same 9 starts, same run):")
     for line in summary:
         print("  " + line)
