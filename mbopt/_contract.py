@@ -56,6 +56,17 @@ def _on_sigint(signum: int, frame: FrameType | None) -> None:
 
 def _fail(code: int, message: str) -> None:
     click.echo(f"mbopt: error: {message}", err=True)
+    if code == 130 and Interrupts.seen:
+        # A real Ctrl-C: end here. Unwinding through the interpreter's shutdown
+        # sometimes ended the process by the signal instead (exit -2 in about one run of
+        # four of tests/test_contract.py's study-script test; the cause inside the
+        # compiled solvers was not pinned down). Everything is already written: files
+        # atomically, result logs row by row.
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        _flush_c_stdio()
+        os._exit(130)
     sys.exit(code)
 
 
