@@ -171,6 +171,12 @@ def _contract(fn: Callable[[], Any]) -> Any:
     except OSError as exc:
         where = getattr(exc, "filename", None)
         _fail(2, f"{exc.strerror or exc}" + (f": {where}" if where else ""))
+    except RuntimeError as exc:  # CasADi may hand a Ctrl-C back as a RuntimeError
+        if Interrupts.seen and "KeyboardInterrupt" in str(exc):
+            _fail(130, "interrupted")
+        log.debug("internal error", exc_info=True)
+        _fail(1, f"internal error {type(exc).__name__}: {_one_line(exc)} (please report it; "
+                 "-vv shows the traceback)")
     except Exception as exc:  # a bug in mbopt: one line, the traceback in the log
         log.debug("internal error", exc_info=True)
         _fail(1, f"internal error {type(exc).__name__}: {_one_line(exc)} (please report it; "

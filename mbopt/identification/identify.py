@@ -335,7 +335,15 @@ def _solve_ipopt(problem: SensorProblem, x0: NDArray[np.float64], transcription:
     if ns:
         kw.update(lbg=0.0, ubg=0.0)
     with _sigint_seen() as seen:
-        sol = solver(**kw)
+        try:
+            sol = solver(**kw)
+        except RuntimeError as exc:
+            # a Ctrl-C can also come back from the call as a RuntimeError naming
+            # KeyboardInterrupt (CasADi's Function::call, seen in a CI run), not as a
+            # solver status
+            if seen or "KeyboardInterrupt" in str(exc):
+                raise KeyboardInterrupt("interrupted during an Ipopt solve") from exc
+            raise
     st = solver.stats()
     status = str(st.get("return_status", "unknown"))
     _check_interrupt(status, seen)
