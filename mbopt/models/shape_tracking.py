@@ -124,38 +124,6 @@ class ShapeTrackingModel(FieldSizes):
                           ["p"], ["A", "B"])
         object.__setattr__(self, "_jac", jac)
 
-    @property
-    def rotation_modes(self) -> NDArray[np.int_]:
-        """Indices of the modes that carry a rotation field ``Psi_i`` in the Galerkin system.
-
-        The rotation equation is written for these modes only (the rigid translation has
-        no rotation field); the output and load matrices for ``psi`` use them.
-
-        Returns
-        -------
-        ndarray of int
-            Mode indices (a copy).
-        """
-        return np.array(self._ip, copy=True)
-
-    @property
-    def jacobian_function(self) -> ca.Function:
-        """The linearisation ``p -> (A, B)`` as a CasADi function (built once, read-only).
-
-        ``A = d xdot / dx`` and ``B = d xdot / du`` of :attr:`dynamics`, which is affine
-        in ``x`` and ``u``, so they depend on the parameters ``p`` only. The function
-        takes numeric or symbolic ``p`` (SX or MX), which is how the identification,
-        scheduling and co-design problems embed the model; :meth:`state_space` is its
-        validated numeric form.
-
-        Returns
-        -------
-        casadi.Function
-            ``state_space``: input ``p``, outputs ``A`` ``(nx, nx)`` and ``B``
-            ``(nx, nq)``.
-        """
-        return self._jac
-
     @classmethod
     def from_groups(cls, groups: Groups, *, n: int = 2, **options: str) -> ShapeTrackingModel:
         """Build the model for the beam of ``groups``.
