@@ -33,3 +33,23 @@ def truncated_match(value: float, printed: float, decimals: int) -> bool:
     u = 10.0 ** (-decimals)
     v, p = abs(value), abs(printed)
     return math.copysign(1, value) == math.copysign(1, printed) and p - u / 2 <= v < p + u
+
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):  # type: ignore[no-untyped-def]
+    """The releases the suite ran on, in every log (also under ``-q``): CI's log shows
+    what pip resolved, so a failure on another machine can be traced to a release."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    names = ("numpy", "scipy", "casadi", "cvxpy", "osqp", "matplotlib", "click", "rich",
+             "pytest")
+    found = []
+    for n in names:
+        try:
+            found.append(f"{n} {version(n)}")
+        except PackageNotFoundError:
+            found.append(f"{n} missing")
+    import platform
+
+    terminalreporter.write_line(f"ran on: Python {platform.python_version()}, "
+                                f"{platform.machine()}, " + ", ".join(found))

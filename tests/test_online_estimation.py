@@ -98,13 +98,34 @@ def test_window_matches_scipy_least_squares(setup: tuple) -> None:
     def fun(zz: np.ndarray) -> np.ndarray:
         return np.asarray(est.residual(zz, d)).ravel()
 
-    ref = scipy.optimize.least_squares(fun, z0, method="lm", xtol=1e-14, ftol=1e-14,
-                                       gtol=1e-14, max_nfev=20000)
-    # second method: MINPACK's Levenberg-Marquardt (finite-difference Jacobian) on the
-    # same residuals; both stop at ~1e-10 relative steps, finite differences add ~1e-7
-    np.testing.assert_allclose(z[model.nx:], ref.x[model.nx:], rtol=0, atol=1e-6)
-    np.testing.assert_allclose(z[:model.nx], ref.x[:model.nx], rtol=0, atol=1e-6)
-    assert float(fun(z) @ fun(z)) <= float(ref.cost * 2.0) * (1 + 1e-9)
+    def jac(zz: np.ndarray) -> np.ndarray:
+        return np.asarray(est._rj(zz, d)[1])
+
+    # second method: MINPACK's Levenberg-Marquardt on the same residuals, given the
+    # exact Jacobian. (With MINPACK's finite-difference Jacobian the reference itself
+    # stops ~4e-6 from the optimum in the weakly identified log beta1: its gradient
+    # error sqrt(eps) |J| |r| ~ 1e-3 divided by the small curvature; so a fixed atol
+    # on that comparison held on one BLAS build and failed on another.)
+    ref = scipy.optimize.least_squares(fun, z0, jac=jac, method="lm", xtol=1e-15,
+                                       ftol=1e-15, gtol=1e-15, max_nfev=20000)
+
+    def newton_step(zz: np.ndarray) -> np.ndarray:
+        r, J = fun(zz), jac(zz)
+        return np.abs(np.linalg.solve(J.T @ J, J.T @ r))
+
+    # tolerance from the solvers' own stopping: near a regular minimum (J full rank)
+    # a point's distance to the optimum is its Gauss-Newton step |(J'J)^-1 J'r| to
+    # first order, so two converged points differ by at most the sum of their steps
+    # (a factor 2 for the second-order term); our LM stops at steps below
+    # tol (1 + |z|), tol = 1e-10: under a linear convergence rate rho <= 0.99 the
+    # distance left is at most rho / (1 - rho) <= 100 such steps
+    s_ours, s_ref = newton_step(z), newton_step(ref.x)
+    assert np.all(s_ours <= 100 * 1e-10 * (1.0 + np.linalg.norm(z)))
+    bound = 2.0 * (s_ours + s_ref) + 1e-12 * (1.0 + np.abs(z))
+    assert np.all(np.abs(z - ref.x) <= bound), (np.abs(z - ref.x), bound)
+    # and the cost is the reference's to its relative stopping tolerance (ftol 1e-15
+    # and our tol**2 = 1e-20) plus roundoff of |r|^2 (~1e-13 relative)
+    assert float(fun(z) @ fun(z)) == pytest.approx(float(2.0 * ref.cost), rel=1e-12)
 
 
 def test_noisy_run_summary() -> None:

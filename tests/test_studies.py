@@ -102,10 +102,15 @@ def test_ch5_study_fast(tmp_path):
 def test_ocp_benchmark_quick():
     """The OCP benchmark runs (0.35 time units, a smaller NLP than --quick's half unit
     with 276 variables, for the dense SLSQP peer's sake) and the peer is a second method:
-    SciPy's SLSQP on the same NLP reaches Ipopt's objective to 1e-6 relative (both
-    converge to 1e-8 or tighter on a strictly feasible, regular problem; the horizon
-    does not enter that bound; measured at 0.35: 3.8e-7 for SLSQP and L-BFGS, 6.8e-7
-    for the earlier formulation)."""
+    SciPy's SLSQP (an active-set SQP) on the same NLP reaches Ipopt's local optimum.
+
+    Tolerance from the solvers' own: an interior-point solution stops with every slack
+    positive, so its objective lies above the local optimum by its complementarity
+    (duality) gap, sum |lambda| x slack, to first order; SLSQP's gap is zero (active
+    set) and its ftol 1e-12 relative. So two rows differ by at most the sum of their
+    gaps plus 1e-9 |f| (the constraint violations, <= 1e-8, times multipliers of order
+    1e-1, and roundoff). Measured at 0.35: Ipopt's gap 3.1e-8, its objective 1.5e-8
+    above SLSQP's (1.07e-6 relative: why a fixed rel 1e-6 failed on some machines)."""
     from studies.benchmarks import bench_ocp
 
     # one Ipopt run per formulation: --repeat only sets how many timings are medianed,
@@ -113,8 +118,12 @@ def test_ocp_benchmark_quick():
     rows = bench_ocp.main(["--t-end", "0.35", "--repeat", "1"])
     ref = rows["ipopt, exact Hessian"]
     assert ref["status"] == "Solve_Succeeded"
+    assert 0.0 <= ref["duality_gap"] < 1e-6  # Ipopt tol 1e-8 x ~100 inequalities
+    peer = rows["scipy SLSQP (peer)"]
+    assert peer["objective"] <= ref["objective"] + 1e-9 * abs(ref["objective"])
     for r in rows.values():
-        assert r["objective"] == pytest.approx(ref["objective"], rel=1e-6)
+        bound = r["duality_gap"] + ref["duality_gap"] + 1e-9 * abs(ref["objective"])
+        assert abs(r["objective"] - ref["objective"]) <= bound, (r, bound)
         assert r["violation"] < 1e-7
 
 

@@ -81,8 +81,29 @@ def _ipopt_once(tr: Any, z0: np.ndarray, hessian: str) -> dict[str, Any]:
     st = nlp.stats()
     return {"wall_s": wall, "cpu_s": cpu, "build_s": build, "objective": float(sol["f"]),
             "violation": max(tr.violations(g).values()),
+            "duality_gap": duality_gap(tr, np.asarray(sol["x"]).ravel(), g,
+                                       np.asarray(sol["lam_x"]).ravel(),
+                                       np.asarray(sol["lam_g"]).ravel()),
             "status": str(st["return_status"]), "iterations": int(st["iter_count"]),
             **{k: float(st.get(v, np.nan)) for k, v in _PHASES.items()}}
+
+
+def duality_gap(tr: Any, x: np.ndarray, g: np.ndarray, lam_x: np.ndarray,
+                lam_g: np.ndarray) -> float:
+    """Sum of |multiplier| x distance to the bound over inequalities and bounds.
+
+    An interior-point solution keeps every slack positive, so its objective lies above
+    the local optimum by this complementarity gap to first order (Lagrangian duality
+    at the KKT point); an active-set solution (SLSQP) has gap 0 by construction.
+    """
+    def gap(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, lam: np.ndarray) -> float:
+        free = lo != hi  # equalities carry no gap
+        d = np.minimum(np.where(np.isfinite(lo), v - lo, np.inf),
+                       np.where(np.isfinite(hi), hi - v, np.inf))
+        d = np.where(np.isfinite(d), np.abs(d), 0.0)
+        return float(np.sum(np.abs(lam[free]) * d[free]))
+
+    return gap(x, tr.lbx, tr.ubx, lam_x) + gap(g, tr.lbg, tr.ubg, lam_g)
 
 
 def _slsqp(tr: Any, z0: np.ndarray, max_iter: int) -> dict[str, Any]:
@@ -120,7 +141,7 @@ def _slsqp(tr: Any, z0: np.ndarray, max_iter: int) -> dict[str, Any]:
     wall = time.perf_counter() - t0
     gv = gval(r.x)[0]
     return {"wall_s": wall, "cpu_s": wall, "objective": float(r.fun),
-            "violation": max(tr.violations(gv).values()),
+            "violation": max(tr.violations(gv).values()), "duality_gap": 0.0,
             "status": str(r.message), "iterations": int(r.nit)}
 
 

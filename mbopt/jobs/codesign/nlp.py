@@ -40,8 +40,8 @@ from mbopt.jobs.codesign.scenario import CodesignProblem
 from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt
 from mbopt.ocp.multi import aggregate
 
-__all__ = ["CERTIFICATE_SLACK", "NLP_PARAMETERS", "CodesignNlp", "lyapunov_residual",
-           "measure", "tril"]
+__all__ = ["CERTIFICATE_SLACK", "NLP_PARAMETERS", "CodesignNlp", "ldl_pivots",
+           "lyapunov_residual", "lyapunov_solution", "measure", "tril"]
 
 log = logging.getLogger(__name__)
 
@@ -97,6 +97,75 @@ def lyapunov_residual(A: Any, L: Any, sigma: Any, M: Any = None) -> Any:
     if isinstance(R, np.ndarray):
         return np.array(vals)
     return ca.vertcat(*vals)
+
+
+def _lyapunov_operator(n: int) -> ca.Function:
+    """``As -> K`` with ``K vech(P) = vech(As^T P + P As)`` (exact: the map is linear)."""
+    As = ca.SX.sym("As", n, n)
+    idx = tril(n)
+    pv = ca.SX.sym("p", len(idx))
+    P = ca.SX(n, n)
+    for kk, (i, j) in enumerate(idx):
+        P[i, j] = pv[kk]
+        P[j, i] = pv[kk]
+    R = As.T @ P + P @ As
+    r = ca.vertcat(*[R[i, j] for i, j in idx])
+    return ca.Function("lyapunov_operator", [As], [ca.jacobian(r, pv)])
+
+
+def _ldl_pivots(n: int) -> ca.Function:
+    """``P -> d``: the pivots of ``P = L D L^T`` without pivoting (Sylvester's test:
+    a symmetric ``P`` is positive definite iff every pivot is positive)."""
+    P = ca.SX.sym("P", n, n)
+    M = [[P[i, j] for j in range(n)] for i in range(n)]
+    d = []
+    for kk in range(n):
+        d.append(M[kk][kk])
+        for i in range(kk + 1, n):
+            f = M[i][kk] / M[kk][kk]
+            for j in range(kk + 1, n):
+                M[i][j] = M[i][j] - f * M[kk][j]
+    return ca.Function("ldl_pivots", [P], [ca.vertcat(*d)])
+
+
+def lyapunov_solution(As: Any) -> Any:
+    """The symmetric ``P`` with ``As^T P + P As = -I``, as a CasADi expression.
+
+    Parameters
+    ----------
+    As : casadi.MX
+        ``(n, n)`` matrix (``A + sigma I``).
+
+    Returns
+    -------
+    casadi.MX
+        ``P`` ``(n, n)``; unique when no two eigenvalues of ``As`` sum to zero.
+    """
+    n = As.shape[0]
+    idx = tril(n)
+    rhs = np.array([-1.0 if i == j else 0.0 for i, j in idx])
+    pv = ca.solve(_lyapunov_operator(n)(As), ca.DM(rhs))
+    rows = []
+    pos = {ij: kk for kk, ij in enumerate(idx)}
+    for i in range(n):
+        rows.append(ca.horzcat(*[pv[pos[(max(i, j), min(i, j))]] for j in range(n)]))
+    return ca.vertcat(*rows)
+
+
+def ldl_pivots(P: Any) -> Any:
+    """The ``n`` pivots of ``P = L D L^T`` (all positive iff ``P`` is positive definite).
+
+    Parameters
+    ----------
+    P : casadi.MX
+        Symmetric ``(n, n)`` matrix.
+
+    Returns
+    -------
+    casadi.MX
+        ``(n, 1)`` pivots.
+    """
+    return _ldl_pivots(P.shape[0])(P)
 
 
 def measure(problem: CodesignProblem, a: Any, b: Any) -> Any:
@@ -202,13 +271,7 @@ class CodesignNlp:
             z0.append(np.array([float(np.max(np.asarray(weights) *
                                              np.asarray(jv + rv).ravel()))]))
         n = m.nx
-        idx = tril(n)
         if problem.margin is not None:
-            nt = len(idx)
-            lv = ca.MX.sym("L", nt)
-            Lm = ca.MX(n, n)
-            for kk, (i, j) in enumerate(idx):
-                Lm[i, j] = lv[kk]
             # a constant diagonal similarity (balancing at the start design) keeps P well
             # conditioned; eigenvalues, hence the certificate, are unchanged
             g0 = np.r_[start[:2], start[2:4] if problem.design_damping else self.w0[:2],
@@ -218,22 +281,20 @@ class CodesignNlp:
             tv = np.diag(tb)
             Tm, Ti = ca.DM(np.diag(tv)), ca.DM(np.diag(1.0 / tv))
             A = Ti @ m.jacobian_function(gains_expr(problem, D, W3))[0] @ Tm
-            # trace P <= 1 / (2 slack): P stays bounded as the margin becomes active (the
-            # feasible set is closed) at the price of certifying sigma + slack
-            gs.append(ca.vertcat(lyapunov_residual(A, Lm, sigma), ca.sumsqr(lv)))
-            groups["stability certificate"] = slice(k, k + nt + 1)
-            k += nt + 1
-            lbg.append(np.r_[np.zeros(nt), -np.inf])
-            ubg.append(np.r_[np.zeros(nt), 1.0 / (2.0 * CERTIFICATE_SLACK)])
-            diag = np.array([i == j for i, j in idx])
-            lbx.append(np.where(diag, 1e-8, -np.inf))
-            ubx.append(np.full(nt, np.inf))
-            A0 = A0 * (1.0 / tv)[:, None] * tv[None, :]
-            Pl = scipy.linalg.solve_continuous_lyapunov(
-                (A0 + float(problem.margin) * np.eye(n)).T, -np.eye(n))
-            L0 = np.linalg.cholesky(0.5 * (Pl + Pl.T))
-            z0.append(np.array([L0[i, j] for i, j in idx]))
-            z = ca.vertcat(z, lv)
+            # P(D) solves (A + sigma I)^T P + P (A + sigma I) = -I (a linear solve, no
+            # NLP variables); it is positive definite (every LDL^T pivot > 0) exactly
+            # when A + sigma I is Hurwitz, and trace P <= 1 / (2 slack) keeps the
+            # feasible set closed at the price of certifying sigma + slack. The bound
+            # is written as 1 / (2 slack trace P) >= 1: trace P grows like
+            # 1 / (-Re lambda - sigma) towards the boundary, its reciprocal is about
+            # linear in the spectral abscissa there (and changes sign across it)
+            P_ = lyapunov_solution(A + sigma * ca.DM.eye(n))
+            gs.append(ca.vertcat(ldl_pivots(P_),
+                                 1.0 / (2.0 * CERTIFICATE_SLACK * ca.trace(P_))))
+            groups["stability certificate"] = slice(k, k + n + 1)
+            k += n + 1
+            lbg.append(np.r_[np.zeros(n), 1.0])
+            ubg.append(np.full(n + 1, np.inf))
         S = measure(problem, D[0], D[1])
         f = w_track * agg.objective + w_stiff * S
         if problem.design_damping:
@@ -250,6 +311,7 @@ class CodesignNlp:
         # a warm start from a feasible design: a small initial barrier parameter keeps
         # the first steps from leaving the certified region far behind
         opts["ipopt.mu_init"] = 1e-4
+        opts["ipopt.theta_max_fact"] = 10.0
         self.solver = ca.nlpsol("codesign", "ipopt",
                                 {"x": z, "f": f, "g": ca.vertcat(*gs), "p": P},
                                 opts)  # type: ignore[arg-type]
