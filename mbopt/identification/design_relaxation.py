@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -163,7 +164,7 @@ def relaxed_design(Fi: ArrayLike, candidates: ArrayLike, k: int, *, criterion: s
     s = float(np.max([np.trace(f) for f in F])) / 3.0
     Fs = F / s
     w = cp.Variable(xs.size)
-    Fw = sum(w[i] * Fs[i] for i in range(xs.size))
+    Fw: Any = sum(w[i] * Fs[i] for i in range(xs.size))
     Fw = 0.5 * (Fw + Fw.T)
     cons = [w >= 0, w <= 1, cp.sum(w) == k]
     if criterion == "D":
