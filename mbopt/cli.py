@@ -250,37 +250,50 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
 @click.option("--beta1", type=float, required=True, callback=_finite)
 @click.option("--beta2", type=float, required=True, callback=_finite)
 @click.option("--beta-mu", "beta_mu", type=float, required=True, callback=_finite)
-@click.option("--noise", type=float, default=0.04, show_default=True, callback=_finite,
-              help="Noise std as a fraction of each quantity's max |signal|.")
+@click.option("--noise", type=float, callback=_finite,
+              help="Noise std as a fraction of each quantity's max |signal| (default: the "
+                   "experiment's [measurement], else 0.04).")
 @click.option("--seed", type=int, default=1, show_default=True, help="In [0, 2^32 - 1].")
-@click.option("--t-end", type=float, default=100.0, show_default=True, callback=_finite)
-@click.option("--rate", type=float, default=1.0, show_default=True, callback=_finite,
-              help="Samples per unit time.")
-@click.option("--sensors", default="0.5,0.75", show_default=True,
-              help="Comma-separated sensor positions in [0, 1].")
-@click.option("--no-psi", is_flag=True, help="Measure w only.")
+@click.option("--t-end", type=float, callback=_finite,
+              help="Last sample time (default: the experiment's [measurement], else 100).")
+@click.option("--rate", type=float, callback=_finite,
+              help="Samples per unit time (default: the experiment's [measurement], else 1).")
+@click.option("--sensors",
+              help="Comma-separated sensor positions in [0, 1] (default: the experiment's "
+                   "[measurement], else the thesis's 0.5,0.75).")
+@click.option("--psi/--no-psi", "with_psi", default=None,
+              help="Measure psi too, or w only (default: the experiment's [measurement], "
+                   "else both).")
 @click.option("-o", "--output", required=True, help="CSV file to write (t,x,w,psi).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def simulate_sensor(experiment_path: str | None, beta1: float, beta2: float, beta_mu: float,
-                    noise: float, seed: int, t_end: float, rate: float, sensors: str,
-                    no_psi: bool, output: str, as_json: bool) -> None:
-    """Write synthetic sensor measurements for an experiment."""
+                    noise: float | None, seed: int, t_end: float | None, rate: float | None,
+                    sensors: str | None, with_psi: bool | None, output: str,
+                    as_json: bool) -> None:
+    """Write synthetic sensor measurements for an experiment.
+
+    Sampling settings not given on the command line are the experiment file's
+    ``[measurement]`` table (``mbopt design-experiment -o`` writes one), else the
+    thesis's.
+    """
     from mbopt.io.atomic import check_output
     from mbopt.jobs.identify.scenario import load_experiment
     from mbopt.jobs.simulate_sensor.run import run_simulate_sensor
-    from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
+    from mbopt.jobs.simulate_sensor.scenario import planned_simulation
 
     with JobContext("simulate-sensor", as_json=as_json) as job:
         out = check_output(output, option="--output", inputs=(experiment_path,))
-        try:
-            xs = tuple(float(s) for s in sensors.split(",") if s.strip())
-        except ValueError:
-            raise ConfigError(f"--sensors must be comma-separated numbers, got "
-                              f"{sensors!r}") from None
-        sim = SensorSimulation(beta1=beta1, beta2=beta2, beta_mu=beta_mu, noise=noise,
-                               seed=seed, t_end=t_end, rate=rate, sensors=xs,
-                               with_psi=not no_psi)
+        xs = None
+        if sensors is not None:
+            try:
+                xs = tuple(float(s) for s in sensors.split(",") if s.strip())
+            except ValueError:
+                raise ConfigError(f"--sensors must be comma-separated numbers, got "
+                                  f"{sensors!r}") from None
         ex = load_experiment(experiment_path)
+        sim = planned_simulation(ex.measurement, beta1=beta1, beta2=beta2, beta_mu=beta_mu,
+                                 seed=seed, noise=noise, t_end=t_end, rate=rate,
+                                 sensors=xs, with_psi=with_psi)
         job.accepted()
         res = run_simulate_sensor(ex, sim, output=out)
         if job.emit(res.to_dict()):

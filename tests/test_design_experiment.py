@@ -166,6 +166,36 @@ def test_designed_experiment_file_round_trip(designed, tmp_path) -> None:
     assert "--sensors 0,1" in text
 
 
+def test_simulate_sensor_samples_the_designed_layout(designed, tmp_path) -> None:
+    """The designed file carries its sampling ([measurement]); simulate-sensor on it
+    samples the designed sensors (0 and 1), not the thesis's 0.5, 0.75, unless told
+    otherwise on the command line."""
+    import json
+
+    from click.testing import CliRunner
+
+    from mbopt.cli import cli
+
+    path = write_designed_experiment(designed, tmp_path / "designed.toml")
+    ex = load_experiment(path)
+    assert tuple(ex.measurement["sensors"]) == tuple(designed.design.sensors)
+    assert ex.measurement["with_psi"] == ("psi" in designed.design.channels)
+    runner = CliRunner()
+    args = ["simulate-sensor", "--experiment", str(path), "--beta1", "0.8", "--beta2",
+            "0.19", "--beta-mu", "3.76", "--json"]
+    r = runner.invoke(cli, [*args, "-o", str(tmp_path / "a.csv")])
+    assert r.exit_code == 0, r.output
+    x = np.unique(np.loadtxt(tmp_path / "a.csv", delimiter=",", skiprows=1, usecols=1,
+                             comments="#"))
+    np.testing.assert_array_equal(x, sorted(designed.design.sensors))
+    assert json.loads(r.output)["rows"] > 0
+    r = runner.invoke(cli, [*args, "--sensors", "0.5,0.75", "-o", str(tmp_path / "b.csv")])
+    assert r.exit_code == 0, r.output
+    x = np.unique(np.loadtxt(tmp_path / "b.csv", delimiter=",", skiprows=1, usecols=1,
+                             comments="#"))
+    np.testing.assert_array_equal(x, [0.5, 0.75])
+
+
 def test_profile_input_cannot_be_written(designed, tmp_path) -> None:
     levels = (1.0, -1.0) + (0.0,) * (len(designed.design.levels) - 2)
     bad = replace(designed, design=replace(designed.design, levels=levels))

@@ -35,6 +35,12 @@ The experiment file (read by :func:`mbopt.jobs.identify.scenario.load_experiment
                                  # for Nelder-Mead and least squares)
     level = 0.95                 # confidence level of the intervals
     estimate_initial_state = false   # the initial modal state as unknowns too
+    [measurement]                # the planned sampling (written by mbopt design-experiment;
+    sensors = [0.0, 1.0]         # mbopt simulate-sensor samples it unless told otherwise)
+    with_psi = true
+    rate = 1.0
+    t_end = 100.0
+    noise = 0.04
 
 Real data (:mod:`mbopt.jobs.identify.scenario` reads these tables too)::
 
@@ -143,6 +149,9 @@ class Experiment:
         Estimate the initial modal state too (otherwise the beam starts at rest).
     level : float
         Confidence level of the intervals, in (0, 1).
+    measurement : dict
+        The planned sampling of the ``[measurement]`` table (``sensors``, ``with_psi``,
+        ``rate``, ``t_end``, ``noise``; any subset), empty if the file has none.
     """
 
     alpha1: float = 0.1
@@ -174,6 +183,7 @@ class Experiment:
     data_layout: DataLayout = field(default_factory=DataLayout)
     estimate_initial_state: bool = False
     level: float = 0.95
+    measurement: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         positive("beam.alpha1", self.alpha1)

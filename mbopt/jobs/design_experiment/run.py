@@ -321,7 +321,9 @@ def designed_experiment(result: DesignResult) -> Experiment:
     Returns
     -------
     Experiment
-        The baseline with ``t_on, t_off, amplitude`` of the designed pulse.
+        The baseline with ``t_on, t_off, amplitude`` of the designed pulse and the
+        designed sampling as its ``measurement`` (sensors, channels, rate, duration,
+        noise), which ``mbopt simulate-sensor`` samples by default.
 
     Raises
     ------
@@ -336,8 +338,11 @@ def designed_experiment(result: DesignResult) -> Experiment:
         raise ConfigError("input: the designed profile has several levels; an experiment "
                           "file holds one pulse (t_on, t_off, amplitude). Design with "
                           "input = 'pulse' or 'baseline' to write one")
+    d, st = result.design, result.settings
+    plan = {"sensors": tuple(float(x) for x in d.sensors), "with_psi": "psi" in d.channels,
+            "rate": float(st.rate), "t_end": float(st.t_end), "noise": float(st.noise)}
     return replace(result.experiment, t_on=p[0], t_off=p[1], amplitude=p[2],
-                   name=f"{result.experiment.name}_designed")
+                   name=f"{result.experiment.name}_designed", measurement=plan)
 
 
 def _toml_value(v: Any) -> str:
@@ -386,6 +391,8 @@ def experiment_toml(ex: Experiment, header: str = "") -> str:
     }
     if ex.initial:
         tables["identify"]["initial"] = dict(ex.initial)
+    if ex.measurement:
+        tables["measurement"] = dict(ex.measurement)
     lines = [header.rstrip("\n")] if header else []
     for name, keys in tables.items():
         lines.append(f"\n[{name}]")
@@ -396,8 +403,9 @@ def experiment_toml(ex: Experiment, header: str = "") -> str:
 def write_designed_experiment(result: DesignResult, path: str | Path) -> Path:
     """Write the designed experiment file atomically.
 
-    The sensors, channels, rate, duration and noise are in the header comment, with the
-    ``mbopt simulate-sensor`` command that samples the design.
+    The sensors, channels, rate, duration and noise are in the file's ``[measurement]``
+    table (``mbopt simulate-sensor --experiment FILE`` samples them unless told
+    otherwise) and in the header comment.
 
     Parameters
     ----------

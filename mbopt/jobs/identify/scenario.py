@@ -57,6 +57,13 @@ SCHEMA: Schema = {
                            "omega_bar", "depth")}
     | {k: Key("float", None, minimum=0.0, maximum=1e15)
        for k in ("leg_stiffness", "leg_rotational_stiffness", "damping_w", "damping_psi")},
+    "measurement": {
+        "sensors": Key("floats", None, minimum=0.0, maximum=1.0, length=tuple(range(1, 101)),
+                       doc="planned sensor positions"),
+        "with_psi": Key("bool", None, doc="whether psi is measured too"),
+        "rate": Key("float", None, minimum=0.0, strict=True, maximum=1e4),
+        "t_end": Key("float", None, minimum=0.0, strict=True, maximum=1e5),
+        "noise": Key("float", None, minimum=0.0, maximum=1.0)},
     "data": {"units": Key("str", None, choices=("model", "SI")),
              "layout": Key("str", None, choices=("auto", "long", "wide")),
              "time": Key("str", None),
@@ -224,6 +231,9 @@ def experiment_from_dict(data: dict[str, Any], *, name: str = "experiment",
     kw: dict[str, Any] = {"name": name}
     for table, keys in v.items():
         if table in ("physical", "data"):
+            continue
+        if table == "measurement":
+            kw["measurement"] = {k: val for k, val in keys.items() if val is not None}
             continue
         for k, val in keys.items():
             if val is None:

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, validate_value
 
-__all__ = ["MAX_ROWS", "SensorSimulation"]
+__all__ = ["MAX_ROWS", "SensorSimulation", "planned_simulation"]
 
 #: Most rows a synthetic data set may have.
 MAX_ROWS = 1_000_000
@@ -68,3 +69,48 @@ class SensorSimulation:
         if rows > MAX_ROWS:
             raise ConfigError(f"t_end * rate * sensors = {rows:.3g} rows; at most {MAX_ROWS} "
                               "are written")
+
+
+def planned_simulation(measurement: dict[str, Any], *, beta1: float, beta2: float,
+                       beta_mu: float, seed: int = 1, **given: Any) -> SensorSimulation:
+    """The simulation of an experiment's planned sampling, with explicit overrides.
+
+    Each of ``noise, t_end, rate, sensors, with_psi`` is, in this order of precedence,
+    the value given here (not ``None``), the experiment file's ``[measurement]`` value,
+    or the :class:`SensorSimulation` default (the thesis's x = 0.5, 0.75, rate 1,
+    t_end 100, 4 % noise, w and psi).
+
+    Parameters
+    ----------
+    measurement : dict
+        :attr:`mbopt.identification.experiment.Experiment.measurement`.
+    beta1, beta2, beta_mu : float
+        True substrate parameters.
+    seed : int
+        Random seed.
+    **given : Any
+        ``noise, t_end, rate, sensors, with_psi`` (``None``: not given).
+
+    Returns
+    -------
+    SensorSimulation
+        The validated simulation.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key or an invalid value.
+    """
+    names = ("noise", "t_end", "rate", "sensors", "with_psi")
+    unknown = sorted(set(given) - set(names))
+    if unknown:
+        raise ConfigError(f"unknown simulation settings {unknown}; expected some of "
+                          f"{list(names)}")
+    kw: dict[str, Any] = {}
+    for name in names:
+        v = given.get(name)
+        if v is None:
+            v = measurement.get(name)
+        if v is not None:
+            kw[name] = tuple(v) if name == "sensors" else v
+    return SensorSimulation(beta1=beta1, beta2=beta2, beta_mu=beta_mu, seed=seed, **kw)
