@@ -508,7 +508,6 @@ def mpc(scenario: str, steps: int | None, backend: str | None, as_json: bool,
     """Model-A MPC of a scenario: linear MPC with actuators, or NMPC/RTI of the leg
     stiffnesses ([controller] kind)."""
     from mbopt._progress import progress
-    from mbopt.errors import SolverError
     from mbopt.mpc.run import run_mpc
     from mbopt.mpc.scenario import load_mpc_scenario
 
@@ -521,10 +520,7 @@ def mpc(scenario: str, steps: int | None, backend: str | None, as_json: bool,
         if plot_path is not None:
             res.plot(plot_path)
         d = res.to_dict()
-        if res.status == "failed":
-            raise SolverError(f"every one of the {d['steps']} MPC steps failed "
-                              f"({', '.join(d['solver_statuses'])})",
-                              status=d["solver_statuses"][0])
+        res.raise_if_failed()
         if job.emit(d):
             return
         click.echo(f"{sc.name}: J = {d['closed_loop_cost']:.6g} over {d['steps']} steps, "

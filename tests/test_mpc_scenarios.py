@@ -119,3 +119,35 @@ def test_bad_keys_are_config_errors(tmp_path: Path) -> None:
     # the CLI contract: exit 2 for bad input, the key named
     assert proc.returncode == 2
     assert "controller.qp" in proc.stdout + proc.stderr
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize(("edit", "named"), [
+    (("shape = \"x**2 - x\"", "shape = \"1/x\""), "reference.shape '1/x'"),
+    (("shape = \"x**2 - x\"", "shape = \"sqrt(0.5-x)\""), "reference.shape 'sqrt(0.5-x)'"),
+    (("forces = [0.0, 0.5, 1.0]", "forces = [0.0, 1.0]\nforce_patterns = [\"1/(x-0.5)\"]"),
+     "actuator pattern '1/(x-0.5)'"),
+])
+def test_non_finite_expressions_are_refused_naming_the_input(tmp_path: Path, edit: tuple,
+                                                            named: str) -> None:
+    """A shape or load pattern that is not finite somewhere on [0, 1] is bad input (one
+    line, exit 2, the input named), not a run with J = 1.5e11 (before: exit 0)."""
+    text = (PROBLEMS / "benchmark_n2.toml").read_text()
+    assert edit[0] in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace(edit[0], edit[1]).replace("steps = 200", "steps = 3"))
+    proc = _cli(str(bad))
+    assert proc.returncode == 2, proc.stderr
+    assert named in proc.stderr and "not finite on [0, 1]" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+@pytest.mark.timeout(120)
+def test_a_diverging_closed_loop_is_a_failure_and_absurd_disturbances_bad_input(
+        tmp_path: Path) -> None:
+    text = (PROBLEMS / "benchmark_n2.toml").read_text().replace("steps = 200", "steps = 3")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + "\n[plant]\ninput_disturbance = [1e200, 0, 0]\n")
+    proc = _cli(str(bad), "--json")
+    assert proc.returncode == 2 and "plant.input_disturbance" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from mbopt._validate import choice, real
 from mbopt.beam.quadrature import gauss_legendre
 from mbopt.errors import ConfigError
-from mbopt.profiles.profile import parse_expression
+from mbopt.profiles.profile import check_finite_on_unit_interval, parse_expression
 
 if TYPE_CHECKING:  # pragma: no cover
     from mbopt.models.shape_tracking import ShapeTrackingModel
@@ -133,9 +133,8 @@ def generalized_forces(model: ShapeTrackingModel, actuators: tuple[Actuator, ...
                 Fp[:, j] = st[ip, 0, 2]
             continue
         g = ca.Function("g", [xs], [parse_expression(str(act.pattern), symbols={"x": xs})])
+        check_finite_on_unit_interval(g, f"actuator pattern {act.pattern!r}")
         gv = np.asarray(g.map(xq.size)(xq[None, :])).ravel()
-        if not np.all(np.isfinite(gv)):
-            raise ConfigError(f"actuator pattern {act.pattern!r} is not finite on [0, 1]")
         if act.kind == "force_pattern":
             Fw[:, j] = stq[:, :, 0] @ (wq * gv)
         else:

@@ -19,8 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import choice, nonnegative, real
-from mbopt.errors import ConfigError
-from mbopt.profiles.profile import parse_expression
+from mbopt.profiles.profile import check_finite_on_unit_interval, parse_expression
 
 __all__ = ["Reference"]
 
@@ -65,9 +64,7 @@ class Reference:
         exx = ca.jacobian(ex, x)
         f = ca.Function("shape", [x], [e, ex, exx])
         object.__setattr__(self, "_fun", f)
-        probe = np.asarray(f(0.5)[0])
-        if not np.all(np.isfinite(probe)):
-            raise ConfigError(f"reference shape {self.shape!r} is not finite at x = 0.5")
+        check_finite_on_unit_interval(f, f"reference.shape {self.shape!r}")
 
     @property
     def ns(self) -> int:

@@ -26,6 +26,7 @@ and rate bounds by the applied gains, ``backend`` ``"ipopt"`` or ``"rti-<qp>"``.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mbopt.errors import ConfigError
+from mbopt.errors import ConfigError, SolverError
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc import rti as rti_mod
 from mbopt.mpc.actuators import Actuator
@@ -58,6 +59,22 @@ __all__ = ["MpcBuild", "MpcResult", "NonlinearBuild", "NonlinearMpcResult", "bui
            "build_nonlinear", "run_mpc"]
 
 log = logging.getLogger(__name__)
+
+
+def _failure(steps: int, failed: int, cost: float, statuses: list[str]) -> str | None:
+    """The failure of a closed-loop run: every step failed, or the loop diverged."""
+    if steps and failed == steps:
+        return f"every one of the {steps} MPC steps failed ({', '.join(statuses)})"
+    if not math.isfinite(cost):
+        return (f"the closed loop diverged: closed-loop cost {cost} is not finite "
+                f"({failed} of {steps} steps failed)")
+    return None
+
+
+def _raise(failure: str | None, statuses: list[str]) -> None:
+    if failure is not None:
+        status = statuses[0] if failure.startswith("every") and statuses else "diverged"
+        raise SolverError(failure, status=status)
 
 
 @dataclass(frozen=True)
@@ -163,8 +180,26 @@ class MpcResult:
 
     @property
     def status(self) -> str:
-        """``"failed"`` when every step's QP failed, else ``"ok"``."""
-        return "failed" if self.loop.failed_steps == self.loop.u.shape[0] else "ok"
+        """``"failed"`` when every step's QP failed or the closed loop diverged (its cost
+        not finite), else ``"ok"``."""
+        return "failed" if self.failure is not None else "ok"
+
+    @property
+    def failure(self) -> str | None:
+        """Why the run failed (:attr:`status`), ``None`` if it did not."""
+        lp = self.loop
+        return _failure(int(lp.u.shape[0]), lp.failed_steps, lp.closed_loop_cost,
+                        sorted(set(lp.status)))
+
+    def raise_if_failed(self) -> None:
+        """Raise the run's failure (:attr:`failure`) as a :class:`SolverError`.
+
+        Raises
+        ------
+        SolverError
+            If :attr:`status` is ``"failed"``.
+        """
+        _raise(self.failure, sorted(set(self.loop.status)))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (the ``mbopt mpc --json`` contract).
@@ -355,8 +390,26 @@ class NonlinearMpcResult:
 
     @property
     def status(self) -> str:
-        """``"failed"`` when every step failed, else ``"ok"`` (as the linear MPC)."""
-        return "failed" if self.loop.n_failed == len(self.loop.statuses) else "ok"
+        """``"failed"`` when every step failed or the closed loop diverged, else
+        ``"ok"`` (as the linear MPC)."""
+        return "failed" if self.failure is not None else "ok"
+
+    @property
+    def failure(self) -> str | None:
+        """Why the run failed (:attr:`status`), ``None`` if it did not."""
+        lp = self.loop
+        return _failure(len(lp.statuses), lp.n_failed, lp.cost,
+                        sorted(set(lp.solver_statuses)))
+
+    def raise_if_failed(self) -> None:
+        """Raise the run's failure (:attr:`failure`) as a :class:`SolverError`.
+
+        Raises
+        ------
+        SolverError
+            If :attr:`status` is ``"failed"``.
+        """
+        _raise(self.failure, sorted(set(self.loop.solver_statuses)))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (the ``mbopt mpc --json`` contract).

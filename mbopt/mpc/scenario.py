@@ -151,7 +151,7 @@ SCHEMA: Schema = {
         "modes": Key("int", 0, minimum=0, maximum=60, doc="0: the model's"),
         "gain_scale": Key("float", 1.0, minimum=0.0, strict=True, maximum=100.0),
         "noise_std": Key("float", 0.0, minimum=0.0),
-        "input_disturbance": Key("floats", ()),
+        "input_disturbance": Key("floats", (), minimum=-1e6, maximum=1e6),
         "delay": Key("int", 0, minimum=0, maximum=100),
         "seed": Key("int", 0, minimum=0),
     },

@@ -74,6 +74,42 @@ def _power(a: Any, b: Any) -> Any:
     return a ** b
 
 
+#: Points of [0, 1] (ends included) at which a shape or load pattern must be finite.
+UNIT_GRID = np.linspace(0.0, 1.0, 1001)
+
+
+def check_finite_on_unit_interval(fun: ca.Function, what: str) -> None:
+    """Refuse a function of ``x`` whose outputs are not finite on ``[0, 1]``.
+
+    Every output of ``fun(x)`` is evaluated at :data:`UNIT_GRID` (1001 points, the ends
+    and x = 1/2 among them), so ``1/x``, ``sqrt(0.5 - x)`` or ``log(x)`` are refused
+    before a model is built from them.
+
+    Parameters
+    ----------
+    fun : casadi.Function
+        One scalar input ``x``; any number of outputs (the function and its
+        derivatives).
+    what : str
+        The input's name for the message, e.g. ``"reference.shape 'x**2'"``.
+
+    Raises
+    ------
+    ConfigError
+        Naming the input and the first point where it is not finite.
+    """
+    res: Any = fun.map(UNIT_GRID.size)(UNIT_GRID[None, :])
+    outs = list(res) if isinstance(res, (list, tuple)) else [res]
+    for k, v in enumerate(outs):
+        vals = np.asarray(v, dtype=float).ravel()
+        bad = np.flatnonzero(~np.isfinite(vals))
+        if bad.size:
+            which = "" if k == 0 else f" (its derivative of order {k})"
+            raise ConfigError(f"{what}{which} is not finite on [0, 1]: at x = "
+                              f"{UNIT_GRID[bad[0] % UNIT_GRID.size]:g} it is "
+                              f"{vals[bad[0]]}")
+
+
 def parse_expression(text: str, *, symbols: dict[str, ca.SX] | None = None) -> ca.SX:
     """Parse ``text`` (in ``x`` and ``t``) into a CasADi SX expression.
 

@@ -111,12 +111,8 @@ def _run_job(job: str, problem: dict[str, Any], options: dict[str, Any],
         from mbopt.mpc.scenario import mpc_scenario_from_dict
 
         res = run_mpc(mpc_scenario_from_dict(problem, name=name), **options)
-        d = res.to_dict()
-        if res.status == "failed":  # as mbopt mpc: every step failed
-            raise SolverError(f"every one of the {d['steps']} MPC steps failed "
-                              f"({', '.join(d['solver_statuses'])})",
-                              status=d["solver_statuses"][0])
-        return d
+        res.raise_if_failed()  # as mbopt mpc
+        return res.to_dict()
     if job == "schedule":
         import tempfile
 
