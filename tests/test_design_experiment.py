@@ -221,3 +221,14 @@ def test_input_off_the_sample_grid_is_refused() -> None:
     ex = replace(Experiment(), t_off=20.5)
     with pytest.raises(ConfigError, match="t_on/t_off"):
         run_design_experiment(ex)
+
+
+def test_an_experiment_without_legs_is_refused_as_uninformative() -> None:
+    """With alpha3 = alpha4 = 0 the substrate does not act on the beam: the Fisher
+    information of beta is exactly zero, and the job says so (before: an internal
+    error from the conic solver after RuntimeWarnings)."""
+    ex = replace(load_experiment(ROOT / "problems/sensing/force.toml"), alpha3=0.0,
+                 alpha4=0.0)
+    with pytest.raises(ConfigError, match=r"no information on \['beta1', 'beta2', "
+                                          r"'beta_mu'\].*alpha3 = alpha4 = 0"):
+        run_design_experiment(ex)

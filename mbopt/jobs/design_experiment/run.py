@@ -241,6 +241,7 @@ def run_design_experiment(experiment: Experiment | str | Path | None = None, *,
     fm = FisherModel(ex, base)
     sig = fm.sigmas(base, nom)
     base = replace(base, sigma=tuple(sig.items()))
+    _check_informative(ex, fm.information(base, nom))
     thetas = (nom[None, :] if s.prior_points == 1 else
               prior_points(nom, spread=s.prior_spread, count=s.prior_points))
     base_rel = np.mean([relative_information(fm.information(base, t), t) for t in thetas],
@@ -271,6 +272,28 @@ def run_design_experiment(experiment: Experiment | str | Path | None = None, *,
         predicted_stderr=predicted_stderr(fm.information(des, nom)),
         predicted_stderr_own_noise=predicted_stderr(fm.information(own, nom)),
         baseline_value=base_value)
+
+
+def _check_informative(ex: Experiment, info: np.ndarray) -> None:
+    """Refuse an experiment whose measurements carry no information on the unknowns
+    (the substrate acts through the legs: with alpha3 = alpha4 = 0 it does not act)."""
+    from mbopt.errors import ConfigError
+
+    d = np.diag(np.asarray(info, dtype=float))
+    names = list(ex.unknowns)
+    if not np.all(np.isfinite(d)):
+        raise ConfigError(f"experiment {ex.name!r}: the Fisher information of "
+                          f"{names} is not finite ({np.array2string(d, precision=3)} on "
+                          "the diagonal)")
+    # no information, or none to rounding of the largest (1e-14 relative)
+    blind = [n for n, v in zip(names, d, strict=True) if not v > 1e-14 * max(d.max(), 0.0)]
+    if blind:
+        legs = ("; the substrate acts on the beam through the legs, and alpha3 = alpha4 = 0"
+                if ex.alpha3 == 0 and ex.alpha4 == 0 else "")
+        raise ConfigError(f"experiment {ex.name!r}: the measurements carry no information "
+                          f"on {blind} (Fisher information "
+                          f"{np.array2string(d, precision=3)} on the diagonal of "
+                          f"{names}){legs}; no experiment can identify them")
 
 
 def _baseline_step(ex: Experiment, s: DesignSettings) -> float:
