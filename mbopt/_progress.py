@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 import sys
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import TypeVar
 
-__all__ = ["progress", "steps", "wrote"]
+__all__ = ["progress", "steps", "warn_failed_steps", "wrote"]
 
 T = TypeVar("T")
 
@@ -85,3 +86,28 @@ def wrote(*paths: object) -> None:
     """
     for p in paths:
         print(f"wrote {p}", file=sys.stderr)
+
+
+def warn_failed_steps(logger: logging.Logger, what: str, steps: int,
+                      failed_statuses: Sequence[str]) -> None:
+    """One warning for a run in which some (not all) steps failed.
+
+    Each failed step is logged at info level where it happens; a run whose every step
+    failed is the caller's error (exit 3), not a warning.
+
+    Parameters
+    ----------
+    logger : logging.Logger
+        Where to warn.
+    what : str
+        The controller's name for the message.
+    steps : int
+        Steps of the run.
+    failed_statuses : sequence of str
+        The solver status of each failed step.
+    """
+    failed = len(failed_statuses)
+    if 0 < failed < steps:
+        bad = sorted(set(failed_statuses))
+        logger.warning("%s: %d of %d steps failed (%s); each applied the previous plan",
+                       what, failed, steps, ", ".join(bad))

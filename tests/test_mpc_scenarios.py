@@ -151,3 +151,22 @@ def test_a_diverging_closed_loop_is_a_failure_and_absurd_disturbances_bad_input(
     proc = _cli(str(bad), "--json")
     assert proc.returncode == 2 and "plant.input_disturbance" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+@pytest.mark.timeout(180)
+@pytest.mark.parametrize(("name", "edit"), [
+    ("benchmark_n2.toml", ("input_weight = 1e-3", "input_weight = 1e-300")),
+    ("nmpc_stiffness.toml", ("[controller]", "[controller]\niterations = 1")),
+])
+def test_a_run_whose_every_step_fails_is_one_line_and_exit_3(tmp_path: Path, name: str,
+                                                             edit: tuple) -> None:
+    """Each failed step is logged at info level (-v), not as a warning per step: a run
+    whose every step fails ends with the one error line (before: 4 and 7 lines)."""
+    text = (PROBLEMS / name).read_text()
+    assert edit[0] in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace(edit[0], edit[1]).replace("steps = 200", "steps = 4"))
+    proc = _cli(str(bad))
+    assert proc.returncode == 3, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "MPC steps failed" in proc.stderr

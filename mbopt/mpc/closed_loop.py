@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mbopt._progress import warn_failed_steps
 from mbopt._validate import count, nonnegative, positive
 from mbopt.errors import ConfigError
 from mbopt.mpc.cost import FieldCost, point_outputs
@@ -278,8 +279,9 @@ def run_closed_loop(controller: ModelAMpc, model: ModelAPlant, *, cost: FieldCos
             u_cmd = plan.u[0].copy()
             fallback = [r.copy() for r in plan.u[1:]]
         else:
-            log.warning("MPC step %d: QP failed (%s); applying the previous plan", k,
-                        plan.status)
+            # per step at info (-v); one summary warning at the end of the run
+            log.info("MPC step %d: QP failed (%s); applying the previous plan", k,
+                     plan.status)
             if fallback:
                 u_cmd = fallback.pop(0)
         pipe.append(u_cmd)
@@ -297,6 +299,8 @@ def run_closed_loop(controller: ModelAMpc, model: ModelAPlant, *, cost: FieldCos
             callback(k)
     Y = Z @ C.T
     tt = np.asarray(t0 + dt * np.arange(K + 1), dtype=np.float64)
+    warn_failed_steps(log, "MPC", K, [s for s, ok in zip(status, oks, strict=True)
+                                      if not ok])
     return ClosedLoopResult(t=tt, z=Z, u=U, stage_cost=cost_k,
                             solve_time=times, status=tuple(status), iterations=iters,
                             ok=oks, violation=viol, outputs=Y, backend=controller.name,

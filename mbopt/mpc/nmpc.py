@@ -400,8 +400,8 @@ class NonlinearMpc:
             A = warm.accept(sol["x"], sol["lam_g"], sol["lam_x"])
             obj = float(sol["f"][0])
         else:
-            log.warning("NMPC step at t=%.4g failed (%s): applying the previous plan",
-                        t0, status)
+            log.info("NMPC step at t=%.4g failed (%s): applying the previous plan",
+                     t0, status)
             A = warm.reject(z0)
             obj = float("nan")
         return ControlStep(alpha=warm.advance(A), status=_status(ok), solver_status=status,

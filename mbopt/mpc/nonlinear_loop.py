@@ -19,6 +19,7 @@ solve times, iterations, statuses, the estimator's time and the closed-loop cost
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -27,6 +28,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mbopt._progress import warn_failed_steps
 from mbopt._validate import count
 from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
@@ -44,6 +46,8 @@ from mbopt.mpc.nmpc import ControlStep, HorizonNlp, NonlinearMpc
 __all__ = ["LOOP_ESTIMATORS", "ClosedLoopResult", "Controller", "KalmanLoopEstimator",
            "LoopEstimator", "MheLoopEstimator", "OutputFeedback", "controller_state_indices",
            "loop_estimator", "simulate_closed_loop"]
+
+log = logging.getLogger(__name__)
 
 class Controller(Protocol):
     """What :func:`simulate_closed_loop` needs: :class:`NonlinearMpc` or an RTI."""
@@ -307,6 +311,8 @@ def simulate_closed_loop(controller: Controller, *, steps: int,
         sst.append(c.solver_status)
     label = name or ("nmpc" if isinstance(controller, NonlinearMpc)
                      else f"rti-{getattr(controller, 'qp', '')}")
+    warn_failed_steps(log, label, steps, [ss for s, ss in zip(st, sst, strict=True)
+                                          if s != "ok"])
     return ClosedLoopResult(controller=label, t=pb.h * np.arange(steps + 1.0), states=np.array(X),
                             estimates=np.array(E), controls=np.array(A),
                             stage_cost=np.array(J), tracking_cost=track,

@@ -249,8 +249,8 @@ class RealTimeIteration:
             obj = float(ca.sumsqr(nlp.residual(z, p)))
             ok = True
         else:
-            log.warning("RTI step at t=%.4g failed (%s): applying the previous plan",
-                        t0, status)
+            log.info("RTI step at t=%.4g failed (%s): applying the previous plan",
+                     t0, status)
             A = warm.reject(z0)
             obj, ok = float("nan"), False
         return ControlStep(alpha=warm.advance(A), status="ok" if ok else "failed",
