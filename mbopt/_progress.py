@@ -1,21 +1,72 @@
-"""Progress of long work on stderr (rich), quiet when stderr is not a terminal (internal)."""
+"""Progress of long work on stderr: a bar on a terminal, plain lines in a log (internal)."""
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import sys
+import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import TypeVar
 
-__all__ = ["progress", "steps", "warn_failed_steps", "wrote"]
+__all__ = ["PROGRESS_ENV", "progress", "steps", "warn_failed_steps", "wrote"]
 
 T = TypeVar("T")
 
 
+#: Environment variable choosing the progress display: ``auto`` (default: a bar on a
+#: terminal, plain lines otherwise), ``bar``, ``lines`` or ``off``.
+PROGRESS_ENV = "MBOPT_PROGRESS"
+#: Plain-line mode: the first line after this many seconds, then one per interval.
+LINE_FIRST_S = 15.0
+LINE_EVERY_S = 30.0
+
+
+def _mode() -> str:
+    mode = os.environ.get(PROGRESS_ENV, "auto").strip().lower() or "auto"
+    return mode if mode in ("auto", "bar", "lines", "off") else "auto"
+
+
+def _clock(seconds: float) -> str:
+    m, s_ = divmod(round(seconds), 60)
+    h, m = divmod(m, 60)
+    return f"{h}:{m:02d}:{s_:02d}" if h else f"{m}:{s_:02d}"
+
+
+class _Lines:
+    """Progress as plain lines on stderr, for logs: the first after
+    :data:`LINE_FIRST_S`, then every :data:`LINE_EVERY_S` (quick runs print none)."""
+
+    def __init__(self, description: str, total: float) -> None:
+        self.description, self.total = description, total
+        self.t0 = time.monotonic()
+        self.next = self.t0 + LINE_FIRST_S
+
+    def __call__(self, done: float, note: str | None = None) -> None:
+        now = time.monotonic()
+        if now < self.next:
+            return
+        self.next = now + LINE_EVERY_S
+        el = now - self.t0
+        frac = done / self.total if self.total > 0 else 0.0
+        part = (f"{100 * frac:.0f}%" if self.total == 1.0
+                else f"{done:g}/{self.total:g}")
+        left = (f", about {_clock(el * (1 - frac) / frac)} left" if 0 < frac < 1 else "")
+        extra = f", {note}" if note else ""
+        print(f"mbopt: {self.description}: {part}{extra}, {_clock(el)} elapsed{left}",
+              file=sys.stderr, flush=True)
+
+
 @contextlib.contextmanager
 def progress(description: str, *, total: float = 1.0) -> Iterator[Callable[[float], None]]:
-    """A progress bar with the count, the rate and an ETA, on stderr.
+    """Progress of long work on stderr: a bar (count, rate, ETA) on a terminal, plain
+    lines in a log.
+
+    The display is chosen by the environment variable ``MBOPT_PROGRESS``: ``auto`` (the
+    default: a bar when stderr is a terminal, else a line after 15 s and every 30 s
+    with the fraction done, the time elapsed and an estimate of the time left),
+    ``bar``, ``lines`` or ``off``.
 
     Parameters
     ----------
@@ -39,9 +90,13 @@ def progress(description: str, *, total: float = 1.0) -> Iterator[Callable[[floa
         TimeRemainingColumn,
     )
 
+    mode = _mode()
     console = Console(stderr=True)
-    if not console.is_terminal:
+    if mode == "off":
         yield lambda done: None
+        return
+    if mode == "lines" or (mode == "auto" and not console.is_terminal):
+        yield _Lines(description, total)
         return
     cols = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn()
             if total != 1.0 else TextColumn("{task.percentage:>3.0f}%"),

@@ -11,6 +11,9 @@ import os
 # with one. Results are unaffected beyond rounding. A value set outside is kept.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+# No progress display in the suite's CLI subprocesses (a slow machine would add plain
+# progress lines to stderr that the contract tests count); tests of the display set it.
+os.environ["MBOPT_PROGRESS"] = "off"
 
 import matplotlib  # noqa: E402
 
