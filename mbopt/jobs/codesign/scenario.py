@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,7 @@ from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.profiles.profile import Profile
 
 __all__ = ["DAMPING_BOUNDS", "MAX_GAIN", "SCENARIO_SCHEMA", "SCHEMA", "CodesignProblem",
-           "CodesignScenario", "StiffnessSchedule", "load_codesign"]
+           "CodesignScenario", "StiffnessSchedule", "codesign_from_dict", "load_codesign"]
 
 #: Largest leg stiffness a design may take (nondimensional).
 MAX_GAIN = 1e4
@@ -356,29 +357,36 @@ class CodesignProblem:
                      for i, s in enumerate(base))
 
 
-def load_codesign(path: str | Path) -> CodesignProblem:
-    """Read a co-design scenario.
+def codesign_from_dict(data: dict[str, Any], *, name: str = "scenario") -> CodesignProblem:
+    """Validate a parsed co-design document into a :class:`CodesignProblem`.
 
     Parameters
     ----------
-    path : str or Path
-        The TOML file.
+    data : dict
+        Tables ``beam``, ``gains``, ``profile``, ``codesign``, ``schedule`` and the
+        ``[[scenario]]`` list (the keys of a scenario file).
+    name : str
+        Label of the problem.
 
     Returns
     -------
     CodesignProblem
         The problem.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown table or key, or a bad value (the message names it).
     """
-    p = Path(path)
-    data = dict(read_toml(p, "scenario"))
+    data = dict(data)
     raw_scenarios = data.pop("scenario", [])
     if not isinstance(raw_scenarios, list) or not all(isinstance(t, dict)
                                                       for t in raw_scenarios):
-        raise ConfigError(f"{p}: [[scenario]] must be an array of tables")
+        raise ConfigError("[[scenario]] must be an array of tables")
     has_schedule = "schedule" in data
     v = validate(data, SCHEMA)
     track_tables = {k: data.get(k, {}) for k in ("beam", "gains", "profile")}
-    sc = scenario_from_dict(track_tables, name=p.stem)
+    sc = scenario_from_dict(track_tables, name=name)
     g = sc.groups
     model = sc.model()
     cd = dict(v["codesign"])
@@ -391,10 +399,10 @@ def load_codesign(path: str | Path) -> CodesignProblem:
         cd["margin"] = None
     scenarios = []
     for i, t in enumerate(raw_scenarios):
-        sv = validate({"scenario": t}, SCENARIO_SCHEMA, what=f"{p}: [[scenario]] {i}")
+        sv = validate({"scenario": t}, SCENARIO_SCHEMA, what=f"[[scenario]] {i}")
         s = sv["scenario"]
         prof = {k: t[k] for k in PROFILE_SCHEMA if k in t}
-        ssc = scenario_from_dict({**track_tables, "profile": prof}, name=p.stem)
+        ssc = scenario_from_dict({**track_tables, "profile": prof}, name=name)
         scenarios.append(CodesignScenario(profile=ssc.profile(), weight=s["weight"],
                                           name=s["name"] or f"scenario{i}",
                                           t_end=s["t_end"]))
@@ -409,3 +417,20 @@ def load_codesign(path: str | Path) -> CodesignProblem:
                            alpha_psi=g.alpha_psi,
                            omega_star=model.omega1 if g.omega_star is None else g.omega_star,
                            **cd)
+
+
+def load_codesign(path: str | Path) -> CodesignProblem:
+    """Read a co-design scenario.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
+    Returns
+    -------
+    CodesignProblem
+        The problem.
+    """
+    p = Path(path)
+    return codesign_from_dict(read_toml(p, "scenario"), name=p.stem)

@@ -55,10 +55,10 @@ class FollowMpcOutcome:
         -------
         dict
             :meth:`HeadForceMpcResult.to_dict`, the passivity numbers under
-            ``"passivity"`` and ``"scenario"``.
+            ``"passivity"``, ``"scenario"`` and ``"controller"`` (``"mpc"``).
         """
         base = self.passivity.to_dict()
-        return {**self.mpc.to_dict(), "scenario": self.scenario,
+        return {**self.mpc.to_dict(), "scenario": self.scenario, "controller": "mpc",
                 "passivity": {k: base[k] for k in ("max_head_error", "rms_head_error",
                                                    "max_orientation_error", "effort",
                                                    "integrated_head_error")}}

@@ -37,7 +37,7 @@ from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.reconstruct.basis import MAX_TERMS, ProfileBasis
 from mbopt.reconstruct.static import Prior
 
-__all__ = ["SCHEMA", "ReconstructScenario", "load_reconstruct"]
+__all__ = ["SCHEMA", "ReconstructScenario", "load_reconstruct", "reconstruct_from_dict"]
 
 #: The ``mbopt reconstruct`` scenario file.
 SCHEMA: Schema = {
@@ -123,6 +123,37 @@ class ReconstructScenario:
                      length=self.settings["smoothness_length"])
 
 
+def reconstruct_from_dict(data: dict[str, Any], *,
+                          name: str = "scenario") -> ReconstructScenario:
+    """Validate a parsed reconstruction document into a :class:`ReconstructScenario`.
+
+    Parameters
+    ----------
+    data : dict
+        Tables ``beam``, ``gains``, ``reconstruct``.
+    name : str
+        Label.
+
+    Returns
+    -------
+    ReconstructScenario
+        The scenario.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key, a bad value or an unstable leg design.
+    """
+    v = validate(data, SCHEMA)
+    g = v["gains"]
+    ws = None if g["omega_star"] == "fundamental" else g["omega_star"]
+    groups = Groups(alpha1=v["beam"]["alpha1"], alpha2=v["beam"]["alpha2"],
+                    alpha3=g["alpha3"], alpha4=g["alpha4"], alpha_w=g["alpha_w"],
+                    alpha_psi=g["alpha_psi"], omega_star=ws)
+    return ReconstructScenario(beam=v["beam"], gains=groups, settings=v["reconstruct"],
+                               name=name)
+
+
 def load_reconstruct(path: str | Path) -> ReconstructScenario:
     """Read and validate a reconstruction scenario.
 
@@ -142,11 +173,4 @@ def load_reconstruct(path: str | Path) -> ReconstructScenario:
         For an unknown key, a bad value or an unstable leg design.
     """
     p = Path(path)
-    data = validate(read_toml(p, "scenario"), SCHEMA)
-    g = data["gains"]
-    ws = None if g["omega_star"] == "fundamental" else g["omega_star"]
-    groups = Groups(alpha1=data["beam"]["alpha1"], alpha2=data["beam"]["alpha2"],
-                    alpha3=g["alpha3"], alpha4=g["alpha4"], alpha_w=g["alpha_w"],
-                    alpha_psi=g["alpha_psi"], omega_star=ws)
-    return ReconstructScenario(beam=data["beam"], gains=groups, settings=data["reconstruct"],
-                               name=p.stem)
+    return reconstruct_from_dict(read_toml(p, "scenario"), name=p.stem)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.profiles.profile import Profile
 
-__all__ = ["MAX_GAIN", "SCHEMA", "ScheduleProblem", "load_schedule"]
+__all__ = ["MAX_GAIN", "SCHEMA", "ScheduleProblem", "load_schedule", "schedule_from_dict"]
 
 #: Largest leg stiffness a schedule may reach (nondimensional; the chapter-4 grid
 #: tops out at 100, and the exact discretisation's squarings grow with log2 of it).
@@ -114,6 +115,40 @@ class ScheduleProblem:
         return self.t_end / self.intervals
 
 
+def schedule_from_dict(data: dict[str, Any], *, name: str = "scenario") -> ScheduleProblem:
+    """Validate a parsed scheduling document into a :class:`ScheduleProblem`.
+
+    Parameters
+    ----------
+    data : dict
+        Tables ``beam``, ``gains``, ``profile``, ``schedule`` (the keys of a scenario
+        file).
+    name : str
+        Label of the scenario.
+
+    Returns
+    -------
+    ScheduleProblem
+        The OCP.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown table or key, or a bad value (the message names it).
+    """
+    v = validate(data, SCHEMA)
+    track_tables = {k: data.get(k, {}) for k in ("beam", "gains", "profile")}
+    track_tables["profile"] = {"kind": v["profile"]["kind"], **track_tables["profile"]}
+    sc = scenario_from_dict(track_tables, name=name)
+    g = sc.groups
+    model = sc.model()
+    sched = dict(v["schedule"])
+    return ScheduleProblem(model=model, profile=sc.profile(), alpha_w=g.alpha_w,
+                           alpha_psi=g.alpha_psi,
+                           omega_star=model.omega1 if g.omega_star is None else g.omega_star,
+                           **sched)
+
+
 def load_schedule(path: str | Path) -> ScheduleProblem:
     """Read a scheduling scenario.
 
@@ -128,15 +163,4 @@ def load_schedule(path: str | Path) -> ScheduleProblem:
         The OCP.
     """
     p = Path(path)
-    data = read_toml(p, "scenario")
-    v = validate(data, SCHEMA)
-    track_tables = {k: data.get(k, {}) for k in ("beam", "gains", "profile")}
-    track_tables["profile"] = {"kind": v["profile"]["kind"], **track_tables["profile"]}
-    sc = scenario_from_dict(track_tables, name=p.stem)
-    g = sc.groups
-    model = sc.model()
-    sched = dict(v["schedule"])
-    return ScheduleProblem(model=model, profile=sc.profile(), alpha_w=g.alpha_w,
-                           alpha_psi=g.alpha_psi,
-                           omega_star=model.omega1 if g.omega_star is None else g.omega_star,
-                           **sched)
+    return schedule_from_dict(read_toml(p, "scenario"), name=p.stem)

@@ -72,6 +72,9 @@ class ScheduleResult:
         Solve time.
     states : ndarray
         Node states of the schedule.
+    transcription : str, optional
+        The transcription's name (``"collocation"``, ``"exact"``), reported by
+        :meth:`to_dict` when set.
     """
 
     t: NDArray[np.float64]
@@ -84,6 +87,7 @@ class ScheduleResult:
     iterations: int
     wall_s: float
     states: NDArray[np.float64]
+    transcription: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (the ``mbopt schedule --json`` contract).
@@ -101,7 +105,9 @@ class ScheduleResult:
                 "solver_status": self.status, "iterations": self.iterations,
                 "wall_s": self.wall_s,
                 "alpha3": self.alpha3.tolist(), "alpha4": self.alpha4.tolist(),
-                "t": self.t.tolist()}
+                "t": self.t.tolist(),
+                **({} if self.transcription is None else
+                   {"transcription": self.transcription})}
 
 
 def as_ocp(problem: ScheduleProblem) -> OptimalControlProblem:

@@ -83,66 +83,27 @@ def _field(d: dict[str, Any], name: str) -> Any:
 
 def _run_job(job: str, problem: dict[str, Any], options: dict[str, Any],
              data: Any, simulate: dict[str, Any] | None, seed: int | None,
-             name: str) -> dict[str, Any]:
-    """The job's own loader and runner on one resolved problem; its ``to_dict()``."""
-    if job == "track":
-        from mbopt.jobs.track import run as track_run
-        from mbopt.jobs.track.scenario import scenario_from_dict
+             name: str, base: str | Path = ".") -> dict[str, Any]:
+    """The job's constructor and runner (:mod:`mbopt.jobs.registry`) on one resolved
+    problem; its ``to_dict()``."""
+    from mbopt.jobs.registry import job as registry_job
 
-        return track_run.run_tracking(scenario_from_dict(problem, name=name)).to_dict()
-    if job == "follow":
-        from mbopt.jobs.follow import run as follow_run
-        from mbopt.jobs.follow.scenario import scenario_from_dict as follow_from_dict
-
-        return follow_run.run_follow(follow_from_dict(problem, name=name),
-                                     **options).to_dict()
-    if job == "codesign":
-        import tempfile
-
-        from mbopt.jobs.codesign import load_codesign, solve_codesign
-
-        with tempfile.TemporaryDirectory() as tmp:
-            p = Path(tmp) / f"{name}.toml"
-            p.write_text(to_toml(problem), encoding="utf-8")
-            cd = load_codesign(p)
-        return solve_codesign(cd, **options).to_dict()
-    if job == "mpc":
-        from mbopt.mpc.run import run_mpc
-        from mbopt.mpc.scenario import mpc_scenario_from_dict
-
-        res = run_mpc(mpc_scenario_from_dict(problem, name=name), **options)
-        d = res.to_dict()
-        if res.status == "failed":  # as mbopt mpc: every step failed
-            raise SolverError(f"every one of the {d['steps']} MPC steps failed "
-                              f"({', '.join(d['solver_statuses'])})",
-                              status=d["solver_statuses"][0])
-        return d
-    if job == "schedule":
-        import tempfile
-
-        from mbopt.jobs.schedule import solve as schedule_solve
-        from mbopt.jobs.schedule.scenario import load_schedule
-
-        # the job's loader reads a file: give it the resolved document as one
-        with tempfile.TemporaryDirectory() as tmp:
-            p = Path(tmp) / f"{name}.toml"
-            p.write_text(to_toml(problem), encoding="utf-8")
-            pb = load_schedule(p)
-        return schedule_solve.solve_schedule(pb, **options).to_dict()
-    from mbopt.jobs.identify import run as identify_run
-    from mbopt.jobs.identify.scenario import experiment_from_dict
-
-    ex = experiment_from_dict(problem, name=name)
-    if simulate is not None:
+    spec = registry_job(job)
+    scenario = spec.from_dict(problem, name=name, base=base)
+    extra: dict[str, Any] = {}
+    if spec.replicates and simulate is not None:  # simulated data
         from mbopt.identification.data import simulate_measurements
         from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
 
         sim = SensorSimulation(**simulate, seed=0 if seed is None else seed)
-        data = simulate_measurements(ex, beta1=sim.beta1, beta2=sim.beta2,
+        data = simulate_measurements(scenario, beta1=sim.beta1, beta2=sim.beta2,
                                      beta_mu=sim.beta_mu, t_end=sim.t_end, rate=sim.rate,
                                      sensors=sim.sensors, noise=sim.noise, seed=sim.seed,
                                      with_psi=sim.with_psi)
-    return identify_run.run_identify(ex, data, **options).to_dict()
+    if data is not None:
+        extra["data"] = data
+    result: dict[str, Any] = spec.run(scenario, **options, **extra).to_dict()
+    return result
 
 
 def _toml_value(v: Any) -> str:
@@ -230,7 +191,8 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
         with _POINT_LOCK:
             t0 = time.perf_counter()  # the point's own time, not the wait for the lock
             d = _run_job(task["job"], task["problem"], task["options"], task["data"],
-                         task["simulate"], task["seed"], task["name"])
+                         task["simulate"], task["seed"], task["name"],
+                         task.get("base", "."))
         for name in task["record"]:
             row[name] = _field(d, name)
         row.update(status="ok", error=None)
@@ -333,7 +295,8 @@ def _tasks(study: Study, pending: list[Point]) -> list[dict[str, Any]]:
                       "options": study.options, "data": data,
                       "simulate": study.simulation(p),
                       "seed": p.seed, "replicate": p.replicate, "record": study.record,
-                      "row": {"point": p.key, **p.overrides}, "name": study.problem_path.stem})
+                      "row": {"point": p.key, **p.overrides}, "name": study.problem_path.stem,
+                      "base": str(study.problem_path.parent)})
     return tasks
 
 

@@ -51,12 +51,11 @@ or a bad value is a :class:`~mbopt.errors.ConfigError` (exit 2) naming it.
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import itertools
 import json
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -64,32 +63,20 @@ from typing import Any
 import numpy as np
 
 from mbopt.errors import ConfigError
-from mbopt.io.schema import REQUIRED, Key, Schema, dotted_keys, validate, validate_value
+from mbopt.io.schema import REQUIRED, Key, Schema, validate, validate_value
 from mbopt.io.toml import read_toml
-from mbopt.mpc.backends import BACKENDS
+from mbopt.jobs.registry import STUDY_JOBS, apply_overrides
+from mbopt.jobs.registry import job as registry_job
 
 __all__ = ["JOBS", "SCHEMA", "Point", "Study", "apply_overrides", "digest", "expand_points",
            "load_study", "study_from_dict"]
 
-#: The jobs a study can run.
-JOBS = ("track", "schedule", "follow", "identify", "codesign", "mpc")
+#: The jobs a study can run (the registry's).
+JOBS = STUDY_JOBS
 
 #: Runner keyword arguments a study may set in ``[study] options``, per job.
-OPTIONS: dict[str, dict[str, Key]] = {
-    "track": {},
-    "schedule": {"method": Key("str", "collocation", choices=("collocation", "exact")),
-                 "max_iter": Key("int", 200, minimum=1, maximum=100_000)},
-    "follow": {"controller": Key("str", "passivity", choices=("passivity", "optimal")),
-               "transcription": Key("str", None,
-                                    choices=("collocation", "multiple-shooting"))},
-    "identify": {"method": Key("str", "ipopt",
-                               choices=("ipopt", "nelder-mead", "least-squares")),
-                 "profile": Key("bool", None),
-                 "multistart": Key("int", None, minimum=0, maximum=100)},
-    "codesign": {"max_iter": Key("int", 300, minimum=1, maximum=100_000)},
-    "mpc": {"steps": Key("int", None, minimum=1, maximum=1_000_000),
-            "backend": Key("str", None, choices=BACKENDS)},
-}
+OPTIONS: dict[str, dict[str, Key]] = {n: dict(registry_job(n).study_options or {})
+                                      for n in JOBS}
 
 #: The study file (``[vary]`` and ``[study] options`` are checked separately: their
 #: keys are the problem's dotted keys and the runner's options).
@@ -123,69 +110,6 @@ def _repo_root() -> Path:
     return Path(__file__).resolve().parents[3]
 
 
-def _job_schema(job: str) -> Schema:
-    if job == "track":
-        from mbopt.jobs.track.scenario import SCHEMA as S
-    elif job == "schedule":
-        from mbopt.jobs.schedule.scenario import SCHEMA as S
-    elif job == "follow":
-        from mbopt.jobs.follow.scenario import SCHEMA as S
-    elif job == "codesign":
-        from mbopt.jobs.codesign.scenario import SCHEMA as S
-    elif job == "mpc":
-        from mbopt.mpc.scenario import SCHEMA as S
-    else:
-        from mbopt.jobs.identify.scenario import SCHEMA as S
-    return S
-
-
-def _check_problem(job: str) -> Callable[[dict[str, Any]], Any]:
-    """The job's own loader from a parsed document (the full validation)."""
-    if job == "track":
-        from mbopt.jobs.track.scenario import scenario_from_dict
-
-        return scenario_from_dict
-    if job == "identify":
-        from mbopt.jobs.identify.scenario import experiment_from_dict
-
-        return experiment_from_dict
-    if job == "follow":
-        from mbopt.jobs.follow.scenario import SCHEMA as FS
-
-        # building the model-B plant is costly: the schema is checked for every
-        # point, the loader itself when the point runs
-        return lambda d: validate(d, FS)
-    if job == "codesign":
-        return _check_codesign
-    if job == "mpc":
-        from mbopt.mpc.scenario import mpc_scenario_from_dict
-
-        return mpc_scenario_from_dict  # the full validation (no model is built)
-    from mbopt.jobs.schedule.scenario import SCHEMA as SS
-
-    return lambda d: validate(d, SS)
-
-
-def _check_codesign(d: dict[str, Any]) -> Any:
-    """The co-design file's schema and its design bounds (the model is built when the
-    point runs)."""
-    from mbopt.jobs.codesign.scenario import SCENARIO_SCHEMA
-    from mbopt.jobs.codesign.scenario import SCHEMA as CS
-
-    d = dict(d)
-    scenarios = d.pop("scenario", [])
-    if not isinstance(scenarios, list) or not all(isinstance(t, dict) for t in scenarios):
-        raise ConfigError("[[scenario]] must be an array of tables")
-    v = validate(d, CS)
-    for i, t in enumerate(scenarios):
-        validate({"scenario": t}, SCENARIO_SCHEMA, what=f"[[scenario]] {i}")
-    for name in ("alpha3_bounds", "alpha4_bounds", "alpha_w_bounds", "alpha_psi_bounds"):
-        lo, hi = v["codesign"][name]
-        if not hi >= lo:
-            raise ConfigError(f"codesign.{name} is inverted: [{lo}, {hi}]")
-    return v
-
-
 def _canonical(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False,
                       default=list)
@@ -212,36 +136,6 @@ def digest(obj: Any, n: int = 16) -> str:
     True
     """
     return hashlib.sha256(_canonical(obj).encode()).hexdigest()[:n]
-
-
-def apply_overrides(problem: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """A copy of a parsed problem with dotted keys replaced.
-
-    Parameters
-    ----------
-    problem : mapping
-        The parsed TOML document.
-    overrides : mapping
-        ``"table.key" -> value``.
-
-    Returns
-    -------
-    dict
-        The resolved document.
-
-    Examples
-    --------
-    >>> apply_overrides({"gains": {"alpha3": 1.0}}, {"gains.alpha3": 5.0, "beam.modes": 3})
-    {'gains': {'alpha3': 5.0}, 'beam': {'modes': 3}}
-    """
-    out = copy.deepcopy(dict(problem))
-    for dotted, value in overrides.items():
-        table, key = dotted.split(".", 1)
-        sect = out.setdefault(table, {})
-        if not isinstance(sect, dict):
-            raise ConfigError(f"[{table}] of the problem is not a table")
-        sect[key] = value
-    return out
 
 
 @dataclass(frozen=True)
@@ -569,10 +463,11 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
                for k, x in options_raw.items()}
 
     # the varied keys must be keys of the job's problem file
-    known = dotted_keys(_job_schema(job))
+    spec = registry_job(job)
+    known = spec.known_keys()
     if not isinstance(vary_raw, dict):
         raise ConfigError("study: [vary] must be a table")
-    if job == "identify" and replicates is not None:  # the simulated data may vary too
+    if spec.replicates and replicates is not None:  # the simulated data may vary too
         known = {**known, **{SIMULATE + k: Key("float") for k in _SIMULATE_KEYS}}
     vary: dict[str, list[Any]] = {}
     for k, vals in vary_raw.items():
@@ -605,7 +500,7 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
     # identify: the data, or simulated replicates
     data_path = None
     simulate = None
-    if job == "identify":
+    if spec.replicates:
         if replicates is None:
             if st["data"] is None:
                 raise ConfigError("study.data: an identify study needs the measurements "
@@ -640,7 +535,7 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
     problem_path = _find(st["problem"], base, "problem")
     problem = read_toml(problem_path, "problem")
     points = expand_points(vary, sample, replicates, cases=cases)
-    check = _check_problem(job)
+    check = spec.check_point
     checked: set[str] = set()
     for p in points:
         ov = problem_overrides(p.overrides)

@@ -1,0 +1,551 @@
+"""One table of mbopt's jobs: what each one reads, how it is built and run, what it returns.
+
+Every front end goes through this table: the command line (:mod:`mbopt.cli`) loads
+its scenario with :meth:`Job.load`, the study runner (:mod:`mbopt.jobs.study`)
+validates and runs its points with :meth:`Job.check` and :meth:`Job.run`, and the
+Python API (:func:`mbopt.load`, :func:`mbopt.run`, ``mbopt.track``, ...) is the table
+itself. A scenario file and a parsed document take the same path: the document, its
+dotted-key overrides applied by :func:`apply_overrides` (the one place they are
+applied), then the job's constructor, which validates it.
+
+Examples
+--------
+>>> from mbopt.jobs.registry import JOBS, job
+>>> job("track").scenario_type.__name__
+'TrackScenario'
+>>> [name for name, j in JOBS.items() if j.study_options is not None]
+['track', 'identify', 'schedule', 'codesign', 'follow', 'mpc']
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import sys
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mbopt.errors import ConfigError
+from mbopt.io.schema import Key, Schema, dotted_keys
+
+__all__ = ["JOBS", "STUDY_JOBS", "Job", "apply_overrides", "infer_job", "job", "load",
+           "parse_set", "run"]
+
+_ROOT = Path(__file__).resolve().parents[2]
+_A = "mbopt.jobs._adapters:"
+
+
+def _resolve(ref: str) -> Any:
+    module, _, attr = ref.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One job of the table.
+
+    Parameters
+    ----------
+    name : str
+        The command's name (``"track"``, ``"simulate-sensor"``).
+    scenario : str
+        ``"module:Class"`` of the scenario type.
+    result : str
+        ``"module:Class"`` of the result type (its ``to_dict()`` is the ``--json``
+        payload).
+    constructor : str or None
+        ``"module:function"`` ``(data, *, name, base) -> scenario``; ``None``: the job
+        has no scenario document (its scenario is built from options).
+    runner : str
+        ``"module:function"`` ``(scenario, **options) -> result``.
+    schema : str or None
+        ``"module:NAME"`` of the document's schema (the keys overrides may set).
+    study_options : dict or None
+        The runner options a study may set (``[study] options``); ``None``: a study
+        cannot run the job.
+    check : str or None
+        ``"module:function"`` validating a study point's document before anything
+        runs (default: the constructor; cheaper where building the model is costly).
+    markers : tuple of str
+        Tables that identify the job's files (:func:`infer_job`).
+    noun : str
+        What its file is called in messages (``"experiment"``).
+    replicates : bool
+        Whether its runner takes measurements (``data=``) that a study may give as a
+        file (``study.data``) or simulate (``[replicates]`` with ``[simulate]``).
+    """
+
+    name: str
+    scenario: str
+    result: str
+    constructor: str | None
+    runner: str
+    schema: str | None = None
+    study_options: Mapping[str, Key] | None = None
+    check: str | None = None
+    markers: tuple[str, ...] = field(default=())
+    noun: str = "scenario"
+    replicates: bool = False
+
+    def __post_init__(self) -> None:
+        for what in ("scenario", "result", "runner", "constructor", "schema", "check"):
+            ref = getattr(self, what)
+            if ref is not None and (not isinstance(ref, str) or ":" not in ref):
+                raise ConfigError(f"job {self.name}: {what} must be 'module:name', got "
+                                  f"{ref!r}")
+
+    @property
+    def scenario_type(self) -> type:
+        """The scenario class."""
+        cls: type = _resolve(self.scenario)
+        return cls
+
+    @property
+    def result_type(self) -> type:
+        """The result class."""
+        cls: type = _resolve(self.result)
+        return cls
+
+    @property
+    def json_schema(self) -> Path:
+        """The published JSON Schema of the job's ``--json`` output."""
+        return _ROOT / "docs" / "schemas" / f"{self.name}.schema.json"
+
+    def document_schema(self) -> Schema:
+        """The schema of the job's scenario document (empty: no document).
+
+        Returns
+        -------
+        Schema
+            ``table -> key -> Key``.
+        """
+        if self.schema is None:
+            return {}
+        schema = _resolve(self.schema)
+        out: Schema = schema() if callable(schema) else schema
+        return out
+
+    def known_keys(self) -> dict[str, Key]:
+        """The dotted keys an override may set.
+
+        Returns
+        -------
+        dict
+            ``"table.key" -> Key``.
+        """
+        return dotted_keys(self.document_schema())
+
+    def from_dict(self, data: Mapping[str, Any], *,
+                  overrides: Mapping[str, Any] | None = None, name: str = "scenario",
+                  base: str | Path = ".") -> Any:
+        """Build the job's scenario from a parsed document.
+
+        Parameters
+        ----------
+        data : mapping
+            The document (the tables of the job's scenario file).
+        overrides : mapping, optional
+            Dotted keys (``"gains.alpha3"``) replacing values of the document.
+        name : str
+            Label of the scenario.
+        base : str or Path
+            Folder that relative paths of the document start from.
+
+        Returns
+        -------
+        object
+            The validated scenario (:attr:`scenario_type`).
+
+        Raises
+        ------
+        ConfigError
+            For an unknown override key, table or key, or a bad value.
+        """
+        if self.constructor is None:
+            raise ConfigError(f"job {self.name!r} has no scenario document; build its "
+                              f"scenario ({self.scenario.split(':')[1]}) directly")
+        doc = apply_overrides(data, overrides or {}, known=self.known_keys())
+        return _resolve(self.constructor)(doc, name=name, base=Path(base))
+
+    def load(self, path: str | Path, *, overrides: Mapping[str, Any] | None = None) -> Any:
+        """Read and validate the job's scenario file.
+
+        Parameters
+        ----------
+        path : str or Path
+            The TOML file.
+        overrides : mapping, optional
+            Dotted keys replacing values of the file.
+
+        Returns
+        -------
+        object
+            The scenario, named after the file.
+
+        Raises
+        ------
+        ConfigError
+            If the file is missing, not TOML, or invalid (with its overrides).
+        """
+        from mbopt.io.toml import read_toml
+
+        p = Path(path)
+        return self.from_dict(read_toml(p, self.noun), overrides=overrides, name=p.stem,
+                              base=p.resolve().parent)
+
+    def check_point(self, data: Mapping[str, Any]) -> Any:
+        """Validate a study point's document (without running it).
+
+        Parameters
+        ----------
+        data : mapping
+            The resolved document.
+
+        Returns
+        -------
+        object
+            What the check returns (the scenario, or the validated tables).
+        """
+        if self.check is None:
+            return self.from_dict(data)
+        return _resolve(self.check)(dict(data))
+
+    def run(self, scenario: Any, **options: Any) -> Any:
+        """Run the job on a scenario.
+
+        Parameters
+        ----------
+        scenario : object
+            The job's scenario (:meth:`load`, :meth:`from_dict`).
+        **options
+            The runner's keyword options (the command's flags: ``controller``,
+            ``method``, ``data``, ...).
+
+        Returns
+        -------
+        object
+            The result; its ``to_dict()`` is the command's ``--json`` output without
+            ``mbopt_version``, ``command``, ``status`` and ``solver_status``.
+
+        Raises
+        ------
+        SolverError
+            When the job's solver fails.
+        """
+        return _resolve(self.runner)(scenario, **options)
+
+
+def _opt(kind: str, default: Any, **kw: Any) -> Key:
+    return Key(kind, default, **kw)
+
+
+def _mpc_backends() -> tuple[str, ...]:
+    from mbopt.mpc.backends import BACKENDS
+
+    return tuple(BACKENDS)
+
+
+#: Every job, by command name.
+JOBS: dict[str, Job] = {j.name: j for j in (
+    Job("modes", "mbopt.jobs.modes.scenario:ModesScenario", "mbopt.jobs.modes.run:ModesResult",
+        _A + "modes_from_dict", _A + "run_modes", schema=_A + "modes_schema",
+        markers=("modes",)),
+    Job("track", "mbopt.jobs.track.scenario:TrackScenario",
+        "mbopt.jobs.track.run:TrackingOutcome", _A + "track_from_dict", _A + "run_track",
+        schema="mbopt.jobs.track.scenario:SCHEMA", study_options={}),
+    Job("identify", "mbopt.identification.experiment:Experiment",
+        "mbopt.jobs.identify.run:IdentifyOutcome", _A + "experiment_from_dict",
+        _A + "run_identify", schema="mbopt.jobs.identify.scenario:SCHEMA",
+        study_options={"method": _opt("str", "ipopt", choices=("ipopt", "nelder-mead",
+                                                                "least-squares")),
+                       "profile": _opt("bool", None),
+                       "multistart": _opt("int", None, minimum=0, maximum=100)},
+        markers=("coupling", "damping", "substrate", "input", "physical", "data",
+                 "identify"), noun="experiment", replicates=True),
+    Job("simulate-sensor", "mbopt.jobs.simulate_sensor.scenario:SensorSimulation",
+        "mbopt.jobs.simulate_sensor.run:SensorDataOutcome", None, _A + "run_simulate_sensor"),
+    Job("schedule", "mbopt.jobs.schedule.scenario:ScheduleProblem",
+        "mbopt.jobs.schedule.solve:ScheduleResult", _A + "schedule_from_dict",
+        _A + "run_schedule", schema="mbopt.jobs.schedule.scenario:SCHEMA",
+        study_options={"method": _opt("str", "collocation", choices=("collocation", "exact")),
+                       "max_iter": _opt("int", 200, minimum=1, maximum=100_000)},
+        check=_A + "check_schedule", markers=("schedule",)),
+    Job("codesign", "mbopt.jobs.codesign.scenario:CodesignProblem",
+        "mbopt.jobs.codesign.run:CodesignResult", _A + "codesign_from_dict",
+        _A + "run_codesign", schema=_A + "codesign_schema",
+        study_options={"max_iter": _opt("int", 300, minimum=1, maximum=100_000)},
+        check=_A + "check_codesign", markers=("codesign",)),
+    Job("follow", "mbopt.jobs.follow.scenario:FollowScenario",
+        "mbopt.jobs.follow.run:FollowOutcome", _A + "follow_from_dict", _A + "run_follow",
+        schema="mbopt.jobs.follow.scenario:SCHEMA",
+        study_options={"controller": _opt("str", "passivity",
+                                          choices=("passivity", "optimal")),
+                       "transcription": _opt("str", None, choices=("collocation",
+                                                                   "multiple-shooting"))},
+        check=_A + "check_follow",
+        markers=("legs", "path", "motion", "initial", "gait", "optimal")),
+    Job("mpc", "mbopt.mpc.scenario:MpcScenario", "mbopt.mpc.run:MpcResult",
+        _A + "mpc_from_dict", _A + "run_mpc", schema="mbopt.mpc.scenario:SCHEMA",
+        study_options={"steps": _opt("int", None, minimum=1, maximum=1_000_000),
+                       "backend": _opt("str", None, choices=_mpc_backends())},
+        markers=("reference", "actuators", "mpc", "constraints", "plant", "estimator",
+                 "controller"), noun="MPC scenario"),
+    Job("design-experiment", "mbopt.identification.experiment:Experiment",
+        "mbopt.jobs.design_experiment.run:DesignResult", _A + "experiment_from_dict",
+        _A + "run_design_experiment", schema="mbopt.jobs.identify.scenario:SCHEMA",
+        noun="experiment"),
+    Job("reconstruct", "mbopt.jobs.reconstruct.scenario:ReconstructScenario",
+        "mbopt.jobs.reconstruct.run:ReconstructOutcome", _A + "reconstruct_from_dict",
+        _A + "run_reconstruct", schema="mbopt.jobs.reconstruct.scenario:SCHEMA",
+        markers=("reconstruct",)),
+    Job("study", "mbopt.jobs.study.scenario:Study", "mbopt.jobs.study.run:StudyOutcome",
+        _A + "study_from_dict", _A + "run_study", schema="mbopt.jobs.study.scenario:SCHEMA",
+        markers=("study",), noun="study"),
+)}
+
+#: The jobs a study may run.
+STUDY_JOBS: tuple[str, ...] = tuple(n for n, j in JOBS.items() if j.study_options is not None)
+
+#: The order in which :func:`infer_job` tries the jobs (most specific tables first;
+#: model A's shape tracking takes what is left).
+_INFER_ORDER = ("study", "codesign", "reconstruct", "schedule", "mpc", "follow", "identify",
+                "modes")
+
+
+def job(name: str) -> Job:
+    """The table's entry of a job.
+
+    Parameters
+    ----------
+    name : str
+        The command's name.
+
+    Returns
+    -------
+    Job
+        Its entry.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name.
+    """
+    try:
+        return JOBS[name]
+    except KeyError:
+        raise ConfigError(f"unknown job {name!r}; expected one of {list(JOBS)}") from None
+
+
+def apply_overrides(document: Mapping[str, Any], overrides: Mapping[str, Any], *,
+                    known: Iterable[str] | None = None) -> dict[str, Any]:
+    """A copy of a parsed document with dotted keys replaced (the caller's is untouched).
+
+    Parameters
+    ----------
+    document : mapping
+        The parsed TOML document.
+    overrides : mapping
+        ``"table.key" -> value``.
+    known : iterable of str, optional
+        The dotted keys that may be set (a job's :meth:`Job.known_keys`); ``None``
+        accepts any.
+
+    Returns
+    -------
+    dict
+        The resolved document.
+
+    Raises
+    ------
+    ConfigError
+        For a key without a dot, a key not in ``known`` (the message lists them), or
+        a table of the document that is not a table.
+
+    Examples
+    --------
+    >>> apply_overrides({"gains": {"alpha3": 1.0}}, {"gains.alpha3": 5.0, "beam.modes": 3})
+    {'gains': {'alpha3': 5.0}, 'beam': {'modes': 3}}
+    """
+    allowed = None if known is None else set(known)
+    out = copy.deepcopy(dict(document))
+    for dotted, value in overrides.items():
+        if not isinstance(dotted, str) or "." not in dotted:
+            raise ConfigError(f"override key must be 'table.key', got {dotted!r}")
+        if allowed is not None and dotted not in allowed:
+            raise ConfigError(f"unknown key {dotted!r}; expected one of {sorted(allowed)}")
+        table, key = dotted.split(".", 1)
+        sect = out.setdefault(table, {})
+        if not isinstance(sect, dict):
+            raise ConfigError(f"[{table}] of the document is not a table")
+        sect[key] = copy.deepcopy(value)
+    return out
+
+
+def parse_set(items: Iterable[str]) -> dict[str, Any]:
+    """Parse ``--set KEY=VALUE`` options, each value a TOML value.
+
+    Parameters
+    ----------
+    items : iterable of str
+        ``"gains.alpha3=10"``, ``'solver.kind="x"'``.
+
+    Returns
+    -------
+    dict
+        ``"table.key" -> value``, in order (a repeated key: the last one).
+
+    Raises
+    ------
+    ConfigError
+        For an item without ``=`` or a value that is not TOML.
+
+    Examples
+    --------
+    >>> parse_set(["gains.alpha3=10", 'profile.kind="valley"', "beam.modes = 3"])
+    {'gains.alpha3': 10, 'profile.kind': 'valley', 'beam.modes': 3}
+    """
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            out[key] = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise ConfigError(f"--set {key}: {text.strip()!r} is not a TOML value (quote "
+                              f"strings: {key}='\"{text.strip()}\"')") from None
+    return out
+
+
+def infer_job(document: Mapping[str, Any]) -> str:
+    """The job of a scenario document, from its tables.
+
+    Parameters
+    ----------
+    document : mapping
+        The parsed TOML.
+
+    Returns
+    -------
+    str
+        The first job (most specific first) whose marker tables the document has and
+        whose schema has all its tables; ``"track"`` for model A's common tables.
+
+    Raises
+    ------
+    ConfigError
+        If no job's scenario has those tables.
+
+    Examples
+    --------
+    >>> infer_job({"beam": {}, "gains": {}, "schedule": {}})
+    'schedule'
+    """
+    tables = set(document)
+    for name in _INFER_ORDER:
+        j = JOBS[name]
+        allowed = set(j.document_schema()) | ({"scenario"} if name == "codesign" else set())
+        if name == "study":
+            allowed |= {"vary", "case", "report", "simulate"}
+        if tables & set(j.markers) and (name in ("codesign", "study") or tables <= allowed):
+            return name
+    if tables <= set(JOBS["track"].document_schema()):
+        return "track"
+    raise ConfigError(f"cannot tell the job of a document with tables {sorted(tables)}; "
+                      f"give job= one of {list(JOBS)}")
+
+
+def load(path: str | Path, overrides: Mapping[str, Any] | None = None, *,
+         job: str | None = None) -> Any:
+    """Read a scenario file into the typed scenario of its job.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    overrides : mapping, optional
+        Dotted keys replacing values of the file (``{"gains.alpha3": 10.0}``).
+    job : str, optional
+        The job (default: inferred from the file's tables, :func:`infer_job`).
+
+    Returns
+    -------
+    object
+        The validated scenario (``TrackScenario``, ``CodesignProblem``, ...).
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing or invalid, or an override key is unknown.
+    """
+    from mbopt.io.toml import read_toml
+
+    p = Path(path)
+    given = None if job is None else globals()["job"](job)
+    doc = read_toml(p, "scenario" if given is None else given.noun)
+    j = JOBS[infer_job(doc)] if given is None else given
+    return j.from_dict(doc, overrides=overrides, name=p.stem, base=p.resolve().parent)
+
+
+def _job_of(scenario: Any) -> Job:
+    for j in JOBS.values():
+        if j.name == "design-experiment":  # an Experiment runs identify unless asked
+            continue
+        cls = j.scenario_type
+        if isinstance(scenario, cls):
+            return j
+    from mbopt.jobs.codesign.locomotion_scenario import LocomotionCodesign
+
+    if isinstance(scenario, LocomotionCodesign):
+        return JOBS["codesign"]
+    raise ConfigError(f"no job runs a {type(scenario).__name__}; expected a scenario of "
+                      f"one of {list(JOBS)}")
+
+
+def run(scenario: Any, *, job: str | None = None, **options: Any) -> Any:
+    """Run a scenario with its job's runner.
+
+    Parameters
+    ----------
+    scenario : object
+        A scenario from :func:`load` (or built directly).
+    job : str, optional
+        The job (default: the one whose scenario type it is; an ``Experiment`` runs
+        ``identify``, ``job="design-experiment"`` designs it).
+    **options
+        The runner's keyword options (the command's flags).
+
+    Returns
+    -------
+    object
+        The result (its ``to_dict()``: the command's ``--json`` fields).
+    """
+    j = _job_of(scenario) if job is None else globals()["job"](job)
+    return j.run(scenario, **options)
+
+
+def study_runner(name: str) -> Callable[..., Any]:
+    """The runner of a job a study may run.
+
+    Parameters
+    ----------
+    name : str
+        The job.
+
+    Returns
+    -------
+    callable
+        :meth:`Job.run` of the job.
+    """
+    j = job(name)
+    if j.study_options is None:
+        raise ConfigError(f"a study cannot run job {name!r}; expected one of {STUDY_JOBS}")
+    return j.run
