@@ -47,6 +47,28 @@ def _plot_path(plot: str | None, *inputs: str | None) -> Path | None:
                                                   inputs=inputs)
 
 
+def _set_option(fn: Any) -> Any:
+    return click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+                        help="Override a dotted key of the file (repeatable; the value is "
+                             "TOML: --set gains.alpha3=10 --set profile.kind='\"valley\"').")(fn)
+
+
+def _load(job: str, path: str | Path | None, sets: Sequence[str], *,
+          default: Any = None) -> Any:
+    """The job's scenario from its file and ``--set`` overrides (the registry's loader);
+    ``default`` when there is neither a file nor an override."""
+    from mbopt.jobs.registry import job as registry_job
+    from mbopt.jobs.registry import parse_set
+
+    spec = registry_job(job)
+    overrides = parse_set(sets)
+    if path is not None:
+        return spec.load(path, overrides=overrides)
+    if not overrides and default is not None:
+        return default()
+    return spec.from_dict({}, overrides=overrides, name="defaults")
+
+
 def _console() -> Any:
     """A rich console that never hard-wraps (piped output keeps whole lines)."""
     from rich.console import Console
@@ -129,24 +151,25 @@ def modes(alpha1: float, alpha2: float, alpha3: float, n: int, show_all: bool,
               help="Damping frequency (default: omega_1 of the free beam).")
 @click.option("--modes", type=int, help="Number of modes.")
 @click.option("--t-end", type=float, callback=_finite, help="Horizon.")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure (.png, .pdf or .svg).")
 def track(scenario: str | None, profile: str | None, expression: str | None,
           alpha3: float | None, alpha4: float | None, damping: float | None,
           omega_star: float | None, modes: int | None, t_end: float | None,
-          as_json: bool, plot: str | None) -> None:
+          sets: tuple[str, ...], as_json: bool, plot: str | None) -> None:
     """Shape tracking (model A): errors at the end of the horizon and stability."""
-    from mbopt.jobs.track.run import run_tracking
-    from mbopt.jobs.track.scenario import TrackScenario, load_scenario
+    from mbopt.jobs.registry import job as registry_job
+    from mbopt.jobs.track.scenario import TrackScenario
 
     with JobContext("track", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        sc = load_scenario(scenario) if scenario else TrackScenario(name="flags")
+        sc = _load("track", scenario, sets, default=lambda: TrackScenario(name="flags"))
         sc = sc.with_overrides(profile_kind=profile, expression=expression, alpha3=alpha3,
                                alpha4=alpha4, alpha_w=damping, alpha_psi=damping,
                                omega_star=omega_star, modes=modes, t_end=t_end)
         job.accepted()
-        outcome = run_tracking(sc)
+        outcome = registry_job("track").run(sc)
         if plot_path is not None:
             from mbopt.plotting import plot_tracking
 
@@ -179,29 +202,31 @@ def track(scenario: str | None, profile: str | None, expression: str | None,
               default=None,
               help="Estimate the initial modal state too, or start from rest "
                    "(default: the experiment's identify.estimate_initial_state).")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the fit (.png, .pdf or .svg).")
 def identify(data: str, experiment_path: str | None, method: str, do_profile: bool | None,
              multistart: int | None, level: float | None, estimate_x0: bool | None,
-             as_json: bool, plot: str | None) -> None:
+             sets: tuple[str, ...], as_json: bool, plot: str | None) -> None:
     """Identify the substrate parameters (beta1, beta2, beta_mu) from sensor data."""
     from dataclasses import replace
 
     from mbopt.identification.data import read_measurements
-    from mbopt.jobs.identify.run import run_identify
     from mbopt.jobs.identify.scenario import load_experiment
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("identify", as_json=as_json) as job:
         plot_path = _plot_path(plot, data, experiment_path)
-        ex = load_experiment(experiment_path)
+        ex = _load("identify", experiment_path, sets, default=lambda: load_experiment(None))
         if level is not None:
             ex = replace(ex, level=level)  # ConfigError unless 0 < level < 1
         meas = read_measurements(data, experiment=ex)
         if multistart is not None and not 0 <= multistart <= 100:
             raise ConfigError(f"--multistart must be in [0, 100], got {multistart}")
         job.accepted()
-        out = run_identify(ex, meas, method=method, profile=do_profile,
-                           multistart=multistart, estimate_initial_state=estimate_x0)
+        out = registry_job("identify").run(ex, data=meas, method=method, profile=do_profile,
+                                           multistart=multistart,
+                                           estimate_initial_state=estimate_x0)
         res, prob = out.result, out.problem
         if plot_path is not None:
             from mbopt.plotting import plot_identification
@@ -260,14 +285,15 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
               help="Comma-separated sensor positions in [0, 1].")
 @click.option("--no-psi", is_flag=True, help="Measure w only.")
 @click.option("-o", "--output", required=True, help="CSV file to write (t,x,w,psi).")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def simulate_sensor(experiment_path: str | None, beta1: float, beta2: float, beta_mu: float,
                     noise: float, seed: int, t_end: float, rate: float, sensors: str,
-                    no_psi: bool, output: str, as_json: bool) -> None:
-    """Write synthetic sensor measurements for an experiment."""
+                    no_psi: bool, output: str, sets: tuple[str, ...], as_json: bool) -> None:
+    """Write synthetic sensor measurements for an experiment (``--set``: its keys)."""
     from mbopt.io.atomic import check_output
     from mbopt.jobs.identify.scenario import load_experiment
-    from mbopt.jobs.simulate_sensor.run import run_simulate_sensor
+    from mbopt.jobs.registry import job as registry_job
     from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
 
     with JobContext("simulate-sensor", as_json=as_json) as job:
@@ -280,9 +306,9 @@ def simulate_sensor(experiment_path: str | None, beta1: float, beta2: float, bet
         sim = SensorSimulation(beta1=beta1, beta2=beta2, beta_mu=beta_mu, noise=noise,
                                seed=seed, t_end=t_end, rate=rate, sensors=xs,
                                with_psi=not no_psi)
-        ex = load_experiment(experiment_path)
+        ex = _load("identify", experiment_path, sets, default=lambda: load_experiment(None))
         job.accepted()
-        res = run_simulate_sensor(ex, sim, output=out)
+        res = registry_job("simulate-sensor").run(sim, experiment=ex, output=out)
         if job.emit(res.to_dict()):
             return
         click.echo(f"wrote {res.data.t.size} rows to {res.path}")
@@ -294,24 +320,24 @@ def simulate_sensor(experiment_path: str | None, beta1: float, beta2: float, bet
               default="collocation", show_default=True,
               help="Radau collocation, or shooting on the exact discretisation (same "
                    "optimum to 3e-5, about 14x slower).")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the schedules (.png, .pdf or .svg).")
-def schedule(scenario: str, transcription: str, as_json: bool, plot: str | None) -> None:
+def schedule(scenario: str, transcription: str, sets: tuple[str, ...], as_json: bool,
+             plot: str | None) -> None:
     """Optimise leg-stiffness schedules alpha3(t), alpha4(t) for model A (Ipopt)."""
-    from mbopt.jobs.schedule.scenario import load_schedule
-    from mbopt.jobs.schedule.solve import solve_schedule
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("schedule", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        pb = load_schedule(scenario)
+        pb = _load("schedule", scenario, sets)
         job.accepted()
-        res = solve_schedule(pb, method=transcription)
+        res = registry_job("schedule").run(pb, method=transcription)
         if plot_path is not None:
             from mbopt.plotting import plot_schedule
 
             plot_schedule(res, plot_path)
         d = res.to_dict()
-        d["transcription"] = transcription
         if job.emit(d):
             return
         click.echo(f"tracking cost {d['tracking_cost']:.6g} against "
@@ -329,24 +355,23 @@ def schedule(scenario: str, transcription: str, as_json: bool, plot: str | None)
                              "(.png, .pdf or .svg).")
 @click.option("--pareto", type=click.IntRange(0, 50), default=0, show_default=True,
               help="Points of the tracking-stiffness Pareto front (epsilon-constraint).")
-def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int) -> None:
+@_set_option
+def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
+             sets: tuple[str, ...]) -> None:
     """Co-design the legs: model A's stiffnesses (and damping) under a certified margin, or,
     for a file with ``[codesign] model = "B"``, model B's leg stiffness and path-following
     gains with the head-force trajectory."""
-    from mbopt.io.toml import read_toml
+    from mbopt.jobs.codesign.scenario import CodesignProblem
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("codesign", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        raw = read_toml(scenario, "scenario")
-        if isinstance(raw.get("codesign"), dict) and raw["codesign"].get("model") == "B":
-            _codesign_b(job, scenario, pareto=pareto, plot_path=plot_path)
+        pb = _load("codesign", scenario, sets)
+        if not isinstance(pb, CodesignProblem):
+            _codesign_b(job, pb, pareto=pareto, plot_path=plot_path)
             return
-        from mbopt.jobs.codesign.run import solve_codesign
-        from mbopt.jobs.codesign.scenario import load_codesign
-
-        pb = load_codesign(scenario)
         job.accepted()
-        res = solve_codesign(pb, pareto=pareto)
+        res = registry_job("codesign").run(pb, pareto=pareto)
         if plot_path is not None:
             from mbopt.jobs.codesign.plot import plot_codesign
 
@@ -370,17 +395,14 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int) -> Non
                    f"{d['wall_s']:.1f} s)")
 
 
-def _codesign_b(job: JobContext, scenario: str, *, pareto: int,
-                plot_path: Path | None) -> None:
-    from mbopt.jobs.codesign.locomotion import run_codesign_locomotion
-    from mbopt.jobs.codesign.locomotion_scenario import load_codesign_locomotion
+def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None) -> None:
+    from mbopt.jobs.registry import job as registry_job
 
     if pareto or plot_path is not None:
         raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
                           "file's [codesign] table sets its effort front")
-    pb = load_codesign_locomotion(scenario)
     job.accepted()
-    res = run_codesign_locomotion(pb)
+    res = registry_job("codesign").run(pb)
     d = res.to_dict()
     if job.emit(d):
         return
@@ -405,10 +427,11 @@ def _codesign_b(job: JobContext, scenario: str, *, pareto: int,
                    "receding-horizon head-force MPC ([mpc] table).")
 @click.option("--transcription", type=click.Choice(["multiple-shooting", "collocation"]),
               default=None, help="OCP transcription (default: the scenario's [optimal]).")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure (.png, .pdf or .svg).")
-def follow(scenario: str, controller: str, transcription: str | None, as_json: bool,
-           plot: str | None) -> None:
+def follow(scenario: str, controller: str, transcription: str | None, sets: tuple[str, ...],
+           as_json: bool, plot: str | None) -> None:
     """Path following (model B core, quasi-static morphing): passivity law or optimal forces.
 
     With --controller optimal the head forces are optimised over the horizon
@@ -418,12 +441,11 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
     "tracking"``), or open loop (``execution = "open-loop"``). Both runs' numbers
     are reported.
     """
-    from mbopt.jobs.follow.run import run_follow
-    from mbopt.jobs.follow.scenario import load_follow
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("follow", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        sc = load_follow(scenario)
+        sc = _load("follow", scenario, sets)
         if controller == "mpc":
             _follow_mpc(job, sc, plot_path)
             return
@@ -431,8 +453,8 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
         from mbopt._progress import progress
 
         with progress(f"follow {sc.name} ({controller})") as update:
-            out = run_follow(sc, controller=controller, transcription=transcription,
-                             progress=update)
+            out = registry_job("follow").run(sc, controller=controller,
+                                             transcription=transcription, progress=update)
         if plot_path is not None:
             from mbopt.plotting import plot_follow
 
@@ -455,20 +477,15 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
 
 
 def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
-    from mbopt.errors import SolverError
-    from mbopt.jobs.follow.mpc import run_follow_mpc
+    from mbopt.jobs.registry import job as registry_job
 
     job.accepted()
-    out = run_follow_mpc(sc, sc.mpc)
+    out = registry_job("follow").run(sc, controller="mpc")
     if plot_path is not None:
         from mbopt.plotting import plot_follow
 
         plot_follow(sc.controller, out.mpc.run, plot_path, baseline=out.passivity)
     d = out.to_dict()
-    if d["status"] != "ok":
-        raise SolverError(f"head-force MPC: {d['failed_steps']} of {d['steps']} steps failed, "
-                          f"replay defect {d['replay_defect']:.2g}", status="mpc_failed")
-    d["controller"] = "mpc"
     if job.emit(d):
         return
     h = "whole" if d["horizon"] is None else f"{d['horizon']:g}"
@@ -488,30 +505,25 @@ def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
                                 "casadi-daqp, casadi-qpoases (sparse QP); condensed-daqp, "
                                 "condensed-qpoases, condensed-pdas (condensed QP, "
                                 "fastest; pdas: input bounds only).")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the closed loop (.png, .pdf or .svg).")
-def mpc(scenario: str, steps: int | None, backend: str | None, as_json: bool,
-        plot: str | None) -> None:
+def mpc(scenario: str, steps: int | None, backend: str | None, sets: tuple[str, ...],
+        as_json: bool, plot: str | None) -> None:
     """Model-A MPC of a scenario: linear MPC with actuators, or NMPC/RTI of the leg
     stiffnesses ([controller] kind)."""
     from mbopt._progress import progress
-    from mbopt.errors import SolverError
-    from mbopt.mpc.run import run_mpc
-    from mbopt.mpc.scenario import load_mpc_scenario
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("mpc", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        sc = load_mpc_scenario(scenario).with_steps(steps, backend)
+        sc = _load("mpc", scenario, sets).with_steps(steps, backend)
         job.accepted()
         with progress("MPC", total=float(sc["mpc"]["steps"])) as advance:
-            res = run_mpc(sc, callback=lambda k: advance(k + 1))
+            res = registry_job("mpc").run(sc, callback=lambda k: advance(k + 1))
         if plot_path is not None:
             res.plot(plot_path)
         d = res.to_dict()
-        if res.status == "failed":
-            raise SolverError(f"every one of the {d['steps']} MPC steps failed "
-                              f"({', '.join(d['solver_statuses'])})",
-                              status=d["solver_statuses"][0])
         if job.emit(d):
             return
         click.echo(f"{sc.name}: J = {d['closed_loop_cost']:.6g} over {d['steps']} steps, "
@@ -534,25 +546,25 @@ def mpc(scenario: str, steps: int | None, backend: str | None, as_json: bool,
                                       "standard errors; E: max smallest eigenvalue.")
 @click.option("-o", "--output", help="Write the designed experiment (TOML, read by "
                                      "identify --experiment and simulate-sensor).")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def design_experiment(experiment_path: str | None, sensors: int, criterion: str,
-                      output: str | None, as_json: bool) -> None:
+                      output: str | None, sets: tuple[str, ...], as_json: bool) -> None:
     """Place sensors for identifying the substrate (optimal experiment design)."""
     from mbopt.io.atomic import check_output
-    from mbopt.jobs.design_experiment import (
-        DesignSettings,
-        run_design_experiment,
-        write_designed_experiment,
-    )
-    from mbopt.jobs.identify.scenario import load_experiment
+    from mbopt.jobs.design_experiment import DesignSettings, write_designed_experiment
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("design-experiment", as_json=as_json) as job:
         out = (check_output(output, option="--output", suffixes=(".toml",),
                             inputs=(experiment_path,)) if output else None)
-        settings = DesignSettings(sensors=sensors, criterion=criterion)
-        ex = load_experiment(experiment_path) if experiment_path else None
+        DesignSettings(sensors=sensors, criterion=criterion)  # ConfigError before the run
+        if experiment_path is None and sets:
+            raise ConfigError("--set needs --experiment (without it the thesis's force "
+                              "experiment is designed)")
+        ex = _load("design-experiment", experiment_path, sets) if experiment_path else None
         job.accepted()
-        res = run_design_experiment(ex, settings=settings)
+        res = registry_job("design-experiment").run(ex, sensors=sensors, criterion=criterion)
         if out is not None:
             write_designed_experiment(res, out)
         if job.emit(res.to_dict()):
@@ -566,18 +578,21 @@ def design_experiment(experiment_path: str | None, sensors: int, criterion: str,
 @click.argument("data", type=click.Path(dir_okay=False))
 @click.option("--scenario", "scenario_path", required=True, type=click.Path(dir_okay=False),
               help="Model-A scenario with a [reconstruct] table (TOML).")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the estimate and its band "
                              "(.png, .pdf or .svg).")
-def reconstruct(data: str, scenario_path: str, as_json: bool, plot: str | None) -> None:
+def reconstruct(data: str, scenario_path: str, sets: tuple[str, ...], as_json: bool,
+                plot: str | None) -> None:
     """Reconstruct the substrate profile eta(x) or eta(x, t) from measured w and psi."""
-    from mbopt.jobs.reconstruct import load_reconstruct, plot_reconstruction, run_reconstruct
+    from mbopt.jobs.reconstruct import plot_reconstruction
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("reconstruct", as_json=as_json) as job:
         plot_path = _plot_path(plot, data, scenario_path)
-        sc = load_reconstruct(scenario_path)
+        sc = _load("reconstruct", scenario_path, sets)
         job.accepted()
-        out = run_reconstruct(data, sc)
+        out = registry_job("reconstruct").run(sc, data=data)
         if plot_path is not None:
             plot_reconstruction(out.result, plot_path)
         d = out.to_dict()
@@ -605,15 +620,16 @@ def study() -> None:
 @click.option("--out", "out_dir", help="Output folder (default: out/<study name>).")
 @click.option("--restart", is_flag=True,
               help="Discard results written for another definition of the study.")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def study_run(study_file: str, workers: int, scheduler: str | None, out_dir: str | None,
-              restart: bool, as_json: bool) -> None:
-    """Run the points of a study not yet in its results table (resumable)."""
+              restart: bool, sets: tuple[str, ...], as_json: bool) -> None:
+    """Run the points of a study not yet in its results table (resumable; ``--set``:
+    keys of the study file, e.g. ``--set study.name='"b"'``)."""
     from mbopt.jobs.study.run import run_study
-    from mbopt.jobs.study.scenario import load_study
 
     with JobContext("study", as_json=as_json) as job:
-        st = load_study(study_file)
+        st = _load("study", study_file, sets)
         if not 1 <= workers <= 1024:
             raise ConfigError(f"--workers must be in [1, 1024], got {workers}")
         out = Path(out_dir) if out_dir else Path("out") / st.name

@@ -169,7 +169,7 @@ class Job:
         doc = apply_overrides(data, overrides or {}, known=self.known_keys())
         return _resolve(self.constructor)(doc, name=name, base=Path(base))
 
-    def load(self, path: str | Path, *, overrides: Mapping[str, Any] | None = None) -> Any:
+    def load(self, path: str | Path, overrides: Mapping[str, Any] | None = None) -> Any:
         """Read and validate the job's scenario file.
 
         Parameters

@@ -10,7 +10,15 @@ QP built once), :mod:`~mbopt.mpc.condensed` (the same QP with the states elimina
 :mod:`~mbopt.mpc.closed_loop` (the harness), :mod:`~mbopt.mpc.estimation` (output
 feedback: Kalman filter and linear MHE), :mod:`~mbopt.mpc.scenario` and
 :mod:`~mbopt.mpc.run` (the ``mbopt mpc`` job).
+
+The job is also reachable as ``mbopt.mpc.load(path, overrides=None)``,
+``mbopt.mpc.from_dict(data)`` and ``mbopt.mpc.run(scenario, **options)``, like the other
+jobs' short names (``mbopt.track``, ...; :mod:`mbopt.jobs.registry`).
 """
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
 
 from mbopt.mpc.actuators import Actuator
 from mbopt.mpc.cost import FieldCost, point_outputs
@@ -19,4 +27,67 @@ from mbopt.mpc.qp import ModelAMpc, MpcSettings, Plan
 from mbopt.mpc.reference import Reference
 
 __all__ = ["Actuator", "DiscretePlant", "FieldCost", "ModelAMpc", "ModelAPlant",
-           "MpcSettings", "Plan", "Reference", "point_outputs"]
+           "MpcSettings", "Plan", "Reference", "from_dict", "load", "point_outputs", "run"]
+
+
+def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Any:
+    """Read an ``mbopt mpc`` scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    overrides : mapping, optional
+        Dotted keys replacing values of the file (``{"mpc.steps": 10}``).
+
+    Returns
+    -------
+    MpcScenario
+        The scenario.
+    """
+    from mbopt.jobs.registry import job
+
+    return job("mpc").load(path, overrides=overrides)
+
+
+def from_dict(data: Mapping[str, Any], *, overrides: Mapping[str, Any] | None = None,
+              name: str = "scenario") -> Any:
+    """Build an ``mbopt mpc`` scenario from a parsed document.
+
+    Parameters
+    ----------
+    data : mapping
+        The tables of the scenario file.
+    overrides : mapping, optional
+        Dotted keys replacing values.
+    name : str
+        Label.
+
+    Returns
+    -------
+    MpcScenario
+        The scenario.
+    """
+    from mbopt.jobs.registry import job
+
+    return job("mpc").from_dict(data, overrides=overrides, name=name)
+
+
+def run(scenario: Any, **options: Any) -> Any:
+    """Run an ``mbopt mpc`` scenario in closed loop (as the command does).
+
+    Parameters
+    ----------
+    scenario : MpcScenario
+        The scenario.
+    **options
+        ``steps``, ``backend``, ``callback``.
+
+    Returns
+    -------
+    MpcResult or NonlinearMpcResult
+        The result; its ``to_dict()`` is the command's ``--json`` payload.
+    """
+    from mbopt.jobs.registry import job
+
+    return job("mpc").run(scenario, **options)
