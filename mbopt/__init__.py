@@ -14,8 +14,10 @@ The jobs of the command line are one call each (:mod:`mbopt.jobs.registry`)::
 
 and each job has a short name with ``load``, ``from_dict`` and ``run``:
 ``mbopt.track``, ``codesign``, ``identify``, ``follow``, ``schedule``, ``modes``,
-``reconstruct``, ``study``. ``mbopt.mpc`` is the MPC library package; it exposes the
-``mbopt mpc`` job's ``load``, ``from_dict`` and ``run`` as well.
+``study``. ``mbopt.mpc`` and ``mbopt.reconstruct`` are library packages (the MPC, the
+substrate reconstruction); each exposes its job's ``load`` and ``from_dict`` as well,
+``mbopt.reconstruct.run`` and ``mbopt.mpc.job.run`` (``mbopt.mpc.run`` is the job's
+module).
 """
 
 from __future__ import annotations
@@ -41,9 +43,11 @@ _LAZY = {
     "simulate": "mbopt.sim.simulate",
 }
 
-#: Short names of the jobs (the registry's entries; ``mpc`` is the package).
-_JOB_NAMES = ("codesign", "follow", "identify", "modes", "reconstruct", "schedule", "study",
-              "track")
+#: Short names of the jobs (the registry's entries).
+_JOB_NAMES = ("codesign", "follow", "identify", "modes", "schedule", "study", "track")
+#: Jobs whose short name is a library subpackage of the same name, which exposes the
+#: job's ``load``, ``from_dict`` and ``run``.
+_JOB_PACKAGES = ("mpc", "reconstruct")
 
 __all__ = [
     "ConfigError",
@@ -150,6 +154,6 @@ def __getattr__(name: str) -> Any:
         from mbopt.jobs.registry import job as _job
 
         return _job(name)
-    if name == "mpc":
-        return importlib.import_module("mbopt.mpc")
+    if name in _JOB_PACKAGES:
+        return importlib.import_module(f"mbopt.{name}")
     raise AttributeError(f"module 'mbopt' has no attribute {name!r}")

@@ -11,9 +11,12 @@ QP built once), :mod:`~mbopt.mpc.condensed` (the same QP with the states elimina
 feedback: Kalman filter and linear MHE), :mod:`~mbopt.mpc.scenario` and
 :mod:`~mbopt.mpc.run` (the ``mbopt mpc`` job).
 
-The job is also reachable as ``mbopt.mpc.load(path, overrides=None)``,
-``mbopt.mpc.from_dict(data)`` and ``mbopt.mpc.run(scenario, **options)``, like the other
-jobs' short names (``mbopt.track``, ...; :mod:`mbopt.jobs.registry`).
+The job is also reachable here, like the other jobs' short names (``mbopt.track``,
+...; :mod:`mbopt.jobs.registry`): ``mbopt.mpc.load(path, overrides=None)``,
+``mbopt.mpc.from_dict(data)``, and ``mbopt.mpc.job`` (the registry's entry) whose
+``job.run(scenario, **options)`` runs it, as ``mbopt.run(scenario)`` does. The name
+``mbopt.mpc.run`` is the job's module (:mod:`mbopt.mpc.run`), not a function: importing
+a submodule binds its name in the package.
 """
 
 from collections.abc import Mapping
@@ -27,7 +30,7 @@ from mbopt.mpc.qp import ModelAMpc, MpcSettings, Plan
 from mbopt.mpc.reference import Reference
 
 __all__ = ["Actuator", "DiscretePlant", "FieldCost", "ModelAMpc", "ModelAPlant",
-           "MpcSettings", "Plan", "Reference", "from_dict", "load", "point_outputs", "run"]
+           "MpcSettings", "Plan", "Reference", "from_dict", "job", "load", "point_outputs"]
 
 
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Any:
@@ -73,21 +76,9 @@ def from_dict(data: Mapping[str, Any], *, overrides: Mapping[str, Any] | None = 
     return job("mpc").from_dict(data, overrides=overrides, name=name)
 
 
-def run(scenario: Any, **options: Any) -> Any:
-    """Run an ``mbopt mpc`` scenario in closed loop (as the command does).
+def __getattr__(name: str) -> Any:
+    if name == "job":  # the registry's entry of the mbopt mpc job (imported lazily)
+        from mbopt.jobs.registry import job as _job
 
-    Parameters
-    ----------
-    scenario : MpcScenario
-        The scenario.
-    **options
-        ``steps``, ``backend``, ``callback``.
-
-    Returns
-    -------
-    MpcResult or NonlinearMpcResult
-        The result; its ``to_dict()`` is the command's ``--json`` payload.
-    """
-    from mbopt.jobs.registry import job
-
-    return job("mpc").run(scenario, **options)
+        return _job("mpc")
+    raise AttributeError(f"module 'mbopt.mpc' has no attribute {name!r}")
