@@ -52,21 +52,17 @@ or a bad value is a :class:`~mbopt.errors.ConfigError` (exit 2) naming it.
 from __future__ import annotations
 
 import hashlib
-import itertools
-import json
-import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from mbopt.errors import ConfigError
 from mbopt.io.schema import REQUIRED, Key, Schema, validate, validate_value
 from mbopt.io.toml import read_toml
 from mbopt.jobs.registry import STUDY_JOBS, apply_overrides
 from mbopt.jobs.registry import job as registry_job
+from mbopt.jobs.study.points import CASE, Point, cases_table, digest, expand_points
 
 __all__ = ["JOBS", "SCHEMA", "Point", "Study", "apply_overrides", "digest", "expand_points",
            "load_study", "study_from_dict"]
@@ -103,62 +99,10 @@ SCHEMA: Schema = {
 }
 _SIMULATE_KEYS = ("beta1", "beta2", "beta_mu", "noise", "t_end", "rate", "sensors",
                   "with_psi")
-MAX_POINTS = 1_000_000
 
 
 def _repo_root() -> Path:
     return Path(__file__).resolve().parents[3]
-
-
-def _canonical(obj: Any) -> str:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False,
-                      default=list)
-
-
-def digest(obj: Any, n: int = 16) -> str:
-    """A short SHA-256 of a JSON-ready object (its canonical JSON).
-
-    Parameters
-    ----------
-    obj : object
-        Dicts, lists, numbers, strings.
-    n : int
-        Number of hex digits.
-
-    Returns
-    -------
-    str
-        The hex digest, cut to ``n`` digits.
-
-    Examples
-    --------
-    >>> digest({"b": 2, "a": 1}) == digest({"a": 1, "b": 2})
-    True
-    """
-    return hashlib.sha256(_canonical(obj).encode()).hexdigest()[:n]
-
-
-@dataclass(frozen=True)
-class Point:
-    """One point of a study.
-
-    Parameters
-    ----------
-    key : str
-        Stable identifier (a hash of the overrides and the replicate).
-    overrides : dict
-        ``"table.key" -> value`` applied to the problem (``simulate.<key>``: to the
-        simulated data of replicates; ``case``: the case's name).
-    seed : int or None
-        The data seed (replicates) or the sampling seed (``[sample]``).
-    replicate : int or None
-        Replicate number.
-    """
-
-    key: str
-    overrides: dict[str, Any]
-    seed: int | None = None
-    replicate: int | None = None
 
 
 @dataclass(frozen=True)
@@ -286,8 +230,6 @@ class Study:
 
 #: Prefix of the varied keys that set the simulated data of identify replicates.
 SIMULATE = "simulate."
-#: The column of a named case.
-CASE = "case"
 
 
 def problem_overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
@@ -319,87 +261,6 @@ def _find(path: str, base: Path, what: str) -> Path:
             return c.resolve()
     raise ConfigError(f"study.{what} {path!r} not found (looked beside the study file, in "
                       "the working folder and in the repository)")
-
-
-def _sample_points(sample: dict[str, Any]) -> list[dict[str, float]]:
-    names = list(sample["ranges"])
-    n, d = sample["n"], len(names)
-    rng = np.random.default_rng(sample["seed"])
-    if sample["kind"] == "random":
-        u = rng.random((n, d))
-    else:  # Latin hypercube: one sample in each of n strata per dimension
-        u = np.empty((n, d))
-        for j in range(d):
-            u[:, j] = (rng.permutation(n) + rng.random(n)) / n
-    out = []
-    for row in u:
-        pt = {}
-        for j, name in enumerate(names):
-            lo, hi = sample["ranges"][name]
-            if name in sample["log"]:
-                pt[name] = float(10.0 ** (math.log10(lo) + row[j] * (math.log10(hi) -
-                                                                    math.log10(lo))))
-            else:
-                pt[name] = float(lo + row[j] * (hi - lo))
-        out.append(pt)
-    return out
-
-
-def expand_points(vary: Mapping[str, list[Any]], sample: dict[str, Any] | None = None,
-                  replicates: dict[str, Any] | None = None, *,
-                  cases: Sequence[Mapping[str, Any]] = ()) -> tuple[Point, ...]:
-    """The points of a study: the grid, times the cases, times the samples, times the
-    replicates.
-
-    Parameters
-    ----------
-    vary : mapping
-        ``"table.key" -> list of values``.
-    cases : sequence of mapping
-        Points given as a list (each a mapping of overrides taken together).
-    sample : dict, optional
-        ``kind``, ``n``, ``seed``, ``ranges``, ``log`` (validated ``[sample]``).
-    replicates : dict, optional
-        ``n`` and ``seed``.
-
-    Returns
-    -------
-    tuple of Point
-        In grid order (the last key varies fastest), then sample, then replicate.
-
-    Examples
-    --------
-    >>> pts = expand_points({"gains.alpha3": [1.0, 10.0], "gains.alpha4": [0.0, 5.0]})
-    >>> [p.overrides["gains.alpha4"] for p in pts]
-    [0.0, 5.0, 0.0, 5.0]
-    """
-    names = list(vary)
-    grid = [dict(zip(names, combo, strict=True))
-            for combo in itertools.product(*(vary[k] for k in names))]
-    grid = [{**g, **dict(c)} for g in grid for c in (cases or [{}])]
-    samples = _sample_points(sample) if sample else [{}]
-    reps: list[int | None] = list(range(replicates["n"])) if replicates else [None]
-    total = len(grid) * len(samples) * len(reps)
-    if total > MAX_POINTS:
-        raise ConfigError(f"the study has {total} points; at most {MAX_POINTS}")
-    points = []
-    seen: set[str] = set()
-    for g in grid:
-        for s in samples:
-            for r in reps:
-                ov = {**g, **s}
-                seed = None
-                if replicates is not None and r is not None:
-                    seed = replicates["seed"] + r
-                elif sample is not None:
-                    seed = sample["seed"]
-                key = digest({"overrides": ov, "replicate": r}, 12)
-                if key in seen:
-                    raise ConfigError(f"the study repeats a point: {ov}"
-                                      + ("" if r is None else f", replicate {r}"))
-                seen.add(key)
-                points.append(Point(key=key, overrides=ov, seed=seed, replicate=r))
-    return tuple(points)
 
 
 def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
@@ -480,7 +341,7 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
         if not isinstance(vals, list) or not vals:
             raise ConfigError(f"vary.{k} must be a non-empty list of values, got {vals!r}")
         vary[k] = list(vals)
-    cases = _cases(cases_raw, known, vary)
+    cases = cases_table(cases_raw, known, vary)
     if sample is not None:
         for k in sample["ranges"]:
             if k not in known:
@@ -584,45 +445,6 @@ def _report(raw: Any, record: tuple[str, ...]) -> dict[str, Any]:
         if q[0] == q[1]:
             raise ConfigError(f"report.pareto: a pair needs two metrics, got {q}")
     return {"pareto": [list(q) for q in pairs]} if pairs else {}
-
-
-def _cases(raw: Any, known: Mapping[str, Key],
-           vary: Mapping[str, Any]) -> tuple[dict[str, Any], ...]:
-    """Validate the ``[[case]]`` list: the same keys in every case, known keys only."""
-    if raw in ([], None):
-        return ()
-    if not isinstance(raw, list) or not all(isinstance(c, dict) for c in raw):
-        raise ConfigError("study: [[case]] must be an array of tables (write [[case]] "
-                          "before each one)")
-    out = []
-    first: list[str] | None = None
-    for i, c in enumerate(raw):
-        c = dict(c)
-        name = c.pop("name", None)
-        for k, v in c.items():
-            if isinstance(v, dict):
-                raise ConfigError(f"case {i}: quote the dotted key, e.g. "
-                                  f"\"{k}.{next(iter(v))}\" = ...")
-            if k not in known:
-                raise ConfigError(f"case {i}: unknown key {k!r}; expected one of "
-                                  f"{sorted(known)}")
-            if k in vary:
-                raise ConfigError(f"case {i}: {k} is also in [vary]")
-        keys = ([CASE] if name is not None else []) + list(c)
-        if first is None:
-            first = keys
-            if not c:
-                raise ConfigError("case 0: a case needs at least one key to override")
-        elif keys != first:
-            raise ConfigError(f"case {i}: every case must set the same keys in the same "
-                              f"order, {first}; got {keys}")
-        if name is not None and (not isinstance(name, str) or not name.strip()):
-            raise ConfigError(f"case {i}: name must be a non-empty string, got {name!r}")
-        out.append(({CASE: name} if name is not None else {}) | c)
-    names = [c.get(CASE) for c in out]
-    if names[0] is not None and len(set(names)) != len(names):
-        raise ConfigError(f"[[case]]: the case names repeat: {names}")
-    return tuple(out)
 
 
 def load_study(path: str | Path) -> Study:
