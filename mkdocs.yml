@@ -35,6 +35,7 @@ nav:
   - Substrate reconstruction: reconstruction.md
   - API reference: api.md
   - Reproduction: reproduction.md
+  - "Developer: architecture": developer/architecture.md
   - "Developer: mutation testing": developer/mutation.md
   - Changelog: changelog.md
 
