@@ -6,11 +6,11 @@ The CLI only parses arguments and prints: each command loads its job's scenario
 through the jobs registry (:mod:`mbopt.jobs.registry`, with ``--set`` overrides), runs
 it and prints the result; the sensing commands are in :mod:`mbopt._cli_sensing`. The
 contract other tools rely on (:mod:`mbopt._contract`): exit 0 on success (an
-unstable design is an answer, ``"stable": false``); 2 for bad input, with one line on stderr, before any
-computation; 3 for a solver failure, with its status; 130 on Ctrl-C. With ``--json``
-stdout holds one strict-JSON object with ``mbopt_version``, ``command`` and
-``status`` (``ok``, ``failed``, ``interrupted``) whatever happens after the input
-was accepted.
+unstable design is an answer, ``"stable": false``); 2 for bad input, with one line
+on stderr, before any computation; 3 for a solver failure, with its status; 130 on
+Ctrl-C. With ``--json`` stdout holds one strict-JSON object with ``mbopt_version``,
+``command`` and ``status`` (``ok``, ``failed``, ``interrupted``) whatever happens
+after the input was accepted.
 """
 
 from __future__ import annotations
