@@ -3,13 +3,14 @@
 ``study run``, ``study report``.
 
 The CLI only parses arguments and prints: each command loads its job's scenario
-(:mod:`mbopt.jobs`), runs it and prints the result. The contract other tools rely on
-(:mod:`mbopt._contract`): exit 0 on success (an unstable design is an answer,
-``"stable": false``); 2 for bad input, with one line on stderr, before any
-computation; 3 for a solver failure, with its status; 130 on Ctrl-C. With ``--json``
-stdout holds one strict-JSON object with ``mbopt_version``, ``command`` and
-``status`` (``ok``, ``failed``, ``interrupted``) whatever happens after the input
-was accepted.
+through the jobs registry (:mod:`mbopt.jobs.registry`, with ``--set`` overrides), runs
+it and prints the result; the sensing commands are in :mod:`mbopt._cli_sensing`. The
+contract other tools rely on (:mod:`mbopt._contract`): exit 0 on success (an
+unstable design is an answer, ``"stable": false``); 2 for bad input, with one line
+on stderr, before any computation; 3 for a solver failure, with its status; 130 on
+Ctrl-C. With ``--json`` stdout holds one strict-JSON object with ``mbopt_version``,
+``command`` and ``status`` (``ok``, ``failed``, ``interrupted``) whatever happens
+after the input was accepted.
 """
 
 from __future__ import annotations
@@ -47,11 +48,26 @@ def _plot_path(plot: str | None, *inputs: str | None) -> Path | None:
                                                   inputs=inputs)
 
 
-def _console() -> Any:
-    """A rich console that never hard-wraps (piped output keeps whole lines)."""
-    from rich.console import Console
+def _set_option(fn: Any) -> Any:
+    return click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+                        help="Override a dotted key of the file (repeatable; the value is "
+                             "TOML: --set gains.alpha3=10 --set profile.kind='\"valley\"').")(fn)
 
-    return Console(soft_wrap=True)
+
+def _load(job: str, path: str | Path | None, sets: Sequence[str], *,
+          default: Any = None) -> Any:
+    """The job's scenario from its file and ``--set`` overrides (the registry's loader);
+    ``default`` when there is neither a file nor an override."""
+    from mbopt.jobs.registry import job as registry_job
+    from mbopt.jobs.registry import parse_set
+
+    spec = registry_job(job)
+    overrides = parse_set(sets)
+    if path is not None:
+        return spec.load(path, overrides=overrides)
+    if not overrides and default is not None:
+        return default()
+    return spec.from_dict({}, overrides=overrides, name="defaults")
 
 
 def _print_table(table: Any) -> None:
@@ -129,24 +145,25 @@ def modes(alpha1: float, alpha2: float, alpha3: float, n: int, show_all: bool,
               help="Damping frequency (default: omega_1 of the free beam).")
 @click.option("--modes", type=int, help="Number of modes.")
 @click.option("--t-end", type=float, callback=_finite, help="Horizon.")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure (.png, .pdf or .svg).")
 def track(scenario: str | None, profile: str | None, expression: str | None,
           alpha3: float | None, alpha4: float | None, damping: float | None,
           omega_star: float | None, modes: int | None, t_end: float | None,
-          as_json: bool, plot: str | None) -> None:
+          sets: tuple[str, ...], as_json: bool, plot: str | None) -> None:
     """Shape tracking (model A): errors at the end of the horizon and stability."""
-    from mbopt.jobs.track.run import run_tracking
-    from mbopt.jobs.track.scenario import TrackScenario, load_scenario
+    from mbopt.jobs.registry import job as registry_job
+    from mbopt.jobs.track.scenario import TrackScenario
 
     with JobContext("track", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        sc = load_scenario(scenario) if scenario else TrackScenario(name="flags")
+        sc = _load("track", scenario, sets, default=lambda: TrackScenario(name="flags"))
         sc = sc.with_overrides(profile_kind=profile, expression=expression, alpha3=alpha3,
                                alpha4=alpha4, alpha_w=damping, alpha_psi=damping,
                                omega_star=omega_star, modes=modes, t_end=t_end)
         job.accepted()
-        outcome = run_tracking(sc)
+        outcome = registry_job("track").run(sc)
         if plot_path is not None:
             from mbopt.plotting import plot_tracking
 
@@ -163,168 +180,29 @@ def track(scenario: str | None, profile: str | None, expression: str | None,
 
 
 @cli.command()
-@click.argument("data", type=click.Path(dir_okay=False))
-@click.option("--experiment", "experiment_path", type=click.Path(dir_okay=False),
-              help="Experiment TOML (default: the thesis's chapter-6 settings).")
-@click.option("--method", type=click.Choice(["ipopt", "nelder-mead", "least-squares"]),
-              default="ipopt", show_default=True, help="Solver.")
-@click.option("--profile/--no-profile", "do_profile", default=None,
-              help="Profile-likelihood intervals (default: the experiment's setting).")
-@click.option("--multistart", type=int,
-              help="Extra space-filling starts (default 8; 0: the initial point only).")
-@click.option("--level", type=float, callback=_finite,
-              help="Confidence level of the intervals, in (0, 1) (default: the "
-                   "experiment's identify.level, 0.95).")
-@click.option("--estimate-initial-state/--no-estimate-initial-state", "estimate_x0",
-              default=None,
-              help="Estimate the initial modal state too, or start from rest "
-                   "(default: the experiment's identify.estimate_initial_state).")
-@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-@click.option("--plot", help="Write a figure of the fit (.png, .pdf or .svg).")
-def identify(data: str, experiment_path: str | None, method: str, do_profile: bool | None,
-             multistart: int | None, level: float | None, estimate_x0: bool | None,
-             as_json: bool, plot: str | None) -> None:
-    """Identify the substrate parameters (beta1, beta2, beta_mu) from sensor data."""
-    from dataclasses import replace
-
-    from mbopt.identification.data import read_measurements
-    from mbopt.jobs.identify.run import run_identify
-    from mbopt.jobs.identify.scenario import load_experiment
-
-    with JobContext("identify", as_json=as_json) as job:
-        plot_path = _plot_path(plot, data, experiment_path)
-        ex = load_experiment(experiment_path)
-        if level is not None:
-            ex = replace(ex, level=level)  # ConfigError unless 0 < level < 1
-        meas = read_measurements(data, experiment=ex)
-        if multistart is not None and not 0 <= multistart <= 100:
-            raise ConfigError(f"--multistart must be in [0, 100], got {multistart}")
-        job.accepted()
-        out = run_identify(ex, meas, method=method, profile=do_profile,
-                           multistart=multistart, estimate_initial_state=estimate_x0)
-        res, prob = out.result, out.problem
-        if plot_path is not None:
-            from mbopt.plotting import plot_identification
-
-            plot_identification(prob, res, plot_path)
-        if job.emit(out.to_dict()):
-            return
-        from rich.table import Table
-
-        pct = f"{100 * res.level:g}%"
-        table = Table(title=f"{ex.name}: {method} ({res.status}, {res.iterations} "
-                            f"iterations, {res.wall_s:.3f} s)")
-        for col in ("parameter", "estimate", "std. error", f"{pct} CI (Gauss-Newton)"):
-            table.add_column(col, justify="right")
-        if res.profile_ci is not None:
-            table.add_column(f"{pct} CI (profile)", justify="right")
-        for i, name in enumerate(res.names):
-            row = [name, f"{res.theta[i]:.4g}", f"{res.stderr[i]:.2g}",
-                   f"[{res.interval[i, 0]:.4g}, {res.interval[i, 1]:.4g}]"]
-            if res.profile_ci is not None:
-                lo, hi = res.profile_ci[i]
-                # NaN: the profile stays below the threshold up to the bound
-                los = f"<= {prob.lower[i]:.4g} (bound)" if lo != lo else f"{lo:.4g}"
-                his = f">= {prob.upper[i]:.4g} (bound)" if hi != hi else f"{hi:.4g}"
-                row.append(f"[{los}, {his}]")
-            table.add_row(*row)
-        _print_table(table)
-        if res.physical is not None:
-            ph = res.physical
-            parts = []
-            for k, v in ph["estimates"].items():
-                lo, hi = ph["ci"][k]
-                ci = "" if lo is None else f" [{lo:.4g}, {hi:.4g}]"
-                parts.append(f"{k} = {v:.4g}{ci} {ph['units'][k]}")
-            click.echo(f"physical ({pct} CI, tau = {ph['tau_s']:.4g} s): " + ", ".join(parts))
-        if res.identifiable:
-            click.echo(f"verdict: identified (residual RMS {res.residual_rms:.3g}, "
-                       f"condition {res.condition:.2g})")
-        else:
-            click.echo("verdict: weakly identified: " + "; ".join(res.warnings))
-
-
-@cli.command("simulate-sensor")
-@click.option("--experiment", "experiment_path", type=click.Path(dir_okay=False),
-              help="Experiment TOML (default: the thesis's chapter-6 settings).")
-@click.option("--beta1", type=float, required=True, callback=_finite)
-@click.option("--beta2", type=float, required=True, callback=_finite)
-@click.option("--beta-mu", "beta_mu", type=float, required=True, callback=_finite)
-@click.option("--noise", type=float, callback=_finite,
-              help="Noise std as a fraction of each quantity's max |signal| (default: the "
-                   "experiment's [measurement], else 0.04).")
-@click.option("--seed", type=int, default=1, show_default=True, help="In [0, 2^32 - 1].")
-@click.option("--t-end", type=float, callback=_finite,
-              help="Last sample time (default: the experiment's [measurement], else 100).")
-@click.option("--rate", type=float, callback=_finite,
-              help="Samples per unit time (default: the experiment's [measurement], else 1).")
-@click.option("--sensors",
-              help="Comma-separated sensor positions in [0, 1] (default: the experiment's "
-                   "[measurement], else the thesis's 0.5,0.75).")
-@click.option("--psi/--no-psi", "with_psi", default=None,
-              help="Measure psi too, or w only (default: the experiment's [measurement], "
-                   "else both).")
-@click.option("-o", "--output", required=True, help="CSV file to write (t,x,w,psi).")
-@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def simulate_sensor(experiment_path: str | None, beta1: float, beta2: float, beta_mu: float,
-                    noise: float | None, seed: int, t_end: float | None, rate: float | None,
-                    sensors: str | None, with_psi: bool | None, output: str,
-                    as_json: bool) -> None:
-    """Write synthetic sensor measurements for an experiment.
-
-    Sampling settings not given on the command line are the experiment file's
-    ``[measurement]`` table (``mbopt design-experiment -o`` writes one), else the
-    thesis's.
-    """
-    from mbopt.io.atomic import check_output
-    from mbopt.jobs.identify.scenario import load_experiment
-    from mbopt.jobs.simulate_sensor.run import run_simulate_sensor
-    from mbopt.jobs.simulate_sensor.scenario import planned_simulation
-
-    with JobContext("simulate-sensor", as_json=as_json) as job:
-        out = check_output(output, option="--output", inputs=(experiment_path,))
-        xs = None
-        if sensors is not None:
-            try:
-                xs = tuple(float(s) for s in sensors.split(",") if s.strip())
-            except ValueError:
-                raise ConfigError(f"--sensors must be comma-separated numbers, got "
-                                  f"{sensors!r}") from None
-        ex = load_experiment(experiment_path)
-        sim = planned_simulation(ex.measurement, beta1=beta1, beta2=beta2, beta_mu=beta_mu,
-                                 seed=seed, noise=noise, t_end=t_end, rate=rate,
-                                 sensors=xs, with_psi=with_psi)
-        job.accepted()
-        res = run_simulate_sensor(ex, sim, output=out)
-        if job.emit(res.to_dict()):
-            return
-        click.echo(f"wrote {res.data.t.size} rows to {res.path}")
-
-
-@cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--transcription", type=click.Choice(["collocation", "exact"]),
               default="collocation", show_default=True,
               help="Radau collocation, or shooting on the exact discretisation (same "
                    "optimum to 3e-5, about 14x slower).")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the schedules (.png, .pdf or .svg).")
-def schedule(scenario: str, transcription: str, as_json: bool, plot: str | None) -> None:
+def schedule(scenario: str, transcription: str, sets: tuple[str, ...], as_json: bool,
+             plot: str | None) -> None:
     """Optimise leg-stiffness schedules alpha3(t), alpha4(t) for model A (Ipopt)."""
-    from mbopt.jobs.schedule.scenario import load_schedule
-    from mbopt.jobs.schedule.solve import solve_schedule
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("schedule", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        pb = load_schedule(scenario)
+        pb = _load("schedule", scenario, sets)
         job.accepted()
-        res = solve_schedule(pb, method=transcription)
+        res = registry_job("schedule").run(pb, method=transcription)
         if plot_path is not None:
             from mbopt.plotting import plot_schedule
 
             plot_schedule(res, plot_path)
         d = res.to_dict()
-        d["transcription"] = transcription
         if job.emit(d):
             return
         click.echo(f"tracking cost {d['tracking_cost']:.6g} against "
@@ -342,24 +220,23 @@ def schedule(scenario: str, transcription: str, as_json: bool, plot: str | None)
                              "(.png, .pdf or .svg).")
 @click.option("--pareto", type=click.IntRange(0, 50), default=0, show_default=True,
               help="Points of the tracking-stiffness Pareto front (epsilon-constraint).")
-def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int) -> None:
+@_set_option
+def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
+             sets: tuple[str, ...]) -> None:
     """Co-design the legs: model A's stiffnesses (and damping) under a certified margin, or,
     for a file with ``[codesign] model = "B"``, model B's leg stiffness and path-following
     gains with the head-force trajectory."""
-    from mbopt.io.toml import read_toml
+    from mbopt.jobs.codesign.scenario import CodesignProblem
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("codesign", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        raw = read_toml(scenario, "scenario")
-        if isinstance(raw.get("codesign"), dict) and raw["codesign"].get("model") == "B":
-            _codesign_b(job, scenario, pareto=pareto, plot_path=plot_path)
+        pb = _load("codesign", scenario, sets)
+        if not isinstance(pb, CodesignProblem):
+            _codesign_b(job, pb, pareto=pareto, plot_path=plot_path)
             return
-        from mbopt.jobs.codesign.run import solve_codesign
-        from mbopt.jobs.codesign.scenario import load_codesign
-
-        pb = load_codesign(scenario)
         job.accepted()
-        res = solve_codesign(pb, pareto=pareto)
+        res = registry_job("codesign").run(pb, pareto=pareto)
         if plot_path is not None:
             from mbopt.jobs.codesign.plot import plot_codesign
 
@@ -383,17 +260,14 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int) -> Non
                    f"{d['wall_s']:.1f} s)")
 
 
-def _codesign_b(job: JobContext, scenario: str, *, pareto: int,
-                plot_path: Path | None) -> None:
-    from mbopt.jobs.codesign.locomotion import run_codesign_locomotion
-    from mbopt.jobs.codesign.locomotion_scenario import load_codesign_locomotion
+def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None) -> None:
+    from mbopt.jobs.registry import job as registry_job
 
     if pareto or plot_path is not None:
         raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
                           "file's [codesign] table sets its effort front")
-    pb = load_codesign_locomotion(scenario)
     job.accepted()
-    res = run_codesign_locomotion(pb)
+    res = registry_job("codesign").run(pb)
     d = res.to_dict()
     if job.emit(d):
         return
@@ -418,10 +292,11 @@ def _codesign_b(job: JobContext, scenario: str, *, pareto: int,
                    "receding-horizon head-force MPC ([mpc] table).")
 @click.option("--transcription", type=click.Choice(["multiple-shooting", "collocation"]),
               default=None, help="OCP transcription (default: the scenario's [optimal]).")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure (.png, .pdf or .svg).")
-def follow(scenario: str, controller: str, transcription: str | None, as_json: bool,
-           plot: str | None) -> None:
+def follow(scenario: str, controller: str, transcription: str | None, sets: tuple[str, ...],
+           as_json: bool, plot: str | None) -> None:
     """Path following (model B core, quasi-static morphing): passivity law or optimal forces.
 
     With --controller optimal the head forces are optimised over the horizon
@@ -431,12 +306,11 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
     "tracking"``), or open loop (``execution = "open-loop"``). Both runs' numbers
     are reported.
     """
-    from mbopt.jobs.follow.run import run_follow
-    from mbopt.jobs.follow.scenario import load_follow
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("follow", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        sc = load_follow(scenario)
+        sc = _load("follow", scenario, sets)
         if controller == "mpc":
             _follow_mpc(job, sc, plot_path)
             return
@@ -444,8 +318,8 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
         from mbopt._progress import progress
 
         with progress(f"follow {sc.name} ({controller})") as update:
-            out = run_follow(sc, controller=controller, transcription=transcription,
-                             progress=update)
+            out = registry_job("follow").run(sc, controller=controller,
+                                             transcription=transcription, progress=update)
         if plot_path is not None:
             from mbopt.plotting import plot_follow
 
@@ -468,20 +342,15 @@ def follow(scenario: str, controller: str, transcription: str | None, as_json: b
 
 
 def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
-    from mbopt.errors import SolverError
-    from mbopt.jobs.follow.mpc import run_follow_mpc
+    from mbopt.jobs.registry import job as registry_job
 
     job.accepted()
-    out = run_follow_mpc(sc, sc.mpc)
+    out = registry_job("follow").run(sc, controller="mpc")
     if plot_path is not None:
         from mbopt.plotting import plot_follow
 
         plot_follow(sc.controller, out.mpc.run, plot_path, baseline=out.passivity)
     d = out.to_dict()
-    if d["status"] != "ok":
-        raise SolverError(f"head-force MPC: {d['failed_steps']} of {d['steps']} steps failed, "
-                          f"replay defect {d['replay_defect']:.2g}", status="mpc_failed")
-    d["controller"] = "mpc"
     if job.emit(d):
         return
     h = "whole" if d["horizon"] is None else f"{d['horizon']:g}"
@@ -501,26 +370,25 @@ def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
                                 "casadi-daqp, casadi-qpoases (sparse QP); condensed-daqp, "
                                 "condensed-qpoases, condensed-pdas (condensed QP, "
                                 "fastest; pdas: input bounds only).")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the closed loop (.png, .pdf or .svg).")
-def mpc(scenario: str, steps: int | None, backend: str | None, as_json: bool,
-        plot: str | None) -> None:
+def mpc(scenario: str, steps: int | None, backend: str | None, sets: tuple[str, ...],
+        as_json: bool, plot: str | None) -> None:
     """Model-A MPC of a scenario: linear MPC with actuators, or NMPC/RTI of the leg
     stiffnesses ([controller] kind)."""
     from mbopt._progress import progress
-    from mbopt.mpc.run import run_mpc
-    from mbopt.mpc.scenario import load_mpc_scenario
+    from mbopt.jobs.registry import job as registry_job
 
     with JobContext("mpc", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        sc = load_mpc_scenario(scenario).with_steps(steps, backend)
+        sc = _load("mpc", scenario, sets).with_steps(steps, backend)
         job.accepted()
         with progress("MPC", total=float(sc["mpc"]["steps"])) as advance:
-            res = run_mpc(sc, callback=lambda k: advance(k + 1))
+            res = registry_job("mpc").run(sc, callback=lambda k: advance(k + 1))
         if plot_path is not None:
             res.plot(plot_path)
         d = res.to_dict()
-        res.raise_if_failed()
         if job.emit(d):
             return
         click.echo(f"{sc.name}: J = {d['closed_loop_cost']:.6g} over {d['steps']} steps, "
@@ -531,74 +399,6 @@ def mpc(scenario: str, steps: int | None, backend: str | None, as_json: bool,
                    + ("" if d.get("estimator", "state") == "state" or
                       d.get("estimation_rms") is None else
                       f", {d['estimator']} estimate RMS {d['estimation_rms']:.2e}"))
-
-
-@cli.command("design-experiment")
-@click.option("--experiment", "experiment_path", type=click.Path(dir_okay=False),
-              help="Baseline experiment TOML (default: the thesis's force experiment).")
-@click.option("--sensors", type=click.IntRange(1, 20), default=2, show_default=True,
-              help="Number of sensors to place.")
-@click.option("--criterion", type=click.Choice(["D", "A", "E"]), default="D",
-              show_default=True, help="D: max log det F; A: min sum of squared relative "
-                                      "standard errors; E: max smallest eigenvalue.")
-@click.option("-o", "--output", help="Write the designed experiment (TOML, read by "
-                                     "identify --experiment and simulate-sensor).")
-@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def design_experiment(experiment_path: str | None, sensors: int, criterion: str,
-                      output: str | None, as_json: bool) -> None:
-    """Place sensors for identifying the substrate (optimal experiment design)."""
-    from mbopt.io.atomic import check_output
-    from mbopt.jobs.design_experiment import (
-        DesignSettings,
-        run_design_experiment,
-        write_designed_experiment,
-    )
-    from mbopt.jobs.identify.scenario import load_experiment
-
-    with JobContext("design-experiment", as_json=as_json) as job:
-        out = (check_output(output, option="--output", suffixes=(".toml",),
-                            inputs=(experiment_path,)) if output else None)
-        settings = DesignSettings(sensors=sensors, criterion=criterion)
-        ex = load_experiment(experiment_path) if experiment_path else None
-        job.accepted()
-        res = run_design_experiment(ex, settings=settings)
-        if out is not None:
-            write_designed_experiment(res, out)
-        if job.emit(res.to_dict()):
-            return
-        click.echo(res.summary())
-        if out is not None:
-            click.echo(f"wrote {out}")
-
-
-@cli.command()
-@click.argument("data", type=click.Path(dir_okay=False))
-@click.option("--scenario", "scenario_path", required=True, type=click.Path(dir_okay=False),
-              help="Model-A scenario with a [reconstruct] table (TOML).")
-@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-@click.option("--plot", help="Write a figure of the estimate and its band "
-                             "(.png, .pdf or .svg).")
-def reconstruct(data: str, scenario_path: str, as_json: bool, plot: str | None) -> None:
-    """Reconstruct the substrate profile eta(x) or eta(x, t) from measured w and psi."""
-    from mbopt.jobs.reconstruct import load_reconstruct, plot_reconstruction, run_reconstruct
-
-    with JobContext("reconstruct", as_json=as_json) as job:
-        plot_path = _plot_path(plot, data, scenario_path)
-        sc = load_reconstruct(scenario_path)
-        job.accepted()
-        out = run_reconstruct(data, sc)
-        if plot_path is not None:
-            plot_reconstruction(out.result, plot_path)
-        d = out.to_dict()
-        if job.emit(d):
-            return
-        r = out.result
-        k = r.eta.shape[0] - 1
-        click.echo(f"{d['mode']} reconstruction from {d['readings']} readings at "
-                   f"{len(d['sensors'])} sensors: eta in [{r.eta[k].min():.4g}, "
-                   f"{r.eta[k].max():.4g}], mean band +-{float(r.band[k].mean()):.3g} at "
-                   f"{100 * r.level:g} %, residual RMS {r.residual_rms:.3g}, "
-                   f"{r.observable_rank} observable directions ({d['solver_status']})")
 
 
 @cli.group()
@@ -614,15 +414,16 @@ def study() -> None:
 @click.option("--out", "out_dir", help="Output folder (default: out/<study name>).")
 @click.option("--restart", is_flag=True,
               help="Discard results written for another definition of the study.")
+@_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def study_run(study_file: str, workers: int, scheduler: str | None, out_dir: str | None,
-              restart: bool, as_json: bool) -> None:
-    """Run the points of a study not yet in its results table (resumable)."""
+              restart: bool, sets: tuple[str, ...], as_json: bool) -> None:
+    """Run the points of a study not yet in its results table (resumable; ``--set``:
+    keys of the study file, e.g. ``--set study.name='"b"'``)."""
     from mbopt.jobs.study.run import run_study
-    from mbopt.jobs.study.scenario import load_study
 
     with JobContext("study", as_json=as_json) as job:
-        st = load_study(study_file)
+        st = _load("study", study_file, sets)
         if not 1 <= workers <= 1024:
             raise ConfigError(f"--workers must be in [1, 1024], got {workers}")
         out = Path(out_dir) if out_dir else Path("out") / st.name
@@ -675,6 +476,10 @@ def study_report(study_dir: str, out_file: str | None, as_json: bool) -> None:
             return
         click.echo(f"report {rep.path} ({rep.shape}, {rep.rows} rows, "
                    f"{len(rep.figures)} figures)")
+
+
+# the sensing commands (identify, simulate-sensor, design-experiment, reconstruct)
+from mbopt import _cli_sensing  # noqa: E402,F401  (registers them on the group)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
