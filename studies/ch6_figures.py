@@ -43,7 +43,8 @@ import numpy as np
 
 from mbopt._progress import wrote
 from mbopt.identification import Experiment, identify, simulate_measurements
-from mbopt.identification.discretize import TimeGrid, simulate_states
+from mbopt.identification.discretize import simulate_states
+from mbopt.identification.grid import TimeGrid
 from mbopt.io.atomic import atomic_write_text, save_figure
 from mbopt.numerics.lti import simulate_foh
 

@@ -21,7 +21,6 @@ from mbopt.identification import (
     read_measurements,
     simulate_measurements,
 )
-from mbopt.identification.discretize import StepExponentials
 from mbopt.identification.identify import (
     MINIMUM_ATOL,
     MINIMUM_LOG_TOL,
@@ -30,6 +29,7 @@ from mbopt.identification.identify import (
     start_points,
 )
 from mbopt.identification.problem import SensorProblem
+from mbopt.numerics.step_exponentials import StepExponentials
 
 SENSING = Path(__file__).resolve().parents[1] / "problems" / "sensing"
 FORCE = Experiment()

@@ -18,7 +18,8 @@ from mbopt.identification import (
     read_measurements,
     simulate_measurements,
 )
-from mbopt.identification.discretize import TimeGrid, simulate_states
+from mbopt.identification.discretize import simulate_states
+from mbopt.identification.grid import TimeGrid
 from mbopt.identification.problem import SensorProblem
 from mbopt.jobs.identify.scenario import load_experiment
 from mbopt.models.sensing import SensingModel

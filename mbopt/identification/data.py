@@ -12,8 +12,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mbopt.errors import ConfigError
-from mbopt.identification.discretize import TimeGrid, simulate_states
+from mbopt.identification.discretize import simulate_states
 from mbopt.identification.experiment import Experiment
+from mbopt.identification.grid import TimeGrid
 from mbopt.models.sensing import SensingModel
 
 __all__ = ["Measurements", "read_measurements", "simulate_measurements"]

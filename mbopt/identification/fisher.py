@@ -11,7 +11,7 @@ with ``y_q`` the stacked predicted measurements of channel ``q`` (every sensor,
 every sample time).  The Jacobian is exact: :class:`FisherModel` writes the exact
 discretisation of model C on the sample grid (``[Phi g; 0 1] = expm([A h, B u0 h;
 0 0])`` by the CasADi Taylor exponential of
-:func:`mbopt.numerics.expm.expm_taylor`, as the identification problem does), rolls
+:func:`mbopt.numerics.lti.zoh_step_mx`, as the identification problem does), rolls
 it out symbolically and differentiates with ``casadi.jacobian``.  The response is
 linear in the input levels, so the sensitivities of every unit input pulse are
 computed once per ``theta``; an experiment's information is then a contraction of
@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt._validate import choice, positive, real
 from mbopt.errors import ConfigError
 from mbopt.identification.experiment import Experiment
-from mbopt.numerics.expm import TAYLOR_DEGREE, expm_taylor, squarings_for
+from mbopt.numerics.lti import zoh_step_mx
 
 __all__ = ["CHANNELS", "THETA", "ExperimentDesign", "FisherModel", "ShapeFit",
            "predicted_stderr", "prior_points"]
@@ -402,9 +402,7 @@ class FisherModel:
         p = ca.vertcat(theta, ca.DM(fixed[3:]))
         A, B = m.jacobian_function(p)
         Bu = ca.mtimes(B, ca.DM(self.u0))
-        Z = ca.vertcat(ca.horzcat(A * h, Bu * h), ca.MX.zeros(1, nx + 1))
-        E = expm_taylor(Z, squarings_for(norm), TAYLOR_DEGREE)
-        Phi, g = E[:nx, :nx], E[:nx, nx]
+        Phi, g = zoh_step_mx(A, Bu, h, norm=norm)
         # the system is time-invariant and starts at rest, so the response to the unit
         # pulse on interval j is that to the pulse on interval 0 delayed by j intervals:
         # one roll-out and one Jacobian give every pulse

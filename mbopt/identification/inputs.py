@@ -22,9 +22,9 @@ The time signal ``s(t)`` is
 On the simulation nodes the load is exactly piecewise linear (or constant), so the
 discretisation stays exact: the augmented state ``(x, s, s')`` with
 ``d/dt (x, s, s') = (A x + B b s, s', 0)`` is propagated by one matrix exponential
-per step length (:mod:`mbopt.identification.discretize`).  The series' sample times
+per step length (:mod:`mbopt.identification.grid`).  The series' sample times
 are nodes, except on the nominal grid of jittered time stamps
-(:class:`~mbopt.identification.discretize.BaseGrid`), where the interpolant is read at
+(:class:`~mbopt.identification.grid.BaseGrid`), where the interpolant is read at
 the nominal nodes (an error of at most the jitter times ``|s'|``).
 """
 

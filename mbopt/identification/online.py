@@ -5,7 +5,7 @@ with the state over a sliding window of the latest samples (moving-horizon
 estimation). Model C is discretised exactly for a load held over each sample
 interval: ``x+ = Phi(theta) x + Gamma(theta) u`` with
 ``[Phi Gamma; 0 I] = expm([A(theta) h, B(theta) h; 0 0])``, the exponential written in
-CasADi operations (:func:`mbopt.numerics.expm.expm_taylor`) so the estimator has exact
+CasADi operations (:func:`mbopt.numerics.lti.zoh_step_mx`) so the estimator has exact
 derivatives. The parameters are estimated in logarithms (they are positive and span
 decades); the prior on them is the previous estimate with a random-walk covariance,
 which sets how fast a change is followed.
@@ -34,7 +34,7 @@ from mbopt.errors import ConfigError
 from mbopt.identification.experiment import Experiment
 from mbopt.identification.online_result import ESTIMATED, OnlineResult
 from mbopt.models.sensing import SensingModel
-from mbopt.numerics.expm import expm_taylor, squarings_for
+from mbopt.numerics.lti import zoh_step_mx
 
 __all__ = ["ESTIMATED", "OnlineResult", "WindowEstimator", "discrete_sensing", "track_substrate"]
 
@@ -94,13 +94,11 @@ def discrete_sensing(model: SensingModel, *, dt: float, sensors: ArrayLike,
     Af = ca.Function("A", [lt], [A])
     norms = [np.linalg.norm(np.asarray(Af(np.log(c))) * h_, 1)
              for c in np.array(np.meshgrid(*[[lo, hi]] * 3)).reshape(3, -1).T]
-    sq = squarings_for(max(norms) + 1.0)
     ltm = ca.MX.sym("log_theta", 3)
     Am, Bm = ca.Function("AB", [lt], [A, B])(ltm)
-    Z = ca.vertcat(ca.horzcat(Am * h_, Bm * h_), ca.MX.zeros(nu, nx + nu))
-    Ez = expm_taylor(Z, sq)
-    mats = ca.Function("step_matrices", [ltm], [Ez[:nx, :nx], Ez[:nx, nx:]],
-                       ["log_theta"], ["Phi", "Gamma"])
+    Phi, Gamma = zoh_step_mx(Am, Bm, h_, norm=max(norms) + 1.0)
+    mats = ca.Function("step_matrices", [ltm], [Phi, Gamma], ["log_theta"],
+                       ["Phi", "Gamma"])
     Cw, Cp, _ = model.output_matrices(sensors)
     return mats, np.vstack([Cw, Cp])
 

@@ -3,7 +3,7 @@
 For an experiment and a data set this builds, from one symbolic graph:
 
 * the exact discretisation of model C on the measurement grid (matrix
-  exponentials by :class:`mbopt.identification.discretize.StepExponentials`, one
+  exponentials by :class:`mbopt.numerics.step_exponentials.StepExponentials`, one
   per group of nearly equal step lengths), as functions of the unknowns ``theta``;
 * the weighted residual ``r(theta)`` by single shooting and its Jacobian
   (used by all methods, and for the Gauss-Newton covariance);
@@ -12,7 +12,7 @@ For an experiment and a data set this builds, from one symbolic graph:
 
 The loads (:mod:`mbopt.identification.inputs`) are steps, measured series or time
 expressions, each piecewise constant or linear between nodes, carried as extra states
-of the augmented matrix (:func:`mbopt.identification.discretize.augmented`).  With
+of the augmented matrix (:func:`mbopt.numerics.lti.augmented`).  With
 ``estimate_initial_state`` the initial modal state ``x0`` follows the parameters in
 ``theta`` (unknowns ``x0.a1, ..., x0.c, ...``); otherwise the beam starts at rest.
 """
@@ -30,16 +30,13 @@ from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError
 from mbopt.identification.data import Measurements
-from mbopt.identification.discretize import (
-    BaseGrid,
-    StepExponentials,
-    TimeGrid,
-    augmented,
-    simulate_loaded,
-)
+from mbopt.identification.discretize import simulate_loaded
 from mbopt.identification.experiment import Experiment
+from mbopt.identification.grid import BaseGrid, TimeGrid
 from mbopt.identification.inputs import Loading
 from mbopt.models.sensing import SENSING_PARAMS, SensingModel
+from mbopt.numerics.lti import augmented
+from mbopt.numerics.step_exponentials import StepExponentials
 
 __all__ = ["INITIAL_STATE_RIDGE", "SensorProblem"]
 

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from mbopt._validate import count, nonnegative, positive
 from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
-from mbopt.numerics.expm import expm_taylor, squarings_for
+from mbopt.numerics.lti import foh_rollout, foh_step_mx, step_norm_bound
 from mbopt.ocp.nlp import expand_if_possible
 from mbopt.profiles.profile import Profile
 
@@ -64,22 +64,15 @@ def shooting_interval(model: ShapeTrackingModel, *, h: float, substeps: int,
     """
     nx, nw, nq = model.nx, model.nw, model.nq
     dt = h / substeps
-    xs, us, ps = ca.SX.sym("x", nx), ca.SX.sym("u", nq), ca.SX.sym("p", 5)
-    xd = model.dynamics(xs, us, ps)
-    jac = ca.Function("ab", [ps], [ca.jacobian(xd, xs), ca.jacobian(xd, us)])
+    xsym, usym, psym = ca.SX.sym("x", nx), ca.SX.sym("u", nq), ca.SX.sym("p", 5)
+    xd = model.dynamics(xsym, usym, psym)
+    jac = ca.Function("ab", [psym], [ca.jacobian(xd, xsym), ca.jacobian(xd, usym)])
     alpha = ca.MX.sym("alpha", 2)
     A, B = jac(ca.vertcat(alpha, damping[0], damping[1], omega_star))
-    Z = ca.MX.zeros(nx + 2 * nq, nx + 2 * nq)
-    Z[:nx, :nx] = A * dt
-    Z[:nx, nx:nx + nq] = B * dt
-    Z[nx:nx + nq, nx + nq:] = ca.MX.eye(nq)
     pw = model.parameters(alpha3=max_gain, alpha4=max_gain, alpha_w=damping[0],
                           alpha_psi=damping[1], omega_star=omega_star)
     Aw, Bw = model.state_space(pw)
-    norm = (2.0 * float(np.abs(Aw).sum(axis=0).max()) + float(np.abs(Bw).sum(axis=0).max()))
-    E = expm_taylor(Z, squarings_for(norm * dt + 1.0))
-    Phi, G1, G2 = E[:nx, :nx], E[:nx, nx:nx + nq], E[:nx, nx + nq:]
-    G0 = G1 - G2
+    Phi, G0, G1 = foh_step_mx(A, B, dt, norm=step_norm_bound(Aw, Bw, dt))
     x0 = ca.MX.sym("x0", nx)
     U = ca.MX.sym("U", nq, substeps + 1)
     M1, K3 = ca.DM(model.matrices.M1), ca.DM(model.matrices.K3)
@@ -91,13 +84,12 @@ def shooting_interval(model: ShapeTrackingModel, *, h: float, substeps: int,
                            * (u[nw:nq] - ca.mtimes(K3, x[nw:nq])))
         return r
 
-    x = x0
-    rs = [residual(x, U[:, 0], 1.0)]
+    xs = foh_rollout(Phi, G0, G1, x0, U)
+    rs = [residual(x0, U[:, 0], 1.0)]
     for j in range(substeps):
-        x = ca.mtimes(Phi, x) + ca.mtimes(G0, U[:, j]) + ca.mtimes(G2, U[:, j + 1])
-        rs.append(residual(x, U[:, j + 1], 1.0 if j == substeps - 1 else
+        rs.append(residual(xs[j + 1], U[:, j + 1], 1.0 if j == substeps - 1 else
                            (4.0 if j % 2 == 0 else 2.0)))
-    fun = ca.Function("interval", [x0, alpha, U], [x, ca.vertcat(*rs)],
+    fun = ca.Function("interval", [x0, alpha, U], [xs[-1], ca.vertcat(*rs)],
                       ["x0", "alpha", "U"], ["xf", "r"])
     # SX: exact derivatives of the unrolled exponential are far cheaper than MX's
     return expand_if_possible(fun, cse=True)

@@ -29,6 +29,7 @@ from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc.actuators import Actuator, generalized_forces, rotation_index
 from mbopt.mpc.reference import Reference
+from mbopt.numerics.lti import zoh_step
 
 __all__ = ["DiscretePlant", "ModelAPlant"]
 
@@ -156,12 +157,8 @@ class ModelAPlant:
             ``expm`` of the augmented matrix ``[[Ac, Bc], [0, 0]] dt``.
         """
         h = positive("dt", dt)
-        nz, nu = self.nz, self.nu
-        Z = np.zeros((nz + nu, nz + nu))
-        Z[:nz, :nz] = self.Ac * h
-        Z[:nz, nz:] = self.Bc * h
-        E = sla.expm(Z)
-        return DiscretePlant(A=E[:nz, :nz], B=E[:nz, nz:], dt=h, nx=self.nx)
+        Phi, Gamma = zoh_step(self.Ac, self.Bc, h)
+        return DiscretePlant(A=Phi, B=Gamma, dt=h, nx=self.nx)
 
     def initial_state(self, t0: float = 0.0, x0: ArrayLike | None = None) -> NDArray[np.float64]:
         """Augmented state at ``t0``: the modal state (default rest) and ``sigma(t0)``.

@@ -4,7 +4,7 @@ Each control interval of length ``h`` is split into ``m`` sub-steps. On a sub-st
 profile's projected load is interpolated linearly (first-order hold) and the state maps
 exactly, ``x+ = Phi(alpha) x + G0(alpha) u_j + G1(alpha) u_{j+1}``, with the matrices read
 off one matrix exponential written symbolically in CasADi
-(:func:`mbopt.numerics.expm.expm_taylor`), so the gains enter with exact
+(:func:`mbopt.numerics.lti.foh_step_mx`), so the gains enter with exact
 derivatives and the stiff rotation modes need no small steps. The running cost is
 integrated by composite Simpson's rule on the sub-steps. One interval is one
 ``casadi.Function``; ``Function.map`` evaluates all intervals at once, so the NLP
@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mbopt.models.shape_tracking import ShapeTrackingModel
-from mbopt.numerics.expm import expm_taylor, squarings_for
+from mbopt.numerics.lti import foh_rollout, foh_step_mx, step_norm_bound
 
 __all__ = ["gain_interval_function", "interval_function", "rollout"]
 
@@ -57,21 +57,9 @@ def gain_interval_function(model: ShapeTrackingModel, *, h: float, substeps: int
     dt = h / substeps
     p = ca.MX.sym("p", 5)
     A, B = model.jacobian_function(p)  # (p) -> (A, B)
-    n_aug = nx + 2 * nq
-    Z = ca.MX.zeros(n_aug, n_aug)
-    Z[:nx, :nx] = A * dt
-    Z[:nx, nx:nx + nq] = B * dt
-    Z[nx:nx + nq, nx + nq:] = ca.MX.eye(nq)
     # worst-case norm of A dt over the gain box bounds the squarings
-    pw = np.asarray(max_gains, dtype=float).ravel()
-    Aw, Bw = model.state_space(pw)[:2]
-    a_norm = float(np.abs(Aw).sum(axis=0).max()) * 2.0
-    E = expm_taylor(Z, squarings_for((a_norm + float(np.abs(Bw).sum(axis=0).max())) * dt
-                                     + 1.0))
-    Phi = E[:nx, :nx]
-    G1 = E[:nx, nx:nx + nq]
-    G2 = E[:nx, nx + nq:]
-    G0 = G1 - G2
+    Aw, Bw = model.state_space(np.asarray(max_gains, dtype=float).ravel())[:2]
+    Phi, G0, G1 = foh_step_mx(A, B, dt, norm=step_norm_bound(Aw, Bw, dt))
     x0 = ca.MX.sym("x0", nx)
     U = ca.MX.sym("U", nq, substeps + 1)
     M1 = ca.DM(model.matrices.M1)
@@ -81,14 +69,13 @@ def gain_interval_function(model: ShapeTrackingModel, *, h: float, substeps: int
         return (ca.sumsqr(u[:nw] - ca.mtimes(M1, x[:nw]))
                 + weight_psi * ca.sumsqr(u[nw:nq] - ca.mtimes(K3, x[nw:nq])))
 
-    x = x0
-    cost = running(x, U[:, 0])
+    xs = foh_rollout(Phi, G0, G1, x0, U)
+    cost = running(x0, U[:, 0])
     for j in range(substeps):
-        x = ca.mtimes(Phi, x) + ca.mtimes(G0, U[:, j]) + ca.mtimes(G2, U[:, j + 1])
         w = 1.0 if j == substeps - 1 else (4.0 if j % 2 == 0 else 2.0)
-        cost += w * running(x, U[:, j + 1])
+        cost += w * running(xs[j + 1], U[:, j + 1])
     cost = cost * dt / 3.0
-    return ca.Function("interval", [x0, p, U], [x, cost], ["x0", "p", "U"],
+    return ca.Function("interval", [x0, p, U], [xs[-1], cost], ["x0", "p", "U"],
                        ["xf", "cost"])
 
 
