@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt._validate import choice, count
 from mbopt.errors import ConfigError, SolverError
 from mbopt.identification.fisher import ExperimentDesign, FisherModel
-from mbopt.ocp.ipopt import IPOPT_SUCCESS
+from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt, run_nlpsol
 
 __all__ = ["CRITERIA", "DesignOptimum", "better", "criterion_value", "optimise_design",
            "relative_information"]
@@ -214,8 +214,7 @@ class _Builder:
             g += _minors(F - t * ca.MX.eye(3))
         z = [x] + ([u] if self.optimise_input else []) + ([t] if criterion == "E" else [])
         nlp = {"x": ca.vertcat(*z), "f": f, "g": ca.vertcat(*g)}
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.tol": 1e-10, "ipopt.max_iter": max_iter}
+        opts = Ipopt(max_iter=max_iter, tol=1e-10).options()
         sol = ca.nlpsol(f"design_{criterion}", "ipopt", nlp, opts)  # type: ignore[arg-type]
         lbg = [min_spacing] * nsp + [1e-300 if criterion != "E" else 0.0] * (len(g) - nsp)
         ubg = [math.inf] * len(g)
@@ -291,8 +290,7 @@ def optimise_design(fm: FisherModel, design: ExperimentDesign, *, criterion: str
             z0.append(0.5 * float(np.linalg.eigvalsh(0.5 * (F0 + F0.T))[0]))
             lbx.append(-math.inf)
             ubx.append(math.inf)
-        sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        last = str(solver.stats().get("return_status", "unknown"))
+        sol, _, last, _ = run_nlpsol(solver, x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         if last not in IPOPT_SUCCESS:
             continue
         converged += 1

@@ -47,7 +47,7 @@ from mbopt.errors import ConfigError, SolverError
 from mbopt.identification.data import Measurements
 from mbopt.identification.experiment import Experiment
 from mbopt.identification.problem import SensorProblem
-from mbopt.ocp.ipopt import IPOPT_SUCCESS
+from mbopt.ocp.ipopt import IPOPT_SUCCESS, run_nlpsol
 
 __all__ = ["METHODS", "IdentificationResult", "Minimum", "identify", "start_points"]
 
@@ -331,12 +331,11 @@ def _solve_ipopt(problem: SensorProblem, x0: NDArray[np.float64], transcription:
         fixed = np.array(x0, dtype=float)
         fixed[fix[0]] = fix[1]
         lbx[fix[0]] = ubx[fix[0]] = z0[fix[0]] = problem.to_nlp(fixed)[fix[0]]
-    kw: dict[str, Any] = {"x0": z0, "lbx": lbx, "ubx": ubx, "p": problem.pvec}
-    if ns:
-        kw.update(lbg=0.0, ubg=0.0)
+    g_bounds: dict[str, Any] = {"lbg": 0.0, "ubg": 0.0} if ns else {}
     with _sigint_seen() as seen:
         try:
-            sol = solver(**kw)
+            sol, st, status, _ = run_nlpsol(solver, x0=z0, lbx=lbx, ubx=ubx,
+                                            p=problem.pvec, **g_bounds)
         except RuntimeError as exc:
             # a Ctrl-C can also come back from the call as a RuntimeError naming
             # KeyboardInterrupt (CasADi's Function::call, seen in a CI run), not as a
@@ -344,8 +343,6 @@ def _solve_ipopt(problem: SensorProblem, x0: NDArray[np.float64], transcription:
             if seen or "KeyboardInterrupt" in str(exc):
                 raise KeyboardInterrupt("interrupted during an Ipopt solve") from exc
             raise
-    st = solver.stats()
-    status = str(st.get("return_status", "unknown"))
     _check_interrupt(status, seen)
     z = np.asarray(sol["x"]).ravel()
     # Ipopt keeps its iterates inside the bounds (bound_relax_factor = 0); from_nlp's

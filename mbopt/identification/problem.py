@@ -37,6 +37,7 @@ from mbopt.identification.inputs import Loading
 from mbopt.models.sensing import SENSING_PARAMS, SensingModel
 from mbopt.numerics.lti import augmented
 from mbopt.numerics.step_exponentials import StepExponentials
+from mbopt.ocp.ipopt import Ipopt
 
 __all__ = ["INITIAL_STATE_RIDGE", "SensorProblem"]
 
@@ -410,10 +411,8 @@ class SensorProblem:
         # an unknown fixed by a profile (lo = hi) is removed from the problem by
         # Ipopt's default fixed_variable_treatment = make_parameter.  The iterates then
         # stay strictly inside the true bounds (fraction-to-the-boundary rule).
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-8,
-                "ipopt.bound_relax_factor": 0.0,
-                "ipopt.max_iter": self.experiment.max_iter}
+        opts = {**Ipopt(max_iter=self.experiment.max_iter, tol=1e-12).options(),
+                "ipopt.acceptable_tol": 1e-8, "ipopt.bound_relax_factor": 0.0}
         # an estimated initial state may have directions the sensors do not see (the
         # residual does not change along them): a vanishing ridge term picks the
         # smallest such state and keeps Ipopt's Hessian regular, without moving the

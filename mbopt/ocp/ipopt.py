@@ -25,7 +25,7 @@ from mbopt.ocp.problem import OptimalControlProblem
 from mbopt.ocp.result import OcpResult
 
 __all__ = ["IPOPT_SUCCESS", "IPOPT_SUCCESS_WARM", "Ipopt", "OcpSolver", "Transcription",
-           "solve_ocp"]
+           "run_nlpsol", "solve_ocp"]
 
 log = logging.getLogger(__name__)
 
@@ -118,17 +118,25 @@ Guess = (tuple[NDArray[np.float64], NDArray[np.float64]]
          | tuple[NDArray[np.float64], NDArray[np.float64], ArrayLike] | OcpResult)
 
 
-def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any, ubg: Any,
-               p: NDArray[np.float64]) -> tuple[dict[str, Any], dict[str, Any], str, float]:
+def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any = None,
+               ubg: Any = None, p: ArrayLike = ()
+               ) -> tuple[dict[str, Any], dict[str, Any], str, float]:
     """Call a built ``casadi.nlpsol`` once and time it.
+
+    Every Ipopt solve of the package goes through here (the solver is built once by
+    its caller and may be called many times), so the return status is read one way
+    and compared with :data:`IPOPT_SUCCESS`.
 
     Parameters
     ----------
     nlpsol : casadi.Function
         The solver.
-    x0, lbx, ubx, lbg, ubg : array_like
-        Initial guess and bounds.
-    p : ndarray
+    x0, lbx, ubx : array_like
+        Initial guess and bounds of the variables.
+    lbg, ubg : array_like, optional
+        Bounds of the constraints (omitted when ``None``: an NLP without constraints,
+        or the defaults).
+    p : array_like
         Parameter values (passed only when there are any).
 
     Returns
@@ -136,7 +144,11 @@ def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any, ub
     sol, stats, status, wall
         The solution, Ipopt's statistics, its return status and the wall time.
     """
-    args: dict[str, Any] = {"x0": x0, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+    args: dict[str, Any] = {"x0": x0, "lbx": lbx, "ubx": ubx}
+    if lbg is not None:
+        args["lbg"] = lbg
+    if ubg is not None:
+        args["ubg"] = ubg
     if np.size(p):
         args["p"] = p
     t0 = time.perf_counter()
