@@ -12,8 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 if TYPE_CHECKING:
-    from mbopt.identification.identify import IdentificationResult
     from mbopt.identification.problem import SensorProblem
+    from mbopt.identification.result import IdentificationResult
     from mbopt.jobs.schedule.solve import ScheduleResult
     from mbopt.jobs.track.run import TrackingOutcome
 

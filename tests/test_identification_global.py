@@ -21,14 +21,14 @@ from mbopt.identification import (
     read_measurements,
     simulate_measurements,
 )
-from mbopt.identification.identify import (
+from mbopt.identification.multistart import (
     MINIMUM_ATOL,
     MINIMUM_LOG_TOL,
     MINIMUM_RTOL,
-    ON_BOUND_RTOL,
     start_points,
 )
 from mbopt.identification.problem import SensorProblem
+from mbopt.identification.uncertainty import ON_BOUND_RTOL
 from mbopt.numerics.step_exponentials import StepExponentials
 
 SENSING = Path(__file__).resolve().parents[1] / "problems" / "sensing"

@@ -2,7 +2,8 @@
 
 from mbopt.identification.data import Measurements, read_measurements, simulate_measurements
 from mbopt.identification.experiment import Experiment
-from mbopt.identification.identify import IdentificationResult, identify
+from mbopt.identification.identify import identify
+from mbopt.identification.result import IdentificationResult
 
 __all__ = [
     "Experiment",

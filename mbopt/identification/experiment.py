@@ -118,7 +118,7 @@ class Experiment:
     multistart : int
         Number of extra starts after the initial one: the first points of a scrambled
         Sobol sequence in the log-space of the bounds
-        (:func:`mbopt.identification.identify.start_points`).  The default 8 is twice
+        (:func:`mbopt.identification.multistart.start_points`).  The default 8 is twice
         the number that found the best fit on every one of 120 synthetic data sets
         (docs/theory/model-c.md).
     weighting : str

@@ -54,8 +54,8 @@ from mbopt.identification import (
     read_measurements,
     simulate_measurements,
 )
-from mbopt.identification.identify import _solve_ipopt
 from mbopt.identification.problem import SensorProblem
+from mbopt.identification.solvers import _solve_ipopt
 from mbopt.jobs.identify.scenario import load_experiment
 
 TRUTH = np.array([0.80, 0.19, 3.76])

@@ -10,8 +10,9 @@ from typing import Any
 from mbopt.errors import ConfigError
 from mbopt.identification.data import Measurements, read_measurements
 from mbopt.identification.experiment import Experiment
-from mbopt.identification.identify import IdentificationResult, identify
+from mbopt.identification.identify import identify
 from mbopt.identification.problem import SensorProblem
+from mbopt.identification.result import IdentificationResult
 
 __all__ = ["METHODS", "IdentifyOutcome", "run_identify"]
 
