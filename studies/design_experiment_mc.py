@@ -38,7 +38,8 @@ import numpy as np
 from mbopt._progress import wrote
 from mbopt.errors import SolverError
 from mbopt.identification import Experiment, Measurements, identify
-from mbopt.identification.fisher import ExperimentDesign, FisherModel, predicted_stderr
+from mbopt.identification.experiment_design import ExperimentDesign
+from mbopt.identification.fisher import FisherModel, predicted_stderr
 from mbopt.identification.problem import SensorProblem
 from mbopt.io.atomic import atomic_write_text
 from mbopt.io.checkpoint import Checkpoint

@@ -14,7 +14,8 @@ from mbopt.errors import ConfigError
 from mbopt.identification import Experiment
 from mbopt.identification.design import criterion_value, optimise_design, relative_information
 from mbopt.identification.design_relaxation import candidate_informations, relaxed_design
-from mbopt.identification.fisher import ExperimentDesign, FisherModel
+from mbopt.identification.experiment_design import ExperimentDesign
+from mbopt.identification.fisher import FisherModel
 from mbopt.jobs.design_experiment import (
     DesignSettings,
     designed_experiment,

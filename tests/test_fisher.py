@@ -11,12 +11,8 @@ import pytest
 
 from mbopt.errors import ConfigError
 from mbopt.identification import Experiment, identify, read_measurements, simulate_measurements
-from mbopt.identification.fisher import (
-    ExperimentDesign,
-    FisherModel,
-    predicted_stderr,
-    prior_points,
-)
+from mbopt.identification.experiment_design import ExperimentDesign
+from mbopt.identification.fisher import FisherModel, predicted_stderr, prior_points
 from mbopt.identification.problem import SensorProblem
 
 ROOT = Path(__file__).resolve().parents[1]

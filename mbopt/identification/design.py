@@ -37,7 +37,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import choice, count
 from mbopt.errors import ConfigError, SolverError
-from mbopt.identification.fisher import ExperimentDesign, FisherModel
+from mbopt.identification.experiment_design import ExperimentDesign
+from mbopt.identification.fisher import FisherModel
 from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt, run_nlpsol
 
 __all__ = ["CRITERIA", "DesignOptimum", "better", "criterion_value", "optimise_design",

@@ -27,7 +27,8 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt._validate import choice, count
 from mbopt.errors import ConfigError, SolverError
 from mbopt.identification.design import CRITERIA, criterion_value, relative_information
-from mbopt.identification.fisher import ExperimentDesign, FisherModel
+from mbopt.identification.experiment_design import ExperimentDesign
+from mbopt.identification.fisher import FisherModel
 
 __all__ = ["RelaxedDesign", "candidate_informations", "relaxed_design"]
 

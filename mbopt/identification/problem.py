@@ -34,16 +34,12 @@ from mbopt.identification.discretize import simulate_loaded
 from mbopt.identification.experiment import Experiment
 from mbopt.identification.grid import BaseGrid, TimeGrid
 from mbopt.identification.inputs import Loading
+from mbopt.identification.nlp import build_nlp_solver
 from mbopt.models.sensing import SENSING_PARAMS, SensingModel
 from mbopt.numerics.lti import augmented
 from mbopt.numerics.step_exponentials import StepExponentials
-from mbopt.ocp.ipopt import Ipopt
 
-__all__ = ["INITIAL_STATE_RIDGE", "SensorProblem"]
-
-#: Weight of ``1/2 ||x0||^2`` added to Ipopt's objective when the initial state is
-#: estimated (see :meth:`SensorProblem.nlp_solver`).
-INITIAL_STATE_RIDGE = 1e-10
+__all__ = ["SensorProblem"]
 
 log = logging.getLogger(__name__)
 
@@ -401,49 +397,7 @@ class SensorProblem:
         """
         if transcription in self._solvers:
             return self._solvers[transcription]  # type: ignore[no-any-return]
-        u = ca.MX.sym("u", len(self.names))
-        th = ca.vertcat(*[ca.exp(u[i]) if m else u[i] for i, m in enumerate(self.log_mask)])
-        # bound_relax_factor = 0: Ipopt by default relaxes every bound by 1e-8 relative
-        # (absolute below 1) and, since 3.14, returns the point without moving it back,
-        # so an estimate on a bound could lie outside it (2.00999952e-6 for an upper
-        # bound 2e-6).  The relaxation guards against bounds with an empty interior;
-        # here every bound has lo < hi (Experiment checks it), the states are free, and
-        # an unknown fixed by a profile (lo = hi) is removed from the problem by
-        # Ipopt's default fixed_variable_treatment = make_parameter.  The iterates then
-        # stay strictly inside the true bounds (fraction-to-the-boundary rule).
-        opts = {**Ipopt(max_iter=self.experiment.max_iter, tol=1e-12).options(),
-                "ipopt.acceptable_tol": 1e-8, "ipopt.bound_relax_factor": 0.0}
-        # an estimated initial state may have directions the sensors do not see (the
-        # residual does not change along them): a vanishing ridge term picks the
-        # smallest such state and keeps Ipopt's Hessian regular, without moving the
-        # parameters (it acts on exactly flat directions; elsewhere its weight, 1e-10 of
-        # the unit-scaled residual's, is far below the solver's tolerance)
-        ridge = 0.5 * INITIAL_STATE_RIDGE * ca.sumsqr(th[self.n_params:]) \
-            if self.state_names else 0.0
-        if transcription == "single_shooting":
-            r = self.residual(th, self._y, self._sc)
-            nlp = {"x": u, "f": 0.5 * ca.sumsqr(r) + ridge,
-                   "p": ca.vertcat(self._y, self._sc)}
-            solver = ca.nlpsol("identify_ss", "ipopt", nlp, opts)  # type: ignore[arg-type]
-            out = (solver, 0)
-        elif transcription == "multiple_shooting":
-            nx = self.model.nx  # type: ignore[union-attr]
-            N = len(self.base.steps)
-            S = ca.MX.sym("S", nx, N)
-            Xm = ca.horzcat(self._x0, S)
-            # theta -> exp(u) through functions of (theta, S): the defects, and the
-            # residual (which depends on theta too when times are shifted off nodes)
-            defects = ca.Function("defects", [self._theta, S], [self._defects(Xm)])
-            residual = ca.Function("ms_residual", [self._theta, S, self._y, self._sc],
-                                   [self._residual_of(Xm)])
-            r = residual(th, S, self._y, self._sc)
-            nlp = {"x": ca.vertcat(u, ca.vec(S)), "f": 0.5 * ca.sumsqr(r) + ridge,
-                   "g": defects(th, S), "p": ca.vertcat(self._y, self._sc)}
-            solver = ca.nlpsol("identify_ms", "ipopt", nlp, opts)  # type: ignore[arg-type]
-            out = (solver, nx * N)
-        else:
-            raise ConfigError(f"transcription must be 'multiple_shooting' or "
-                              f"'single_shooting', got {transcription!r}")
+        out = build_nlp_solver(self, transcription)
         self._solvers[transcription] = out
         return out
 

@@ -35,13 +35,8 @@ from mbopt.identification.design_relaxation import (
     relaxed_design,
 )
 from mbopt.identification.experiment import Experiment
-from mbopt.identification.fisher import (
-    THETA,
-    ExperimentDesign,
-    FisherModel,
-    predicted_stderr,
-    prior_points,
-)
+from mbopt.identification.experiment_design import THETA, ExperimentDesign
+from mbopt.identification.fisher import FisherModel, predicted_stderr, prior_points
 from mbopt.jobs.design_experiment.scenario import DesignSettings
 
 __all__ = ["DesignResult", "designed_experiment", "experiment_toml", "run_design_experiment",

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from mbopt._validate import choice, count, real
 from mbopt.errors import ConfigError
 from mbopt.identification.design import CRITERIA
-from mbopt.identification.fisher import CHANNELS
+from mbopt.identification.experiment_design import CHANNELS
 
 __all__ = ["INPUT_MODES", "PH76", "DesignSettings"]
 
