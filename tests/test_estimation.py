@@ -1,4 +1,4 @@
-"""Kalman filter and moving-horizon estimator (mbopt.mpc.kalman, mbopt.mpc.mhe)."""
+"""Kalman filter and moving-horizon estimator (mbopt.estimation.kalman, mbopt.estimation.mhe)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from scipy.linalg import expm, solve_discrete_are
 from scipy.optimize import least_squares
 
 from mbopt.errors import ConfigError
+from mbopt.estimation.kalman import KalmanFilter, sensor_matrix
+from mbopt.estimation.mhe import MovingHorizonEstimator
 from mbopt.models.shape_tracking import ShapeTrackingModel
-from mbopt.mpc.kalman import KalmanFilter, sensor_matrix
-from mbopt.mpc.mhe import MovingHorizonEstimator
 
 
 def _oscillator(dt: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
@@ -162,7 +162,7 @@ def test_mhe_tracks_a_parameter_step() -> None:
 
 
 def test_discrete_model_rk4_matches_matrix_exponential() -> None:
-    from mbopt.mpc.mhe import discrete_model
+    from mbopt.estimation.mhe import discrete_model
 
     x, u, q = ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("q", 2)
     F = ca.Function("F", [x, u, q], [ca.vertcat(x[1], -q[0] * x[0] - q[1] * x[1] + u[0])])

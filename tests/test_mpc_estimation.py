@@ -1,5 +1,6 @@
 """Output feedback of the linear model-A MPC: Kalman filter and moving-horizon estimator
-(mbopt.mpc.estimation.LinearOutputFeedback / ModalEstimator, mbopt.mpc.mhe_linear.LinearMhe)."""
+(mbopt.estimation.output_feedback.LinearOutputFeedback / ModalEstimator,
+mbopt.estimation.mhe_linear.LinearMhe)."""
 
 from __future__ import annotations
 
@@ -13,11 +14,11 @@ import pytest
 from scipy.linalg import expm
 
 from mbopt.errors import ConfigError
+from mbopt.estimation.mhe import MovingHorizonEstimator
+from mbopt.estimation.mhe_linear import LinearMhe
+from mbopt.estimation.output_feedback import LinearOutputFeedback as OutputFeedback
+from mbopt.estimation.output_feedback import ModalEstimator, modal_estimator, state_scale
 from mbopt.mpc.closed_loop import ClosedLoopResult, run_closed_loop
-from mbopt.mpc.estimation import LinearOutputFeedback as OutputFeedback
-from mbopt.mpc.estimation import ModalEstimator, modal_estimator, state_scale
-from mbopt.mpc.mhe import MovingHorizonEstimator
-from mbopt.mpc.mhe_linear import LinearMhe
 from mbopt.mpc.run import MpcBuild, build, run_mpc
 from mbopt.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 

@@ -1,5 +1,6 @@
 """Output feedback of the nonlinear MPC / RTI loop of model A through the moving-horizon
-estimator (mbopt.mpc.mhe_linear.TimeVaryingMhe, mbopt.mpc.nonlinear_loop.MheLoopEstimator)."""
+estimator (mbopt.estimation.mhe_linear.TimeVaryingMhe,
+mbopt.mpc.nonlinear_loop.MheLoopEstimator)."""
 
 from __future__ import annotations
 
@@ -14,10 +15,10 @@ import pytest
 from scipy.linalg import lstsq, sqrtm
 
 from mbopt.errors import ConfigError
+from mbopt.estimation.kalman import KalmanFilter, sensor_matrix
+from mbopt.estimation.mhe import MovingHorizonEstimator
+from mbopt.estimation.mhe_linear import TimeVaryingMhe
 from mbopt.jobs.report import envelope
-from mbopt.mpc.kalman import KalmanFilter, sensor_matrix
-from mbopt.mpc.mhe import MovingHorizonEstimator
-from mbopt.mpc.mhe_linear import TimeVaryingMhe
 from mbopt.mpc.nonlinear_loop import (
     OutputFeedback,
     controller_state_indices,

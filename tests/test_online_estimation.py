@@ -8,13 +8,13 @@ import scipy.linalg
 import scipy.optimize
 
 from mbopt.errors import ConfigError
-from mbopt.identification.experiment import Experiment
-from mbopt.identification.online import (
+from mbopt.estimation.online import (
     OnlineResult,
     WindowEstimator,
     discrete_sensing,
     track_substrate,
 )
+from mbopt.identification.experiment import Experiment
 
 SENSORS = (0.5, 0.75)
 

@@ -7,7 +7,7 @@ exosystem), :mod:`~mbopt.mpc.actuators` (point and distributed forces and torque
 QP built once), :mod:`~mbopt.mpc.condensed` (the same QP with the states eliminated),
 :mod:`~mbopt.mpc.box_qp` (warm-started active set for box-constrained QPs),
 :mod:`~mbopt.mpc.backends` (OSQP and CasADi conic solvers),
-:mod:`~mbopt.mpc.closed_loop` (the harness), :mod:`~mbopt.mpc.estimation` (output
+:mod:`~mbopt.mpc.closed_loop` (the harness), :mod:`~mbopt.estimation.output_feedback` (output
 feedback: Kalman filter and linear MHE), :mod:`~mbopt.mpc.scenario` and
 :mod:`~mbopt.mpc.run` (the ``mbopt mpc`` job).
 """

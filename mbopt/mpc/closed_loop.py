@@ -8,13 +8,14 @@ backend's status and iterations, the stage cost on the plant (true field norms),
 the violation of the input and output bounds. A failed QP applies the previous plan
 shifted by one step (the last input once the plan is used up) and is recorded.
 
-Output feedback (:class:`~mbopt.mpc.estimation.LinearOutputFeedback`): instead of the
-modal state, the loop measures the plant's deflection ``w`` and rotation ``psi`` at
-sensor points with Gaussian noise, and an estimator on the controller's model
-(:class:`~mbopt.mpc.estimation.ModalEstimator`, :mod:`mbopt.mpc.estimation`) gives the
-controller its modal state. Each step records the estimate, its error against the
-plant's state projected on the controller's model, and the estimator's time. The
-estimation names (``ESTIMATORS``, ``LinearOutputFeedback``, ``ModalEstimator``,
+Output feedback (:class:`~mbopt.estimation.output_feedback.LinearOutputFeedback`):
+instead of the modal state, the loop measures the plant's deflection ``w`` and rotation
+``psi`` at sensor points with Gaussian noise, and an estimator on the controller's model
+(:class:`~mbopt.estimation.output_feedback.ModalEstimator`,
+:mod:`mbopt.estimation.output_feedback`) gives the controller its modal state. Each step
+records the estimate, its error against the plant's state projected on the controller's
+model, and the estimator's time. The estimation names (``ESTIMATORS``,
+``LinearOutputFeedback``, ``ModalEstimator``,
 ``modal_estimator``, ``state_scale``) are re-exported here.
 """
 
@@ -33,15 +34,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import count, nonnegative, positive
 from mbopt.errors import ConfigError
-from mbopt.mpc.cost import FieldCost, point_outputs
-from mbopt.mpc.estimation import (
+from mbopt.estimation.kalman import sensor_matrix
+from mbopt.estimation.output_feedback import (
     ESTIMATORS,
     LinearOutputFeedback,
     ModalEstimator,
     modal_estimator,
     state_scale,
 )
-from mbopt.mpc.kalman import sensor_matrix
+from mbopt.mpc.cost import FieldCost, point_outputs
 from mbopt.mpc.plant import ModelAPlant
 from mbopt.mpc.qp import ModelAMpc
 

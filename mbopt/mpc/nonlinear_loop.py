@@ -7,14 +7,14 @@ modes than the controller's model (:func:`controller_state_indices` maps the pla
 state to the controller's), with state feedback or output feedback
 (:class:`OutputFeedback`): ``w`` and ``psi`` measured at sensors with noise, the
 controller's state estimated by a :class:`LoopEstimator` (:func:`loop_estimator`): the
-time-varying Kalman filter (:class:`KalmanLoopEstimator`, :mod:`mbopt.mpc.kalman`) or
+time-varying Kalman filter (:class:`KalmanLoopEstimator`, :mod:`mbopt.estimation.kalman`) or
 the moving-horizon estimator (:class:`MheLoopEstimator`,
-:class:`mbopt.mpc.mhe_linear.TimeVaryingMhe`). Both use the model ``x+ = Phi(alpha_k) x + b_k``,
-the controller model's exact interval for the applied gains (known to the controller)
-and the reference's loads, which is affine in the state. The loop records per-step
-solve times, iterations, statuses, the estimator's time and the closed-loop cost
-(:class:`ClosedLoopResult`). These names (but the estimators) are also importable from
-:mod:`mbopt.mpc.rti`.
+:class:`mbopt.estimation.mhe_linear.TimeVaryingMhe`). Both use the model
+``x+ = Phi(alpha_k) x + b_k``, the controller model's exact interval for the applied
+gains (known to the controller) and the reference's loads, which is affine in the
+state. The loop records per-step solve times, iterations, statuses, the estimator's
+time and the closed-loop cost (:class:`ClosedLoopResult`). These names (but the
+estimators) are also importable from :mod:`mbopt.mpc.rti`.
 """
 
 from __future__ import annotations
@@ -29,9 +29,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import count
 from mbopt.errors import ConfigError
-from mbopt.models.shape_tracking import ShapeTrackingModel
-from mbopt.mpc.kalman import sensor_matrix
-from mbopt.mpc.loop_estimation import (
+from mbopt.estimation.kalman import sensor_matrix
+from mbopt.estimation.loop import (
     LOOP_ESTIMATORS,
     KalmanLoopEstimator,
     LoopEstimator,
@@ -39,6 +38,7 @@ from mbopt.mpc.loop_estimation import (
     OutputFeedback,
     loop_estimator,
 )
+from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc.nmpc import ControlStep, HorizonNlp, NonlinearMpc
 
 __all__ = ["LOOP_ESTIMATORS", "ClosedLoopResult", "Controller", "KalmanLoopEstimator",

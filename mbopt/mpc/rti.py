@@ -16,7 +16,7 @@ large, the RTI converges to the fully converged NMPC (:class:`NonlinearMpc`).
 
 :func:`simulate_closed_loop` runs either controller against a model-A plant (possibly
 with more modes), with state feedback or output feedback through a Kalman filter
-(:mod:`mbopt.mpc.kalman`), and records per-step solve times, iterations, statuses and
+(:mod:`mbopt.estimation.kalman`), and records per-step solve times, iterations, statuses and
 the closed-loop cost (:class:`ClosedLoopResult`); these live in
 :mod:`mbopt.mpc.nonlinear_loop` and are re-exported here.
 """

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError
+from mbopt.estimation.output_feedback import LinearOutputFeedback
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc import rti as rti_mod
 from mbopt.mpc.actuators import Actuator
@@ -45,7 +46,6 @@ from mbopt.mpc.closed_loop import (
     run_closed_loop,
 )
 from mbopt.mpc.cost import FieldCost, point_outputs
-from mbopt.mpc.estimation import LinearOutputFeedback
 from mbopt.mpc.nmpc import ControlStep, NmpcProblem, NonlinearMpc
 from mbopt.mpc.nonlinear_loop import controller_state_indices
 from mbopt.mpc.plant import ModelAPlant

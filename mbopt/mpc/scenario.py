@@ -97,11 +97,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError
+from mbopt.estimation.output_feedback import ESTIMATORS
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
 from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.mpc.backends import BACKENDS
-from mbopt.mpc.estimation import ESTIMATORS
 
 __all__ = ["CONTROLLERS", "SCHEMA", "MpcScenario", "load_mpc_scenario", "mpc_scenario_from_dict"]
 

@@ -338,7 +338,7 @@ MUTANTS: tuple[Mutant, ...] = (
            "Fisher information divided by sigma instead of sigma^2",
            ("tests/test_fisher.py",)),
     # ------------------------------------------------------------------ online estimation
-    Mutant("online_input_sign", "mbopt/identification/online.py",
+    Mutant("online_input_sign", "mbopt/estimation/online.py",
            "xk = Phi @ xk + Gam @ U[:, k]", "xk = Phi @ xk - Gam @ U[:, k]",
            "window model: the load enters with the wrong sign",
            ("tests/test_online_estimation.py",)),

@@ -2,9 +2,9 @@
 
 :class:`OutputFeedback` says what is measured (``w`` and ``psi`` at sensors, with noise)
 and which estimator reconstructs the controller's state from it: the time-varying
-Kalman filter (:class:`KalmanLoopEstimator`, :mod:`mbopt.mpc.kalman`) or the
+Kalman filter (:class:`KalmanLoopEstimator`, :mod:`mbopt.estimation.kalman`) or the
 moving-horizon estimator (:class:`MheLoopEstimator`,
-:class:`mbopt.mpc.mhe_linear.TimeVaryingMhe`), both behind :class:`LoopEstimator` and
+:class:`mbopt.estimation.mhe_linear.TimeVaryingMhe`), both behind :class:`LoopEstimator` and
 built by :func:`loop_estimator`. They use the model ``x+ = Phi(alpha_k) x + b_k``, the
 controller model's exact interval for the applied gains and the reference's loads.
 The loop itself is :mod:`mbopt.mpc.nonlinear_loop`, which re-exports these names.
@@ -20,8 +20,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import choice, count, positive
 from mbopt.errors import ConfigError
-from mbopt.mpc.kalman import KalmanFilter, sensor_matrix
-from mbopt.mpc.mhe_linear import TimeVaryingMhe
+from mbopt.estimation.kalman import KalmanFilter, sensor_matrix
+from mbopt.estimation.mhe_linear import TimeVaryingMhe
 from mbopt.mpc.nmpc import HorizonNlp
 
 __all__ = ["LOOP_ESTIMATORS", "KalmanLoopEstimator", "LoopEstimator", "MheLoopEstimator",
@@ -167,7 +167,7 @@ class KalmanLoopEstimator:
 class MheLoopEstimator:
     """The moving-horizon estimator behind :class:`LoopEstimator`.
 
-    :class:`mbopt.mpc.mhe_linear.TimeVaryingMhe`: the window's least-squares problem on
+    :class:`mbopt.estimation.mhe_linear.TimeVaryingMhe`: the window's least-squares problem on
     ``x+ = Phi(alpha_k) x + b_k`` solved in closed form (the model is affine in the
     state for the known gains and loads, so the window is a linear least-squares
     problem: exact in one banded solve, where Ipopt would iterate to the same point).
@@ -235,7 +235,7 @@ def loop_estimator(feedback: OutputFeedback, nlp: HorizonNlp, *,
     nlp : HorizonNlp
         The controller's NLP (its model and state scale).
     C : array_like, optional
-        The estimator's output matrix (default :func:`~mbopt.mpc.kalman.sensor_matrix`
+        The estimator's output matrix (default :func:`~mbopt.estimation.kalman.sensor_matrix`
         of the controller's model at the sensors).
 
     Returns

@@ -2,7 +2,7 @@
 
 :class:`LinearMhe` (a time-invariant ``x+ = A x + B u``) and :class:`TimeVaryingMhe`
 (``x+ = A_k x + b_k``, as the NMPC plant is for given gains) solve the unconstrained
-window of :class:`mbopt.mpc.mhe.MovingHorizonEstimator` exactly: the window's normal
+window of :class:`mbopt.estimation.mhe.MovingHorizonEstimator` exactly: the window's normal
 matrix is block tridiagonal, so one banded Cholesky factorisation per step gives the
 estimate. With Gaussian weights and no constraints that is the Kalman filter computed
 another way (the tests check both against it and against the Ipopt MHE).
@@ -19,7 +19,7 @@ from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from mbopt._validate import count
 from mbopt.errors import ConfigError
-from mbopt.mpc.mhe import MheEstimate, inverse_sqrt_weight
+from mbopt.estimation.mhe import MheEstimate, inverse_sqrt_weight
 
 __all__ = ["LinearMhe", "TimeVaryingMhe"]
 

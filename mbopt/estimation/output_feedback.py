@@ -2,10 +2,10 @@
 
 Instead of the modal state, the loop (:func:`~mbopt.mpc.closed_loop.run_closed_loop`)
 may measure the plant's deflection ``w`` and rotation ``psi`` at sensor points (model
-C's sensor layout, :func:`~mbopt.mpc.kalman.sensor_matrix`) with Gaussian noise
+C's sensor layout, :func:`~mbopt.estimation.kalman.sensor_matrix`) with Gaussian noise
 (:class:`LinearOutputFeedback`: sensors, noise and the estimator's tuning), and an
 estimator on the controller's model (:class:`ModalEstimator`: a Kalman filter or the
-closed-form linear MHE :class:`~mbopt.mpc.mhe_linear.LinearMhe`, built by
+closed-form linear MHE :class:`~mbopt.estimation.mhe_linear.LinearMhe`, built by
 :func:`modal_estimator`) gives the controller its modal state. The reference's
 exosystem state ``sigma`` is not estimated: it is the reference generator's own state,
 known to the controller, and enters the estimator's model as a known input next to the
@@ -25,8 +25,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import choice, count, nonnegative, positive
 from mbopt.errors import ConfigError
-from mbopt.mpc.kalman import KalmanFilter, sensor_matrix
-from mbopt.mpc.mhe_linear import LinearMhe
+from mbopt.estimation.kalman import KalmanFilter, sensor_matrix
+from mbopt.estimation.mhe_linear import LinearMhe
 from mbopt.mpc.plant import DiscretePlant, ModelAPlant
 
 __all__ = ["ESTIMATORS", "LinearOutputFeedback", "ModalEstimator", "modal_estimator",
@@ -44,7 +44,7 @@ class LinearOutputFeedback:
     ----------
     kind : {"kalman", "mhe"}
         Time-varying Kalman filter, or the closed-form linear MHE
-        (:class:`~mbopt.mpc.mhe_linear.LinearMhe`).
+        (:class:`~mbopt.estimation.mhe_linear.LinearMhe`).
     sensors : tuple of float
         Sensor positions in ``[0, 1]``; ``w`` and ``psi`` are measured at each.
     noise_std : float
@@ -138,12 +138,12 @@ class ModalEstimator:
     Parameters
     ----------
     kind : {"kalman", "mhe"}
-        Time-varying Kalman filter (Joseph form), or :class:`~mbopt.mpc.mhe_linear.LinearMhe`
+        Time-varying Kalman filter (Joseph form), or :class:`~mbopt.estimation.mhe_linear.LinearMhe`
         whose sliding window's arrival covariance is the filter's stationary predicted
         covariance (the discrete Riccati equation's solution). In this linear-Gaussian,
         unconstrained setting the MHE is a least-squares problem solved in closed
         form (one matrix-vector product per step) rather than by Ipopt
-        (:class:`~mbopt.mpc.mhe.MovingHorizonEstimator` reaches the same minimiser,
+        (:class:`~mbopt.estimation.mhe.MovingHorizonEstimator` reaches the same minimiser,
         ``tests/test_mpc_estimation.py``, at much higher cost).
     A, B, C : array_like
         Model matrices.

@@ -13,11 +13,11 @@ which sets how fast a change is followed.
 Each window is a small nonlinear least-squares problem (12 unknowns: the window's
 first state and ``log theta``), solved by damped Gauss-Newton (Levenberg-Marquardt)
 iterations on the exact residual Jacobian, warm-started from the previous window.
-Unlike :class:`mbopt.mpc.mhe.MovingHorizonEstimator` (multiple shooting, a general
+Unlike :class:`mbopt.estimation.mhe.MovingHorizonEstimator` (multiple shooting, a general
 NLP solver), the residual is one CasADi function built once per window length in
 milliseconds. :func:`track_substrate` simulates a substrate change and runs the
-estimator on it; its record, :class:`~mbopt.identification.online_result.OnlineResult`,
-is in :mod:`mbopt.identification.online_result`.
+estimator on it; its record, :class:`~mbopt.estimation.online_result.OnlineResult`,
+is in :mod:`mbopt.estimation.online_result`.
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import count, positive, real
 from mbopt.errors import ConfigError
+from mbopt.estimation.online_result import ESTIMATED, OnlineResult
 from mbopt.identification.experiment import Experiment
-from mbopt.identification.online_result import ESTIMATED, OnlineResult
 from mbopt.models.sensing import SensingModel
 from mbopt.numerics.lti import zoh_step_mx
 

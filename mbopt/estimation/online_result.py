@@ -1,6 +1,6 @@
 """The record of an online estimation run, and its summary measures.
 
-:func:`mbopt.identification.online.track_substrate` returns an :class:`OnlineResult`:
+:func:`mbopt.estimation.online.track_substrate` returns an :class:`OnlineResult`:
 the true and estimated substrate parameters :data:`ESTIMATED` after each sample, the
 solver statuses and the time per step. Its measures are the lag after the change (how
 long until the estimate stays within a tolerance of the truth) and the settled RMS
@@ -36,7 +36,7 @@ class OnlineResult:
         Estimates after each sample.
     status : list of str
         ``"ok"`` or ``"failed"`` per step (the estimator's,
-        :meth:`mbopt.identification.online.WindowEstimator.step`).
+        :meth:`mbopt.estimation.online.WindowEstimator.step`).
     step_s : ndarray, shape (K,)
         Wall time per step.
     change_time : float
