@@ -5,7 +5,7 @@ model, the controller, the simulated plant and the plant's cost; :func:`run_mpc`
 the closed loop and returns an :class:`MpcResult` whose ``to_dict()`` is the JSON
 contract (``status`` is ``"failed"`` only when every step's QP failed). With
 ``[estimator] kind = "kalman"`` or ``"mhe"`` the linear loop is closed through output
-feedback (:class:`~mbopt.mpc.estimation.LinearOutputFeedback`): ``w`` and ``psi`` of the
+feedback (:class:`~mbopt.estimation.output_feedback.LinearOutputFeedback`): ``w`` and ``psi`` of the
 plant at the sensors, with noise, and the modal state estimated on the controller's
 model.
 
@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError, SolverError
+from mbopt.estimation.output_feedback import LinearOutputFeedback
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc import rti as rti_mod
 from mbopt.mpc.actuators import Actuator
@@ -46,7 +47,6 @@ from mbopt.mpc.closed_loop import (
     run_closed_loop,
 )
 from mbopt.mpc.cost import FieldCost, point_outputs
-from mbopt.mpc.estimation import LinearOutputFeedback
 from mbopt.mpc.nmpc import ControlStep, NmpcProblem, NonlinearMpc
 from mbopt.mpc.nonlinear_loop import controller_state_indices
 from mbopt.mpc.plant import ModelAPlant
