@@ -146,3 +146,35 @@ def float_array(name: str, value: object) -> Any:
         return np.array(value, dtype=float)
     except (TypeError, ValueError):
         raise ConfigError(f"{name} must be numeric, got {value!r}") from None
+
+
+def bound_vector(name: str, value: object, size: int, fill: float) -> Any:
+    """Return a bound as ``size`` floats: ``fill`` when absent, a scalar broadcast.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name used in the message.
+    value : object
+        None, one number (the same bound for every entry) or ``size`` numbers;
+        infinities are allowed, NaN is not.
+    size : int
+        The number of entries.
+    fill : float
+        The bound when ``value`` is None.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new float array of shape ``(size,)``.
+    """
+    import numpy as np
+
+    if value is None:
+        return np.full(size, fill)
+    a = float_array(name, value).ravel()
+    if a.size == 1:
+        a = np.full(size, float(a[0]))
+    if a.shape != (size,) or np.any(np.isnan(a)):
+        raise ConfigError(f"{name} must be {size} numbers, got {np.asarray(value).tolist()}")
+    return a

@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mbopt._validate import float_array
+from mbopt._validate import bound_vector, float_array
 from mbopt.errors import ConfigError
 
 __all__ = ["DesignVariables", "names_tuple", "values_by_name"]
@@ -92,17 +92,6 @@ def values_by_name(kind: str, names: tuple[str, ...], value: Any,
     return out
 
 
-def _bound(name: str, value: ArrayLike | None, size: int, fill: float) -> NDArray[np.float64]:
-    if value is None:
-        return np.full(size, fill)
-    a = float_array(name, value).ravel()
-    if a.size == 1:
-        a = np.full(size, float(a[0]))
-    if a.shape != (size,) or np.any(np.isnan(a)):
-        raise ConfigError(f"{name} must be {size} numbers, got {np.asarray(value).tolist()}")
-    return a
-
-
 @dataclass(frozen=True)
 class DesignVariables:
     """Constant-in-time decision variables with bounds, a guess and a cost.
@@ -138,8 +127,8 @@ class DesignVariables:
         names = names_tuple("design variable", self.names)
         object.__setattr__(self, "names", names)
         n = len(names)
-        lo = _bound("design lower", self.lower, n, -np.inf)
-        hi = _bound("design upper", self.upper, n, np.inf)
+        lo = bound_vector("design lower", self.lower, n, -np.inf)
+        hi = bound_vector("design upper", self.upper, n, np.inf)
         if np.any(lo > hi):
             raise ConfigError(f"design lower must not exceed upper: {lo.tolist()} > "
                               f"{hi.tolist()}")

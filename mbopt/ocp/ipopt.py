@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
@@ -146,6 +147,99 @@ def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any, ub
     return sol, st, str(st.get("return_status", "unknown")), wall
 
 
+def build_nlpsol(name: str, method: str, nlp: dict[str, Any], options: Ipopt) -> Any:
+    """Construct the Ipopt ``casadi.nlpsol`` of a problem, named after it.
+
+    Parameters
+    ----------
+    name : str
+        The problem's name.
+    method : str
+        The transcription's name.
+    nlp : dict
+        ``x``, ``f``, ``g`` and optionally ``p``.
+    options : Ipopt
+        Solver options.
+
+    Returns
+    -------
+    casadi.Function
+        The solver.
+    """
+    label = re.sub(r"[^A-Za-z0-9]+", "_", f"{name}_{method}").strip("_")
+    return ca.nlpsol(label if label[:1].isalpha() else f"ocp_{label}", "ipopt", nlp,
+                     options.options())  # type: ignore[arg-type]
+
+
+def trajectory_guess(problem: OptimalControlProblem, guess: Any
+                     ) -> tuple[Any, Any, ArrayLike | None]:
+    """The node states, controls and design of an initial guess.
+
+    Parameters
+    ----------
+    problem : OptimalControlProblem
+        The OCP.
+    guess : tuple or OcpResult or None
+        ``(X, U)`` or ``(X, U, design)``, an earlier result, or None (``x0``
+        everywhere, zero controls, no design).
+
+    Returns
+    -------
+    X, U, design
+        Node states ``(N + 1, nx)``, controls ``(N, nu)`` and the design guess
+        (None: the design's own).
+    """
+    if guess is None:
+        return (np.tile(problem.x0, (problem.intervals + 1, 1)),
+                np.zeros((problem.intervals, problem.nu)), None)
+    if isinstance(guess, OcpResult):
+        return guess.x, guess.u, (list(guess.design.values()) if guess.design else None)
+    return guess[0], guess[1], (guess[2] if len(guess) > 2 else None)
+
+
+def solve_checked(nlpsol: ca.Function, *, name: str, method: str, x0: Any, lbx: Any,
+                  ubx: Any, lbg: Any, ubg: Any, p: NDArray[np.float64],
+                  violations: Callable[[NDArray[np.float64]], dict[str, float]]
+                  ) -> tuple[dict[str, Any], dict[str, Any], str, float, dict[str, float]]:
+    """Call a built solver (:func:`run_nlpsol`), log it, and raise unless it converged.
+
+    Parameters
+    ----------
+    nlpsol : casadi.Function
+        The solver.
+    name, method : str
+        The problem's and the transcription's names, for the log and the message.
+    x0, lbx, ubx, lbg, ubg : array_like
+        Initial guess and bounds.
+    p : ndarray
+        Parameter values (passed only when there are any).
+    violations : callable
+        Constraint values -> largest violation per constraint group.
+
+    Returns
+    -------
+    sol, stats, status, wall, violations
+        As :func:`run_nlpsol`, with the violations of the solution.
+
+    Raises
+    ------
+    SolverError
+        If Ipopt's status is not in :data:`IPOPT_SUCCESS`; the message names the status
+        and the constraint group with the largest violation.
+    """
+    sol, st, status, wall = run_nlpsol(nlpsol, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
+                                       p=p)
+    viol = violations(np.asarray(sol["g"]).ravel())
+    log.info("%s/%s: %s in %d iterations, %.2f s", name, method, status,
+             int(st.get("iter_count", -1)), wall)
+    if status not in IPOPT_SUCCESS:
+        worst = max(viol, key=lambda k: viol[k]) if viol else "none"
+        raise SolverError(f"{name} ({method}) failed: {status}; largest violation "
+                          f"{viol.get(worst, 0.0):.2e} in {worst} constraints",
+                          status=status)
+    return sol, st, status, wall, viol
+
+
 class OcpSolver:
     """A problem transcribed and its Ipopt solver built once, to be solved many times.
 
@@ -190,10 +284,8 @@ class OcpSolver:
         self.options = solver or Ipopt()
         t0 = time.perf_counter()
         self.transcribed = method.transcribe(problem)
-        label = re.sub(r"[^A-Za-z0-9]+", "_", f"{problem.name}_{method.name}").strip("_")
-        self.nlpsol = ca.nlpsol(label if label[:1].isalpha() else f"ocp_{label}", "ipopt",
-                                self.transcribed.nlp,
-                                self.options.options())  # type: ignore[arg-type]
+        self.nlpsol = build_nlpsol(problem.name, method.name, self.transcribed.nlp,
+                                   self.options)
         self.build_s = time.perf_counter() - t0
 
     def solve(self, guess: Guess | None = None, *, parameter_values: Any = None
@@ -222,32 +314,15 @@ class OcpSolver:
             constraint group with the largest violation.
         """
         problem, tr, method = self.problem, self.transcribed, self.method
-        design: ArrayLike | None = None
-        if guess is None:
-            Xg = np.tile(problem.x0, (problem.intervals + 1, 1))
-            Ug = np.zeros((problem.intervals, problem.nu))
-        elif isinstance(guess, OcpResult):
-            Xg, Ug = guess.x, guess.u
-            design = list(guess.design.values()) if guess.design else None
-        else:
-            Xg, Ug = guess[0], guess[1]
-            design = guess[2] if len(guess) > 2 else None  # type: ignore[misc]
+        Xg, Ug, design = trajectory_guess(problem, guess)
         z0 = tr.pack(Xg, Ug) if design is None else tr.pack(Xg, Ug, design)
         if parameter_values is not None and problem.parameters is None:
             raise ConfigError("parameter_values given but the problem has no parameters")
         w = problem.parameters.resolve(parameter_values) if problem.parameters is not None \
             else np.zeros(0)
-        sol, st, status, wall = run_nlpsol(self.nlpsol, x0=z0, lbx=tr.lbx, ubx=tr.ubx,
-                                           lbg=tr.lbg, ubg=tr.ubg, p=w)
-        g = np.asarray(sol["g"]).ravel()
-        viol = tr.violations(g)
-        log.info("%s/%s: %s in %d iterations, %.2f s", problem.name, method.name, status,
-                 int(st.get("iter_count", -1)), wall)
-        if status not in IPOPT_SUCCESS:
-            worst = max(viol, key=lambda k: viol[k]) if viol else "none"
-            raise SolverError(f"{problem.name} ({method.name}) failed: {status}; largest "
-                              f"violation {viol.get(worst, 0.0):.2e} in {worst} "
-                              "constraints", status=status)
+        sol, st, status, wall, viol = solve_checked(
+            self.nlpsol, name=problem.name, method=method.name, x0=z0, lbx=tr.lbx,
+            ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, p=w, violations=tr.violations)
         zs = np.asarray(sol["x"]).ravel()
         X, U = tr.unpack(zs)
         # Ipopt relaxes bounds by 1e-8 relative (bound_relax_factor): project the

@@ -16,7 +16,6 @@ method (:class:`mbopt.ocp.shooting.MultipleShooting` or
 from __future__ import annotations
 
 import logging
-import re
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -27,9 +26,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt._validate import choice, float_array
-from mbopt.errors import ConfigError, SolverError
+from mbopt.errors import ConfigError
 from mbopt.ocp.design import DesignVariables
-from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt, Transcription, run_nlpsol
+from mbopt.ocp.ipopt import Ipopt, Transcription, build_nlpsol, solve_checked, trajectory_guess
 from mbopt.ocp.nlp import TranscribedNLP
 from mbopt.ocp.problem import OptimalControlProblem
 from mbopt.ocp.result import OcpResult
@@ -306,10 +305,12 @@ class MultiScenarioSolver:
         self.evaluate = ca.Function("multi_costs", [z] + ([Wall] if self.n_parameters
                                                           else []),
                                     [f, jd, ca.vertcat(*costs)])
-        label = re.sub(r"[^A-Za-z0-9]+", "_", f"{problem.name}_{method.name}").strip("_")
-        self.nlpsol = ca.nlpsol(label if label[:1].isalpha() else f"ocp_{label}", "ipopt",
-                                nlp, self.options.options())  # type: ignore[arg-type]
+        self.nlpsol = build_nlpsol(problem.name, method.name, nlp, self.options)
         self.build_s = time.perf_counter() - t0
+
+    def _violations(self, g: NDArray[np.float64]) -> dict[str, float]:
+        v = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0)
+        return {k: float(v[s].max(initial=0.0)) for k, s in self.groups.items()}
 
     def solve(self, guess: Sequence[Any] | None = None, *,
               design_guess: Any = None, parameter_values: Sequence[Any] | None = None
@@ -352,13 +353,7 @@ class MultiScenarioSolver:
                      d.lower, d.upper)
         z0, ws = [], []
         for sc, tr, gi, pv in zip(pb.scenarios, self.parts, guesses, pvals, strict=True):
-            if gi is None:
-                Xg = np.tile(sc.x0, (sc.intervals + 1, 1))
-                Ug = np.zeros((sc.intervals, sc.nu))
-            elif isinstance(gi, OcpResult):
-                Xg, Ug = gi.x, gi.u
-            else:
-                Xg, Ug = gi[0], gi[1]
+            Xg, Ug, _ = trajectory_guess(sc, gi)
             z0.append(tr.pack(Xg, Ug, dg)[:-d.size])
             if sc.parameters is not None:
                 ws.append(sc.parameters.resolve(pv))
@@ -369,19 +364,10 @@ class MultiScenarioSolver:
         if pb.objective == "worst":
             zv = np.r_[zv, 0.0]
         w = np.concatenate(ws) if ws else np.zeros(0)
-        sol, st, status, wall = run_nlpsol(self.nlpsol, x0=zv, lbx=self.lbx, ubx=self.ubx,
-                                           lbg=self.lbg, ubg=self.ubg,
-                                           p=w if self.n_parameters else np.zeros(0))
-        g = np.asarray(sol["g"]).ravel()
-        v = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0)
-        viol = {k: float(v[s].max(initial=0.0)) for k, s in self.groups.items()}
-        log.info("%s/%s: %s in %d iterations, %.2f s", pb.name, self.method.name, status,
-                 int(st.get("iter_count", -1)), wall)
-        if status not in IPOPT_SUCCESS:
-            worst = max(viol, key=lambda k: viol[k]) if viol else "none"
-            raise SolverError(f"{pb.name} ({self.method.name}) failed: {status}; largest "
-                              f"violation {viol.get(worst, 0.0):.2e} in {worst} "
-                              "constraints", status=status)
+        sol, st, status, wall, viol = solve_checked(
+            self.nlpsol, name=pb.name, method=self.method.name, x0=zv, lbx=self.lbx,
+            ubx=self.ubx, lbg=self.lbg, ubg=self.ubg,
+            p=w if self.n_parameters else np.zeros(0), violations=self._violations)
         zs = np.asarray(sol["x"]).ravel()
         nz_all = sum(tr.nlp["x"].shape[0] - d.size for tr in self.parts)
         dv = np.clip(zs[nz_all:nz_all + d.size], d.lower, d.upper)

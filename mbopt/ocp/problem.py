@@ -32,23 +32,12 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mbopt._validate import float_array
+from mbopt._validate import bound_vector, float_array
 from mbopt.errors import ConfigError
 from mbopt.ocp.design import DesignVariables
 from mbopt.ocp.parameters import Parameters
 
 __all__ = ["OptimalControlProblem", "geometric_mesh"]
-
-
-def _vector(name: str, value: ArrayLike | None, size: int, fill: float) -> NDArray[np.float64]:
-    if value is None:
-        return np.full(size, fill)
-    a = float_array(name, value).ravel()
-    if a.size == 1:
-        a = np.full(size, float(a[0]))
-    if a.shape != (size,) or np.any(np.isnan(a)):
-        raise ConfigError(f"{name} must be {size} numbers, got {np.asarray(value).tolist()}")
-    return a
 
 
 def _check_function(name: str, f: ca.Function, sizes: tuple[int, ...],
@@ -182,21 +171,21 @@ class OptimalControlProblem:
         if x0.shape != (nx,) or not np.all(np.isfinite(x0)):
             raise ConfigError(f"x0 must be {nx} finite numbers, got {x0.tolist()}")
         object.__setattr__(self, "x0", x0)
-        lo = _vector("u_lower", self.u_lower, nu, -np.inf)
-        hi = _vector("u_upper", self.u_upper, nu, np.inf)
+        lo = bound_vector("u_lower", self.u_lower, nu, -np.inf)
+        hi = bound_vector("u_upper", self.u_upper, nu, np.inf)
         if np.any(lo > hi):
             raise ConfigError(f"u_lower must not exceed u_upper: {lo.tolist()} > {hi.tolist()}")
         object.__setattr__(self, "u_lower", lo)
         object.__setattr__(self, "u_upper", hi)
-        rate = _vector("u_rate", self.u_rate, nu, np.inf)
+        rate = bound_vector("u_rate", self.u_rate, nu, np.inf)
         if np.any(rate < 0):
             raise ConfigError(f"u_rate must be >= 0 (0 holds the control constant), got "
                               f"{rate.tolist()}")
         object.__setattr__(self, "u_rate", rate)
-        xlo = _vector("x_lower", self.x_lower, nx, -np.inf)
-        xhi = _vector("x_upper", self.x_upper, nx, np.inf)
-        flo = xlo if self.xf_lower is None else _vector("xf_lower", self.xf_lower, nx, 0.0)
-        fhi = xhi if self.xf_upper is None else _vector("xf_upper", self.xf_upper, nx, 0.0)
+        xlo = bound_vector("x_lower", self.x_lower, nx, -np.inf)
+        xhi = bound_vector("x_upper", self.x_upper, nx, np.inf)
+        flo = xlo if self.xf_lower is None else bound_vector("xf_lower", self.xf_lower, nx, 0.0)
+        fhi = xhi if self.xf_upper is None else bound_vector("xf_upper", self.xf_upper, nx, 0.0)
         for lo_name, lo_x, hi_x in (("x", xlo, xhi), ("xf", flo, fhi)):
             if np.any(lo_x > hi_x):
                 raise ConfigError(f"{lo_name}_lower must not exceed {lo_name}_upper: "
@@ -212,7 +201,7 @@ class OptimalControlProblem:
             _check_function("integrals", self.integrals, sizes, None)
             m = self.integrals.size1_out(0)
             object.__setattr__(self, "integral_upper",
-                               _vector("integral_upper", self.integral_upper, m, np.inf))
+                               bound_vector("integral_upper", self.integral_upper, m, np.inf))
 
     @property
     def intervals(self) -> int:
