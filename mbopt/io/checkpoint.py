@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from mbopt.errors import ConfigError
+from mbopt.io.lock import FileLock
 
 __all__ = ["Checkpoint"]
 
@@ -65,7 +66,7 @@ class Checkpoint:
 
     def __init__(self, path: str | Path, *, lock: bool = True) -> None:
         self.path = Path(path)
-        self._lock_fd: int | None = None
+        self._lock: FileLock | None = None
         if self.path.is_dir():
             raise ConfigError(f"result log {str(self.path)!r} is a folder, expected a file")
         try:
@@ -74,32 +75,15 @@ class Checkpoint:
             raise ConfigError(f"cannot create the folder of {str(self.path)!r}: "
                               f"{exc.strerror or exc}") from None
         if lock:
-            self._acquire()
+            self._lock = FileLock(
+                self.path.with_name(self.path.name + ".lock"),
+                in_use=f"result log {str(self.path)!r} is in use by another run; wait for "
+                       "it or use another output folder")
         self._data: dict[str, Any] = {}
         self._good_bytes = 0
         if self.path.exists():
             self._load()
         log.info("%s: %d finished items", self.path, len(self._data))
-
-    def _acquire(self) -> None:
-        lock_path = self.path.with_name(self.path.name + ".lock")
-        try:
-            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise ConfigError(f"cannot create lock {str(lock_path)!r}: "
-                              f"{exc.strerror or exc}") from None
-        try:
-            import fcntl
-
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except ImportError:  # pragma: no cover - not POSIX: no lock
-            pass
-        except OSError:
-            os.close(fd)
-            raise ConfigError(f"result log {str(self.path)!r} is in use by another run "
-                              f"(lock {str(lock_path)!r}); wait for it or use another "
-                              "output folder") from None
-        self._lock_fd = fd
 
     def _load(self) -> None:
         try:
@@ -189,9 +173,9 @@ class Checkpoint:
 
     def close(self) -> None:
         """Release the lock (the log stays readable)."""
-        if self._lock_fd is not None:
-            os.close(self._lock_fd)
-            self._lock_fd = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
 
     def __enter__(self) -> Checkpoint:
         return self

@@ -29,6 +29,7 @@ from typing import Any
 
 from mbopt.errors import ConfigError
 from mbopt.io.atomic import atomic_write_text
+from mbopt.io.lock import FileLock
 
 __all__ = ["META_COLUMNS", "ResultsTable", "read_results"]
 
@@ -100,7 +101,6 @@ class ResultsTable:
         self.folder = Path(folder)
         self.columns = tuple(columns)
         self.path = self.folder / RESULTS
-        self._lock_fd: int | None = None
         self.recovered = 0
         if self.folder.exists() and not self.folder.is_dir():
             raise ConfigError(f"--out {str(self.folder)!r} is a file, expected a folder")
@@ -109,7 +109,10 @@ class ResultsTable:
         except OSError as exc:
             raise ConfigError(f"cannot create {str(self.folder)!r}: "
                               f"{exc.strerror or exc}") from None
-        self._acquire()
+        self._lock: FileLock | None = FileLock(
+            self.folder / (RESULTS + ".lock"),
+            in_use=f"{str(self.folder)!r} is in use by another study run; wait for it or "
+                   "choose another --out")
         manifest = self.folder / MANIFEST
         old: dict[str, Any] | None = None
         if manifest.exists():
@@ -136,21 +139,6 @@ class ResultsTable:
             atomic_write_text(self.path, _encode(self.columns))
         self.rows: dict[str, dict[str, Any]] = {}
         self._load()
-
-    def _acquire(self) -> None:
-        lock = self.folder / (RESULTS + ".lock")
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            import fcntl
-
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except ImportError:  # pragma: no cover - not POSIX
-            pass
-        except OSError:
-            os.close(fd)
-            raise ConfigError(f"{str(self.folder)!r} is in use by another study run (lock "
-                              f"{str(lock)!r}); wait for it or choose another --out") from None
-        self._lock_fd = fd
 
     def _load(self) -> None:
         raw = self.path.read_bytes()
@@ -209,9 +197,9 @@ class ResultsTable:
 
     def close(self) -> None:
         """Release the lock."""
-        if self._lock_fd is not None:
-            os.close(self._lock_fd)
-            self._lock_fd = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
 
     def __enter__(self) -> ResultsTable:
         return self
