@@ -16,7 +16,8 @@ import tomllib
 
 from mbopt.errors import ConfigError
 from mbopt.jobs.study import load_study, read_results, run_study
-from mbopt.jobs.study.report import coverage, write_report
+from mbopt.jobs.study.report import write_report
+from mbopt.jobs.study.results import coverage
 from mbopt.jobs.study.scenario import study_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,7 +114,7 @@ def test_pareto_front_matches_brute_force() -> None:
     x = np.round(rng.random(300), 1)  # rounded: many ties and exact copies
     y = np.round(rng.random(300), 1)
     x[5] = np.nan
-    from mbopt.jobs.study.report import pareto_front
+    from mbopt.jobs.study.results import pareto_front
 
     got = pareto_front(x, y)
     # brute force: dominated if another point is <= in both and < in one
