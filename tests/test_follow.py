@@ -188,7 +188,7 @@ def test_projection_check_falls_back_to_the_numerical_plant(run, monkeypatch, ca
     on the numerical plant with SciPy (a warning says so): the result is SciPy's."""
     pf, r = run
     monkeypatch.setattr(PathFollowing, "_projection_defect", lambda self, xi, s: 3)
-    with caplog.at_level("WARNING", logger="mbopt.control.passivity"):
+    with caplog.at_level("WARNING", logger="mbopt.control.follow_plant"):
         a = pf.simulate(0.5, samples=6, xi0=r.xi[0])
     assert "closest branch" in caplog.text
     monkeypatch.undo()

@@ -83,6 +83,8 @@ ST = "mbopt/models/shape_tracking.py"
 FL = "mbopt/models/floating.py"
 SE = "mbopt/models/sensing.py"
 PA = "mbopt/control/passivity.py"
+PP = "mbopt/control/follow_plant.py"
+PG = "mbopt/control/follow_geometry.py"
 FP = "mbopt/control/fused_plant.py"
 QS = "mbopt/control/quasi_static.py"
 GA = "mbopt/beam/galerkin.py"
@@ -100,24 +102,24 @@ MUTANTS: tuple[Mutant, ...] = (
            "+ self.L @ (dg + self.Lambda @ g))", "- self.L @ (dg + self.Lambda @ g))",
            "eq 5.72: sign of the L (gamma' + Lambda gamma) term (unstable loop)", LAW),
     Mutant("law_Mx_Lambda_dgamma_drop", PA,
-           "F = (Mx @ (ddxd + self.Lambda @ dg)", "F = (Mx @ (ddxd)",
+           "return (Mx @ (ddxd + self.Lambda @ dg)", "return (Mx @ (ddxd)",
            "eq 5.72: Lambda gamma' dropped from the Mx term", LAW),
-    Mutant("law_plant_coriolis_sign", PA,
+    Mutant("law_plant_coriolis_sign", PP,
            "ddxi = np.linalg.solve(Mx, F - Cx @ dxi)",
            "ddxi = np.linalg.solve(Mx, F + Cx @ dxi)",
            "eq 5.68: sign of the Coriolis force in the rigid plant", LAW),
-    Mutant("law_angle_wrap_drop", PA,
+    Mutant("law_angle_wrap_drop", PP,
            "g[2] = (g[2] + np.pi) % (2 * np.pi) - np.pi", "g[2] = g[2]",
            "orientation error not taken modulo 2 pi", LAW),
-    Mutant("law_desired_deflection_sign", PA,
+    Mutant("law_desired_deflection_sign", PG,
            "wd = (self.curve.point(s_bar) - P) @ e2\n        f = np.zeros(3 * m.n)",
            "wd = (P - self.curve.point(s_bar)) @ e2\n        f = np.zeros(3 * m.n)",
            "eq 5.63: desired deflection measured the wrong way (body bends away)", LAW),
-    Mutant("law_quasi_static_alpha3_drop", PA,
+    Mutant("law_quasi_static_alpha3_drop", PG,
            'return np.asarray(aux["A"] @ (self.alpha3 * f))',
            'return np.asarray(aux["A"] @ f)',
            "eq 5.76: alpha3 dropped from the right-hand side", LAW),
-    Mutant("law_target_rate_sign", PA,
+    Mutant("law_target_rate_sign", PG,
            "np.r_[vel, v * (th[2] - th[0]) / (2 * h)]",
            "np.r_[vel, v * (th[0] - th[2]) / (2 * h)]",
            "eq 5.73: sign of the target's angular rate", LAW),
