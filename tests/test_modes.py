@@ -6,8 +6,7 @@ import scipy.linalg as sla
 from conftest import ALPHA1, ALPHA2, truncated_match
 
 from mbopt.beam import ModalBasis, axial_modes, gauss_legendre, natural_frequencies
-from mbopt.beam.modes import transfer_matrix
-from mbopt.beam.transfer import expm_batch, system_matrices
+from mbopt.beam.transfer import expm_batch, system_matrices, transfer_matrix
 from mbopt.errors import ConfigError
 
 # Table 4.1 (alpha1 = 0.1, alpha2 = 1000), printed to 3 significant digits.

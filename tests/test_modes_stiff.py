@@ -30,12 +30,9 @@ from oracles.fe_timoshenko import fe_modes, fe_rigid_shares
 
 from mbopt.beam import ModalBasis, gauss_legendre, natural_frequencies
 from mbopt.beam import roots as roots_module
-from mbopt.beam.modes import (
-    ALPHA123_MAX,
-    RIGID_SHARE_THRESHOLD,
-    ModalSpectrum,
-)
+from mbopt.beam.ranges import ALPHA123_MAX
 from mbopt.beam.roots import family_roots
+from mbopt.beam.spectrum import RIGID_SHARE_THRESHOLD, ModalSpectrum
 from mbopt.errors import ConfigError
 
 MESH = {"n_elem": 24, "degree": 5}

@@ -11,160 +11,49 @@ It is solved as a boundary-value problem, one symmetry family (about ``x = 1/2``
 at a time on the half beam: the first-order system and its transfer matrices are in
 :mod:`mbopt.beam.transfer`, the root finder (Wittrick-Williams counts, bisection,
 Illinois polishing) in :mod:`mbopt.beam.roots`, the mode shapes on the half-beam
-grid in :mod:`mbopt.beam.shapes`.  This module holds the accepted ranges of the
-groups, the classification of the roots and the basis built from them.
+grid in :mod:`mbopt.beam.shapes`, the accepted ranges of the groups in
+:mod:`mbopt.beam.ranges`, the classification of the roots in
+:mod:`mbopt.beam.spectrum`.  This module holds the basis built from them: the modes
+selected, normalised and evaluated.
 
 Each mode carries its rigid-body share: the fraction of its kinetic
 (mass-weighted) norm that lies in the span of the two rigid-body motions
 (translation ``W = 1``; rotation ``W = x - 1/2``, ``Psi = 1``).  A mode is
-rigid-like when that share exceeds :data:`RIGID_SHARE_THRESHOLD` (1/2), elastic
+rigid-like when that share exceeds
+:data:`mbopt.beam.spectrum.RIGID_SHARE_THRESHOLD` (1/2), elastic
 otherwise; see ``docs/theory/modes.md`` for why.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mbopt._validate import choice, count, real
-from mbopt.beam.roots import family_count, family_roots, grid_levels
-from mbopt.beam.shapes import half_states, mode_nodes, rigid_body_share
-from mbopt.beam.transfer import transfer_matrix
+from mbopt._validate import choice, count
+from mbopt.beam.ranges import (
+    ALPHA1_RANGE,
+    ALPHA2_RANGE,
+    ALPHA3_RANGE,
+    ALPHA123_MAX,
+    format_bound,
+    in_range,
+)
+from mbopt.beam.shapes import half_states
+from mbopt.beam.spectrum import ModalSpectrum, Mode, complete_rigid, search_roots
 from mbopt.errors import ConfigError, SolverError
 
-__all__ = ["ALPHA1_RANGE", "ALPHA2_RANGE", "ALPHA3_RANGE", "ALPHA123_MAX",
-           "RIGID_SHARE_THRESHOLD", "ModalBasis", "ModalSpectrum", "axial_modes",
-           "natural_frequencies", "transfer_matrix"]
+__all__ = ["ModalBasis", "axial_modes", "natural_frequencies"]
 
 log = logging.getLogger(__name__)
 
 Normalization = Literal["midpoint", "max", "mass"]
 AntisymmetricRule = Literal["end", "psi_mid", "max"]
-ModeKind = Literal["rigid", "elastic"]
 _NORMALIZATIONS: tuple[str, ...] = ("midpoint", "max", "mass")
 _ANTISYM: tuple[str, ...] = ("end", "psi_mid", "max")
-
-#: Accepted ``alpha1 = kG/E``: from strongly orthotropic fibre composites
-#: (E/G ~ 100-1000) to auxetic foams (Poisson ratio near -1, G/E up to ~5, k <= 1).
-ALPHA1_RANGE: tuple[float, float] = (1e-3, 1e1)
-#: Accepted ``alpha2 = A l^2/I = (l/r)^2``: from a stubby body (slenderness l/r ~ 3,
-#: a rectangle with l/h ~ 1) to a filament with l/r ~ 3e4 (Euler-Bernoulli limit).
-ALPHA2_RANGE: tuple[float, float] = (1e1, 1e9)
-#: Accepted ``alpha3 = kappa l^2/(kGA)``: 0 (free beam) up to 1e4 times the stiffest
-#: legs of the thesis (alpha3 = 100 in chapter 4).
-ALPHA3_RANGE: tuple[float, float] = (0.0, 1e6)
-#: Accepted ``alpha1 alpha2 alpha3 = kappa l^4/(EI)``, the springs' stiffness over the
-#: body's bending stiffness (1e4 in chapter 4).  Beyond ~1e7 the springs' length scale
-#: ``l (EI/(kappa l^4))^(1/4)`` drops below l/56: the ends decouple, modes localised at
-#: the free ends appear, and the thesis's ``W(1/2) = 1`` normalisation breaks down.
-ALPHA123_MAX: float = 1e7
-#: A mode whose rigid-body share exceeds this is rigid-like, otherwise elastic.
-RIGID_SHARE_THRESHOLD: float = 0.5
-
-_MAX_WINDOW_ROOTS = 4096  # rotation-like search: roots examined at most
-
-
-def _format_bound(v: float) -> str:
-    if v == 0.0:
-        return "0"
-    e = round(math.log10(v))
-    return f"1e{e}" if abs(v - 10.0**e) <= 1e-12 * v and abs(e) > 2 else f"{v:g}"
-
-
-def _in_range(name: str, value: object, bounds: tuple[float, float], *,
-              zero_ok: bool) -> float:
-    """``value`` as a float in ``bounds``, else :class:`ConfigError` naming both."""
-    v = real(name, value)
-    lo, hi = bounds
-    rng = f"[{_format_bound(lo)}, {_format_bound(hi)}]"
-    if not zero_ok and not v > 0.0:
-        raise ConfigError(f"{name} must be > 0 (accepted range {rng}), got {v:g}")
-    if zero_ok and v < 0.0:
-        raise ConfigError(f"{name} must be >= 0 (accepted range {rng}), got {v:g}")
-    if not lo <= v <= hi:
-        raise ConfigError(f"{name} must be in {rng}, got {v:g}")
-    return v
-
-
-@dataclass
-class _Mode:
-    """One root with its shape on a half-beam grid (internal)."""
-
-    omega: float
-    symmetric: bool
-    share: float
-    nodes: NDArray[np.float64]  # (2^levels + 1, 4): (W, Psi, M, Q) at the nodes
-    levels: int
-
-    @property
-    def kind(self) -> ModeKind:
-        return "rigid" if self.share > RIGID_SHARE_THRESHOLD else "elastic"
-
-
-def _translation(omega: float) -> _Mode:
-    """``W = 1``, ``Psi = 0``: exact at ``omega = sqrt(alpha3)`` (and 0 on a free beam)."""
-    return _Mode(omega, True, 1.0, np.array([[1.0, 0.0, 0.0, 0.0]] * 2), 0)
-
-
-def _free_rotation() -> _Mode:
-    """``W = x - 1/2``, ``Psi = 1`` at ``omega = 0`` on a free beam (exact)."""
-    return _Mode(0.0, False, 1.0, np.array([[-0.5, 1.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]), 0)
-
-
-@dataclass(frozen=True)
-class ModalSpectrum:
-    """Every root found by :meth:`ModalBasis.spectrum`, ascending, with its classification.
-
-    Attributes
-    ----------
-    omega : ndarray of float
-        Natural frequencies, ascending (ties: symmetric first).
-    symmetric : ndarray of bool
-        Whether each mode's ``W`` is even about ``x = 1/2``.
-    rigid_share : ndarray of float
-        Fraction in ``[0, 1]`` of each mode's kinetic norm
-        ``int W^2 + Psi^2/alpha2 dx`` lying in the span of the rigid-body motions
-        (translation ``W = 1``; rotation ``W = x - 1/2``, ``Psi = 1``).
-    kind : tuple of {"rigid", "elastic"}
-        ``"rigid"`` (rigid-like) when ``rigid_share > threshold``, else ``"elastic"``.
-    threshold : float
-        The classification threshold, :data:`RIGID_SHARE_THRESHOLD` (1/2).
-
-    Examples
-    --------
-    >>> sp = ModalBasis(alpha1=0.1, alpha2=1000.0, alpha3=100.0, n=2).spectrum()
-    >>> [(round(float(w), 4), k) for w, k in zip(sp.omega, sp.kind)]
-    [(9.9279, 'rigid'), (9.9968, 'elastic'), (10.0, 'rigid'), (10.8841, 'elastic')]
-    """
-
-    omega: NDArray[np.float64]
-    symmetric: NDArray[np.bool_]
-    rigid_share: NDArray[np.float64]
-    kind: tuple[ModeKind, ...]
-    threshold: float = RIGID_SHARE_THRESHOLD
-
-    def __len__(self) -> int:
-        return len(self.omega)
-
-    @property
-    def is_rigid(self) -> NDArray[np.bool_]:
-        """Whether each root is rigid-like (``kind == "rigid"``)."""
-        return np.array([k == "rigid" for k in self.kind], dtype=bool)
-
-    def elastic(self) -> NDArray[np.float64]:
-        """Frequencies of the elastic roots, ascending.
-
-        Returns
-        -------
-        ndarray
-            ``omega`` where ``kind == "elastic"``.
-        """
-        return np.asarray(self.omega[~self.is_rigid])
 
 
 @dataclass(frozen=True)
@@ -174,12 +63,12 @@ class ModalBasis:
     Parameters
     ----------
     alpha1 : float
-        ``kG/E``, in :data:`ALPHA1_RANGE` = ``[1e-3, 10]``.
+        ``kG/E``, in :data:`~mbopt.beam.ranges.ALPHA1_RANGE` = ``[1e-3, 10]``.
     alpha2 : float
-        ``A l^2/I``, in :data:`ALPHA2_RANGE` = ``[10, 1e9]``.
+        ``A l^2/I``, in :data:`~mbopt.beam.ranges.ALPHA2_RANGE` = ``[10, 1e9]``.
     alpha3 : float
         Stiffness of the distributed springs the beam rests on, in
-        :data:`ALPHA3_RANGE` = ``[0, 1e6]``; 0 gives the free beam of chapter 4,
+        :data:`~mbopt.beam.ranges.ALPHA3_RANGE` = ``[0, 1e6]``; 0 gives the free beam of chapter 4,
         0.5 and 20 the bases of chapter 5.
     n : int
         Number of elastic modes (1 to 200).
@@ -210,7 +99,7 @@ class ModalBasis:
     is_rigid : ndarray of bool
         Whether each mode is rigid-like (``rigid_share > 1/2``).
     rigid_share : ndarray of float
-        Each mode's rigid-body share (see :class:`ModalSpectrum`).
+        Each mode's rigid-body share (see :class:`~mbopt.beam.spectrum.ModalSpectrum`).
 
     Raises
     ------
@@ -243,12 +132,12 @@ class ModalBasis:
     _cache: dict[str, object] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        a1 = _in_range("alpha1", self.alpha1, ALPHA1_RANGE, zero_ok=False)
-        a2 = _in_range("alpha2", self.alpha2, ALPHA2_RANGE, zero_ok=False)
-        a3 = _in_range("alpha3", self.alpha3, ALPHA3_RANGE, zero_ok=True)
+        a1 = in_range("alpha1", self.alpha1, ALPHA1_RANGE, zero_ok=False)
+        a2 = in_range("alpha2", self.alpha2, ALPHA2_RANGE, zero_ok=False)
+        a3 = in_range("alpha3", self.alpha3, ALPHA3_RANGE, zero_ok=True)
         if a1 * a2 * a3 > ALPHA123_MAX:
             raise ConfigError(f"alpha1*alpha2*alpha3 (= kappa l^4/(EI)) must be <= "
-                              f"{_format_bound(ALPHA123_MAX)}, got {a1 * a2 * a3:g} (alpha1="
+                              f"{format_bound(ALPHA123_MAX)}, got {a1 * a2 * a3:g} (alpha1="
                               f"{a1:g}, alpha2={a2:g}, alpha3={a3:g})")
         n = count("n", self.n, minimum=1, maximum=200)
         object.__setattr__(self, "alpha1", a1)
@@ -259,9 +148,9 @@ class ModalBasis:
             raise ConfigError(f"rigid must be True or False, got {self.rigid!r}")
         choice("normalization", self.normalization, _NORMALIZATIONS)
         choice("antisymmetric", self.antisymmetric, _ANTISYM)
-        object.__setattr__(self, "_cache", self._search())
+        object.__setattr__(self, "_cache", search_roots(self._groups, n))
         if self.rigid:
-            self._complete_rigid()
+            complete_rigid(self._cache, self._groups)
         modes = self._modes()
         rig = sorted((m for m in modes if m.kind == "rigid"),
                      key=lambda m: (m.omega, not m.symmetric)) if self.rigid else []
@@ -284,114 +173,10 @@ class ModalBasis:
     def _groups(self) -> tuple[float, float, float]:
         return self.alpha1, self.alpha2, self.alpha3
 
-    def _modes(self) -> list[_Mode]:
+    def _modes(self) -> list[Mode]:
         modes = self._cache["modes"]
         assert isinstance(modes, list)
         return modes
-
-    def _mode(self, omega: float, symmetric: bool, L: int) -> _Mode:
-        """Shape and rigid share of the root ``omega`` of one family."""
-        if symmetric and self.alpha3 > 0.0 and omega == math.sqrt(self.alpha3):
-            return _translation(omega)
-        fam = "sym" if symmetric else "anti"
-        L = max(L, grid_levels(omega, *self._groups))
-        nodes = mode_nodes(omega, fam, L, *self._groups)
-        share = rigid_body_share(omega, symmetric, nodes, L, *self._groups)
-        return _Mode(omega, symmetric, share, nodes, L)
-
-    def _search(self) -> dict[str, object]:
-        """Roots of both families, classified in ascending order until ``n`` are elastic.
-
-        At most one mode per family is rigid-like (the shares of a family's modes sum
-        to 1), so the ``n`` lowest elastic modes are among the first ``n + 1`` roots of
-        each family (``n`` after the zero root on a free beam).  All roots up to the
-        ``n``-th elastic one are kept, whatever their kind.
-        """
-        a3, n = self.alpha3, self.n
-        free = a3 == 0.0
-        ks = np.arange(2, n + 2) if free else np.arange(1, n + 2)
-        roots = {fam: family_roots(fam, ks, *self._groups) for fam in ("sym", "anti")}
-        if not free:  # W = 1 solves the BVP at sqrt(alpha3) exactly
-            t = math.sqrt(a3)
-            j = int(np.argmin(np.abs(roots["sym"] - t)))
-            if abs(roots["sym"][j] - t) <= 1e-11 * t:
-                roots["sym"][j] = t
-        cands = sorted(((float(w), fam == "sym") for fam in roots for w in roots[fam]),
-                       key=lambda c: (c[0], not c[1]))
-        L = grid_levels(cands[-1][0], *self._groups)
-        modes: list[_Mode] = [_translation(0.0), _free_rotation()] if free else []
-        n_el, walked = 0, 0
-        for w, sym in cands:
-            if n_el == n:
-                break
-            md = self._mode(w, sym, L)
-            modes.append(md)
-            walked += 1
-            n_el += md.kind == "elastic"
-        if n_el < n:  # pragma: no cover - impossible by the argument above
-            raise SolverError(f"found {n_el} of {n} elastic modes", status="scan_exhausted")
-        log.debug("modes alpha=(%g, %g, %g): %d roots kept, %d elastic", *self._groups,
-                  len(modes), n_el)
-        return {"modes": modes, "rest": cands[walked:], "anti_last": float(roots["anti"][-1]),
-                "anti_k": int(ks[-1]), "complete": free}
-
-    def _complete_rigid(self) -> None:
-        """Add the rigid-like modes above the ``n``-th elastic one (once)."""
-        if self._cache["complete"]:
-            return
-        modes = self._modes()
-        if not any(m.symmetric and m.kind == "rigid" for m in modes):
-            modes.append(_translation(math.sqrt(self.alpha3)))
-        if not any(not m.symmetric and m.kind == "rigid" for m in modes):
-            rot = self._find_rotation()
-            if rot is not None:
-                modes.append(rot)
-        self._cache["complete"] = True
-
-    def _find_rotation(self) -> _Mode | None:
-        """The antisymmetric mode with rigid share > 1/2 above the searched roots, if any.
-
-        Write the normalised rotation ``r = (x - 1/2, 1)`` in the mass-orthonormal
-        antisymmetric modes, ``r = sum c_k u_k``.  Then ``sum c_k^2 = 1``,
-        ``sum c_k^2 lam_k = R = alpha3 alpha2 / (alpha2 + 12)`` (its Rayleigh quotient)
-        and ``sum c_k^2 (lam_k - R)^2 = sigma^2 = R (alpha3 - R)`` (its operator image
-        is ``(alpha3 (x - 1/2), 0)``).  A share ``c_k^2 > 1/2`` therefore needs
-        ``(lam_k - R)^2 < 2 sigma^2`` and ``lam_k < 2 R``: only that window is searched.
-        """
-        a2, a3 = self.alpha2, self.alpha3
-        R = a3 * a2 / (a2 + 12.0)
-        sig = math.sqrt(R * (a3 - R))
-        w_lo = math.sqrt(max(R - math.sqrt(2.0) * sig, 0.0))
-        w_hi = math.sqrt(min(R + math.sqrt(2.0) * sig, 2.0 * R))
-        rest = self._cache["rest"]
-        assert isinstance(rest, list)
-        for w, sym in rest:
-            if not sym and w_lo < w < w_hi:
-                md = self._mode(w, False, 0)
-                if md.kind == "rigid":
-                    return md
-        last = self._cache["anti_last"]
-        k_last = self._cache["anti_k"]
-        assert isinstance(last, float) and isinstance(k_last, int)
-        if w_hi <= last:
-            return None
-        a = w_lo if w_lo > last else 0.0  # never a bracket end on a known root
-        c_a, c_b = (int(v) for v in family_count(np.array([a, w_hi]), "anti",
-                                                  *self._groups)[0])
-        k_first = max(c_a + 1, k_last + 1)
-        if c_b < k_first:
-            return None
-        if c_b - k_first + 1 > _MAX_WINDOW_ROOTS:  # pragma: no cover - not within range
-            raise SolverError(f"{c_b - k_first + 1} antisymmetric roots between omega = "
-                              f"{a:g} and {w_hi:g}: too many to classify",
-                              status="scan_exhausted")
-        ws = family_roots("anti", np.arange(k_first, c_b + 1), *self._groups,
-                          bracket=(a, w_hi))
-        for w in ws:
-            md = self._mode(float(w), False, 0)
-            if md.kind == "rigid":
-                return md
-        return None
 
     def spectrum(self) -> ModalSpectrum:
         """Every root up to the ``n``-th elastic one, and the rigid-like ones above it.
@@ -399,11 +184,11 @@ class ModalBasis:
         Classification rule: a mode is rigid-like when its rigid-body share (the
         fraction of its kinetic norm ``int W^2 + Psi^2/alpha2 dx`` in the span of the
         translation ``W = 1`` and the rotation ``W = x - 1/2``, ``Psi = 1``) exceeds
-        :data:`RIGID_SHARE_THRESHOLD` = 1/2, elastic otherwise.  The shares of one
-        symmetry family sum to 1, so at most one mode per family is rigid-like: the
-        translation (always, share 1: ``W = 1`` is exact at ``sqrt(alpha3)``) and at
-        most one rotation-like mode.  Elastic modes may lie below the rigid-like ones
-        on stiff springs.
+        :data:`~mbopt.beam.spectrum.RIGID_SHARE_THRESHOLD` = 1/2, elastic otherwise.
+        The shares of one symmetry family sum to 1, so at most one mode per family is
+        rigid-like: the translation (always, share 1: ``W = 1`` is exact at
+        ``sqrt(alpha3)``) and at most one rotation-like mode.  Elastic modes may lie
+        below the rigid-like ones on stiff springs.
 
         Returns
         -------
@@ -420,7 +205,7 @@ class ModalBasis:
         >>> [round(float(w), 4) for w in sp.omega], sp.kind
         ([13.9337, 14.0068, 14.1421], ('elastic', 'rigid', 'rigid'))
         """
-        self._complete_rigid()
+        complete_rigid(self._cache, self._groups)
         modes = sorted(self._modes(), key=lambda m: (m.omega, not m.symmetric))
         out = ModalSpectrum(omega=np.array([m.omega for m in modes]),
                             symmetric=np.array([m.symmetric for m in modes], dtype=bool),
@@ -430,7 +215,7 @@ class ModalBasis:
             arr.setflags(write=False)
         return out
 
-    def _resample(self, mode: _Mode, L: int) -> NDArray[np.float64]:
+    def _resample(self, mode: Mode, L: int) -> NDArray[np.float64]:
         """A mode's nodal states on the grid of ``2^L`` elements (``L >= mode.levels``)."""
         if mode.levels == L:
             return mode.nodes

@@ -7,7 +7,7 @@ gains), so they live with the models; the jobs' scenario modules (``mbopt.jobs.*
 
 from __future__ import annotations
 
-from mbopt.beam.modes import ALPHA1_RANGE, ALPHA2_RANGE
+from mbopt.beam.ranges import ALPHA1_RANGE, ALPHA2_RANGE
 from mbopt.io.schema import Key
 
 __all__ = ["BEAM_SCHEMA", "GAIN_SCHEMA"]

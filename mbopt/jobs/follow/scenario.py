@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.beam.groups import Groups
-from mbopt.beam.modes import ALPHA1_RANGE, ALPHA2_RANGE
+from mbopt.beam.ranges import ALPHA1_RANGE, ALPHA2_RANGE
 from mbopt.control.passivity import PathFollowing
 from mbopt.errors import ConfigError
 from mbopt.geometry.curves import PlanarCurve

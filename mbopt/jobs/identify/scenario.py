@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from mbopt.beam.modes import ALPHA1_RANGE, ALPHA2_RANGE
+from mbopt.beam.ranges import ALPHA1_RANGE, ALPHA2_RANGE
 from mbopt.errors import ConfigError
 from mbopt.identification.csv_layouts import DataLayout
 from mbopt.identification.experiment import DEFAULT_BOUNDS, ESTIMABLE, Experiment
