@@ -36,7 +36,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import casadi as ca
@@ -51,127 +51,21 @@ from mbopt.control.passivity import PathFollowing
 from mbopt.errors import ConfigError, SolverError
 from mbopt.io.schema import Key
 from mbopt.mpc.head_force_nlp import HeadForceHorizon
+from mbopt.mpc.head_force_result import (
+    REPLAY_TOLERANCE,
+    HeadForceMpcResult,
+    MpcStep,
+    executed_objective,
+)
 from mbopt.ocp.ipopt import IPOPT_SUCCESS
 
-__all__ = ["BUDGET_RULES", "MPC_SCHEMA", "REPLAY_TOLERANCE",
-           "HeadForceHorizon", "HeadForceMpc", "HeadForceMpcResult", "MpcStep",
+__all__ = ["BUDGET_RULES", "MPC_SCHEMA", "HeadForceHorizon", "HeadForceMpc",
            "passivity_under_disturbance"]
 
 log = logging.getLogger(__name__)
 
 #: Effort bounds of a window (:class:`HeadForceMpc`).
 BUDGET_RULES = ("pro-rata", "remaining", "none")
-
-#: Largest replay defect of a run scored ``"ok"`` (1000 times the default tolerance of
-#: the plant's integration).
-REPLAY_TOLERANCE = 1e-6
-
-
-@dataclass(frozen=True)
-class MpcStep:
-    """One receding-horizon step.
-
-    Parameters
-    ----------
-    t : float
-        Step start.
-    force : ndarray, shape (3,)
-        Applied force.
-    status : str
-        ``"ok"``, or ``"failed"`` (the previous plan, shifted, was applied).
-    solver_status : str
-        Ipopt's status.
-    iterations : int
-        Ipopt iterations.
-    wall_s : float
-        Solve time.
-    objective : float
-        Predicted cost of the plan (``nan`` on failure).
-    intervals : int
-        Live intervals of the window.
-    """
-
-    t: float
-    force: NDArray[np.float64]
-    status: str
-    solver_status: str
-    iterations: int
-    wall_s: float
-    objective: float
-    intervals: int
-
-
-@dataclass(frozen=True)
-class HeadForceMpcResult:
-    """A closed-loop MPC run, scored on the plant.
-
-    Parameters
-    ----------
-    run : PathFollowingResult
-        The plant under the applied forces (``controller = "mpc"``).
-    mesh : ndarray
-        Sampling instants.
-    forces : ndarray, shape (N, 3)
-        Applied forces.
-    steps : tuple of MpcStep
-        Per-step records.
-    horizon : float
-        ``H`` (``inf``: shrinking horizon).
-    objective : float
-        The OCP's cost of the executed run (head error, orientation and effort terms,
-        the orientation term by the trapezoidal rule on the output samples).
-    replay_defect : float
-        Largest ``|xi|`` difference at the mesh points between the step-by-step plant
-        states the controller saw and the scored output integration (about
-        the integrator tolerance; large if the replay left the symbolic plant).
-    """
-
-    run: PathFollowingResult
-    mesh: NDArray[np.float64]
-    forces: NDArray[np.float64]
-    steps: tuple[MpcStep, ...]
-    horizon: float
-    objective: float
-    replay_defect: float = 0.0
-
-    @property
-    def failed_steps(self) -> int:
-        """Steps that applied the shifted previous plan."""
-        return sum(s.status != "ok" for s in self.steps)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary.
-
-        Returns
-        -------
-        dict
-            The follow numbers of :meth:`PathFollowingResult.to_dict`, plus
-            ``head_error_cost`` (``int |e_head|^2 dt``), ``objective``, ``horizon``
-            (``None`` for the shrinking horizon), ``steps``, ``failed_steps``,
-            ``iterations``, ``replay_defect``, ``per_step_median_s``, ``per_step_max_s``
-            and ``status`` (``"ok"`` when no step failed and the replay defect is at
-            most :data:`REPLAY_TOLERANCE`).
-        """
-        wall = np.array([s.wall_s for s in self.steps])
-        d = self.run.to_dict()
-        d.update(head_error_cost=self.run.integrated_head_error, objective=self.objective,
-                 horizon=None if math.isinf(self.horizon) else self.horizon,
-                 steps=len(self.steps), failed_steps=self.failed_steps,
-                 replay_defect=self.replay_defect,
-                 iterations=int(sum(s.iterations for s in self.steps)),
-                 per_step_median_s=float(np.median(wall)),
-                 per_step_max_s=float(wall.max()),
-                 status="ok" if self.failed_steps == 0
-                 and self.replay_defect <= REPLAY_TOLERANCE else "failed")
-        return d
-
-
-def _objective(run: PathFollowingResult, ocp: HeadForceOCP) -> float:
-    e = run.orientation_error
-    trap = float(np.sum(0.5 * (e[1:] ** 2 + e[:-1] ** 2) * np.diff(run.t)))
-    return (run.integrated_head_error + ocp.weight_orientation * trap
-            + ocp.weight_effort * run.effort)
-
 
 class HeadForceMpc:
     """Receding-horizon head-force control on the quasi-static plant.
@@ -406,7 +300,7 @@ class HeadForceMpc:
                         "loop by %.3g", defect)
         return HeadForceMpcResult(run=run, mesh=tm.copy(), forces=U, steps=tuple(steps),
                                   horizon=float(self.horizon),
-                                  objective=_objective(run, self.ocp), replay_defect=defect)
+                                  objective=executed_objective(run, self.ocp), replay_defect=defect)
 
 
     @staticmethod

@@ -20,12 +20,8 @@ from mbopt.control.follow_result import PathFollowingResult
 from mbopt.control.optimal import HeadForceOCP
 from mbopt.io.schema import Schema
 from mbopt.jobs.follow.scenario import FollowScenario
-from mbopt.mpc.head_force import (
-    MPC_SCHEMA,
-    HeadForceMpc,
-    HeadForceMpcResult,
-    passivity_under_disturbance,
-)
+from mbopt.mpc.head_force import MPC_SCHEMA, HeadForceMpc, passivity_under_disturbance
+from mbopt.mpc.head_force_result import HeadForceMpcResult
 
 __all__ = ["FollowMpcOutcome", "run_follow_mpc"]
 
