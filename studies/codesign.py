@@ -40,7 +40,8 @@ import numpy as np
 from mbopt._progress import steps, wrote
 from mbopt.io.atomic import atomic_write_text
 from mbopt.io.checkpoint import Checkpoint
-from mbopt.jobs.codesign.run import grid_designs, solve_codesign
+from mbopt.jobs.codesign.grid import grid_designs
+from mbopt.jobs.codesign.run import solve_codesign
 from mbopt.jobs.codesign.scenario import CodesignProblem, load_codesign
 from mbopt.sim import simulate
 from studies.ch4_tables import ALPHA3, ALPHA4, THESIS_4_2, THESIS_4_3

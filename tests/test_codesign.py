@@ -15,14 +15,12 @@ import pytest
 import scipy.linalg
 
 from mbopt.errors import ConfigError, SolverError
+from mbopt.jobs.codesign.grid import grid_costs, grid_designs, spectral_abscissa
 from mbopt.jobs.codesign.run import (
     CERTIFICATE_SLACK,
-    grid_costs,
-    grid_designs,
     lyapunov_residual,
     simulated_cost,
     solve_codesign,
-    spectral_abscissa,
 )
 from mbopt.jobs.codesign.scenario import CodesignProblem, load_codesign
 from mbopt.models.shape_tracking import ShapeTrackingModel

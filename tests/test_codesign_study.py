@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from mbopt.jobs.codesign.run import grid_costs, simulated_cost
+from mbopt.jobs.codesign.grid import grid_costs
+from mbopt.jobs.codesign.run import simulated_cost
 from studies import codesign
 
 #: Relative tolerance between the co-designed optimum and a design evaluated by

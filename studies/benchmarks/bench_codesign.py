@@ -12,7 +12,7 @@ simulated cost (:func:`mbopt.jobs.codesign.run.simulated_cost` plus the stiffnes
 cost) over the same box:
 
 * **dense grid**: 41 x 41 designs over the box by
-  :func:`mbopt.jobs.codesign.run.grid_costs` (designs below the margin are not
+  :func:`mbopt.jobs.codesign.grid.grid_costs` (designs below the margin are not
   simulated); its time is the whole sweep, since the grid's minimum is known only at
   the end;
 * **Nelder-Mead** and **L-BFGS-B** (:func:`scipy.optimize.minimize`, the latter with
@@ -48,15 +48,9 @@ import numpy as np
 from scipy.optimize import minimize
 
 from mbopt.io.atomic import atomic_write_text
-from mbopt.jobs.codesign.run import (
-    GRID_ALPHA3,
-    GRID_ALPHA4,
-    CodesignResult,
-    grid_costs,
-    simulated_cost,
-    solve_codesign,
-    spectral_abscissa,
-)
+from mbopt.jobs.codesign.grid import GRID_ALPHA3, GRID_ALPHA4, grid_costs, spectral_abscissa
+from mbopt.jobs.codesign.result import CodesignResult
+from mbopt.jobs.codesign.run import simulated_cost, solve_codesign
 from mbopt.jobs.codesign.scenario import CodesignProblem, load_codesign
 from studies.benchmarks._timing import median_time
 

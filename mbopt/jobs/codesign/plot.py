@@ -8,13 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mbopt.jobs.codesign.run import (
-    GRID_ALPHA3,
-    GRID_ALPHA4,
-    CodesignResult,
-    grid_costs,
-    grid_designs,
-)
+from mbopt.jobs.codesign.grid import GRID_ALPHA3, GRID_ALPHA4, grid_costs, grid_designs
+from mbopt.jobs.codesign.result import CodesignResult
 from mbopt.jobs.codesign.scenario import CodesignProblem
 
 __all__ = ["plot_codesign"]
@@ -27,7 +22,7 @@ def plot_codesign(problem: CodesignProblem, result: CodesignResult, path: str | 
     If the result carries a Pareto front, a second panel draws it (tracking cost
     against the stiffness measure, both simulated) with the nine grid designs. With
     designed damping the surface is drawn at the optimum's damping; with several
-    scenarios it is their aggregate (:func:`mbopt.jobs.codesign.run.grid_costs`).
+    scenarios it is their aggregate (:func:`mbopt.jobs.codesign.grid.grid_costs`).
 
     Parameters
     ----------

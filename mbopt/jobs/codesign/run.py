@@ -49,15 +49,13 @@ piecewise-constant deviations around the designed gains (``schedule``).
 
 from __future__ import annotations
 
-import itertools
 import logging
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
 
 from mbopt.errors import SolverError
 from mbopt.jobs.codesign.blocks import design_names
@@ -67,6 +65,7 @@ from mbopt.jobs.codesign.costs import (
     simulated_cost,
     simulated_schedule_cost,
 )
+from mbopt.jobs.codesign.grid import feasible, grid_best, spectral_abscissa, start_design
 from mbopt.jobs.codesign.mesh import codesign_mesh
 from mbopt.jobs.codesign.nlp import (
     CERTIFICATE_SLACK,
@@ -75,198 +74,21 @@ from mbopt.jobs.codesign.nlp import (
     measure,
     tril,
 )
+from mbopt.jobs.codesign.result import CodesignResult
 from mbopt.jobs.codesign.scenario import CodesignProblem
 from mbopt.ocp.design import DesignVariables
 from mbopt.ocp.nlp import expand_if_possible
 from mbopt.ocp.parameters import Parameters
 from mbopt.ocp.problem import OptimalControlProblem
 
-__all__ = ["CERTIFICATE_SLACK", "GRID_ALPHA3", "GRID_ALPHA4", "CodesignResult", "as_ocp",
-           "codesign_mesh", "grid_costs", "grid_designs", "lyapunov_residual", "pareto_front",
-           "simulated_cost", "simulated_schedule_cost", "solve_codesign",
-           "spectral_abscissa"]
+__all__ = ["CERTIFICATE_SLACK", "as_ocp", "codesign_mesh", "lyapunov_residual",
+           "pareto_front", "simulated_cost", "simulated_schedule_cost", "solve_codesign"]
 
 log = logging.getLogger(__name__)
 
-#: The thesis's grid (Tables 4.2, 4.3).
-GRID_ALPHA3 = (1.0, 10.0, 100.0)
-GRID_ALPHA4 = (0.0, 20.0, 50.0)
 #: The NLP of :func:`pareto_front` (the name earlier versions used).
 _Nlp = CodesignNlp
 _tril = tril
-
-
-@dataclass(frozen=True)
-class CodesignResult:
-    """A co-designed pair of leg stiffnesses and the grid's best.
-
-    Parameters
-    ----------
-    alpha3, alpha4 : float
-        The design.
-    tracking_cost : float
-        Integrated tracking cost of the design, simulated (with several scenarios or a
-        schedule: the aggregate of the scenarios' simulated tracking costs).
-    stiffness_cost : float
-        Its stiffness cost.
-    nlp_tracking_cost : float
-        The tracking cost the NLP reports (its transcription; with several scenarios
-        or a schedule, the NLP's aggregate of tracking plus schedule costs).
-    spectral_abscissa : float
-        Largest real part of the closed-loop eigenvalues (numpy).
-    eigenvalues : ndarray
-        Those eigenvalues.
-    margin : float or None
-        The imposed margin (``None``: no certificate).
-    grid_best : dict or None
-        ``{"design": {...}, "tracking_cost", "cost", "spectral_abscissa"}`` of the best
-        grid point that meets the margin (``None`` if none does).
-    status : str
-        Ipopt's status.
-    iterations : int
-        Ipopt iterations.
-    wall_s : float
-        Total time of the run.
-    sensitivity : dict
-        Derivatives of the optimal NLP cost: ``bounds`` (each active design bound) and
-        ``weight_stiffness``; see :func:`solve_codesign`.
-    pareto : list of dict or None
-        The epsilon-constraint front (:func:`pareto_front`), if asked for.
-    alpha_w, alpha_psi : float or None
-        The damping of the design (designed with ``design_damping``, else the fixed
-        values).
-    damping_cost : float
-        Its cost (0 unless designed).
-    design_damping : bool
-        Whether the damping was designed.
-    aggregate : str
-        ``"sum"`` or ``"worst"``.
-    aggregate_cost : float or None
-        The aggregate over the scenarios of tracking plus schedule costs, simulated
-        (``None``: ``tracking_cost``).
-    scenarios : list of dict or None
-        Per scenario: ``name, weight, tracking_cost`` (simulated),
-        ``nlp_tracking_cost``, ``schedule_cost``, ``cost``.
-    transcription : str
-        ``"collocation"`` or ``"exact"``.
-    schedule : dict or None
-        With deviations: their bounds and weight, and per scenario the interval
-        boundaries ``t`` and the deviations ``delta3``, ``delta4``.
-    """
-
-    alpha3: float
-    alpha4: float
-    tracking_cost: float
-    stiffness_cost: float
-    nlp_tracking_cost: float
-    spectral_abscissa: float
-    eigenvalues: NDArray[np.complex128]
-    margin: float | None
-    grid_best: dict[str, Any] | None
-    status: str
-    iterations: int
-    wall_s: float
-    sensitivity: dict[str, Any] = field(default_factory=dict)
-    pareto: list[dict[str, Any]] | None = None
-    alpha_w: float | None = None
-    alpha_psi: float | None = None
-    damping_cost: float = 0.0
-    design_damping: bool = False
-    aggregate: str = "sum"
-    aggregate_cost: float | None = None
-    scenarios: list[dict[str, Any]] | None = None
-    transcription: str = "collocation"
-    schedule: dict[str, Any] | None = None
-
-    @property
-    def cost(self) -> float:
-        """Aggregate scenario cost plus stiffness (and damping) cost."""
-        agg = self.tracking_cost if self.aggregate_cost is None else self.aggregate_cost
-        return agg + self.stiffness_cost + self.damping_cost
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary (the ``mbopt codesign --json`` contract).
-
-        Returns
-        -------
-        dict
-            ``design``, ``tracking_cost``, ``stiffness_cost``, ``spectral_abscissa``,
-            ``eigenvalues_checked``, ``grid_best``, ``solver_status`` and more.
-        """
-        design: dict[str, float] = {"alpha3": self.alpha3, "alpha4": self.alpha4}
-        if self.alpha_w is not None and self.alpha_psi is not None:
-            design.update(alpha_w=self.alpha_w, alpha_psi=self.alpha_psi)
-        return {"design": design,
-                "tracking_cost": self.tracking_cost,
-                "stiffness_cost": self.stiffness_cost,
-                "cost": self.cost,
-                "nlp_tracking_cost": self.nlp_tracking_cost,
-                "spectral_abscissa": self.spectral_abscissa,
-                "eigenvalues_checked": True,
-                "stable": bool(self.spectral_abscissa < 0.0),
-                "margin": self.margin,
-                "eigenvalues": [[float(z.real), float(z.imag)] for z in self.eigenvalues],
-                "grid_best": self.grid_best,
-                "sensitivity": self.sensitivity, "pareto": self.pareto,
-                "solver_status": self.status, "iterations": self.iterations,
-                "wall_s": self.wall_s, "damping_cost": self.damping_cost,
-                "design_damping": self.design_damping, "aggregate": self.aggregate,
-                "aggregate_cost": (self.tracking_cost if self.aggregate_cost is None
-                                   else self.aggregate_cost),
-                "scenarios": self.scenarios, "transcription": self.transcription,
-                "schedule": self.schedule}
-
-
-def spectral_abscissa(problem: CodesignProblem, alpha3: float, alpha4: float, *,
-                      alpha_w: float | None = None, alpha_psi: float | None = None) -> float:
-    """Largest real part of the closed-loop eigenvalues (numpy).
-
-    Parameters
-    ----------
-    problem : CodesignProblem
-        The problem (model and damping).
-    alpha3, alpha4 : float
-        The design.
-    alpha_w, alpha_psi : float, optional
-        Damping (default: the problem's).
-
-    Returns
-    -------
-    float
-        ``max Re lambda(A(p))``.
-    """
-    return float(problem.model.eigenvalues(
-        problem.gains(alpha3, alpha4, alpha_w, alpha_psi))[0].real)
-
-
-def grid_costs(problem: CodesignProblem, alpha3: Any, alpha4: Any, *,
-               steps: int | None = None) -> NDArray[np.float64]:
-    """Simulated total costs (tracking + stiffness) over a grid of designs.
-
-    Parameters
-    ----------
-    problem : CodesignProblem
-        The problem.
-    alpha3, alpha4 : array_like
-        Grid values of each stiffness.
-    steps : int, optional
-        Output steps of each simulation (see :func:`simulated_cost`).
-
-    Returns
-    -------
-    ndarray, shape (len(alpha3), len(alpha4))
-        Costs; ``inf`` where the design violates the margin (or is unstable when no
-        margin is imposed).
-    """
-    a3, a4 = np.asarray(alpha3, float).ravel(), np.asarray(alpha4, float).ravel()
-    out = np.full((a3.size, a4.size), np.inf)
-    sigma = problem.margin if problem.margin is not None else 0.0
-    for i, j in itertools.product(range(a3.size), range(a4.size)):
-        s = spectral_abscissa(problem, a3[i], a4[j])
-        if (s <= -sigma) if problem.margin is not None else (s < 0.0):
-            out[i, j] = aggregate_cost(problem, scenario_costs(
-                problem, [a3[i], a4[j]], steps=steps)) + problem.stiffness(a3[i], a4[j])
-    return out
 
 
 def _system_matrix(problem: CodesignProblem, *, damping: bool = False) -> ca.Function:
@@ -322,73 +144,6 @@ def as_ocp(problem: CodesignProblem) -> OptimalControlProblem:
                                  parameters=Parameters(names=["alpha_w", "alpha_psi"],
                                                        values=[problem.alpha_w,
                                                                problem.alpha_psi]))
-
-
-def _feasible(problem: CodesignProblem, s: float) -> bool:
-    return (s <= -problem.margin) if problem.margin is not None else (s < 0.0)
-
-
-def _grid_best(problem: CodesignProblem) -> dict[str, Any] | None:
-    lo3, hi3 = problem.alpha3_bounds
-    lo4, hi4 = problem.alpha4_bounds
-    pairs = sorted({(float(np.clip(a3, lo3, hi3)), float(np.clip(a4, lo4, hi4)))
-                    for a3, a4 in itertools.product(GRID_ALPHA3, GRID_ALPHA4)})
-    best: dict[str, Any] | None = None
-    for a3, a4 in pairs:
-        s = spectral_abscissa(problem, a3, a4)
-        if not _feasible(problem, s):
-            continue
-        tc = aggregate_cost(problem, scenario_costs(problem, [a3, a4]))
-        total = tc + problem.stiffness(a3, a4)
-        if best is None or total < best["cost"]:
-            best = {"design": {"alpha3": a3, "alpha4": a4}, "tracking_cost": tc,
-                    "cost": total, "spectral_abscissa": s}
-    return best
-
-
-def _start(problem: CodesignProblem, best: dict[str, Any] | None) -> tuple[float, float]:
-    """The grid's best, else the most stable point of a 9 x 9 grid over the bounds."""
-    if best is not None:
-        return best["design"]["alpha3"], best["design"]["alpha4"]
-    cands = [(spectral_abscissa(problem, a3, a4), a3, a4)
-             for a3 in np.linspace(*problem.alpha3_bounds, 9)
-             for a4 in np.linspace(*problem.alpha4_bounds, 9)]
-    s, a3, a4 = min(cands)
-    if not _feasible(problem, s):
-        sigma = problem.margin if problem.margin is not None else 0.0
-        raise SolverError(f"no design found inside the bounds with spectral abscissa <= "
-                          f"-{sigma:g} (best {s:.3g} at alpha3={a3:g}, alpha4={a4:g}): "
-                          "stability certificate constraints infeasible",
-                          status="infeasible_margin")
-    return float(a3), float(a4)
-
-
-def grid_designs(problem: CodesignProblem) -> list[dict[str, Any]]:
-    """The thesis's nine grid designs (projected onto the bounds), simulated.
-
-    Parameters
-    ----------
-    problem : CodesignProblem
-        The problem.
-
-    Returns
-    -------
-    list of dict
-        ``design``, ``stiffness``, ``tracking_cost`` (``inf`` if unstable),
-        ``spectral_abscissa`` and ``feasible`` (meets the margin).
-    """
-    lo3, hi3 = problem.alpha3_bounds
-    lo4, hi4 = problem.alpha4_bounds
-    out = []
-    for a3, a4 in itertools.product(GRID_ALPHA3, GRID_ALPHA4):
-        a3, a4 = float(np.clip(a3, lo3, hi3)), float(np.clip(a4, lo4, hi4))
-        s = spectral_abscissa(problem, a3, a4)
-        out.append({"design": {"alpha3": a3, "alpha4": a4},
-                    "stiffness": measure(problem, a3, a4),
-                    "tracking_cost": aggregate_cost(problem, scenario_costs(problem, [a3, a4]))
-                    if s < 0 else float("inf"),
-                    "spectral_abscissa": s, "feasible": _feasible(problem, s)})
-    return out
 
 
 def _sensitivity(problem: CodesignProblem, sol: dict[str, Any], nlp: CodesignNlp
@@ -497,8 +252,8 @@ def solve_codesign(problem: CodesignProblem, *, max_iter: int = 300,
                           alpha_w=float(np.clip(problem.alpha_w, *problem.alpha_w_bounds)),
                           alpha_psi=float(np.clip(problem.alpha_psi,
                                                   *problem.alpha_psi_bounds)))
-    gb = _grid_best(grid_pb)
-    g3, g4 = _start(grid_pb, gb)
+    gb = grid_best(grid_pb)
+    g3, g4 = start_design(grid_pb, gb)
     c0 = gb["cost"] if gb is not None else aggregate_cost(
         grid_pb, scenario_costs(grid_pb, [g3, g4])) + problem.stiffness(g3, g4)
     start = [g3, g4] + ([grid_pb.alpha_w, grid_pb.alpha_psi] if problem.design_damping
@@ -566,7 +321,7 @@ def pareto_front(nlp: CodesignNlp, k: int) -> list[dict[str, Any]]:
     s_hi = measure(pb, *hi["design"])
     cands = [measure(pb, a3, a4) for a3 in np.linspace(*pb.alpha3_bounds, 41)
              for a4 in np.linspace(*pb.alpha4_bounds, 41)
-             if _feasible(pb, spectral_abscissa(pb, a3, a4))]
+             if feasible(pb, spectral_abscissa(pb, a3, a4))]
     s_lo = min(min(cands, default=s_hi), s_hi)
     pts = []
     warm = hi
