@@ -372,8 +372,8 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int) -> Non
 
 def _codesign_b(job: JobContext, scenario: str, *, pareto: int,
                 plot_path: Path | None) -> None:
-    from mbopt.jobs.codesign.locomotion import run_codesign_locomotion
-    from mbopt.jobs.codesign.locomotion_scenario import load_codesign_locomotion
+    from mbopt.jobs.codesign_locomotion.run import run_codesign_locomotion
+    from mbopt.jobs.codesign_locomotion.scenario import load_codesign_locomotion
 
     if pareto or plot_path is not None:
         raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "

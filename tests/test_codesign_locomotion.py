@@ -14,14 +14,14 @@ import pytest
 
 from mbopt.errors import ConfigError
 from mbopt.io.toml import read_toml
-from mbopt.jobs.codesign.locomotion import (
+from mbopt.jobs.codesign_locomotion.problems import (
     leg_matrix,
     leg_stiffness_deformation,
-    run_codesign_locomotion,
     stiffness_price,
     with_leg_stiffness,
 )
-from mbopt.jobs.codesign.locomotion_scenario import (
+from mbopt.jobs.codesign_locomotion.run import run_codesign_locomotion
+from mbopt.jobs.codesign_locomotion.scenario import (
     load_codesign_locomotion,
     locomotion_from_dict,
 )

@@ -4,7 +4,7 @@
 ``scenario`` names a path-following scenario (``problems/locomotion/*.toml``, relative
 to the co-design file), which gives the model, path, target motion, initial placement,
 the reference gains and leg stiffness (the basis of the Ritz approximation, see
-:mod:`mbopt.jobs.codesign.locomotion`) and its ``[optimal]`` force-rate bound. The
+:mod:`mbopt.jobs.codesign_locomotion.problems`) and its ``[optimal]`` force-rate bound. The
 tables:
 
 * ``[codesign]``: ``model, scenario, t_end`` (horizon, default the scenario's),
