@@ -96,9 +96,10 @@ def free_rotation() -> Mode:
 
 @dataclass(frozen=True)
 class ModalSpectrum:
-    """Every root found by :meth:`ModalBasis.spectrum`, ascending, with its classification.
+    """Every root found by :meth:`mbopt.beam.modes.ModalBasis.spectrum`, ascending, with
+    its classification.
 
-    Attributes
+    Parameters
     ----------
     omega : ndarray of float
         Natural frequencies, ascending (ties: symmetric first).

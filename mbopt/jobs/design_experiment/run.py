@@ -80,6 +80,9 @@ class DesignResult:
         ``mbopt simulate-sensor``).
     baseline_value : float
         The criterion of the baseline.
+    extra : dict, optional
+        Further fields a caller attaches to the outcome (not validated, not in the
+        JSON summary; default empty).
     """
 
     experiment: Experiment
