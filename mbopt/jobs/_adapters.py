@@ -48,7 +48,7 @@ def schedule_from_dict(data: dict[str, Any], *, name: str, base: Path) -> Any:
 def codesign_from_dict(data: dict[str, Any], *, name: str, base: Path) -> Any:
     """Model A's co-design, or model B's for ``[codesign] model = "B"``."""
     if _model_b(data):
-        from mbopt.jobs.codesign.locomotion_scenario import locomotion_from_dict
+        from mbopt.jobs.codesign_locomotion.scenario import locomotion_from_dict
 
         return locomotion_from_dict(data, base=base, name=name)
     from mbopt.jobs.codesign.scenario import codesign_from_dict as from_dict
@@ -101,7 +101,7 @@ def modes_schema() -> Any:
 
 def codesign_schema() -> Any:
     """The tables of a co-design file: model A's and model B's (``model = "B"``)."""
-    from mbopt.jobs.codesign.locomotion_scenario import SCHEMA as BS
+    from mbopt.jobs.codesign_locomotion.scenario import SCHEMA as BS
     from mbopt.jobs.codesign.scenario import SCHEMA as AS
 
     return {t: {**AS.get(t, {}), **BS.get(t, {})} for t in [*AS, *(t for t in BS
@@ -134,7 +134,7 @@ def check_codesign(d: dict[str, Any]) -> Any:
     from mbopt.io.schema import validate
 
     if _model_b(d):
-        from mbopt.jobs.codesign.locomotion_scenario import SCHEMA as BS
+        from mbopt.jobs.codesign_locomotion.scenario import SCHEMA as BS
 
         return validate(d, BS, what="co-design file")
     from mbopt.jobs.codesign.scenario import SCENARIO_SCHEMA
@@ -196,10 +196,10 @@ def run_schedule(problem: Any, *, method: str = "collocation", max_iter: int = 2
 
 def run_codesign(problem: Any, *, max_iter: int = 300, pareto: int = 0,
                  progress: Any = None) -> Any:
-    from mbopt.jobs.codesign.locomotion_scenario import LocomotionCodesign
+    from mbopt.jobs.codesign_locomotion.scenario import LocomotionCodesign
 
     if isinstance(problem, LocomotionCodesign):
-        from mbopt.jobs.codesign.locomotion import run_codesign_locomotion
+        from mbopt.jobs.codesign_locomotion.run import run_codesign_locomotion
 
         if pareto:
             raise ConfigError("--pareto applies to model-A co-design only; the model-B "

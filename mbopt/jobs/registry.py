@@ -71,7 +71,7 @@ JOBS: dict[str, Job] = {j.name: j for j in (
                        "max_iter": _opt("int", 200, minimum=1, maximum=100_000)},
         check=_A + "check_schedule", markers=("schedule",)),
     Job("codesign", "mbopt.jobs.codesign.scenario:CodesignProblem",
-        "mbopt.jobs.codesign.run:CodesignResult", _A + "codesign_from_dict",
+        "mbopt.jobs.codesign.result:CodesignResult", _A + "codesign_from_dict",
         _A + "run_codesign", schema=_A + "codesign_schema",
         study_options={"max_iter": _opt("int", 300, minimum=1, maximum=100_000)},
         check=_A + "check_codesign", markers=("codesign",)),
@@ -300,7 +300,7 @@ def _job_of(scenario: Any) -> Job:
         cls = j.scenario_type
         if isinstance(scenario, cls):
             return j
-    from mbopt.jobs.codesign.locomotion_scenario import LocomotionCodesign
+    from mbopt.jobs.codesign_locomotion.scenario import LocomotionCodesign
 
     if isinstance(scenario, LocomotionCodesign):
         return JOBS["codesign"]
