@@ -101,8 +101,8 @@ def modes_schema() -> Any:
 
 def codesign_schema() -> Any:
     """The tables of a co-design file: model A's and model B's (``model = "B"``)."""
-    from mbopt.jobs.codesign_locomotion.scenario import SCHEMA as BS
     from mbopt.jobs.codesign.scenario import SCHEMA as AS
+    from mbopt.jobs.codesign_locomotion.scenario import SCHEMA as BS
 
     return {t: {**AS.get(t, {}), **BS.get(t, {})} for t in [*AS, *(t for t in BS
                                                                    if t not in AS)]}

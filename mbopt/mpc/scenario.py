@@ -73,8 +73,8 @@ Every key is optional; the defaults are the benchmark (``problems/mpc/benchmark_
     [estimator]                 # what the controller is given
     kind = "state"              # the plant's state; "kalman": output feedback through a
                                 # Kalman filter; "mhe": through the moving-horizon
-                                # estimator (mbopt.estimation.mhe_linear.LinearMhe for the linear MPC,
-                                # TimeVaryingMhe for nmpc / rti)
+                                # estimator (mbopt.estimation.mhe_linear.LinearMhe for
+                                # the linear MPC, TimeVaryingMhe for nmpc / rti)
     sensors = [0.1, 0.3, 0.5, 0.7, 0.9]   # w and psi measured at each
     noise_std = 1e-4            # measurement noise (also the estimator's R)
     process_std = 0.05          # estimator's process noise, relative to the states' scale
