@@ -16,7 +16,7 @@ and each job has a short name with ``load``, ``from_dict`` and ``run``:
 ``mbopt.track``, ``codesign``, ``identify``, ``follow``, ``schedule``, ``modes``,
 ``study``. ``mbopt.mpc`` and ``mbopt.reconstruct`` are library packages (the MPC, the
 substrate reconstruction); each exposes its job's ``load`` and ``from_dict`` as well,
-``mbopt.reconstruct.run`` and ``mbopt.mpc.job.run`` (``mbopt.mpc.run`` is the job's
+``mbopt.reconstruct.run`` and ``mbopt.mpc.job.run`` (``mbopt.jobs.mpc.run`` is the job's
 module).
 """
 

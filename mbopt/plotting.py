@@ -14,7 +14,7 @@ import numpy as np
 if TYPE_CHECKING:
     from mbopt.identification.problem import SensorProblem
     from mbopt.identification.result import IdentificationResult
-    from mbopt.jobs.schedule.solve import ScheduleResult
+    from mbopt.jobs.schedule.run import ScheduleResult
     from mbopt.jobs.track.run import TrackingOutcome
 
 __all__ = ["plot_follow", "plot_identification", "plot_schedule", "plot_tracking"]
@@ -172,7 +172,7 @@ def plot_schedule(result: ScheduleResult, path: str | Path) -> Path:
     Parameters
     ----------
     result : ScheduleResult
-        Output of :func:`mbopt.jobs.schedule.solve.solve_schedule`.
+        Output of :func:`mbopt.jobs.schedule.run.solve_schedule`.
     path : str or Path
         Figure to write (``.png``, ``.pdf`` or ``.svg``).
 

@@ -220,8 +220,8 @@ def test_problem_files_and_bad_input(tmp_path, model):
 def test_a_fixed_base_is_the_schedule_ocp(model):
     """Base fixed (design bounds collapsed), gains free in the schedule's box, no
     certificate, no prices, exact transcription: the schedule OCP without rate limits."""
+    from mbopt.jobs.schedule.run import solve_schedule
     from mbopt.jobs.schedule.scenario import ScheduleProblem
-    from mbopt.jobs.schedule.solve import solve_schedule
 
     prof = Profile.valley_sin(amplitude=0.1, frequency=0.5)
     n, m_, t_end = 4, 4, 2 * np.pi

@@ -84,10 +84,7 @@ def test_public_api_documented():
 #: ``qualified name -> the numpydoc codes it may still fail``. Remove an entry once its
 #: docstring is fixed (the test fails on an entry that no longer fails, so the list
 #: cannot go stale).
-KNOWN_GAPS: dict[str, set[str]] = {
-    # mbopt/identification/identify.py: the field ``extra`` is not documented
-    "mbopt.identification.identify.IdentificationResult": {"PR01"},
-}
+KNOWN_GAPS: dict[str, set[str]] = {}
 
 PARAMETER_CODES = ("PR01", "PR02")
 API_PAGE = Path(__file__).resolve().parents[1] / "docs" / "api.md"

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from mbopt.errors import ConfigError
+from mbopt.jobs.mpc.run import run_mpc
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc import (
     Actuator,
@@ -19,7 +20,6 @@ from mbopt.mpc.backends import OsqpBackend
 from mbopt.mpc.box_qp import solve_box_qp
 from mbopt.mpc.closed_loop import run_closed_loop
 from mbopt.mpc.condensed import condense
-from mbopt.mpc.run import run_mpc
 
 GAINS = {"alpha3": 100.0, "alpha4": 1.0, "alpha_w": 10.0, "alpha_psi": 10.0}
 FORCES = tuple(Actuator("force", position=x) for x in (0.0, 0.5, 1.0))
@@ -220,7 +220,7 @@ def test_one_input_bound_per_actuator():
     held to round-off (1e-12) while the others reach 0.02, the condensed and the sparse
     QP give the same closed loop (1e-8 relative), and a list of the wrong length is a
     ConfigError naming the expected count."""
-    from mbopt.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
+    from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 
     raw = {k: dict(v) for k, v in load_mpc_scenario(
         "problems/mpc/benchmark_n2.toml").values.items()}

@@ -18,9 +18,9 @@ from mbopt.estimation.mhe import MovingHorizonEstimator
 from mbopt.estimation.mhe_linear import LinearMhe
 from mbopt.estimation.output_feedback import LinearOutputFeedback as OutputFeedback
 from mbopt.estimation.output_feedback import ModalEstimator, modal_estimator, state_scale
+from mbopt.jobs.mpc.run import MpcBuild, build, run_mpc
+from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.mpc.closed_loop import ClosedLoopResult, run_closed_loop
-from mbopt.mpc.run import MpcBuild, build, run_mpc
-from mbopt.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems" / "mpc"

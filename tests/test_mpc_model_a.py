@@ -9,6 +9,8 @@ from scipy.integrate import quad, solve_ivp
 
 from mbopt.beam.galerkin import project
 from mbopt.errors import ConfigError
+from mbopt.jobs.mpc.run import run_mpc
+from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc import (
     Actuator,
@@ -21,8 +23,6 @@ from mbopt.mpc import (
 )
 from mbopt.mpc.backends import OsqpBackend, QpOutcome
 from mbopt.mpc.closed_loop import plot_closed_loop, run_closed_loop
-from mbopt.mpc.run import run_mpc
-from mbopt.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.profiles.profile import Profile
 
 GAINS = {"alpha3": 100.0, "alpha4": 1.0, "alpha_w": 10.0, "alpha_psi": 10.0}

@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 
 from mbopt.errors import ConfigError
+from mbopt.jobs.mpc.run import MpcResult, NonlinearMpcResult, run_mpc
+from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc.nmpc import NmpcProblem, NonlinearMpc
 from mbopt.mpc.rti import OutputFeedback, RealTimeIteration, simulate_closed_loop
-from mbopt.mpc.run import MpcResult, NonlinearMpcResult, run_mpc
-from mbopt.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.profiles.profile import Profile
 
 ROOT = Path(__file__).resolve().parents[1]

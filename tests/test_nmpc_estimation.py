@@ -18,6 +18,8 @@ from mbopt.errors import ConfigError
 from mbopt.estimation.kalman import KalmanFilter, sensor_matrix
 from mbopt.estimation.mhe import MovingHorizonEstimator
 from mbopt.estimation.mhe_linear import TimeVaryingMhe
+from mbopt.jobs.mpc.run import NonlinearMpcResult, build_nonlinear, run_mpc
+from mbopt.jobs.mpc.scenario import MpcScenario, load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.jobs.report import envelope
 from mbopt.mpc.nonlinear_loop import (
     OutputFeedback,
@@ -25,8 +27,6 @@ from mbopt.mpc.nonlinear_loop import (
     loop_estimator,
     simulate_closed_loop,
 )
-from mbopt.mpc.run import NonlinearMpcResult, build_nonlinear, run_mpc
-from mbopt.mpc.scenario import MpcScenario, load_mpc_scenario, mpc_scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 RTI = ROOT / "problems" / "mpc" / "rti_stiffness.toml"

@@ -7,11 +7,11 @@ from pathlib import Path
 import pytest
 
 from mbopt.errors import ConfigError
+from mbopt.jobs.mpc.run import run_mpc
+from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.jobs.study import load_study, read_results, run_study
 from mbopt.jobs.study.scenario import OPTIONS, study_from_dict
 from mbopt.mpc.backends import BACKENDS
-from mbopt.mpc.run import run_mpc
-from mbopt.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 N2 = ROOT / "problems/mpc/benchmark_n2.toml"

@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mbopt.mpc.run import build, run_mpc
-from mbopt.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
+from mbopt.jobs.mpc.run import build, run_mpc
+from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "tutorial-mpc.md"

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -102,7 +102,6 @@ class IdentificationResult:
     objective: float = math.nan
     converged: int = 1
     minima: tuple[Minimum, ...] = ()
-    extra: dict[str, Any] = field(default_factory=dict, repr=False)
     level: float = 0.95
     ci: NDArray[np.float64] | None = None
     profile_ci: NDArray[np.float64] | None = None

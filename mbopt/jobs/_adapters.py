@@ -63,7 +63,7 @@ def follow_from_dict(data: dict[str, Any], *, name: str, base: Path) -> Any:
 
 
 def mpc_from_dict(data: dict[str, Any], *, name: str, base: Path) -> Any:
-    from mbopt.mpc.scenario import mpc_scenario_from_dict
+    from mbopt.jobs.mpc.scenario import mpc_scenario_from_dict
 
     return mpc_scenario_from_dict(data, name=name)
 
@@ -188,7 +188,7 @@ def run_simulate_sensor(sim: Any, *, experiment: Any = None,
 def run_schedule(problem: Any, *, method: str = "collocation", max_iter: int = 200) -> Any:
     from dataclasses import replace
 
-    from mbopt.jobs.schedule.solve import solve_schedule
+    from mbopt.jobs.schedule.run import solve_schedule
 
     return replace(solve_schedule(problem, method=method, max_iter=max_iter),
                    transcription=method)
@@ -230,7 +230,7 @@ def run_follow(scenario: Any, *, controller: str = "passivity",
 
 def run_mpc(scenario: Any, *, steps: int | None = None, backend: str | None = None,
             callback: Any = None) -> Any:
-    from mbopt.mpc.run import run_mpc as run
+    from mbopt.jobs.mpc.run import run_mpc as run
 
     res = run(scenario, steps=steps, backend=backend, callback=callback)
     res.raise_if_failed()  # every step failed, or the closed loop diverged

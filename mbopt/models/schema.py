@@ -2,7 +2,7 @@
 
 They describe the model itself (the beam's nondimensional groups and basis, the leg
 gains), so they live with the models; the jobs' scenario modules (``mbopt.jobs.*``) and
-:mod:`mbopt.mpc.scenario` build their schemas from them.
+:mod:`mbopt.jobs.mpc.scenario` build their schemas from them.
 """
 
 from __future__ import annotations

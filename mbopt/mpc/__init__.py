@@ -7,16 +7,14 @@ exosystem), :mod:`~mbopt.mpc.actuators` (point and distributed forces and torque
 QP built once), :mod:`~mbopt.mpc.condensed` (the same QP with the states eliminated),
 :mod:`~mbopt.mpc.box_qp` (warm-started active set for box-constrained QPs),
 :mod:`~mbopt.mpc.backends` (OSQP and CasADi conic solvers),
-:mod:`~mbopt.mpc.closed_loop` (the harness), :mod:`~mbopt.estimation.output_feedback` (output
-feedback: Kalman filter and linear MHE), :mod:`~mbopt.mpc.scenario` and
-:mod:`~mbopt.mpc.run` (the ``mbopt mpc`` job).
+:mod:`~mbopt.mpc.closed_loop` (the harness); output feedback is in
+:mod:`mbopt.estimation`, the ``mbopt mpc`` job (its scenario file and runner) in
+:mod:`mbopt.jobs.mpc`.
 
 The job is also reachable here, like the other jobs' short names (``mbopt.track``,
 ...; :mod:`mbopt.jobs.registry`): ``mbopt.mpc.load(path, overrides=None)``,
-``mbopt.mpc.from_dict(data)``, and ``mbopt.mpc.job`` (the registry's entry) whose
-``job.run(scenario, **options)`` runs it, as ``mbopt.run(scenario)`` does. The name
-``mbopt.mpc.run`` is the job's module (:mod:`mbopt.mpc.run`), not a function: importing
-a submodule binds its name in the package.
+``mbopt.mpc.from_dict(data)``, ``mbopt.mpc.run(scenario, **options)`` (as
+``mbopt.run(scenario)``) and ``mbopt.mpc.job``, the registry's entry.
 """
 
 from collections.abc import Mapping
@@ -30,7 +28,7 @@ from mbopt.mpc.qp import ModelAMpc, MpcSettings, Plan
 from mbopt.mpc.reference import Reference
 
 __all__ = ["Actuator", "DiscretePlant", "FieldCost", "ModelAMpc", "ModelAPlant",
-           "MpcSettings", "Plan", "Reference", "from_dict", "job", "load", "point_outputs"]
+           "MpcSettings", "Plan", "Reference", "from_dict", "job", "load", "point_outputs", "run"]
 
 
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Any:
@@ -74,6 +72,31 @@ def from_dict(data: Mapping[str, Any], *, overrides: Mapping[str, Any] | None = 
     from mbopt.jobs.registry import job
 
     return job("mpc").from_dict(data, overrides=overrides, name=name)
+
+
+def run(scenario: Any, **options: Any) -> Any:
+    """Run an ``mbopt mpc`` scenario (:func:`mbopt.jobs.mpc.run.run_mpc`).
+
+    Parameters
+    ----------
+    scenario : MpcScenario
+        The scenario (:func:`load`).
+    **options : Any
+        The job's options (``steps``, ``backend``, ``callback``).
+
+    Returns
+    -------
+    MpcResult or NonlinearMpcResult
+        The closed-loop result; its ``to_dict()`` is ``mbopt mpc --json``.
+
+    Raises
+    ------
+    SolverError
+        If every step failed or the closed loop diverged.
+    """
+    from mbopt.jobs.registry import job
+
+    return job("mpc").run(scenario, **options)
 
 
 def __getattr__(name: str) -> Any:

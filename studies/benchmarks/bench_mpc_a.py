@@ -5,7 +5,7 @@ Run ``python -m studies.benchmarks.bench_mpc_a [--modes 2] [--steps 50]
 
 The problem is the benchmark of ``problems/mpc/benchmark_n2.toml`` (or ``--modes 8``).
 For each backend the closed loop is run for ``--steps`` steps through
-:func:`mbopt.mpc.run.run_mpc` and the median and largest time per step (the whole
+:func:`mbopt.jobs.mpc.run.run_mpc` and the median and largest time per step (the whole
 controller step: bounds or linear term, solve, unpacking) are reported with the
 closed-loop cost over those steps. The ``condensed-*`` backends solve the condensed QP
 (:mod:`mbopt.mpc.condensed`); ``condensed-pdas`` warm-starts an active-set method from
@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from mbopt.jobs.mpc.run import build, run_mpc
+from mbopt.jobs.mpc.scenario import load_mpc_scenario
 from mbopt.mpc.backends import BACKENDS
-from mbopt.mpc.run import build, run_mpc
-from mbopt.mpc.scenario import load_mpc_scenario
 
 
 def minimal_osqp(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0: np.ndarray,

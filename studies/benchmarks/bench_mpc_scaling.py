@@ -9,7 +9,7 @@ Each point ``(N, n)`` is the benchmark of ``problems/mpc/benchmark_n2.toml`` wit
 every point the minimal hand-written OSQP QP of
 :func:`studies.benchmarks.bench_mpc_a.minimal_osqp` (the peer) runs the same closed loop
 first, then each backend of :data:`mbopt.mpc.backends.BACKENDS` (default: all of them)
-runs ``--steps`` steps through :func:`mbopt.mpc.run.run_mpc`. The time of a step is the
+runs ``--steps`` steps through :func:`mbopt.jobs.mpc.run.run_mpc`. The time of a step is the
 median over the steps of the QP solve (setup excluded; the median makes the first,
 cold steps irrelevant); the ratio is backend / peer measured at the same point in the
 same run. The benchmark's condition is an equal closed-loop cost: a row whose cost
@@ -46,9 +46,9 @@ import numpy as np
 
 from mbopt.errors import ConfigError
 from mbopt.io.atomic import atomic_write_text, check_output, save_figure
+from mbopt.jobs.mpc.run import build, run_mpc
+from mbopt.jobs.mpc.scenario import MpcScenario, load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.mpc.backends import BACKENDS
-from mbopt.mpc.run import build, run_mpc
-from mbopt.mpc.scenario import MpcScenario, load_mpc_scenario, mpc_scenario_from_dict
 from studies.benchmarks.bench_mpc_a import minimal_osqp
 
 __all__ = ["COST_RTOL", "FIELDS", "PEER", "fit_slopes", "grid_points", "main",

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from mbopt.jobs.schedule.exact import interval_function, rollout
-from mbopt.jobs.schedule.solve import load_schedule, solve_schedule
+from mbopt.jobs.schedule.run import load_schedule, solve_schedule
 from mbopt.ocp import Collocation
 
 ROOT = Path(__file__).resolve().parents[2]

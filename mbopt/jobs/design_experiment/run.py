@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -75,9 +75,6 @@ class DesignResult:
         ``mbopt simulate-sensor``).
     baseline_value : float
         The criterion of the baseline.
-    extra : dict, optional
-        Further fields a caller attaches to the outcome (not validated, not in the
-        JSON summary; default empty).
     """
 
     experiment: Experiment
@@ -90,7 +87,6 @@ class DesignResult:
     predicted_stderr: np.ndarray
     predicted_stderr_own_noise: np.ndarray
     baseline_value: float
-    extra: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def status(self) -> str:

@@ -1,6 +1,6 @@
 """The ``mbopt mpc`` job: build a scenario's controller and plant, run the closed loop.
 
-:func:`build` turns an :class:`~mbopt.mpc.scenario.MpcScenario` into the controller's
+:func:`build` turns an :class:`~mbopt.jobs.mpc.scenario.MpcScenario` into the controller's
 model, the controller, the simulated plant and the plant's cost; :func:`run_mpc` runs
 the closed loop and returns an :class:`MpcResult` whose ``to_dict()`` is the JSON
 contract (``status`` is ``"failed"`` only when every step's QP failed). With
@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError, SolverError
 from mbopt.estimation.output_feedback import LinearOutputFeedback
+from mbopt.jobs.mpc.scenario import MpcScenario, load_mpc_scenario
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc import rti as rti_mod
 from mbopt.mpc.actuators import Actuator
@@ -52,7 +53,6 @@ from mbopt.mpc.nonlinear_loop import controller_state_indices
 from mbopt.mpc.plant import ModelAPlant
 from mbopt.mpc.qp import ModelAMpc, MpcSettings
 from mbopt.mpc.reference import Reference
-from mbopt.mpc.scenario import MpcScenario, load_mpc_scenario
 from mbopt.profiles.profile import Profile
 
 __all__ = ["MpcBuild", "MpcResult", "NonlinearBuild", "NonlinearMpcResult", "build",
