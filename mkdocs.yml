@@ -20,6 +20,7 @@ nav:
   - "Tutorial: optimal control": tutorial-optimal-control.md
   - "Tutorial: MPC for a new actuator layout": tutorial-mpc.md
   - CLI reference: cli.md
+  - JSON output reference: json-output.md
   - Design studies: studies.md
   - "Study report: chapter-6 coverage": reports/ch6_coverage/report.md
   - "Study report: co-design weight": reports/codesign_weight/report.md
