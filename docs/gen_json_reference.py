@@ -33,9 +33,9 @@ edit by hand; run `python docs/gen_json_reference.py` after changing a schema. -
 With `--json`, every command prints one strict-JSON object (a non-finite number is
 `null`) described by a JSON Schema (draft 2020-12) in `docs/schemas/`. This page lists,
 for each command, every key of that object: nested keys are written with dots
-(`design.alpha3`), `[]` marks the items of a list (`roots[].omega`) and `{name}` the
-values of an object keyed by name (`ci.{name}`). A key that is not always present says
-when it is in its description. Every object starts with `mbopt_version`, `command`,
+(`design.alpha3`) and `[]` marks the items of a list (`roots[].omega`); an `object of
+...` maps names (the unknowns, the channels) to values. A key that is not always present
+says when it is in its description. Every object starts with `mbopt_version`, `command`,
 `status` and `solver_status`; a failed or interrupted run (`status` `failed` or
 `interrupted`) carries these and `error` only. See [the CLI reference](cli.md) for the
 commands and the exit codes.

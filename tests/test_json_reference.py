@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import subprocess
+import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -100,3 +102,36 @@ def test_every_schema_is_closed_and_failures_validate(name: str) -> None:
 def test_the_page_is_in_the_navigation() -> None:
     assert "json-output.md" in (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
     assert "(json-output.md)" in (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+
+
+def _run(*args: str) -> dict[str, Any]:
+    r = subprocess.run([sys.executable, "-m", "mbopt", *args, "--json"], capture_output=True,
+                       text=True, timeout=300, cwd=ROOT)
+    assert r.returncode == 0, (args, r.stderr[-2000:])
+    doc: dict[str, Any] = json.loads(r.stdout)
+    return doc
+
+
+def test_variants_of_options_and_files_match_the_closed_schemas(tmp_path: Path) -> None:
+    """Keys emitted only by some options or files are declared (the schemas are closed)."""
+    follow = tmp_path / "follow.toml"
+    follow.write_text((ROOT / "problems/locomotion/a3_20_v0.03.toml").read_text()
+                      .replace("samples = 301", "samples = 21\nt_end = 10.0"))
+    study = tmp_path / "tiny.toml"
+    study.write_text("[study]\nproblem = " + json.dumps(str(ROOT / "problems/shape_tracking/"
+                                                              "valley.toml"))
+                     + '\njob = "track"\nrecord = ["eps_w", "stable"]\n[vary]\n'
+                       '"gains.alpha3" = [1.0, 10.0]\n')
+    out = tmp_path / "study_out"
+    runs = [("modes", "-n", "3", "--all"),
+            ("identify", str(ROOT / "problems/sensing/lab_si/lab.csv"), "--experiment",
+             str(ROOT / "problems/sensing/lab_si/lab.toml")),
+            ("mpc", str(ROOT / "problems/mpc/nmpc_stiffness.toml"), "--steps", "2"),
+            ("mpc", str(ROOT / "problems/mpc/output_feedback.toml"), "--steps", "3"),
+            ("follow", str(follow), "--controller", "optimal"),
+            ("study", "run", str(study), "--out", str(out)),
+            ("study", "report", str(out))]
+    for args in runs:
+        doc = _run(*args)
+        schema = _schema(doc["command"])
+        jsonschema.validate(doc, schema, cls=jsonschema.Draft202012Validator)
