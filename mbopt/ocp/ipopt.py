@@ -120,7 +120,7 @@ Guess = (tuple[NDArray[np.float64], NDArray[np.float64]]
 
 
 def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any = None,
-               ubg: Any = None, p: ArrayLike = ()
+               ubg: Any = None, p: ArrayLike = (), lam_x0: Any = None, lam_g0: Any = None
                ) -> tuple[dict[str, Any], dict[str, Any], str, float]:
     """Call a built ``casadi.nlpsol`` once and time it.
 
@@ -139,6 +139,8 @@ def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any = N
         or the defaults).
     p : array_like
         Parameter values (passed only when there are any).
+    lam_x0, lam_g0 : array_like, optional
+        Multipliers of the bounds and constraints to start from (a warm start).
 
     Returns
     -------
@@ -146,10 +148,9 @@ def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any = N
         The solution, Ipopt's statistics, its return status and the wall time.
     """
     args: dict[str, Any] = {"x0": x0, "lbx": lbx, "ubx": ubx}
-    if lbg is not None:
-        args["lbg"] = lbg
-    if ubg is not None:
-        args["ubg"] = ubg
+    for key, val in (("lbg", lbg), ("ubg", ubg), ("lam_x0", lam_x0), ("lam_g0", lam_g0)):
+        if val is not None:
+            args[key] = val
     if np.size(p):
         args["p"] = p
     t0 = time.perf_counter()
