@@ -242,3 +242,13 @@ def test_a_fixed_base_is_the_schedule_ocp(model):
     assert rc.nlp_tracking_cost == pytest.approx(rs.tracking_cost, rel=1e-6)
     assert np.allclose(a3 + np.asarray(s["delta3"]), rs.alpha3, atol=1e-3)
     assert np.allclose(a4 + np.asarray(s["delta4"]), rs.alpha4, atol=5e-4)
+
+
+def test_a_profile_table_beside_scenario_tables_is_refused(tmp_path):
+    """[profile] would be ignored beside [[scenario]] (each scenario has its own
+    profile keys): refused, not silently dropped."""
+    p = tmp_path / "both.toml"
+    p.write_text("[profile]\nkind = 'valley'\namplitude = 0.2\n\n"
+                 "[[scenario]]\nkind = 'valley'\nweight = 1.0\n")
+    with pytest.raises(ConfigError, match=r"\[profile\] and \[\[scenario\]\]"):
+        load_codesign(p)

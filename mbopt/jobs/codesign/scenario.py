@@ -383,6 +383,12 @@ def codesign_from_dict(data: dict[str, Any], *, name: str = "scenario") -> Codes
     if not isinstance(raw_scenarios, list) or not all(isinstance(t, dict)
                                                       for t in raw_scenarios):
         raise ConfigError("[[scenario]] must be an array of tables")
+    if raw_scenarios and "profile" in data:
+        # each [[scenario]] carries its own profile keys: a [profile] table beside them
+        # would be ignored
+        raise ConfigError("[profile] and [[scenario]] tables: each [[scenario]] gives its own "
+                          "profile (kind, amplitude, ...); drop [profile] or the "
+                          "[[scenario]] tables")
     has_schedule = "schedule" in data
     v = validate(data, SCHEMA)
     track_tables = {k: data.get(k, {}) for k in ("beam", "gains", "profile")}
