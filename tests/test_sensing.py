@@ -352,3 +352,22 @@ def test_sampled_time_series_input(exp_force, model):
     np.testing.assert_allclose(X, ref, atol=1e-7 * np.abs(ref).max())
     with pytest.raises(ConfigError, match="inputs must be finite"):
         model.simulate(p, t, np.zeros((3, model.nu)))
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("method", ["least-squares", "nelder-mead"])
+def test_max_iter_bounds_every_method(tmp_path, method):
+    """identify.max_iter limits each start's iterations whatever the method (before:
+    least squares took 40 x max_iter evaluations, and max_iter = 1 ran 187 iterations
+    to exit 0); with max_iter = 1 no start converges: exit 3."""
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "problems/sensing/force.toml").read_text()
+    assert "max_iter" not in text
+    exp = tmp_path / "mi1.toml"
+    exp.write_text(text.replace("[identify]", "[identify]\nmax_iter = 1", 1))
+    proc = subprocess.run([sys.executable, "-m", "mbopt", "identify",
+                           str(root / "problems/sensing/ph76_force.csv"), "--experiment",
+                           str(exp), "--method", method], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 3, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1

@@ -31,8 +31,8 @@ The experiment file (read by :func:`mbopt.jobs.identify.scenario.load_experiment
     weighting = "scaled"         # each quantity divided by its max |measurement|; "none"
     transcription = "single_shooting"          # or "multiple_shooting"
     profile = false              # also compute profile-likelihood intervals
-    max_iter = 500               # solver iteration limit (Ipopt iterations; evaluations x 40
-                                 # for Nelder-Mead and least squares)
+    max_iter = 500               # iteration limit of each start's solve (Ipopt, Nelder-Mead
+                                 # or least-squares iterations alike)
     level = 0.95                 # confidence level of the intervals
     estimate_initial_state = false   # the initial modal state as unknowns too
     [measurement]                # the planned sampling (written by mbopt design-experiment;

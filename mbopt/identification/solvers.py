@@ -117,14 +117,17 @@ def _solve_ipopt(problem: SensorProblem, x0: NDArray[np.float64], transcription:
 
 
 def _solve_nelder_mead(problem: SensorProblem, x0: NDArray[np.float64]) -> dict[str, Any]:
-    limit = 40 * problem.experiment.max_iter
+    # max_iter bounds the iterations of each start, as for Ipopt (a Nelder-Mead
+    # iteration costs 1 to n + 2 evaluations)
+    limit = problem.experiment.max_iter
+
     def f(th: NDArray[np.float64]) -> float:
         return 0.5 * _rss(problem, th)
 
     res = minimize(f, x0, method="Nelder-Mead",
                    bounds=list(zip(problem.lower, problem.upper, strict=True)),
-                   options={"xatol": 1e-10, "fatol": 1e-14, "maxfev": limit,
-                            "maxiter": limit, "adaptive": True})
+                   options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": limit,
+                            "maxfev": (len(x0) + 2) * limit, "adaptive": True})
     return {"theta": np.clip(np.asarray(res.x), problem.lower, problem.upper),
             "status": str(res.message), "success": bool(res.success),
             "iterations": int(res.nit), "nfev": int(res.nfev)}
@@ -134,9 +137,12 @@ def _solve_least_squares(problem: SensorProblem, x0: NDArray[np.float64]) -> dic
     def r(th: NDArray[np.float64]) -> NDArray[np.float64]:
         return problem.r(th)
 
+    # max_iter bounds the iterations of each start, as for Ipopt: every trust-region
+    # iteration evaluates the residuals at least once (the finite-difference Jacobians
+    # are not counted in nfev), so max_nfev = max_iter bounds the reported iterations
     res = least_squares(r, x0, bounds=(problem.lower, problem.upper), method="trf",
                         jac="2-point", x_scale="jac", ftol=1e-14, xtol=1e-14, gtol=1e-14,
-                        max_nfev=40 * problem.experiment.max_iter)
+                        max_nfev=problem.experiment.max_iter)
     nfev = int(res.nfev) + int(res.njev or 0) * len(x0)  # FD Jacobians cost k evals each
     return {"theta": np.clip(np.asarray(res.x), problem.lower, problem.upper),
             "status": str(res.message),
