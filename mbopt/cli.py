@@ -306,11 +306,13 @@ def follow(scenario: str, controller: str, transcription: str | None, sets: tupl
     "tracking"``), or open loop (``execution = "open-loop"``). Both runs' numbers
     are reported.
     """
+    from mbopt.jobs._adapters import check_follow_options
     from mbopt.jobs.registry import job as registry_job
 
     with JobContext("follow", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
         sc = _load("follow", scenario, sets)
+        check_follow_options(controller, transcription)
         if controller == "mpc":
             _follow_mpc(job, sc, plot_path)
             return

@@ -36,3 +36,13 @@ def test_follow_mpc_json_and_bad_keys(tmp_path):
                    .replace("horizon = 2.0", "horizon = -1.0"))
     r = _run(str(bad), "--controller", "mpc")
     assert r.returncode == 2 and "mpc.horizon" in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("controller", ["mpc", "passivity"])
+def test_a_transcription_the_controller_would_ignore_is_refused(controller):
+    r = _run("problems/locomotion/mpc_push.toml", "--controller", controller,
+             "--transcription", "multiple-shooting")
+    assert r.returncode == 2, r.stderr
+    assert "--transcription applies to --controller optimal only" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

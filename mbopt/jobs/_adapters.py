@@ -210,8 +210,17 @@ def run_codesign(problem: Any, *, max_iter: int = 300, pareto: int = 0,
     return solve_codesign(problem, max_iter=max_iter, pareto=pareto)
 
 
+def check_follow_options(controller: str, transcription: str | None) -> None:
+    """Refuse a transcription the controller would ignore (only the optimal following
+    solves one OCP whose transcription can be chosen)."""
+    if transcription is not None and controller != "optimal":
+        raise ConfigError(f"--transcription applies to --controller optimal only, not to "
+                          f"{controller!r} (it would be ignored)")
+
+
 def run_follow(scenario: Any, *, controller: str = "passivity",
                transcription: str | None = None, progress: Any = None) -> Any:
+    check_follow_options(controller, transcription)
     if controller == "mpc":
         from mbopt.jobs.follow.mpc import run_follow_mpc
 
