@@ -5,20 +5,28 @@ The problem (:class:`mbopt.jobs.codesign.scenario.CodesignProblem`) is::
     minimise   int_0^T ||F_w - M1 a||^2 + rho ||F_psi - K3 b||^2 dt + J_s(alpha3, alpha4)
     over       alpha3, alpha4 (design variables, constant in time)
     subject to model A (eq 4.8) from rest, alpha_lo <= alpha <= alpha_hi,
-               A(p)^T P + P A(p) + 2 sigma P = -I,  P = L L^T,  diag(L) > 0,
-               trace P <= 1 / (2 delta),
+               P(D) solves A(D)^T P + P A(D) + 2 sigma P = -I,  P(D) > 0,
+               trace P(D) <= 1 / (2 delta),
 
 with ``J_s = rho_s (alpha3^2 + alpha4^2)`` (or ``rho_s (alpha3 + alpha4)``). The
 trajectory is transcribed by Radau collocation on the generic layer
 (:class:`mbopt.ocp.collocation.Collocation` with
-:class:`mbopt.ocp.design.DesignVariables`); the certificate adds the ``n(n+1)/2``
-entries of the Cholesky factor ``L`` as NLP variables, the upper triangle of the
-Lyapunov equation as equality constraints and the bound on ``trace P``. It is written
+:class:`mbopt.ocp.design.DesignVariables`). The certificate adds no NLP variables:
+``P(D)`` is a CasADi expression of the design, the solution of the Lyapunov equation
+(a linear system in the ``n(n+1)/2`` entries of ``P``,
+:func:`mbopt.jobs.codesign.nlp.lyapunov_solution`); ``P > 0`` is imposed as positive
+``L D L^T`` pivots (Sylvester's test) and the trace bound as
+``1 / (2 delta trace P) >= 1``, which is about linear in the spectral abscissa near
+the boundary (``trace P`` grows like ``1 / (-Re lambda - sigma)``). It is written
 for ``T^-1 A T`` with a constant diagonal ``T`` (the balancing of ``A`` at the start
-design), which keeps ``P`` well conditioned and changes no eigenvalue.
+design), which keeps ``P`` well conditioned and changes no eigenvalue. (An earlier
+formulation carried the Cholesky factor of ``P`` as NLP variables with the Lyapunov
+equation as bilinear equality constraints: the same feasible set in ``D``, but Ipopt
+ended ``Maximum_Iterations_Exceeded`` at margin 2.8 on ``valley.toml``'s short
+horizon; this one converges there in 27 iterations.)
 
-An eigenvector ``v`` of ``A`` gives ``2 (Re lambda + sigma) v* P v = -|v|^2``; with
-``P = L L^T`` positive definite this forces ``Re lambda < -sigma``, and with
+By Lyapunov's theorem ``P(D) > 0`` holds exactly when ``A + sigma I`` is Hurwitz. An
+eigenvector ``v`` of ``A`` gives ``2 (Re lambda + sigma) v* P v = -|v|^2``, and with
 ``v* P v <= trace(P) |v|^2 <= |v|^2 / (2 delta)`` it forces
 ``Re lambda <= -sigma - delta``: a feasible point certifies a spectral abscissa at most
 ``-(sigma + delta)``, ``delta`` = :data:`CERTIFICATE_SLACK`. Without the trace bound
