@@ -344,6 +344,22 @@ MUTANTS: tuple[Mutant, ...] = (
            "xk = Phi @ xk + Gam @ U[:, k]", "xk = Phi @ xk - Gam @ U[:, k]",
            "window model: the load enters with the wrong sign",
            ("tests/test_online_estimation.py",)),
+    # ------------------------------------------------------------------ exact LTI intervals
+    Mutant("van_loan_doubling_drop", "mbopt/numerics/lti.py",
+           "        W = W + E.T @ W @ E\n        E = E @ E\n    W = 0.5 * (W + W.T) * qs",
+           "        W = W + E.T @ W\n        E = E @ E\n    W = 0.5 * (W + W.T) * qs",
+           "Van Loan Gramian: the doubling step misses its right factor e^{Fh}",
+           ("tests/test_lti.py",)),
+    # ------------------------------------------------------------------ co-design certificate
+    Mutant("certificate_lyapunov_rhs_sign", "mbopt/jobs/codesign/nlp.py",
+           "rhs = np.array([-1.0 if i == j else 0.0 for i, j in idx])",
+           "rhs = np.array([1.0 if i == j else 0.0 for i, j in idx])",
+           "certificate: P solves A'P + PA = +I (negative definite for a stable A)",
+           ("tests/test_codesign.py",)),
+    Mutant("certificate_ldl_elimination_sign", "mbopt/jobs/codesign/nlp.py",
+           "M[i][j] = M[i][j] - f * M[kk][j]", "M[i][j] = M[i][j] + f * M[kk][j]",
+           "certificate: the LDL pivots eliminate with the wrong sign (not Sylvester's test)",
+           ("tests/test_codesign.py", "tests/test_codesign_extensions.py")),
 )
 
 _IGNORE = shutil.ignore_patterns(".git", ".venv", "venv", ".tox", "__pycache__", "*.pyc",
