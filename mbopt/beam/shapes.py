@@ -26,6 +26,26 @@ _SHARE_GAUSS = 16  # Gauss points per element for the rigid share (exact to ~1e-
 _GAUSS_T, _GAUSS_W = np.polynomial.legendre.leggauss(_SHARE_GAUSS)
 
 
+#: Up to this size the banded system is solved densely by numpy (LAPACK gesv, partial
+#: pivoting like gbsv): ~20 ms at the limit, and ``mbopt modes`` does not pay for
+#: importing scipy.linalg (about 0.5 s).
+DENSE_MAX = 1024
+
+
+def _solve_band(ab: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Solve the system in LAPACK band storage (3 sub- and 3 super-diagonals)."""
+    N = ab.shape[1]
+    if N > DENSE_MAX:
+        from scipy.linalg import solve_banded
+
+        return np.asarray(solve_banded((3, 3), ab, x, check_finite=False))
+    A = np.zeros((N, N))
+    for d in range(-3, 4):  # ab[3 + i - j, j] = A[i, j]
+        j = np.arange(max(0, -d), min(N, N - d))
+        A[j + d, j] = ab[3 + d, j]
+    return np.linalg.solve(A, x)
+
+
 def mode_nodes(omega: float, family: str, L: int, alpha1: float, alpha2: float,
                alpha3: float) -> NDArray[np.float64]:
     """States ``(W, Psi, M, Q)`` of one mode at the ``2^L + 1`` nodes of ``[0, 1/2]``.
@@ -58,8 +78,6 @@ def mode_nodes(omega: float, family: str, L: int, alpha1: float, alpha2: float,
         If the null vector's residual is not small (``omega`` is not a natural
         frequency of the family).
     """
-    from scipy.linalg import solve_banded
-
     m = 2**L
     h = 0.5 / m
     K00, K01, K11 = (k[0] for k in element_stiffness(np.array([omega]), h, alpha1, alpha2,
@@ -98,7 +116,7 @@ def mode_nodes(omega: float, family: str, L: int, alpha1: float, alpha2: float,
     band = ab
     for _ in range(3):  # inverse iteration; the null direction gains ~1/eps per solve
         try:
-            y = solve_banded((3, 3), band, x, check_finite=False)
+            y = _solve_band(band, x)
         except np.linalg.LinAlgError:  # exactly singular: shift off the eigenvalue
             band = ab.copy()
             band[3] -= 64.0 * _EPS * scale
