@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import click
 
+from mbopt._cli_outputs import Outputs, emit, out_option
 from mbopt._contract import JobContext
 from mbopt.cli import _finite, _load, _plot_path, _print_table, _set_option, cli
 from mbopt.errors import ConfigError
@@ -32,9 +33,11 @@ __all__: list[str] = []
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the fit (.png, .pdf or .svg).")
+@out_option
 def identify(data: str, experiment_path: str | None, method: str, do_profile: bool | None,
              multistart: int | None, level: float | None, estimate_x0: bool | None,
-             sets: tuple[str, ...], as_json: bool, plot: str | None) -> None:
+             sets: tuple[str, ...], as_json: bool, plot: str | None,
+             outputs: Outputs | None) -> None:
     """Identify the substrate parameters (beta1, beta2, beta_mu) from sensor data."""
     from dataclasses import replace
 
@@ -59,7 +62,7 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
             from mbopt.plotting import plot_identification
 
             plot_identification(prob, res, plot_path)
-        if job.emit(out.to_dict()):
+        if emit(job, out, out.to_dict(), outputs):
             return
         from rich.table import Table
 

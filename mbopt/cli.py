@@ -25,6 +25,7 @@ import click
 import numpy as np
 
 from mbopt import __version__
+from mbopt._cli_outputs import Outputs, emit, out_option
 from mbopt._contract import JobContext, run_cli
 from mbopt.errors import ConfigError
 
@@ -148,10 +149,12 @@ def modes(alpha1: float, alpha2: float, alpha3: float, n: int, show_all: bool,
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure (.png, .pdf or .svg).")
+@out_option
 def track(scenario: str | None, profile: str | None, expression: str | None,
           alpha3: float | None, alpha4: float | None, damping: float | None,
           omega_star: float | None, modes: int | None, t_end: float | None,
-          sets: tuple[str, ...], as_json: bool, plot: str | None) -> None:
+          sets: tuple[str, ...], as_json: bool, plot: str | None,
+          outputs: Outputs | None) -> None:
     """Shape tracking (model A): errors at the end of the horizon and stability."""
     from mbopt.jobs.registry import job as registry_job
     from mbopt.jobs.track.scenario import TrackScenario
@@ -169,7 +172,7 @@ def track(scenario: str | None, profile: str | None, expression: str | None,
 
             plot_tracking(outcome, plot_path)
         d = outcome.to_dict()
-        if job.emit(d):
+        if emit(job, outcome, d, outputs):
             return
         if not outcome.stable:
             click.echo(f"unstable: largest eigenvalue real part "
@@ -221,8 +224,9 @@ def schedule(scenario: str, transcription: str, sets: tuple[str, ...], as_json: 
 @click.option("--pareto", type=click.IntRange(0, 50), default=0, show_default=True,
               help="Points of the tracking-stiffness Pareto front (epsilon-constraint).")
 @_set_option
+@out_option
 def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
-             sets: tuple[str, ...]) -> None:
+             sets: tuple[str, ...], outputs: Outputs | None) -> None:
     """Co-design the legs: model A's stiffnesses (and damping) under a certified margin, or,
     for a file with ``[codesign] model = "B"``, model B's leg stiffness and path-following
     gains with the head-force trajectory."""
@@ -233,7 +237,7 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
         plot_path = _plot_path(plot, scenario)
         pb = _load("codesign", scenario, sets)
         if not isinstance(pb, CodesignProblem):
-            _codesign_b(job, pb, pareto=pareto, plot_path=plot_path)
+            _codesign_b(job, pb, pareto=pareto, plot_path=plot_path, outputs=outputs)
             return
         job.accepted()
         res = registry_job("codesign").run(pb, pareto=pareto)
@@ -242,7 +246,7 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
 
             plot_codesign(pb, res, plot_path)
         d = res.to_dict()
-        if job.emit(d):
+        if emit(job, res, d, outputs):
             return
         gb = d["grid_best"]
         grid = ("no grid design meets the margin" if gb is None else
@@ -260,7 +264,8 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
                    f"{d['wall_s']:.1f} s)")
 
 
-def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None) -> None:
+def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None,
+                outputs: Outputs | None) -> None:
     from mbopt.jobs.registry import job as registry_job
 
     if pareto or plot_path is not None:
@@ -269,7 +274,7 @@ def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None
     job.accepted()
     res = registry_job("codesign").run(pb)
     d = res.to_dict()
-    if job.emit(d):
+    if emit(job, res, d, outputs):
         return
     g = d["design"]
 
@@ -295,8 +300,9 @@ def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure (.png, .pdf or .svg).")
+@out_option
 def follow(scenario: str, controller: str, transcription: str | None, sets: tuple[str, ...],
-           as_json: bool, plot: str | None) -> None:
+           as_json: bool, plot: str | None, outputs: Outputs | None) -> None:
     """Path following (model B core, quasi-static morphing): passivity law or optimal forces.
 
     With --controller optimal the head forces are optimised over the horizon
@@ -312,7 +318,7 @@ def follow(scenario: str, controller: str, transcription: str | None, sets: tupl
         plot_path = _plot_path(plot, scenario)
         sc = _load("follow", scenario, sets)
         if controller == "mpc":
-            _follow_mpc(job, sc, plot_path)
+            _follow_mpc(job, sc, plot_path, outputs)
             return
         job.accepted()
         from mbopt._progress import progress
@@ -325,7 +331,7 @@ def follow(scenario: str, controller: str, transcription: str | None, sets: tupl
 
             plot_follow(sc.controller, out.result, plot_path, baseline=out.baseline)
         d = out.to_dict()
-        if job.emit(d, solver_status=out.solver_status):
+        if emit(job, out, d, outputs, solver_status=out.solver_status):
             return
         click.echo(f"{d['controller']}: max head error {d['max_head_error']:.4g}, rms "
                    f"{d['rms_head_error']:.4g}, int |e|^2 dt "
@@ -341,7 +347,8 @@ def follow(scenario: str, controller: str, transcription: str | None, sets: tupl
                        f"{d['solve_s']:.1f} s)")
 
 
-def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
+def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None,
+                outputs: Outputs | None) -> None:
     from mbopt.jobs.registry import job as registry_job
 
     job.accepted()
@@ -351,7 +358,7 @@ def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
 
         plot_follow(sc.controller, out.mpc.run, plot_path, baseline=out.passivity)
     d = out.to_dict()
-    if job.emit(d):
+    if emit(job, out, d, outputs):
         return
     h = "whole" if d["horizon"] is None else f"{d['horizon']:g}"
     click.echo(f"mpc H={h}: head error cost {d['head_error_cost']:.4g} (passivity "

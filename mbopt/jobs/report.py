@@ -20,7 +20,7 @@ import json
 import math
 from typing import Any
 
-__all__ = ["STATUSES", "envelope", "failure", "to_json"]
+__all__ = ["STATUSES", "ShortRepr", "envelope", "failure", "short_repr", "to_json"]
 
 #: The status vocabulary shared by every command.
 STATUSES = ("ok", "failed", "interrupted")
@@ -115,3 +115,101 @@ def to_json(obj: dict[str, Any]) -> str:
     '{"eps_w": null}'
     """
     return json.dumps(_strict(obj), allow_nan=False)
+
+
+#: At most this many lines of fields in :func:`short_repr` (plus a header and a tail).
+_REPR_LINES = 8
+_REPR_WIDTH = 88
+
+
+def _brief(value: Any) -> str | None:
+    """One short text for a field, ``None`` for what only the summary line counts."""
+    if value is None or isinstance(value, (bool, int, str)):
+        text = repr(value)
+        return text if len(text) <= 40 else text[:36] + "...'"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if hasattr(value, "tolist") and not hasattr(value, "shape"):  # numpy scalar
+        return _brief(value.tolist())
+    if isinstance(value, dict):
+        parts = [f"{k}={_brief(v)}" for k, v in value.items()
+                 if isinstance(v, (bool, int, float, str)) or v is None]
+        if len(parts) == len(value) and len(value) <= 4:
+            return "{" + ", ".join(parts) + "}"
+        return f"<dict of {len(value)}>"
+    import numpy as np
+
+    try:
+        arr = np.asarray(value)
+    except (ValueError, TypeError):  # ragged
+        arr = None
+    if arr is not None and arr.dtype.kind in "biufcU" and arr.ndim >= 1:
+        if arr.ndim == 1 and arr.size <= 4:
+            return "[" + ", ".join(_brief(v.item()) or "?" for v in arr) + "]"
+        return f"<array shape {arr.shape}>"
+    return f"<list of {len(value)}>" if isinstance(value, (list, tuple)) else \
+        f"<{type(value).__name__}>"
+
+
+def short_repr(result: Any) -> str:
+    """A few lines describing a job's result: its type, status and headline numbers.
+
+    Built from ``result.to_dict()``: scalars and short lists are shown, arrays as
+    ``<array shape (200, 8)>``, nested tables summarised; at most about ten lines.
+
+    Parameters
+    ----------
+    result : object
+        A job's result (with ``to_dict()``).
+
+    Returns
+    -------
+    str
+        The text.
+
+    Examples
+    --------
+    >>> class R(ShortRepr):
+    ...     def to_dict(self):
+    ...         return {"cost": 1.5, "x": [[0.0] * 8] * 200, "solver_status": "solved"}
+    >>> print(R())
+    R(status='ok', solver_status='solved')
+      cost=1.5  x=<array shape (200, 8)>
+    """
+    d = dict(result.to_dict())
+    status = d.pop("status", None)
+    solver = d.pop("solver_status", None)
+    if solver is None:
+        solver = getattr(result, "solver_status", None)
+    if status not in STATUSES:  # a solver's word, or none: the job itself ran
+        solver = status if solver is None else solver
+        status = "ok"
+    head = f"{type(result).__name__}(status={status!r}"
+    head += ")" if solver is None else f", solver_status={_brief(solver)})"
+    scalars, others = [], []
+    for k, v in d.items():
+        text = f"{k}={_brief(v)}"
+        (others if text.endswith(">") else scalars).append(text)
+    lines: list[str] = []
+    shown = 0
+    for item in scalars + others:
+        if lines and len(lines[-1]) + 2 + len(item) <= _REPR_WIDTH:
+            lines[-1] += "  " + item
+        elif len(lines) < _REPR_LINES:
+            lines.append("  " + item)
+        else:
+            break
+        shown += 1
+    if shown < len(d):
+        lines.append(f"  ... {len(d) - shown} more fields (to_dict())")
+    return "\n".join([head, *lines])
+
+
+class ShortRepr:
+    """Mixin: a result's ``repr`` is :func:`short_repr` (a dataclass using it needs
+    ``repr=False``)."""
+
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        return short_repr(self)

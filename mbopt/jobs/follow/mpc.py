@@ -15,19 +15,22 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mbopt.control.follow_result import PathFollowingResult
 from mbopt.control.optimal import HeadForceOCP
 from mbopt.io.schema import Schema
+from mbopt.jobs.follow.run import follow_table
 from mbopt.jobs.follow.scenario import FollowScenario
+from mbopt.jobs.report import ShortRepr
 from mbopt.mpc.head_force import MPC_SCHEMA, HeadForceMpc, passivity_under_disturbance
 from mbopt.mpc.head_force_result import HeadForceMpcResult
 
 __all__ = ["FollowMpcOutcome", "run_follow_mpc"]
 
 
-@dataclass(frozen=True)
-class FollowMpcOutcome:
+@dataclass(frozen=True, repr=False)
+class FollowMpcOutcome(ShortRepr):
     """A head-force MPC run of a follow scenario, with the passivity law beside it.
 
     Parameters
@@ -58,6 +61,26 @@ class FollowMpcOutcome:
                 "passivity": {k: base[k] for k in ("max_head_error", "rms_head_error",
                                                    "max_orientation_error", "effort",
                                                    "integrated_head_error")}}
+
+    def tables(self) -> dict[str, dict[str, NDArray[Any]]]:
+        """The closed loop, its steps and the passivity baseline (``--out``).
+
+        Returns
+        -------
+        dict
+            ``trajectory`` and ``passivity`` (:func:`follow_table`), and ``steps``:
+            per MPC step ``t, F1, F2, F3`` (the applied force), ``status,
+            iterations, wall_s, objective`` (the plan's predicted cost).
+        """
+        st = self.mpc.steps
+        f = np.array([s.force for s in st], dtype=float).reshape(len(st), 3)
+        steps = {"t": np.array([s.t for s in st], dtype=float), "F1": f[:, 0],
+                 "F2": f[:, 1], "F3": f[:, 2], "status": np.array([s.status for s in st]),
+                 "iterations": np.array([s.iterations for s in st], dtype=int),
+                 "wall_s": np.array([s.wall_s for s in st], dtype=float),
+                 "objective": np.array([s.objective for s in st], dtype=float)}
+        return {"trajectory": follow_table(self.mpc.run), "steps": steps,
+                "passivity": follow_table(self.passivity)}
 
 
 def run_follow_mpc(scenario: FollowScenario, mpc: Mapping[str, Any] | None = None

@@ -7,17 +7,42 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from mbopt.control.passivity import PathFollowingResult
 from mbopt.errors import ConfigError
 from mbopt.jobs.follow.scenario import FollowScenario
+from mbopt.jobs.report import ShortRepr
 
-__all__ = ["CONTROLLERS", "FollowOutcome", "run_follow"]
+__all__ = ["CONTROLLERS", "FollowOutcome", "follow_table", "run_follow"]
 
 CONTROLLERS = ("passivity", "optimal")
 
 
-@dataclass(frozen=True)
-class FollowOutcome:
+def follow_table(run: PathFollowingResult) -> dict[str, NDArray[Any]]:
+    """A path-following run as one table: a row per output time.
+
+    Parameters
+    ----------
+    run : PathFollowingResult
+        The run.
+
+    Returns
+    -------
+    dict
+        ``t``, the rigid coordinates ``d1, d2, theta``, ``head_error``,
+        ``orientation_error``, the head forces ``F1, F2`` and torque ``F3``, and
+        ``lyapunov``.
+    """
+    xi, f = np.asarray(run.xi), np.asarray(run.force)
+    return {"t": run.t, "d1": xi[:, 0], "d2": xi[:, 1], "theta": xi[:, 2],
+            "head_error": run.head_error, "orientation_error": run.orientation_error,
+            "F1": f[:, 0], "F2": f[:, 1], "F3": f[:, 2], "lyapunov": run.lyapunov}
+
+
+@dataclass(frozen=True, repr=False)
+class FollowOutcome(ShortRepr):
     """Outcome of :func:`run_follow`.
 
     Parameters
@@ -51,6 +76,21 @@ class FollowOutcome:
             controller, the passivity numbers under ``"passivity"`` and the solver's.
         """
         return {**self.summary, "scenario": self.scenario.name}
+
+    def tables(self) -> dict[str, dict[str, NDArray[Any]]]:
+        """The executed run and, for the optimal forces, the passivity baseline
+        (``--out``).
+
+        Returns
+        -------
+        dict
+            ``trajectory`` (:func:`follow_table`) and ``passivity`` (the same columns)
+            when there is a baseline.
+        """
+        out = {"trajectory": follow_table(self.result)}
+        if self.baseline is not None:
+            out["passivity"] = follow_table(self.baseline)
+        return out
 
 
 def run_follow(scenario: FollowScenario, *, controller: str = "passivity",

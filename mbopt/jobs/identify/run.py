@@ -7,20 +7,24 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from mbopt.errors import ConfigError
 from mbopt.identification.data import Measurements, read_measurements
 from mbopt.identification.experiment import Experiment
 from mbopt.identification.identify import identify
 from mbopt.identification.problem import SensorProblem
 from mbopt.identification.result import IdentificationResult
+from mbopt.jobs.report import ShortRepr
 
 __all__ = ["METHODS", "IdentifyOutcome", "run_identify"]
 
 METHODS = ("ipopt", "nelder-mead", "least-squares")
 
 
-@dataclass(frozen=True)
-class IdentifyOutcome:
+@dataclass(frozen=True, repr=False)
+class IdentifyOutcome(ShortRepr):
     """Outcome of :func:`run_identify`.
 
     Parameters
@@ -49,6 +53,34 @@ class IdentifyOutcome:
         d["solver_status"] = d.pop("status", None)
         d["experiment"] = self.experiment.name
         return d
+
+    def tables(self) -> dict[str, dict[str, NDArray[Any]]]:
+        """The measurements against the fit (``--out``).
+
+        Returns
+        -------
+        dict
+            ``fit``: one row per sample (sensor position ``x`` and time ``t``):
+            ``w_measured, w_fitted, w_residual`` (measured minus fitted) and the same
+            for ``psi`` when rotations were measured, NaN where a quantity was not
+            measured; ``estimates``: ``parameter, estimate, stderr, ci_low, ci_high`` (the
+            interval at the result's level).
+        """
+        prob, res, data = self.problem, self.result, self.problem.data
+        r = prob.r(res.theta) * np.repeat(prob.scale, [prob.n_w, prob.yvec.size - prob.n_w])
+        fitted = prob.yvec - r
+        fit: dict[str, NDArray[Any]] = {"t": data.t, "x": data.x}
+        parts = [("w", data.w, data.w_measured, slice(0, prob.n_w))]
+        if data.psi is not None:
+            parts.append(("psi", data.psi, data.psi_measured, slice(prob.n_w, None)))
+        for q, values, mask, rows in parts:
+            meas, fv = np.full(data.t.shape, np.nan), np.full(data.t.shape, np.nan)
+            meas[mask], fv[mask] = values[mask], fitted[rows]
+            fit.update({f"{q}_measured": meas, f"{q}_fitted": fv, f"{q}_residual": meas - fv})
+        ci = np.asarray(res.interval, dtype=float).reshape(-1, 2)
+        est = {"parameter": np.array(res.names, dtype=str), "estimate": res.theta,
+               "stderr": res.stderr, "ci_low": ci[:, 0], "ci_high": ci[:, 1]}
+        return {"fit": fit, "estimates": est}
 
 
 def run_identify(experiment: Experiment, data: Measurements | str | Path, *,

@@ -7,7 +7,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
+from mbopt.jobs.report import ShortRepr
 from mbopt.jobs.track.scenario import TrackScenario
 from mbopt.models.shape_tracking import GAIN_NAMES
 from mbopt.sim.result import SimulationResult
@@ -18,8 +20,8 @@ __all__ = ["TrackingOutcome", "run_tracking"]
 log = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
-class TrackingOutcome:
+@dataclass(frozen=True, repr=False)
+class TrackingOutcome(ShortRepr):
     """Outcome of :func:`run_tracking`.
 
     Parameters
@@ -69,6 +71,30 @@ class TrackingOutcome:
             "scenario": self.scenario.name,
         }
         return out
+
+    def tables(self) -> dict[str, dict[str, NDArray[Any]]]:
+        """The simulated trajectories (``--out``), none when unstable.
+
+        Returns
+        -------
+        dict
+            ``errors`` (``t, eps_w, eps_psi``), ``modal`` (one row per time and modal
+            coordinate: ``t, component`` (``"w"`` or ``"psi"``), ``mode, amplitude,
+            rate, force``) and ``gains`` (``t`` and the five gains).
+        """
+        r = self.result
+        if r is None:
+            return {}
+        nw, nq = r.model.nw, r.model.nq
+        n_t = r.t.shape[0]
+        comp = np.array(["w"] * nw + ["psi"] * (nq - nw))
+        mode = np.concatenate([np.arange(1, nw + 1), np.arange(1, nq - nw + 1)])
+        modal = {"t": np.repeat(r.t, nq), "component": np.tile(comp, n_t),
+                 "mode": np.tile(mode, n_t), "amplitude": r.x[:, :nq].ravel(),
+                 "rate": r.x[:, nq:].ravel(), "force": r.u.ravel()}
+        gains = {"t": r.t, **{g: r.p[:, j] for j, g in enumerate(GAIN_NAMES)}}
+        return {"errors": {"t": r.t, "eps_w": r.eps_w, "eps_psi": r.eps_psi},
+                "modal": modal, "gains": gains}
 
 
 def run_tracking(scenario: TrackScenario) -> TrackingOutcome:
