@@ -34,8 +34,8 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt.errors import ConfigError
 from mbopt.io.atomic import atomic_open, atomic_write_text
 
-__all__ = ["FORMATS", "check_columns", "check_directory", "read_csv", "write_table",
-           "write_tables"]
+__all__ = ["FORMATS", "check_columns", "check_directory", "read_csv", "records_table",
+           "write_table", "write_tables"]
 
 #: The table formats: Parquet (the default, typed and compressed) and CSV.
 FORMATS = ("parquet", "csv")
@@ -97,6 +97,61 @@ def check_columns(name: str, columns: Mapping[str, ArrayLike]) -> dict[str, NDAr
                               f"{first} has {length}, {col} has {arr.shape[0]}")
         length = arr.shape[0]
         out[col] = arr
+    return out
+
+
+def _flat(prefix: str, value: Any, into: dict[str, Any]) -> None:
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            _flat(str(k), v, into)  # nested keys by their own name (design.alpha3 -> alpha3)
+    elif isinstance(value, (list, tuple, np.ndarray)):
+        arr = np.asarray(value, dtype=object).ravel()
+        if all(isinstance(v, (int, float, np.number)) and not isinstance(v, bool)
+               for v in arr):
+            for i, v in enumerate(arr, start=1):
+                into[f"{prefix}{i}"] = float(v)
+    elif value is None or isinstance(value, (bool, int, float, str, np.number)):
+        into[prefix] = value
+
+
+def records_table(records: Any) -> dict[str, NDArray[Any]]:
+    """One table from a list of JSON-like records (a Pareto front, a scan).
+
+    Scalars become columns; a nested table's entries become columns by their own
+    names (``{"design": {"alpha3": ..}}`` -> ``alpha3``); a list of numbers becomes
+    numbered columns (``L = [4, 10, 20]`` -> ``L1, L2, L3``); other lists are dropped.
+    A number missing from a record, or ``None``, is NaN.
+
+    Parameters
+    ----------
+    records : list of dict
+        The records.
+
+    Returns
+    -------
+    dict
+        ``column name -> values``, one row per record (empty for no record).
+
+    Examples
+    --------
+    >>> records_table([{"design": {"alpha3": 1.0}, "cost": 2.0}, {"cost": None}])
+    {'alpha3': array([ 1., nan]), 'cost': array([ 2., nan])}
+    """
+    flat = []
+    for r in records or []:
+        row: dict[str, Any] = {}
+        _flat("value", r, row)
+        flat.append(row)
+    names: dict[str, None] = {}
+    for row in flat:
+        names.update(dict.fromkeys(row))
+    out: dict[str, NDArray[Any]] = {}
+    for name in names:
+        vals = [row.get(name) for row in flat]
+        if any(isinstance(v, str) for v in vals):
+            out[name] = np.array(["" if v is None else str(v) for v in vals], dtype=str)
+        else:
+            out[name] = np.array([np.nan if v is None else float(v) for v in vals])
     return out
 
 

@@ -8,11 +8,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mbopt.io.tables import records_table
+from mbopt.jobs.report import ShortRepr
+
 __all__ = ["CodesignResult"]
 
 
-@dataclass(frozen=True)
-class CodesignResult:
+@dataclass(frozen=True, repr=False)
+class CodesignResult(ShortRepr):
     """A co-designed pair of leg stiffnesses and the grid's best.
 
     Parameters
@@ -130,3 +133,38 @@ class CodesignResult:
                                    else self.aggregate_cost),
                 "scenarios": self.scenarios, "transcription": self.transcription,
                 "schedule": self.schedule}
+
+    def tables(self) -> dict[str, dict[str, NDArray[Any]]]:
+        """The design's eigenvalues, scenarios, schedule and Pareto front (``--out``).
+
+        Returns
+        -------
+        dict
+            ``eigenvalues`` (``real, imag``); ``scenarios`` (one row per scenario:
+            ``name, weight, tracking_cost, nlp_tracking_cost, schedule_cost, cost``);
+            with a schedule, ``schedule`` (one row per scenario and interval:
+            ``scenario, t_start, t_end, delta3, delta4``); with a front, ``pareto``
+            (one row per point: ``bound, stiffness, stiffness_cost, tracking_cost,
+            nlp_tracking_cost``, the design, ``spectral_abscissa``).
+        """
+        ev = np.asarray(self.eigenvalues, dtype=complex)
+        out: dict[str, dict[str, NDArray[Any]]] = {
+            "eigenvalues": {"real": ev.real.copy(), "imag": ev.imag.copy()}}
+        if self.scenarios:
+            out["scenarios"] = records_table(self.scenarios)
+        if self.schedule is not None:
+            cols: dict[str, list[Any]] = {k: [] for k in ("scenario", "t_start", "t_end",
+                                                          "delta3", "delta4")}
+            for row in self.schedule["scenarios"]:
+                t, d3 = np.asarray(row["t"], dtype=float), np.asarray(row["delta3"])
+                lo, hi = (t[:-1], t[1:]) if t.size == d3.size + 1 else (t, np.full(t.size,
+                                                                                 np.nan))
+                cols["scenario"] += [row["name"]] * d3.size
+                cols["t_start"] += lo.tolist()
+                cols["t_end"] += hi.tolist()
+                cols["delta3"] += d3.tolist()
+                cols["delta4"] += list(row["delta4"])
+            out["schedule"] = {k: np.asarray(v) for k, v in cols.items()}
+        if self.pareto:
+            out["pareto"] = records_table(self.pareto)
+        return out

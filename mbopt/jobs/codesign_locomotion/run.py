@@ -25,7 +25,7 @@ from mbopt.jobs.codesign_locomotion.problems import (
     stiffness_price,
     with_leg_stiffness,
 )
-from mbopt.jobs.report import STATUSES
+from mbopt.jobs.report import STATUSES, ShortRepr
 from mbopt.ocp.collocation import Collocation
 from mbopt.ocp.ipopt import Ipopt, OcpSolver
 from mbopt.ocp.problem import geometric_mesh
@@ -61,8 +61,8 @@ def _own_basis(follow: PathFollowing, alpha3: float) -> PathFollowing:
                          s0=follow.s0, nodes=follow.nodes, variant=follow.variant)
 
 
-@dataclass(frozen=True)
-class LocomotionCodesignResult:
+@dataclass(frozen=True, repr=False)
+class LocomotionCodesignResult(ShortRepr):
     """Outcome of :func:`run_codesign_locomotion`.
 
     Parameters
@@ -116,6 +116,26 @@ class LocomotionCodesignResult:
                 "stage": "gains" if self.gains is not None else "head_force",
                 **{k: main[k] for k in keys}, "status": self.status,
                 "wall_s": self.wall_s, "gains": self.gains, "head_force": self.head_force}
+
+    def tables(self) -> dict[str, dict[str, NDArray[Any]]]:
+        """Each stage's scan of ``alpha3``, thesis designs and front (``--out``).
+
+        Returns
+        -------
+        dict
+            Per stage present (``head_force``, ``gains``): ``<stage>_scan``
+            (``alpha3, cost``), ``<stage>_thesis`` (the thesis's designs and their
+            costs) and, for the gains, ``gains_front`` (one row per effort weight).
+        """
+        from mbopt.io.tables import records_table
+
+        out: dict[str, dict[str, NDArray[Any]]] = {}
+        for stage, d in (("head_force", self.head_force), ("gains", self.gains)):
+            for key, name in (("scan", "scan"), ("thesis_designs", "thesis"),
+                              ("front", "front")):
+                if d is not None and d.get(key):
+                    out[f"{stage}_{name}"] = records_table(d[key])
+        return out
 
 
 def _head_force_stage(problem: Any, fl: PathFollowing, mesh: NDArray[np.float64],
