@@ -380,8 +380,9 @@ def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None,
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the closed loop (.png, .pdf or .svg).")
+@out_option
 def mpc(scenario: str, steps: int | None, backend: str | None, sets: tuple[str, ...],
-        as_json: bool, plot: str | None) -> None:
+        as_json: bool, plot: str | None, outputs: Outputs | None) -> None:
     """Model-A MPC of a scenario: linear MPC with actuators, or NMPC/RTI of the leg
     stiffnesses ([controller] kind)."""
     from mbopt._progress import progress
@@ -396,7 +397,7 @@ def mpc(scenario: str, steps: int | None, backend: str | None, sets: tuple[str, 
         if plot_path is not None:
             res.plot(plot_path)
         d = res.to_dict()
-        if job.emit(d):
+        if emit(job, res, d, outputs):
             return
         click.echo(f"{sc.name}: J = {d['closed_loop_cost']:.6g} over {d['steps']} steps, "
                    f"{d['backend']} {1e3 * d['per_step_median_s']:.2f} ms median / "

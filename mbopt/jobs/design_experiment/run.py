@@ -38,6 +38,7 @@ from mbopt.identification.experiment import Experiment
 from mbopt.identification.experiment_design import THETA, ExperimentDesign
 from mbopt.identification.fisher import FisherModel, predicted_stderr, prior_points
 from mbopt.jobs.design_experiment.scenario import DesignSettings
+from mbopt.jobs.report import ShortRepr
 
 __all__ = ["DesignResult", "designed_experiment", "experiment_toml", "run_design_experiment",
            "write_designed_experiment"]
@@ -50,8 +51,8 @@ def _named(v: np.ndarray) -> dict[str, float | None]:
             for k, x in zip(THETA, v, strict=True)}
 
 
-@dataclass(frozen=True)
-class DesignResult:
+@dataclass(frozen=True, repr=False)
+class DesignResult(ShortRepr):
     """Outcome of :func:`run_design_experiment`.
 
     Parameters

@@ -6,12 +6,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mbopt.jobs.modes.scenario import ModesScenario
+from mbopt.jobs.report import ShortRepr
 
 __all__ = ["ModesResult", "run_modes"]
 
 
-@dataclass(frozen=True)
-class ModesResult:
+@dataclass(frozen=True, repr=False)
+class ModesResult(ShortRepr):
     """Outcome of :func:`run_modes`.
 
     Parameters

@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 from mbopt.errors import ConfigError, SolverError
 from mbopt.estimation.output_feedback import LinearOutputFeedback
 from mbopt.jobs.mpc.scenario import MpcScenario, load_mpc_scenario
+from mbopt.jobs.report import ShortRepr
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc import rti as rti_mod
 from mbopt.mpc.actuators import Actuator
@@ -157,8 +158,8 @@ def build(scenario: MpcScenario, *, backend: str | None = None) -> MpcBuild:
     return MpcBuild(model=model, controller=ctrl, plant=plant, cost=cost_p)
 
 
-@dataclass(frozen=True)
-class MpcResult:
+@dataclass(frozen=True, repr=False)
+class MpcResult(ShortRepr):
     """Outcome of :func:`run_mpc`.
 
     Parameters
@@ -231,6 +232,19 @@ class MpcResult:
             "solver_statuses": st,
             "setup_s": self.setup_time,
         }
+
+    def tables(self) -> dict[str, dict[str, NDArray[Any]]]:
+        """Steps, inputs, states, outputs (``--out``; see
+        :func:`~mbopt.jobs.mpc.tables.linear_tables`).
+
+        Returns
+        -------
+        dict
+            ``table -> column -> values``.
+        """
+        from mbopt.jobs.mpc.tables import linear_tables
+
+        return linear_tables(self)
 
     def plot(self, path: str | Path) -> Path:
         """Draw the run (see :func:`~mbopt.mpc.closed_loop.plot_closed_loop`).
@@ -367,8 +381,8 @@ def _gain_violation(problem: NmpcProblem, controls: NDArray[np.float64]) -> floa
     return worst if worst > VIOLATION_FLOOR else 0.0
 
 
-@dataclass(frozen=True)
-class NonlinearMpcResult:
+@dataclass(frozen=True, repr=False)
+class NonlinearMpcResult(ShortRepr):
     """Outcome of :func:`run_mpc` for an NMPC or RTI scenario.
 
     Parameters
@@ -456,6 +470,19 @@ class NonlinearMpcResult:
             "alpha_final": lp.controls[-1].tolist(),
             "setup_s": self.setup_time,
         }
+
+    def tables(self) -> dict[str, dict[str, NDArray[Any]]]:
+        """Steps, inputs, states, estimates (``--out``; see
+        :func:`~mbopt.jobs.mpc.tables.nonlinear_tables`).
+
+        Returns
+        -------
+        dict
+            ``table -> column -> values``.
+        """
+        from mbopt.jobs.mpc.tables import nonlinear_tables
+
+        return nonlinear_tables(self)
 
     def plot(self, path: str | Path) -> Path:
         """Draw the gains, the stage cost and the solve times over the run.

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from mbopt.errors import ConfigError
 from mbopt.identification.data import Measurements, read_measurements
 from mbopt.jobs.reconstruct.scenario import ReconstructScenario
+from mbopt.jobs.report import ShortRepr
 from mbopt.reconstruct.moving import reconstruct_moving
 from mbopt.reconstruct.problem import Reconstruction
 from mbopt.reconstruct.static import reconstruct_static
@@ -26,8 +27,8 @@ from mbopt.reconstruct.static import reconstruct_static
 __all__ = ["ReconstructOutcome", "plot_reconstruction", "run_reconstruct", "tabulate"]
 
 
-@dataclass(frozen=True)
-class ReconstructOutcome:
+@dataclass(frozen=True, repr=False)
+class ReconstructOutcome(ShortRepr):
     """What ``mbopt reconstruct`` reports.
 
     Parameters

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError, SolverError
+from mbopt.jobs.report import ShortRepr
 from mbopt.jobs.schedule.exact import interval_function, rollout
 from mbopt.jobs.schedule.scenario import ScheduleProblem
 from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt, Transcription, solve_ocp
@@ -48,8 +49,8 @@ GRID_ALPHA3 = (1.0, 10.0, 100.0)
 GRID_ALPHA4 = (0.0, 20.0, 50.0)
 
 
-@dataclass(frozen=True)
-class ScheduleResult:
+@dataclass(frozen=True, repr=False)
+class ScheduleResult(ShortRepr):
     """An optimised stiffness schedule and its baseline.
 
     Parameters

@@ -18,13 +18,14 @@ from mbopt.errors import ConfigError
 from mbopt.identification.data import Measurements, simulate_measurements
 from mbopt.identification.experiment import Experiment
 from mbopt.io.atomic import atomic_write_text
+from mbopt.jobs.report import ShortRepr
 from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
 
 __all__ = ["SensorDataOutcome", "run_simulate_sensor"]
 
 
-@dataclass(frozen=True)
-class SensorDataOutcome:
+@dataclass(frozen=True, repr=False)
+class SensorDataOutcome(ShortRepr):
     """Outcome of :func:`run_simulate_sensor`.
 
     Parameters
