@@ -186,7 +186,8 @@ def short_repr(result: Any) -> str:
         status = "ok"
     head = f"{type(result).__name__}(status={status!r}"
     head += ")" if solver is None else f", solver_status={_brief(solver)})"
-    scalars, others = [], []
+    scalars: list[str] = []
+    others: list[str] = []
     for k, v in d.items():
         text = f"{k}={_brief(v)}"
         (others if text.endswith(">") else scalars).append(text)
