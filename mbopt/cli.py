@@ -22,10 +22,10 @@ from pathlib import Path
 from typing import Any
 
 import click
-import numpy as np
 
 from mbopt import __version__
 from mbopt._cli_outputs import Outputs, emit, out_option
+from mbopt._cli_variants import _codesign_b, _follow_mpc
 from mbopt._contract import JobContext, run_cli
 from mbopt.errors import ConfigError
 
@@ -264,31 +264,6 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
                    f"{d['wall_s']:.1f} s)")
 
 
-def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None,
-                outputs: Outputs | None) -> None:
-    from mbopt.jobs.registry import job as registry_job
-
-    if pareto or plot_path is not None:
-        raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
-                          "file's [codesign] table sets its effort front")
-    job.accepted()
-    res = registry_job("codesign").run(pb)
-    d = res.to_dict()
-    if emit(job, res, d, outputs):
-        return
-    g = d["design"]
-
-    def vec(v: Any) -> str:
-        return "(" + ", ".join(f"{x:.3g}" for x in np.atleast_1d(v)) + ")"
-
-    thesis = ", ".join(f"alpha3={t['design']['alpha3']:g}: {t['cost']:.6g}"
-                       for t in d["thesis_designs"])
-    click.echo(f"model B: alpha3={g['alpha3']:.4g}, Lambda={vec(g['Lambda'])}, "
-               f"L={vec(g['L'])}: cost {d['cost']:.6g} (tracking {d['tracking_cost']:.6g}, "
-               f"effort {d['effort_cost']:.6g}); thesis {thesis} ({d['solver_status']}, "
-               f"{d['wall_s']:.1f} s)")
-
-
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--controller", type=click.Choice(["passivity", "optimal", "mpc"]),
@@ -345,27 +320,6 @@ def follow(scenario: str, controller: str, transcription: str | None, sets: tupl
                        f"{b['integrated_head_error']:.4g}, effort {b['effort']:.4g} "
                        f"({out.solver_status}, {d['iterations']} iterations, "
                        f"{d['solve_s']:.1f} s)")
-
-
-def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None,
-                outputs: Outputs | None) -> None:
-    from mbopt.jobs.registry import job as registry_job
-
-    job.accepted()
-    out = registry_job("follow").run(sc, controller="mpc")
-    if plot_path is not None:
-        from mbopt.plotting import plot_follow
-
-        plot_follow(sc.controller, out.mpc.run, plot_path, baseline=out.passivity)
-    d = out.to_dict()
-    if emit(job, out, d, outputs):
-        return
-    h = "whole" if d["horizon"] is None else f"{d['horizon']:g}"
-    click.echo(f"mpc H={h}: head error cost {d['head_error_cost']:.4g} (passivity "
-               f"{d['passivity']['integrated_head_error']:.4g}), effort {d['effort']:.4g} "
-               f"(passivity {d['passivity']['effort']:.4g}), {d['steps']} steps, "
-               f"{d['failed_steps']} failed, median {d['per_step_median_s']:.2f} s/step, "
-               f"max {d['per_step_max_s']:.2f} s")
 
 
 @cli.command()

@@ -1,0 +1,62 @@
+"""The command line's variants of two commands (internal): ``mbopt codesign`` of a
+model-B file and ``mbopt follow --controller mpc``: run, write ``--out``, print."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+import numpy as np
+
+from mbopt._cli_outputs import Outputs, emit
+from mbopt._contract import JobContext
+from mbopt.errors import ConfigError
+
+__all__: list[str] = []
+
+
+def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None,
+                outputs: Outputs | None) -> None:
+    from mbopt.jobs.registry import job as registry_job
+
+    if pareto or plot_path is not None:
+        raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
+                          "file's [codesign] table sets its effort front")
+    job.accepted()
+    res = registry_job("codesign").run(pb)
+    d = res.to_dict()
+    if emit(job, res, d, outputs):
+        return
+    g = d["design"]
+
+    def vec(v: Any) -> str:
+        return "(" + ", ".join(f"{x:.3g}" for x in np.atleast_1d(v)) + ")"
+
+    thesis = ", ".join(f"alpha3={t['design']['alpha3']:g}: {t['cost']:.6g}"
+                       for t in d["thesis_designs"])
+    click.echo(f"model B: alpha3={g['alpha3']:.4g}, Lambda={vec(g['Lambda'])}, "
+               f"L={vec(g['L'])}: cost {d['cost']:.6g} (tracking {d['tracking_cost']:.6g}, "
+               f"effort {d['effort_cost']:.6g}); thesis {thesis} ({d['solver_status']}, "
+               f"{d['wall_s']:.1f} s)")
+
+
+def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None,
+                outputs: Outputs | None) -> None:
+    from mbopt.jobs.registry import job as registry_job
+
+    job.accepted()
+    out = registry_job("follow").run(sc, controller="mpc")
+    if plot_path is not None:
+        from mbopt.plotting import plot_follow
+
+        plot_follow(sc.controller, out.mpc.run, plot_path, baseline=out.passivity)
+    d = out.to_dict()
+    if emit(job, out, d, outputs):
+        return
+    h = "whole" if d["horizon"] is None else f"{d['horizon']:g}"
+    click.echo(f"mpc H={h}: head error cost {d['head_error_cost']:.4g} (passivity "
+               f"{d['passivity']['integrated_head_error']:.4g}), effort {d['effort']:.4g} "
+               f"(passivity {d['passivity']['effort']:.4g}), {d['steps']} steps, "
+               f"{d['failed_steps']} failed, median {d['per_step_median_s']:.2f} s/step, "
+               f"max {d['per_step_max_s']:.2f} s")
