@@ -22,9 +22,10 @@ from pathlib import Path
 from typing import Any
 
 import click
-import numpy as np
 
 from mbopt import __version__
+from mbopt._cli_outputs import Outputs, emit, out_option
+from mbopt._cli_variants import _codesign_b, _follow_mpc
 from mbopt._contract import JobContext, run_cli
 from mbopt.errors import ConfigError
 
@@ -148,10 +149,12 @@ def modes(alpha1: float, alpha2: float, alpha3: float, n: int, show_all: bool,
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure (.png, .pdf or .svg).")
+@out_option
 def track(scenario: str | None, profile: str | None, expression: str | None,
           alpha3: float | None, alpha4: float | None, damping: float | None,
           omega_star: float | None, modes: int | None, t_end: float | None,
-          sets: tuple[str, ...], as_json: bool, plot: str | None) -> None:
+          sets: tuple[str, ...], as_json: bool, plot: str | None,
+          outputs: Outputs | None) -> None:
     """Shape tracking (model A): errors at the end of the horizon and stability."""
     from mbopt.jobs.registry import job as registry_job
     from mbopt.jobs.track.scenario import TrackScenario
@@ -169,7 +172,7 @@ def track(scenario: str | None, profile: str | None, expression: str | None,
 
             plot_tracking(outcome, plot_path)
         d = outcome.to_dict()
-        if job.emit(d):
+        if emit(job, outcome, d, outputs):
             return
         if not outcome.stable:
             click.echo(f"unstable: largest eigenvalue real part "
@@ -221,8 +224,9 @@ def schedule(scenario: str, transcription: str, sets: tuple[str, ...], as_json: 
 @click.option("--pareto", type=click.IntRange(0, 50), default=0, show_default=True,
               help="Points of the tracking-stiffness Pareto front (epsilon-constraint).")
 @_set_option
+@out_option
 def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
-             sets: tuple[str, ...]) -> None:
+             sets: tuple[str, ...], outputs: Outputs | None) -> None:
     """Co-design the legs: model A's stiffnesses (and damping) under a certified margin, or,
     for a file with ``[codesign] model = "B"``, model B's leg stiffness and path-following
     gains with the head-force trajectory."""
@@ -233,7 +237,7 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
         plot_path = _plot_path(plot, scenario)
         pb = _load("codesign", scenario, sets)
         if not isinstance(pb, CodesignProblem):
-            _codesign_b(job, pb, pareto=pareto, plot_path=plot_path)
+            _codesign_b(job, pb, pareto=pareto, plot_path=plot_path, outputs=outputs)
             return
         job.accepted()
         res = registry_job("codesign").run(pb, pareto=pareto)
@@ -242,7 +246,7 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
 
             plot_codesign(pb, res, plot_path)
         d = res.to_dict()
-        if job.emit(d):
+        if emit(job, res, d, outputs):
             return
         gb = d["grid_best"]
         grid = ("no grid design meets the margin" if gb is None else
@@ -260,30 +264,6 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
                    f"{d['wall_s']:.1f} s)")
 
 
-def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None) -> None:
-    from mbopt.jobs.registry import job as registry_job
-
-    if pareto or plot_path is not None:
-        raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
-                          "file's [codesign] table sets its effort front")
-    job.accepted()
-    res = registry_job("codesign").run(pb)
-    d = res.to_dict()
-    if job.emit(d):
-        return
-    g = d["design"]
-
-    def vec(v: Any) -> str:
-        return "(" + ", ".join(f"{x:.3g}" for x in np.atleast_1d(v)) + ")"
-
-    thesis = ", ".join(f"alpha3={t['design']['alpha3']:g}: {t['cost']:.6g}"
-                       for t in d["thesis_designs"])
-    click.echo(f"model B: alpha3={g['alpha3']:.4g}, Lambda={vec(g['Lambda'])}, "
-               f"L={vec(g['L'])}: cost {d['cost']:.6g} (tracking {d['tracking_cost']:.6g}, "
-               f"effort {d['effort_cost']:.6g}); thesis {thesis} ({d['solver_status']}, "
-               f"{d['wall_s']:.1f} s)")
-
-
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--controller", type=click.Choice(["passivity", "optimal", "mpc"]),
@@ -295,8 +275,9 @@ def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure (.png, .pdf or .svg).")
+@out_option
 def follow(scenario: str, controller: str, transcription: str | None, sets: tuple[str, ...],
-           as_json: bool, plot: str | None) -> None:
+           as_json: bool, plot: str | None, outputs: Outputs | None) -> None:
     """Path following (model B core, quasi-static morphing): passivity law or optimal forces.
 
     With --controller optimal the head forces are optimised over the horizon
@@ -314,7 +295,7 @@ def follow(scenario: str, controller: str, transcription: str | None, sets: tupl
         sc = _load("follow", scenario, sets)
         check_follow_options(controller, transcription)
         if controller == "mpc":
-            _follow_mpc(job, sc, plot_path)
+            _follow_mpc(job, sc, plot_path, outputs)
             return
         job.accepted()
         from mbopt._progress import progress
@@ -327,7 +308,7 @@ def follow(scenario: str, controller: str, transcription: str | None, sets: tupl
 
             plot_follow(sc.controller, out.result, plot_path, baseline=out.baseline)
         d = out.to_dict()
-        if job.emit(d, solver_status=out.solver_status):
+        if emit(job, out, d, outputs, solver_status=out.solver_status):
             return
         click.echo(f"{d['controller']}: max head error {d['max_head_error']:.4g}, rms "
                    f"{d['rms_head_error']:.4g}, int |e|^2 dt "
@@ -343,26 +324,6 @@ def follow(scenario: str, controller: str, transcription: str | None, sets: tupl
                        f"{d['solve_s']:.1f} s)")
 
 
-def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
-    from mbopt.jobs.registry import job as registry_job
-
-    job.accepted()
-    out = registry_job("follow").run(sc, controller="mpc")
-    if plot_path is not None:
-        from mbopt.plotting import plot_follow
-
-        plot_follow(sc.controller, out.mpc.run, plot_path, baseline=out.passivity)
-    d = out.to_dict()
-    if job.emit(d):
-        return
-    h = "whole" if d["horizon"] is None else f"{d['horizon']:g}"
-    click.echo(f"mpc H={h}: head error cost {d['head_error_cost']:.4g} (passivity "
-               f"{d['passivity']['integrated_head_error']:.4g}), effort {d['effort']:.4g} "
-               f"(passivity {d['passivity']['effort']:.4g}), {d['steps']} steps, "
-               f"{d['failed_steps']} failed, median {d['per_step_median_s']:.2f} s/step, "
-               f"max {d['per_step_max_s']:.2f} s")
-
-
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--steps", type=click.IntRange(min=1, max=1_000_000),
@@ -375,8 +336,9 @@ def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the closed loop (.png, .pdf or .svg).")
+@out_option
 def mpc(scenario: str, steps: int | None, backend: str | None, sets: tuple[str, ...],
-        as_json: bool, plot: str | None) -> None:
+        as_json: bool, plot: str | None, outputs: Outputs | None) -> None:
     """Model-A MPC of a scenario: linear MPC with actuators, or NMPC/RTI of the leg
     stiffnesses ([controller] kind)."""
     from mbopt._progress import progress
@@ -391,7 +353,7 @@ def mpc(scenario: str, steps: int | None, backend: str | None, sets: tuple[str, 
         if plot_path is not None:
             res.plot(plot_path)
         d = res.to_dict()
-        if job.emit(d):
+        if emit(job, res, d, outputs):
             return
         click.echo(f"{sc.name}: J = {d['closed_loop_cost']:.6g} over {d['steps']} steps, "
                    f"{d['backend']} {1e3 * d['per_step_median_s']:.2f} ms median / "
