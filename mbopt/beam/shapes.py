@@ -43,7 +43,7 @@ def _solve_band(ab: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.f
     for d in range(-3, 4):  # ab[3 + i - j, j] = A[i, j]
         j = np.arange(max(0, -d), min(N, N - d))
         A[j + d, j] = ab[3 + d, j]
-    return np.linalg.solve(A, x)
+    return np.asarray(np.linalg.solve(A, x), dtype=np.float64)
 
 
 def mode_nodes(omega: float, family: str, L: int, alpha1: float, alpha2: float,

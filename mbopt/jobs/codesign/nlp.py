@@ -4,10 +4,11 @@ Variables: every scenario's trajectory (:mod:`mbopt.jobs.codesign.blocks`, Radau
 collocation or exact multiple shooting), the design ``D`` (``alpha3, alpha4`` and,
 with ``design_damping``, ``alpha_w, alpha_psi``), the epigraph variable of the
 worst case (:func:`mbopt.ocp.multi.aggregate`); the certificate is an expression of
-the design (:func:`lyapunov_solution`, :func:`ldl_pivots`), no variables. Parameters ``p = (alpha_w, alpha_psi, omega_star, sigma, w_track,
-w_stiff)``: the fixed damping, the damping frequency, the margin and the weights, so
-that re-solves (Pareto sweep, finite differences) reuse the built solver and the
-multipliers ``lam_p`` give the sensitivities of the optimum to each. The objective is::
+the design (:func:`lyapunov_solution`, :func:`ldl_pivots`), no variables. Parameters
+``p = (alpha_w, alpha_psi, omega_star, sigma, w_track, w_stiff)``: the fixed damping,
+the damping frequency, the margin and the weights, so that re-solves (Pareto sweep,
+finite differences) reuse the built solver and the multipliers ``lam_p`` give the
+sensitivities of the optimum to each. The objective is::
 
     w_track * A_i(J_i + R_i) + w_stiff * S(alpha3, alpha4) + rho_d * S(alpha_w, alpha_psi)
 
