@@ -62,6 +62,13 @@ from mbopt.io.schema import REQUIRED, Key, Schema, validate, validate_value
 from mbopt.io.toml import read_toml
 from mbopt.jobs.registry import STUDY_JOBS, apply_overrides
 from mbopt.jobs.registry import job as registry_job
+from mbopt.jobs.study._checks import (
+    SIMULATE_KEYS,
+    check_record,
+    refuse_nonfinite,
+    simulate_key,
+    simulation,
+)
 from mbopt.jobs.study.points import CASE, Point, cases_table, digest, expand_points
 
 __all__ = ["JOBS", "SCHEMA", "Point", "Study", "apply_overrides", "digest", "expand_points",
@@ -97,8 +104,6 @@ SCHEMA: Schema = {
         "seed": Key("int", 1, minimum=0, maximum=2**32 - 1),
     },
 }
-_SIMULATE_KEYS = ("beta1", "beta2", "beta_mu", "noise", "t_end", "rate", "sensors",
-                  "with_psi")
 
 
 def _repo_root() -> Path:
@@ -289,6 +294,9 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
         have, a bad value in any point, or a missing file.
     """
     base = Path(base)
+    if not isinstance(data, dict):
+        raise ConfigError(f"study: the document must be a table of tables, got {data!r}")
+    refuse_nonfinite(data, "study")
     data = dict(data)
     vary_raw = data.pop("vary", {})
     cases_raw = data.pop("case", [])
@@ -329,7 +337,7 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
     if not isinstance(vary_raw, dict):
         raise ConfigError("study: [vary] must be a table")
     if spec.replicates and replicates is not None:  # the simulated data may vary too
-        known = {**known, **{SIMULATE + k: Key("float") for k in _SIMULATE_KEYS}}
+        known = {**known, **{SIMULATE + k: simulate_key(k) for k in SIMULATE_KEYS}}
     vary: dict[str, list[Any]] = {}
     for k, vals in vary_raw.items():
         if isinstance(vals, dict):  # "gains.alpha3" written unquoted parses as a table
@@ -375,17 +383,11 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
         else:
             if st["data"] is not None:
                 raise ConfigError("give either study.data or [replicates], not both")
-            if not isinstance(simulate_raw, dict):
+            if simulate_raw is None:
                 raise ConfigError("[replicates] needs a [simulate] table (beta1, beta2, "
                                   "beta_mu, ...)")
-            bad = sorted(set(simulate_raw) - set(_SIMULATE_KEYS))
-            if bad:
-                raise ConfigError(f"simulate: unknown key(s) {bad}; expected some of "
-                                  f"{list(_SIMULATE_KEYS)}")
-            from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
-
-            SensorSimulation(**simulate_raw)  # validates, ConfigError naming the key
-            simulate = dict(simulate_raw)
+            simulation(simulate_raw)  # every key, its type and range
+            simulate = dict(simulate_raw)  # as given: the definition's hash
     else:
         if st["data"] is not None:
             raise ConfigError(f"study.data is for identify studies, not {job!r}")
@@ -395,6 +397,8 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
 
     problem_path = _find(st["problem"], base, "problem")
     problem = read_toml(problem_path, "problem")
+    refuse_nonfinite(problem, f"problem {str(problem_path)!r}")
+    check_record(job, st["record"])
     points = expand_points(vary, sample, replicates, cases=cases)
     check = spec.check_point
     checked: set[str] = set()
@@ -409,9 +413,7 @@ def study_from_dict(data: dict[str, Any], *, base: str | Path = ".",
         try:
             check(resolved)
             if sim:
-                from mbopt.jobs.simulate_sensor.scenario import SensorSimulation
-
-                SensorSimulation(**{**(simulate or {}), **sim})
+                simulation({**(simulate or {}), **sim})
         except ConfigError as exc:
             where = ", ".join(f"{k} = {x!r}" for k, x in p.overrides.items())
             raise ConfigError(f"{exc} (point {where})" if where else str(exc)) from None
