@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from mbopt.errors import ConfigError
+from mbopt.jobs.study.manifest import read_manifest
 from mbopt.jobs.study.table import MANIFEST, RESULTS, read_results
 
 __all__ = ["StudyResults", "coverage", "flatten", "load_results", "pareto_front"]
@@ -140,12 +141,8 @@ def load_results(folder: str | Path) -> StudyResults:
     if not table.is_file() or not manifest.is_file():
         raise ConfigError(f"{str(p)!r} is not a study's output folder (no {RESULTS} and "
                           f"{MANIFEST}); run mbopt study run first")
-    try:
-        meta = json.loads(manifest.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ConfigError(f"{str(manifest)!r} is not readable JSON: {exc}") from None
-    if not isinstance(meta, dict) or not isinstance(meta.get("definition"), dict) or \
-            not isinstance(meta.get("columns"), list):
+    meta = read_manifest(manifest)  # its shape and types, or a message naming the fault
+    if not isinstance(meta.get("definition"), dict):
         raise ConfigError(f"{str(manifest)!r} holds no study definition; rerun "
                           "mbopt study run")
     try:

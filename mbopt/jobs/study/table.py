@@ -30,6 +30,7 @@ from typing import Any
 from mbopt.errors import ConfigError
 from mbopt.io.atomic import atomic_write_text
 from mbopt.io.lock import FileLock
+from mbopt.jobs.study.manifest import read_manifest
 
 __all__ = ["META_COLUMNS", "ResultsTable", "read_results"]
 
@@ -117,8 +118,12 @@ class ResultsTable:
         old: dict[str, Any] | None = None
         if manifest.exists():
             try:
-                old = json.loads(manifest.read_text(encoding="utf-8"))
-            except ValueError:
+                old = read_manifest(manifest)
+            except ConfigError as exc:  # a foreign or damaged file: never read as ours
+                if not restart:
+                    self.close()
+                    raise ConfigError(f"{exc}; rerun with --restart to discard the folder's "
+                                      "results, or choose another --out") from None
                 old = {}
         fresh = not self.path.exists()
         if not fresh and (old is None or old.get("definition_hash") != definition_hash or
