@@ -8,7 +8,7 @@ import json
 import math
 from collections.abc import Iterable
 from dataclasses import fields
-from functools import lru_cache
+from functools import cache
 from typing import Any
 
 from mbopt.errors import ConfigError
@@ -160,7 +160,7 @@ def _open(node: Any) -> bool:
         not node.get("properties") or node.get("additionalProperties", True) is not False)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _schema(job: str) -> dict[str, Any] | None:
     from mbopt.jobs.registry import job as registry_job
 

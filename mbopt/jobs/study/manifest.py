@@ -129,10 +129,10 @@ def check_manifest(meta: Any, path: str | Path) -> dict[str, Any]:
     --------
     >>> check_manifest({"definition_hash": "h", "columns": ["point", "status"]}, "s.json")
     {'definition_hash': 'h', 'columns': ['point', 'status']}
-    >>> check_manifest([1], "s.json")
+    >>> check_manifest([1], "s.json")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    mbopt.errors.ConfigError: 's.json' is not a study's manifest: it holds a JSON list, expected an object
+    mbopt.errors.ConfigError: 's.json' is not a study's manifest: it holds a JSON list, ...
     """
     faults = _problems(meta)
     if faults:

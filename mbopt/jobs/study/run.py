@@ -25,16 +25,19 @@ reported with a warning (start workers with ``--nthreads 1 --nworkers N``).
 from __future__ import annotations
 
 import contextlib
+import inspect
 import logging
 import threading
 import time
-from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from mbopt.errors import ConfigError, SolverError
+from mbopt.jobs.study._pool import local_pool
+from mbopt.jobs.study._toml import to_toml
 from mbopt.jobs.study.scenario import Point, Study, digest
 from mbopt.jobs.study.table import META_COLUMNS, ResultsTable
 
@@ -104,62 +107,6 @@ def _run_job(job: str, problem: dict[str, Any], options: dict[str, Any],
         extra["data"] = data
     result: dict[str, Any] = spec.run(scenario, **options, **extra).to_dict()
     return result
-
-
-def _toml_value(v: Any) -> str:
-    import json
-
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}"
-                               for k, x in v.items()) + "}"
-    raise ConfigError(f"cannot write {v!r} as TOML")
-
-
-def to_toml(doc: dict[str, Any]) -> str:
-    """Write a scenario document (tables of scalars, lists and inline tables) as TOML.
-
-    Parameters
-    ----------
-    doc : dict
-        ``table -> key -> value``.
-
-    Returns
-    -------
-    str
-        TOML text that parses back to ``doc``.
-
-    Examples
-    --------
-    >>> print(to_toml({"gains": {"alpha3": 10.0, "omega_star": "fundamental"}}), end="")
-    [gains]
-    "alpha3" = 10.0
-    "omega_star" = "fundamental"
-    """
-    import json
-
-    out = []
-    arrays = []
-    for table, keys in doc.items():
-        if isinstance(keys, list) and all(isinstance(t, dict) for t in keys):
-            arrays.append((table, keys))  # [[table]]: after the plain tables
-            continue
-        if not isinstance(keys, dict):
-            raise ConfigError(f"[{table}] must be a table")
-        out.append(f"[{json.dumps(table)[1:-1]}]")
-        out.extend(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in keys.items())
-    for table, items in arrays:
-        for t in items:
-            out.append(f"[[{json.dumps(table)[1:-1]}]]")
-            out.extend(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in t.items())
-    return "\n".join(out) + "\n"
 
 
 def run_point(task: dict[str, Any]) -> dict[str, Any]:
@@ -300,23 +247,8 @@ def _tasks(study: Study, pending: list[Point]) -> list[dict[str, Any]]:
     return tasks
 
 
-@contextlib.contextmanager
-def _pool(workers: int) -> Iterator[ProcessPoolExecutor]:
-    import multiprocessing
-
-    ex = ProcessPoolExecutor(max_workers=workers,
-                             mp_context=multiprocessing.get_context("spawn"))
-    try:
-        yield ex
-    except BaseException:
-        ex.shutdown(wait=False, cancel_futures=True)
-        raise
-    else:
-        ex.shutdown(wait=True)
-
-
 def _results_pool(tasks: list[dict[str, Any]], workers: int) -> Iterator[dict[str, Any]]:
-    with _pool(workers) as ex:
+    with local_pool(workers) as ex:
         futures: set[Future[dict[str, Any]]] = {ex.submit(run_point, t) for t in tasks}
         while futures:
             done, futures = wait(futures, return_when=FIRST_COMPLETED)
@@ -408,6 +340,37 @@ def _results_dask(tasks: list[dict[str, Any]], client: Any, *,
         raise
 
 
+def _counts(rows: Iterable[dict[str, Any]]) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for r in rows:
+        out[r["status"]] = out.get(r["status"], 0) + 1
+    return out
+
+
+def _progress_hook(progress: Callable[..., None] | None
+                   ) -> Callable[[int, dict[str, int]], None]:
+    """Call ``progress(done)``, with a note of the rows ok and failed when it takes one
+    (:func:`mbopt._progress.progress`'s plain lines do)."""
+    if progress is None:
+        return lambda done, counts: None
+    try:
+        params = inspect.signature(progress).parameters.values()
+        takes_note = sum(p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
+                         for p in params) >= 2 or any(p.kind == p.VAR_POSITIONAL
+                                                      for p in params)
+    except (TypeError, ValueError):
+        takes_note = False
+
+    def hook(done: int, counts: dict[str, int]) -> None:
+        if takes_note:
+            note = f"{counts.get('ok', 0)} ok, {counts.get('failed', 0)} failed"
+            progress(float(done), note)
+        else:
+            progress(float(done))
+
+    return hook
+
+
 def run_study(study: Study, out: str | Path, *, workers: int = 1, scheduler: Any = None,
               restart: bool = False,
               progress: Callable[[float], None] | None = None) -> StudyOutcome:
@@ -428,7 +391,9 @@ def run_study(study: Study, out: str | Path, *, workers: int = 1, scheduler: Any
     restart : bool
         Discard rows written for another definition of the study.
     progress : callable, optional
-        Called with the number of points done (a progress bar's hook).
+        Called with the number of points done after each row (a progress bar's
+        hook), and a note of the rows ok and failed so far when it takes a second
+        argument.
 
     Returns
     -------
@@ -458,8 +423,6 @@ def run_study(study: Study, out: str | Path, *, workers: int = 1, scheduler: Any
                               f"({len(stray)}); rerun with --restart")
         pending = [p for p in study.points if not table.done(p.key)]
         skipped = len(study.points) - len(pending)
-        if progress is not None:
-            progress(skipped)
         tasks = _tasks(study, pending)
         stats: dict[str, int] = {"retried": 0, "lost": 0}
         if scheduler is not None:
@@ -475,20 +438,23 @@ def run_study(study: Study, out: str | Path, *, workers: int = 1, scheduler: Any
         else:
             executor, n_workers = "pool", min(workers, len(tasks))
             results = _results_pool(tasks, n_workers)
+        # closed on the way out (Ctrl-C while a row is written): the pool ends with it
+        stack.callback(getattr(results, "close", lambda: None))
         ran = 0
+        report = _progress_hook(progress)
+        counts = _counts(table.rows.values())
+        report(skipped, counts)
         for row in results:
             if table.done(row["point"]):  # never two rows for one point
                 log.warning("dropping a second row for point %s", row["point"])
                 continue
             table.append(row)
             ran += 1
-            if progress is not None:
-                progress(skipped + ran)
+            counts[row["status"]] = counts.get(row["status"], 0) + 1
+            report(skipped + ran, counts)
         order = {p.key: i for i, p in enumerate(study.points)}
         rows = sorted(table.rows.values(), key=lambda r: order[r["point"]])
-        counts: dict[str, int] = {}
-        for r in rows:
-            counts[r["status"]] = counts.get(r["status"], 0) + 1
+        counts = _counts(rows)
         return StudyOutcome(study=study, folder=folder, points=len(study.points),
                             skipped=skipped, ran=ran, counts=counts,
                             recovered=table.recovered, wall_s=time.perf_counter() - t0,
