@@ -74,7 +74,7 @@ def test_non_finite_in_simulate_and_options_are_refused(tmp_path: Path) -> None:
     base = "beta1 = 0.8\nbeta2 = 0.19\nbeta_mu = 3.76"
     with pytest.raises(ConfigError, match="noise"):
         load_study(_identify(tmp_path, base + "\nnoise = nan"))
-    with pytest.raises(ConfigError, match="simulate.beta1"):
+    with pytest.raises(ConfigError, match=r"simulate\.beta1"):
         load_study(_identify(tmp_path, base, '[vary]\n"simulate.beta1" = [inf]'))
 
 
@@ -132,6 +132,7 @@ def test_record_fields_of_every_study_job_come_from_its_schema() -> None:
     for job in STUDY_JOBS:
         fields = result_fields(job)
         assert fields and "status" not in fields and "mbopt_version" not in fields
+        assert "error" not in fields
         check_record(job, fields)  # every field the schema names is accepted
     check_record("identify", ["estimates.beta1", "ci95.beta_mu"])  # open tables
     check_record("track", ["gains.alpha3"])
@@ -260,12 +261,13 @@ def test_digits_tell_the_rows_apart() -> None:
     from mbopt.jobs.study._sections import column_digits, fmt, table
 
     vals = [0.00977301, 0.00977312, 0.00977345]
-    assert column_digits(vals) == 6
+    assert column_digits(vals) == 5  # 0.0097730, 0.0097731, 0.0097734
     assert len({fmt(v, column_digits(vals)) for v in vals}) == 3
     assert column_digits([1.0, 2.5]) == 4 and column_digits([1 / 3, 1 / 3]) == 4
     assert column_digits([1.0, 1.0 + 1e-15]) == 12  # at most 12
     md = "\n".join(table(["a", "b"], [[v, 1.0] for v in vals]))
-    assert "0.00977301" in md and "0.00977312" in md and "| 1 |" in md
+    assert "| 0.009773 |" in md and "| 0.0097731 |" in md and "| 0.0097734 |" in md
+    assert "| 1 |" in md
 
 
 def test_report_of_close_values_and_a_boolean_grid(tmp_path: Path) -> None:

@@ -17,9 +17,10 @@ from mbopt.io.schema import REQUIRED, Key, validate
 __all__ = ["ENVELOPE", "SIMULATE_KEYS", "check_record", "refuse_nonfinite",
            "result_fields", "simulation"]
 
-#: Fields of a job's ``--json`` output that are the envelope's, not the result's (and
-#: ``status`` / ``error`` are the table's own columns).
-ENVELOPE = ("mbopt_version", "command", "status", "solver_status", "error")
+#: Fields of a job's ``--json`` output that are the envelope's, not the result's
+#: (``status`` and ``error`` are the table's own columns; ``solver_status`` is the
+#: result's, kept).
+ENVELOPE = ("mbopt_version", "command", "status", "error")
 
 
 def refuse_nonfinite(obj: Any, where: str) -> None:

@@ -15,6 +15,14 @@ from typing import Any
 import numpy as np
 
 from mbopt.io.atomic import save_figure
+from mbopt.jobs.study._format import (
+    bool_cell,
+    boolean_metrics,
+    column_digits,
+    fmt,
+    fmt_all,
+    table,
+)
 from mbopt.jobs.study.results import (
     StudyResults,
     coverage,
@@ -23,6 +31,8 @@ from mbopt.jobs.study.results import (
     num,
     pareto_front,
 )
+
+__all__ = ["Writer", "boolean_metrics", "column_digits", "fmt", "fmt_all", "table"]
 
 #: The recorded field holding an identification's estimates.
 ESTIMATES = "estimates"
@@ -33,28 +43,6 @@ _MAX_PARETO_PAIRS = 6
 COST_LIKE = re.compile(r"cost|eps|error|rms|effort|abscissa|residual", re.IGNORECASE)
 #: Parameters that trade one cost against another (weights, bounds, margins).
 TRADE_OFF = re.compile(r"weight|margin|bound|rho|penalty|budget|limit", re.IGNORECASE)
-
-
-def fmt(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            return "" if math.isnan(v) else str(v)
-        return f"{v:.4g}"
-    if isinstance(v, (np.floating, np.integer)):
-        return fmt(v.item())
-    text = v if isinstance(v, str) else json.dumps(v, sort_keys=True)
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
-def table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> list[str]:
-    out = ["| " + " | ".join(fmt(h) for h in header) + " |",
-           "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(fmt(c) for c in r) + " |" for r in rows]
-    return [*out, ""]
 
 
 def _slug(text: str) -> str:
@@ -99,6 +87,8 @@ class Writer:
         self.dpi = dpi
         self.lines: list[str] = []
         self.figures: list[Path] = []
+        #: The metrics that are booleans (:func:`boolean_metrics`).
+        self.booleans: set[str] = set()
 
     def figure(self, fig: Any, kind: str, what: str, caption: str) -> None:
         name = f"{self.out.stem}_{kind}_{_slug(what)}.png"
@@ -173,25 +163,61 @@ def grid_2d(w: Writer, ok: list[dict[str, Any]], metrics: dict[str, np.ndarray])
         z = _cells(ok, (px, py), x, (lx, ly))  # z[i, j]: px = lx[i], py = ly[j]
         fig, axes = _new_figure(5.2, 4.2)
         ax = axes[0, 0]
-        im = ax.imshow(z.T, origin="lower", aspect="auto", cmap="viridis")
-        ax.set_xticks(range(len(lx)), [fmt(v) for v in lx])
-        ax.set_yticks(range(len(ly)), [fmt(v) for v in ly])
+        boolean = name in w.booleans
+        if boolean:
+            _categories(fig, ax, z)
+        else:
+            im = ax.imshow(z.T, origin="lower", aspect="auto", cmap="viridis")
+            fig.colorbar(im, ax=ax)
+        ax.set_xticks(range(len(lx)), fmt_all(lx))
+        ax.set_yticks(range(len(ly)), fmt_all(ly))
         ax.set_xlabel(px)
         ax.set_ylabel(py)
         ax.set_title(name)
-        fig.colorbar(im, ax=ax)
-        if z.size <= 100:
+        if z.size <= 100 and not boolean:
             finite = z[np.isfinite(z)]
             mid = (finite.min() + finite.max()) / 2 if finite.size else 0.0
+            d = min(column_digits(list(finite)), 6)
             for i in range(len(lx)):
                 for j in range(len(ly)):
                     if math.isfinite(z[i, j]):
-                        ax.text(i, j, f"{z[i, j]:.3g}", ha="center", va="center",
+                        ax.text(i, j, fmt(float(z[i, j]), d), ha="center", va="center",
                                 fontsize=8, color="white" if z[i, j] < mid else "black")
         w.lines += [f"### {name}", ""]
-        w.figure(fig, "heatmap", name, f"{name} over {px} and {py}")
-        w.lines += [f"`{name}` (rows: `{px}`, columns: `{py}`):", ""]
-        w.lines += table([px, *ly], [[v, *z[i]] for i, v in enumerate(lx)])
+        w.figure(fig, "categories" if boolean else "heatmap", name,
+                 f"{name} over {px} and {py}")
+        w.lines += [f"`{name}` (rows: `{px}`, columns: `{py}`"
+                    + ("; a share where the rows of a cell differ" if boolean else "")
+                    + "):", ""]
+        cell = bool_cell if boolean else float
+        w.lines += table([px, *ly], [[v, *(cell(c) for c in z[i])]
+                                     for i, v in enumerate(lx)])
+
+
+#: The colours of a boolean metric's cells: false, some rows true, true.
+_CATEGORY_COLOURS = ("#d95f02", "#bdbdbd", "#1b9e77")
+
+
+def _categories(fig: Any, ax: Any, z: np.ndarray) -> None:
+    """A boolean metric's grid as three categories (false, mixed, true), with a legend."""
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.patches import Patch
+
+    cat = np.full(z.shape, np.nan)
+    cat[z == 0.0] = 0.0
+    cat[(z > 0.0) & (z < 1.0)] = 1.0
+    cat[z == 1.0] = 2.0
+    cmap = ListedColormap(list(_CATEGORY_COLOURS))
+    ax.imshow(np.ma.masked_invalid(cat.T), origin="lower", aspect="auto", cmap=cmap,
+              norm=BoundaryNorm([-0.5, 0.5, 1.5, 2.5], 3), interpolation="nearest")
+    labels = ("false", "some rows true", "true")
+    present = [k for k in range(3) if np.any(cat == k)]
+    ax.legend(handles=[Patch(color=_CATEGORY_COLOURS[k], label=labels[k]) for k in present],
+              fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    if z.size <= 100:
+        for (i, j), v in np.ndenumerate(z):
+            if 0.0 < v < 1.0:
+                ax.text(i, j, f"{v:.0%}", ha="center", va="center", fontsize=8)
 
 
 def lines(w: Writer, ok: list[dict[str, Any]], metrics: dict[str, np.ndarray],
@@ -208,20 +234,25 @@ def lines(w: Writer, ok: list[dict[str, Any]], metrics: dict[str, np.ndarray],
             fig, axes = _new_figure(4.2, 3.2, ncols, nrows)
             for k, (name, _) in enumerate(items):
                 ax = axes[k // ncols, k % ncols]
-                ax.plot(xpos, means[name], "o-")
+                if name in w.booleans:  # a category: markers on false / true
+                    ax.plot(xpos, means[name], "o", ms=7)
+                    ax.set_yticks([0.0, 1.0], ["false", "true"])
+                    ax.set_ylim(-0.15, 1.15)
+                else:
+                    ax.plot(xpos, means[name], "o-")
                 ax.set_xlabel(p)
                 ax.set_title(name, fontsize=10)
                 if log:
                     ax.set_xscale("log")
                 if not all(is_number(v) for v in lv):
-                    ax.set_xticks(xpos, [fmt(v) for v in lv])
+                    ax.set_xticks(xpos, fmt_all(lv))
             for k in range(len(items), nrows * ncols):
                 axes[k // ncols, k % ncols].set_visible(False)
             w.figure(fig, "lines", p, f"metrics against {p}")
         counts = [sum(_key(r.get(p)) == _key(v) for r in ok) for v in lv]
         w.lines += table([p, "rows", *metrics],
-                          [[v, counts[i], *(means[m][i] for m in metrics)]
-                           for i, v in enumerate(lv)])
+                          [[v, counts[i], *((bool_cell if m in w.booleans else float)(
+                              means[m][i]) for m in metrics)] for i, v in enumerate(lv)])
 
 
 def scatter(w: Writer, ok: list[dict[str, Any]], metrics: dict[str, np.ndarray]) -> None:
@@ -405,8 +436,9 @@ def pareto_section(w: Writer, ok: list[dict[str, Any]],
         ax.step(x[idx], y[idx], where="post", color="C3", lw=1)
         ax.plot(x[idx], y[idx], "o", color="C3", ms=6, label="Pareto front")
         if idx.size <= 30:
+            digits = {p: column_digits([ok[i].get(p) for i in idx]) for p in params}
             for i in idx:
-                label = ", ".join(fmt(ok[i].get(p)) for p in params)
+                label = ", ".join(fmt(ok[i].get(p), digits[p]) for p in params)
                 ax.annotate(label, (x[i], y[i]), textcoords="offset points", xytext=(4, 4),
                             fontsize=7)
         for axis, v in (("x", x), ("y", y)):

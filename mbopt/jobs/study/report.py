@@ -42,10 +42,12 @@ from typing import Any
 from mbopt.io.atomic import atomic_write_text, check_output
 from mbopt.jobs.study._sections import (
     Writer,
+    boolean_metrics,
     coverage_section,
     estimates,
     estimates_by_group,
     fmt,
+    fmt_all,
     grid_2d,
     lines,
     pareto_section,
@@ -134,6 +136,7 @@ def write_report(folder: str | Path, out: str | Path | None = None, *,
     w = Writer(res, dest, dpi)
     ok = [r for r in res.rows if r["status"] == "ok"]
     metrics, intervals = flatten(ok, res.record)
+    w.booleans = boolean_metrics(ok, metrics)
     d = res.definition
     n_rep = (d.get("replicates") or {}).get("n")
     w.lines += [f"# Study `{res.name}` ({res.job})", "",
@@ -143,7 +146,7 @@ def write_report(folder: str | Path, out: str | Path | None = None, *,
                    if n_rep else ""), ""]
     about = []
     if res.varied:
-        about += [[p, "grid", ", ".join(fmt(v) for v in (d.get("vary") or {})[p])]
+        about += [[p, "grid", ", ".join(fmt_all((d.get("vary") or {})[p]))]
                   for p in res.varied]
     if res.sampled:
         s = d.get("sample") or {}
@@ -153,7 +156,7 @@ def write_report(folder: str | Path, out: str | Path | None = None, *,
                   for p in res.sampled]
     if res.case_keys:
         cases = d.get("cases") or []
-        about += [[p, f"{len(cases)} cases", ", ".join(fmt(c.get(p)) for c in cases)]
+        about += [[p, f"{len(cases)} cases", ", ".join(fmt_all([c.get(p) for c in cases]))]
                   for p in res.case_keys]
     about += [[p, "fixed", fmt(v)] for p, v in res.fixed.items()]
     about += [[k, "truth" if not any(c.startswith("simulate.") for c in res.case_keys)
