@@ -65,10 +65,17 @@ def fmt_all(values: Sequence[Any]) -> list[str]:
     return [fmt(v, d) for v in values]
 
 
-def table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> list[str]:
-    digits = [column_digits([r[j] for r in rows if j < len(r)]) for j in range(len(header))]
+def table(header: Sequence[str], rows: Sequence[Sequence[Any]], *,
+          by_row: bool = False) -> list[str]:
+    """A Markdown table; each column's floats (each row's, with ``by_row``: the
+    statistics of one metric) with the digits that tell them apart."""
     out = ["| " + " | ".join(fmt(h) for h in header) + " |",
            "|" + "|".join("---" for _ in header) + "|"]
+    if by_row:
+        out += ["| " + " | ".join(fmt(c, d) for c in r) + " |"
+                for r, d in ((r, column_digits(r)) for r in rows)]
+        return [*out, ""]
+    digits = [column_digits([r[j] for r in rows if j < len(r)]) for j in range(len(header))]
     out += ["| " + " | ".join(fmt(c, digits[j] if j < len(digits) else MIN_DIGITS)
                               for j, c in enumerate(r)) + " |" for r in rows]
     return [*out, ""]

@@ -127,7 +127,8 @@ def summary(w: Writer, ok: list[dict[str, Any]], metrics: dict[str, np.ndarray])
                              f.min(), np.median(f), f.max()])
             else:
                 body.append([name, 0, None, None, None, None, None])
-        w.lines += table(["metric", "n", "mean", "std", "min", "median", "max"], body)
+        w.lines += table(["metric", "n", "mean", "std", "min", "median", "max"], body,
+                         by_row=True)
     failed = [r for r in res.rows if r["status"] != "ok"]
     if failed:
         w.lines += [f"Failed points ({len(failed)}"
