@@ -102,6 +102,13 @@ def test_varied_simulate_keys_take_their_own_types(tmp_path: Path) -> None:
     assert [p.overrides["simulate.with_psi"] for p in st.points[::2]] == [True, False]
 
 
+def test_restart_is_a_strict_boolean(tmp_path: Path) -> None:
+    st = study_from_dict({"study": {"problem": VALLEY, "job": "track", "record": ["eps_w"]},
+                          "vary": {"gains.alpha3": [1.0]}})
+    with pytest.raises(ConfigError, match="restart must be true or false"):
+        run_study(st, tmp_path / "o", restart="no")  # type: ignore[arg-type]
+
+
 def test_runner_options_are_strict_booleans(tmp_path: Path) -> None:
     p = tmp_path / "o.toml"
     p.write_text(f'[study]\nproblem = {json.dumps(FORCE)}\njob = "identify"\n'

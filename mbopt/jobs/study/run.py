@@ -408,6 +408,8 @@ def run_study(study: Study, out: str | Path, *, workers: int = 1, scheduler: Any
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024:
         raise ConfigError(f"--workers must be an integer in [1, 1024], got {workers!r}")
+    if not isinstance(restart, bool):
+        raise ConfigError(f"restart must be true or false, got {restart!r}")
     folder = Path(out)
     cols = columns(study)
     t0 = time.perf_counter()
