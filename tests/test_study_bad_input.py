@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -65,8 +66,14 @@ def _exit_2(r: subprocess.CompletedProcess, *words: str) -> None:
 ])
 def test_non_finite_numbers_are_refused_naming_the_key(tmp_path: Path, body: str,
                                                       key: str) -> None:
-    _exit_2(_cli("study", "run", str(_track(tmp_path, body)), "--out",
-                 str(tmp_path / "o")), key, "finite")
+    with pytest.raises(ConfigError, match=rf"{re.escape(key)}.*finite"):
+        load_study(_track(tmp_path, body))
+
+
+def test_non_finite_numbers_are_exit_2_on_the_command_line(tmp_path: Path) -> None:
+    path = _track(tmp_path, '[vary]\n"gains.alpha3" = [nan]')
+    _exit_2(_cli("study", "run", str(path), "--out", str(tmp_path / "o")),
+            "gains.alpha3", "finite", "nan")
     assert not (tmp_path / "o").exists()
 
 
@@ -90,8 +97,17 @@ def test_non_finite_in_simulate_and_options_are_refused(tmp_path: Path) -> None:
 ])
 def test_simulate_is_validated_before_running(tmp_path: Path, simulate: str,
                                              words: tuple[str, ...]) -> None:
-    _exit_2(_cli("study", "run", str(_identify(tmp_path, simulate)), "--out",
-                 str(tmp_path / "o")), *words)
+    with pytest.raises(ConfigError) as info:
+        load_study(_identify(tmp_path, simulate))
+    assert all(w in str(info.value) for w in words), info.value
+
+
+def test_a_bad_simulate_is_exit_2_on_the_command_line(tmp_path: Path) -> None:
+    for simulate, word in (("beta1 = 0.8\nbeta2 = 0.19", "beta_mu"),
+                           ("beta1 = 0.8\nbeta2 = 0.19\nbeta_mu = 3.76\nwith_psi = \"no\"",
+                            "with_psi")):
+        _exit_2(_cli("study", "run", str(_identify(tmp_path, simulate)), "--out",
+                     str(tmp_path / "o")), word)
 
 
 def test_varied_simulate_keys_take_their_own_types(tmp_path: Path) -> None:
@@ -128,7 +144,15 @@ def test_runner_options_are_strict_booleans(tmp_path: Path) -> None:
 def test_unknown_record_fields_are_refused_listing_the_jobs_fields(
         tmp_path: Path, record: str, words: tuple[str, ...]) -> None:
     path = _track(tmp_path, '[vary]\n"gains.alpha3" = [1.0]', record=record)
-    _exit_2(_cli("study", "run", str(path), "--out", str(tmp_path / "o")), *words)
+    with pytest.raises(ConfigError) as info:
+        load_study(path)
+    assert all(w in str(info.value) for w in words), info.value
+
+
+def test_an_unknown_record_field_is_exit_2_before_running(tmp_path: Path) -> None:
+    path = _track(tmp_path, '[vary]\n"gains.alpha3" = [1.0]', record='["eps_wx"]')
+    _exit_2(_cli("study", "run", str(path), "--out", str(tmp_path / "o")),
+            "'eps_wx'", "it produces", "eps_w", "stable")
     assert not (tmp_path / "o").exists()
 
 
@@ -173,16 +197,25 @@ def _run_ok(tmp_path: Path) -> tuple[Path, Path]:
 ])
 def test_a_foreign_study_json_is_refused_by_resume_and_report(tmp_path: Path, edit,
                                                               words) -> None:
+    from mbopt.jobs.study.report import write_report
+
     path, out = _run_ok(tmp_path)
     manifest = out / "study.json"
     manifest.write_text(json.dumps(edit(json.loads(manifest.read_text()))))
+    pattern = "not a study's manifest.*" + ".*".join(re.escape(w) for w in words)
+    with pytest.raises(ConfigError, match=pattern):
+        run_study(load_study(path), out)
+    with pytest.raises(ConfigError, match=pattern):
+        write_report(out)
+    again = run_study(load_study(path), out, restart=True)  # discards and rewrites
+    assert again.ran == 2 and write_report(out).rows == 2
+
+
+def test_a_foreign_study_json_is_exit_2_on_the_command_line(tmp_path: Path) -> None:
+    path, out = _run_ok(tmp_path)
+    (out / "study.json").write_text("[1, 2]")
     for args in (("run", str(path), "--out", str(out)), ("report", str(out))):
-        _exit_2(_cli("study", *args), "study.json", "not a study's manifest", *words)
-    # --restart discards the folder's results and writes a good manifest again
-    r = _cli("study", "run", str(path), "--out", str(out), "--restart",
-             env={"MBOPT_PROGRESS": "off"})
-    assert r.returncode == 0, r.stderr
-    assert _cli("study", "report", str(out)).returncode == 0
+        _exit_2(_cli("study", *args), "study.json", "not a study's manifest", "JSON list")
 
 
 def _children(pid: int) -> set[int]:
