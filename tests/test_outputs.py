@@ -161,15 +161,12 @@ def _short(obj):
 
 
 def test_repr_of_every_registered_result():
-    """Every registered result type uses the shared short repr (the study's outcome is
-    the exception: mbopt.jobs.study is another branch's)."""
+    """Every registered result type uses the shared short repr."""
     from mbopt.jobs.registry import JOBS
     from mbopt.jobs.report import ShortRepr
 
     for name, job in JOBS.items():
         cls = job.result_type
-        if name == "study":
-            continue
         assert issubclass(cls, ShortRepr) and cls.__repr__ is ShortRepr.__repr__, name
 
 

@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from mbopt.errors import ConfigError, SolverError
+from mbopt.jobs.report import ShortRepr
 from mbopt.jobs.study._pool import local_pool
 from mbopt.jobs.study._toml import to_toml
 from mbopt.jobs.study.scenario import Point, Study, digest
@@ -160,8 +161,8 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-@dataclass(frozen=True)
-class StudyOutcome:
+@dataclass(frozen=True, repr=False)
+class StudyOutcome(ShortRepr):
     """Outcome of :func:`run_study`.
 
     Parameters
