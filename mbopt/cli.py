@@ -365,26 +365,32 @@ def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--steps", type=click.IntRange(min=1, max=1_000_000),
               help="Closed-loop steps (default: the scenario's mpc.steps).")
-@click.option("--backend", help="QP backend of the linear MPC (default: the scenario's "
-                                "mpc.backend): osqp, casadi-osqp, casadi-proxqp, "
-                                "casadi-daqp, casadi-qpoases (sparse QP); condensed-daqp, "
-                                "condensed-qpoases, condensed-pdas (condensed QP, "
-                                "fastest; pdas: input bounds only).")
+@click.option("--formulation", type=click.Choice(["auto", "sparse", "condensed"]),
+              help="QP formulation of the linear MPC (default: the scenario's "
+                   "mpc.formulation, auto: the fastest measured for the problem).")
+@click.option("--solver", help="QP solver of the linear MPC (default: the scenario's "
+                               "mpc.solver): sparse: osqp, casadi-osqp, qpoases, daqp, "
+                               "proxqp; condensed: daqp, qpoases, pdas (input bounds "
+                               "only); auto.")
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the closed loop (.png, .pdf or .svg).")
-def mpc(scenario: str, steps: int | None, backend: str | None, sets: tuple[str, ...],
-        as_json: bool, plot: str | None) -> None:
+def mpc(scenario: str, steps: int | None, formulation: str | None, solver: str | None,
+        sets: tuple[str, ...], as_json: bool, plot: str | None) -> None:
     """Model-A MPC of a scenario: linear MPC with actuators, or NMPC/RTI of the leg
     stiffnesses ([controller] kind)."""
     from mbopt._progress import progress
     from mbopt.jobs.registry import job as registry_job
+    from mbopt.jobs.registry import parse_set
 
     with JobContext("mpc", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        sc = _load("mpc", scenario, sets).with_steps(steps, backend)
+        # the options are overrides, after the --set ones (the registry's one path)
+        opts = {"mpc.steps": steps, "mpc.formulation": formulation, "mpc.solver": solver}
+        overrides = {**parse_set(sets), **{k: v for k, v in opts.items() if v is not None}}
+        sc = registry_job("mpc").load(scenario, overrides=overrides)
         job.accepted()
-        with progress("MPC", total=float(sc["mpc"]["steps"])) as advance:
+        with progress("MPC", total=float(sc.mpc.steps)) as advance:
             res = registry_job("mpc").run(sc, callback=lambda k: advance(k + 1))
         if plot_path is not None:
             res.plot(plot_path)

@@ -228,11 +228,14 @@ def run_follow(scenario: Any, *, controller: str = "passivity",
                progress=progress)
 
 
-def run_mpc(scenario: Any, *, steps: int | None = None, backend: str | None = None,
-            callback: Any = None) -> Any:
+def run_mpc(scenario: Any, *, steps: int | None = None, formulation: str | None = None,
+            solver: str | None = None, callback: Any = None) -> Any:
     from mbopt.jobs.mpc.run import run_mpc as run
 
-    res = run(scenario, steps=steps, backend=backend, callback=callback)
+    # a study's options are overrides of the scenario's keys (the registry's one path)
+    given = {"mpc.steps": steps, "mpc.formulation": formulation, "mpc.solver": solver}
+    res = run(scenario, overrides={k: v for k, v in given.items() if v is not None},
+              callback=callback)
     res.raise_if_failed()  # every step failed, or the closed loop diverged
     return res
 

@@ -39,10 +39,10 @@ def _opt(kind: str, default: Any, **kw: Any) -> Key:
     return Key(kind, default, **kw)
 
 
-def _mpc_backends() -> tuple[str, ...]:
-    from mbopt.mpc.backends import BACKENDS
+def _mpc_choices() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    from mbopt.mpc.formulation import FORMULATIONS, all_solvers
 
-    return tuple(BACKENDS)
+    return FORMULATIONS, all_solvers()
 
 
 #: Every job, by command name.
@@ -84,10 +84,11 @@ JOBS: dict[str, Job] = {j.name: j for j in (
                                                                    "multiple-shooting"))},
         check=_A + "check_follow",
         markers=("legs", "path", "motion", "initial", "gait", "optimal")),
-    Job("mpc", "mbopt.jobs.mpc.scenario:MpcScenario", "mbopt.jobs.mpc.run:MpcResult",
+    Job("mpc", "mbopt.jobs.mpc.scenario:MpcScenario", "mbopt.jobs.mpc.result:MpcResult",
         _A + "mpc_from_dict", _A + "run_mpc", schema="mbopt.jobs.mpc.scenario:SCHEMA",
         study_options={"steps": _opt("int", None, minimum=1, maximum=1_000_000),
-                       "backend": _opt("str", None, choices=_mpc_backends())},
+                       "formulation": _opt("str", None, choices=_mpc_choices()[0]),
+                       "solver": _opt("str", None, choices=_mpc_choices()[1])},
         markers=("reference", "actuators", "mpc", "constraints", "plant", "estimator",
                  "controller"), noun="MPC scenario"),
     Job("design-experiment", "mbopt.identification.experiment:Experiment",

@@ -6,7 +6,8 @@ exosystem), :mod:`~mbopt.mpc.actuators` (point and distributed forces and torque
 :mod:`~mbopt.mpc.cost` (field-norm quadratic forms), :mod:`~mbopt.mpc.qp` (the sparse
 QP built once), :mod:`~mbopt.mpc.condensed` (the same QP with the states eliminated),
 :mod:`~mbopt.mpc.box_qp` (warm-started active set for box-constrained QPs),
-:mod:`~mbopt.mpc.backends` (OSQP and CasADi conic solvers),
+:mod:`~mbopt.mpc.backends` (OSQP and CasADi conic solvers), :mod:`~mbopt.mpc.formulation`
+(which formulation and solver, ``"auto"``: the fastest measured),
 :mod:`~mbopt.mpc.closed_loop` (the harness); output feedback is in
 :mod:`mbopt.estimation`, the ``mbopt mpc`` job (its scenario file and runner) in
 :mod:`mbopt.jobs.mpc`.
@@ -82,7 +83,8 @@ def run(scenario: Any, **options: Any) -> Any:
     scenario : MpcScenario
         The scenario (:func:`load`).
     **options : Any
-        The job's options (``steps``, ``backend``, ``callback``).
+        The job's options (``steps``, ``formulation``, ``solver``: overrides of the
+        scenario's ``mpc`` keys; ``callback``).
 
     Returns
     -------

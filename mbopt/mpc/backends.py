@@ -9,7 +9,8 @@ every MPC step (the initial state and the previous input enter only the bounds).
 :class:`OsqpBackend` keeps one OSQP workspace, warm-started from the previous solution;
 :class:`CasadiConicBackend` builds one ``casadi.conic`` solver (qpOASES, HPIPM, DAQP,
 OSQP, ProxQP, whatever the CasADi build has) with the sparsity fixed at set-up.
-:func:`make_backend` builds one by name.
+:func:`make_backend` builds one for a formulation and a solver
+(:mod:`mbopt.mpc.formulation`).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from numpy.typing import NDArray
 
 from mbopt._validate import positive
 from mbopt.errors import ConfigError
+from mbopt.mpc.formulation import SOLVERS, backend_name, check_qp
 
 __all__ = ["BACKENDS", "CONDENSED_PLUGINS", "CasadiConicBackend", "CondensedBackend",
            "OsqpBackend", "QpBackend", "QpOutcome", "casadi_output_to_log", "make_backend",
@@ -36,14 +38,14 @@ __all__ = ["BACKENDS", "CONDENSED_PLUGINS", "CasadiConicBackend", "CondensedBack
 
 log = logging.getLogger(__name__)
 
-#: Names :func:`make_backend` accepts: ``osqp`` and ``casadi-<plugin>`` solve the sparse
-#: QP; ``condensed-<plugin>`` solve the condensed QP (:mod:`mbopt.mpc.condensed`, the
-#: states eliminated) with a dense active-set solver.
+#: Labels of every formulation and solver combination (:func:`make_backend`,
+#: :func:`mbopt.mpc.formulation.backend_name`): ``osqp`` and ``casadi-<plugin>`` solve the
+#: sparse QP; ``condensed-<plugin>`` solve the condensed QP (:mod:`mbopt.mpc.condensed`,
+#: the states eliminated) with a dense active-set solver.
 #: HPIPM is not among them: CasADi's interface needs the variables ordered stage by
 #: stage (``x0, u0, x1, ...``) with its structure options, which this QP's layout is not.
-BACKENDS: tuple[str, ...] = ("osqp", "casadi-qpoases", "casadi-daqp", "casadi-osqp",
-                             "casadi-proxqp", "condensed-daqp", "condensed-qpoases",
-                             "condensed-pdas")
+BACKENDS: tuple[str, ...] = tuple(backend_name(f, s) for f, names in SOLVERS.items()
+                                  for s in names)
 
 
 @dataclass(frozen=True)
@@ -352,32 +354,40 @@ class CondensedBackend:
         self.options = {"error_on_fail": False, **CONDENSED_PLUGINS[plugin], **(options or {})}
 
 
-def make_backend(name: str, *, eps: float = 1e-6) -> Any:
-    """A backend by name.
+def make_backend(formulation: str, solver: str, *, eps: float = 1e-6) -> Any:
+    """The solver of one formulation (neither ``"auto"``: see
+    :func:`mbopt.mpc.formulation.choose_qp`).
 
     Parameters
     ----------
-    name : str
-        ``"osqp"``, ``"casadi-<plugin>"`` or ``"condensed-<plugin>"`` (see
-        :data:`BACKENDS`).
+    formulation : {"sparse", "condensed"}
+        The QP's formulation.
+    solver : str
+        One of its solvers (:data:`mbopt.mpc.formulation.SOLVERS`).
     eps : float
-        Tolerance of OSQP (the CasADi plugins use their own tight defaults).
+        Tolerance of OSQP (the other solvers use their own tight defaults).
 
     Returns
     -------
     QpBackend or CondensedBackend
-        A new, not yet set up, backend (a
-        :class:`~mbopt.mpc.condensed.CondensedBackend` for the condensed names).
+        A new, not yet set up, solver (a :class:`CondensedBackend` for the condensed QP).
+
+    Raises
+    ------
+    ConfigError
+        For ``"auto"`` or a solver that does not solve the formulation.
     """
-    if name.startswith("condensed-") and name in BACKENDS:
-        return CondensedBackend(name.removeprefix("condensed-"))
-    if name == "osqp":
+    check_qp(formulation, solver)
+    if "auto" in (formulation, solver):
+        raise ConfigError(f"make_backend needs a formulation and a solver, not 'auto' "
+                          f"(resolve it with choose_qp), got {formulation!r}, {solver!r}")
+    if formulation == "condensed":
+        return CondensedBackend(solver)
+    if solver == "osqp":
         return OsqpBackend(eps=eps)
-    if name.startswith("casadi-") and name in BACKENDS:
-        plugin = name.removeprefix("casadi-")
-        opts: dict[str, Any] = {}
-        if plugin == "osqp":
-            opts = {"osqp": {"verbose": False, "eps_abs": eps, "eps_rel": eps,
-                             "max_iter": 20000, "polishing": True}}
-        return CasadiConicBackend(plugin, options=opts or None)
-    raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}, got {name!r}")
+    plugin = solver.removeprefix("casadi-")
+    opts: dict[str, Any] = {}
+    if plugin == "osqp":
+        opts = {"osqp": {"verbose": False, "eps_abs": eps, "eps_rel": eps,
+                         "max_iter": 20000, "polishing": True}}
+    return CasadiConicBackend(plugin, options=opts or None)

@@ -191,9 +191,9 @@ class CondensedQp:
         self._out_row = nU if du is not None else 0
         self._pdas = backend.plugin == "pdas"
         if self._pdas and Arow.shape[0]:
-            raise ConfigError(f"backend {backend.name!r} solves QPs with input bounds only "
-                              f"(expected no du_max and no output bounds, got "
-                              f"{Arow.shape[0]} constraint rows); use condensed-daqp")
+            raise ConfigError(f"solver 'pdas' solves QPs with input bounds only (expected no "
+                              f"du_max and no output bounds, got {Arow.shape[0]} constraint "
+                              f"rows); use solver = \"daqp\" (or \"auto\")")
         opts = dict(backend.options)
         if backend.conic == "daqp" and nE:
             # the slacks' Hessian is zero: DAQP regularises with proximal iterations.

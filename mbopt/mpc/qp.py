@@ -33,6 +33,7 @@ from mbopt._validate import choice, count, positive
 from mbopt.errors import ConfigError
 from mbopt.mpc.backends import make_backend
 from mbopt.mpc.condensed import CondensedQp
+from mbopt.mpc.formulation import choose_qp
 from mbopt.mpc.plant import DiscretePlant
 
 __all__ = ["ModelAMpc", "MpcSettings", "Plan", "terminal_dare"]
@@ -185,17 +186,25 @@ class ModelAMpc:
         Stage weights (:class:`~mbopt.mpc.cost.FieldCost`).
     settings : MpcSettings
         Horizon, bounds, terminal weight.
-    backend : str or QpBackend
-        QP solver (:func:`~mbopt.mpc.backends.make_backend` names).
+    formulation : {"auto", "sparse", "condensed"}
+        The QP's formulation (:mod:`mbopt.mpc.formulation`; ``"auto"``: the fastest
+        measured for the problem, :func:`~mbopt.mpc.formulation.choose_qp`).
+    solver : str or QpBackend
+        Its solver (:data:`~mbopt.mpc.formulation.SOLVERS`, ``"auto"``), or a set-up-free
+        sparse-QP backend object (:class:`~mbopt.mpc.backends.QpBackend`).
     eps : float
-        Tolerance passed to a backend made by name.
+        Tolerance passed to a solver made by name.
+
+    After construction ``formulation`` and ``solver`` hold the resolved names
+    (``solver`` the object when one was given).
     """
 
     plant: DiscretePlant
     Q: Any
     R: Any
     settings: MpcSettings = field(default_factory=MpcSettings)
-    backend: Any = "osqp"
+    formulation: str = "auto"
+    solver: Any = "auto"
     eps: float = 1e-6
     _qp: dict[str, Any] = field(init=False, repr=False, compare=False, default_factory=dict)
 
@@ -209,14 +218,33 @@ class ModelAMpc:
             raise ConfigError("R must be positive definite")
         object.__setattr__(self, "Q", Q)
         object.__setattr__(self, "R", R)
-        be = make_backend(self.backend, eps=self.eps) if isinstance(self.backend, str) \
-            else self.backend
-        object.__setattr__(self, "backend", be)
+        s = self.settings
+        if isinstance(self.solver, str):
+            box_only = s.du_max is None and s.output_C is None
+            form, solver = choose_qp(self.formulation, self.solver, horizon=s.horizon,
+                                     states=nz, box_only=box_only)
+            be = make_backend(form, solver, eps=self.eps)
+        else:
+            be = self.solver
+            form = getattr(be, "formulation", "sparse")
+            if self.formulation not in ("auto", form):
+                raise ConfigError(f"a solver object of the {form} QP was given with "
+                                  f"formulation = {self.formulation!r} (expected "
+                                  f"{form!r} or 'auto')")
+            solver = be
+        object.__setattr__(self, "formulation", form)
+        object.__setattr__(self, "solver", solver)
+        self._qp["backend"] = be
         self._build()
 
     @property
+    def backend(self) -> Any:
+        """The solver object in use."""
+        return self._qp["backend"]
+
+    @property
     def name(self) -> str:
-        """Backend name."""
+        """The combination's label (:func:`~mbopt.mpc.formulation.backend_name`)."""
         return str(self.backend.name)
 
     @property
@@ -279,7 +307,7 @@ class ModelAMpc:
         A = sp.vstack(rows, format="csc")
         lb, ub = np.concatenate(lo), np.concatenate(hi)
         du_vec = None if s.du_max is None else _vec("du_max", s.du_max, nu, np.inf)
-        if getattr(self.backend, "formulation", "sparse") == "condensed":
+        if self.formulation == "condensed":
             self._qp["condensed"] = CondensedQp(
                 self.backend, A=np.asarray(pl.A, dtype=float),
                 B=np.asarray(pl.B, dtype=float), Q=self.Q, R=self.R, P=P, horizon=N,

@@ -33,7 +33,11 @@ Every key is optional; the defaults are the benchmark (``problems/mpc/benchmark_
     du_max = 0.0                # rate bound per step (0: none)
     input_weight = 1e-3
     terminal = "stage"          # or "dare"
-    backend = "osqp"
+    formulation = "auto"        # the QP: "sparse", "condensed" or "auto"
+    solver = "auto"             # its solver: sparse: osqp, casadi-osqp, qpoases, daqp,
+                                # proxqp; condensed: daqp, qpoases, pdas (input bounds
+                                # only); "auto": the fastest measured for the problem
+                                # (mbopt.mpc.formulation.choose_qp)
     eps = 1e-9
 
     [constraints]               # soft bounds on the deflection at points
@@ -84,7 +88,13 @@ Every key is optional; the defaults are the benchmark (``problems/mpc/benchmark_
 With a linear controller and output feedback, ``plant.noise_std`` (noise on the modal
 state, state feedback) must be 0.
 
-Unknown tables or keys are errors naming the key.
+Unknown tables or keys are errors naming the key. The former ``mpc.backend`` (one name
+for the formulation and the solver) is refused with the two keys to write instead.
+
+The scenario is typed: one frozen dataclass per table (:mod:`mbopt.jobs.mpc.tables`),
+read as ``sc.mpc.steps``. Overrides (``--set``, the CLI's options, a study's points)
+are applied to the document by :func:`mbopt.jobs.registry.apply_overrides` before it
+is validated; :meth:`MpcScenario.document` gives a scenario's document back.
 """
 
 from __future__ import annotations
@@ -97,177 +107,105 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mbopt.errors import ConfigError
-from mbopt.estimation.output_feedback import ESTIMATORS
-from mbopt.io.schema import Key, Schema, validate
+from mbopt.io.schema import validate
 from mbopt.io.toml import read_toml
-from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
-from mbopt.mpc.backends import BACKENDS
+from mbopt.jobs.mpc.tables import (
+    CONTROLLERS,
+    SCHEMA,
+    TABLES,
+    Actuators,
+    Beam,
+    Constraints,
+    Controller,
+    Estimator,
+    Gains,
+    Mpc,
+    Plant,
+    Reference,
+)
+from mbopt.mpc.formulation import parse_backend_name
 
 __all__ = ["CONTROLLERS", "SCHEMA", "MpcScenario", "load_mpc_scenario", "mpc_scenario_from_dict"]
 
-#: Controller kinds of the ``[controller]`` table.
-CONTROLLERS = ("linear", "nmpc", "rti")
-
-#: The ``mbopt mpc`` scenario file.
-SCHEMA: Schema = {
-    "beam": {**BEAM_SCHEMA, "rigid": Key("bool", False, doc="add the rigid-body modes")},
-    "gains": {**GAIN_SCHEMA, "alpha3": Key("float", 100.0, minimum=0.0, maximum=1e6),
-              "alpha4": Key("float", 1.0, minimum=0.0, maximum=1e6)},
-    "reference": {
-        "shape": Key("str", "x**2 - x", max_length=2000, doc="e(x)"),
-        "amplitude": Key("float", 0.1, minimum=-10.0, maximum=10.0),
-        "temporal": Key("str", "sin", choices=("sin", "constant")),
-        "frequency": Key("float", 0.5, minimum=0.0, maximum=1e3),
-    },
-    "actuators": {
-        "forces": Key("floats", (0.0, 0.5, 1.0), minimum=0.0, maximum=1.0, 
-                        doc="point force positions"),
-        "torques": Key("floats", (), minimum=0.0, maximum=1.0, doc="point torque positions"),
-        "force_patterns": Key("strs", (), doc="distributed force patterns g(x)"),
-        "torque_patterns": Key("strs", (), doc="distributed torque patterns g(x)"),
-    },
-    "mpc": {
-        "dt": Key("float", 0.1, minimum=0.0, strict=True, maximum=100.0),
-        "horizon": Key("int", 20, minimum=1, maximum=2000),
-        "steps": Key("int", 200, minimum=1, maximum=1_000_000),
-        "u_max": Key("floats", (0.02,), minimum=0.0, strict=True, scalar=True,
-                     doc="input bound |u_j| <= u_max: one number for every input, or one "
-                         "per actuator (forces, torques, force patterns, torque patterns, "
-                         "in that order)"),
-        "du_max": Key("float", 0.0, minimum=0.0, doc="input-rate bound per step (0: none)"),
-        "input_weight": Key("float", 1e-3, minimum=0.0, strict=True),
-        "terminal": Key("str", "stage", choices=("stage", "dare")),
-        "backend": Key("str", "osqp", choices=BACKENDS),
-        "eps": Key("float", 1e-9, minimum=0.0, strict=True, maximum=1e-2),
-    },
-    "constraints": {
-        "positions": Key("floats", (), minimum=0.0, maximum=1.0, 
-                           doc="points whose deflection is bounded"),
-        "y_lower": Key("float", -1.0),
-        "y_upper": Key("float", 1.0),
-        "penalty": Key("float", 1000.0, minimum=0.0, strict=True, doc="l1 penalty rho"),
-    },
-    "plant": {
-        "modes": Key("int", 0, minimum=0, maximum=60, doc="0: the model's"),
-        "gain_scale": Key("float", 1.0, minimum=0.0, strict=True, maximum=100.0),
-        "noise_std": Key("float", 0.0, minimum=0.0),
-        "input_disturbance": Key("floats", (), minimum=-1e6, maximum=1e6),
-        "delay": Key("int", 0, minimum=0, maximum=100),
-        "seed": Key("int", 0, minimum=0),
-    },
-    "controller": {
-        "kind": Key("str", "linear", choices=CONTROLLERS, doc="linear MPC, NMPC or RTI"),
-        "qp": Key("str", "osqp", choices=("osqp", "qpoases", "qrqp"), doc="RTI QP solver"),
-        "iterations": Key("int", 0, minimum=0, maximum=10_000,
-                          doc="RTI SQP iterations per step (0: 1); NMPC Ipopt max_iter "
-                              "(0: 200)"),
-        "horizon": Key("int", 10, minimum=1, maximum=500),
-        "h": Key("float", float(np.pi / 5), minimum=0.0, strict=True, maximum=100.0,
-                 doc="interval length = sampling time"),
-        "substeps": Key("int", 4, minimum=2, maximum=200, doc="even"),
-        "alpha3_bounds": Key("floats", (1.0, 100.0), minimum=0.0, length=(2,)),
-        "alpha4_bounds": Key("floats", (0.0, 50.0), minimum=0.0, length=(2,)),
-        "alpha3_rate": Key("float", 100.0, minimum=0.0),
-        "alpha4_rate": Key("float", 50.0, minimum=0.0),
-        "weight_psi": Key("float", 1.0, minimum=0.0),
-        "weight_u": Key("float", 1e-3, minimum=0.0),
-        "weight_du": Key("float", 1e-2, minimum=0.0),
-        "alpha_nominal": Key("floats", (10.0, 20.0), minimum=0.0, length=(2,)),
-    },
-    "estimator": {
-        "kind": Key("str", "state", choices=ESTIMATORS,
-                    doc="state feedback, Kalman filter or moving-horizon estimator"),
-        "sensors": Key("floats", (0.1, 0.3, 0.5, 0.7, 0.9), minimum=0.0, maximum=1.0,
-                       doc="positions measuring w and psi"),
-        "noise_std": Key("float", 1e-4, minimum=0.0, strict=True),
-        "process_std": Key("float", 0.05, minimum=0.0, strict=True),
-        "window": Key("int", 10, minimum=1, maximum=200,
-                      doc="MHE window length N (setup time grows as N^2)"),
-        "seed": Key("int", 0, minimum=0),
-    },
-}
-
 #: ``[plant]`` keys the NMPC / RTI closed loop cannot simulate, with their neutral value.
-_LINEAR_ONLY_PLANT = {"gain_scale": 1.0, "noise_std": 0.0, "input_disturbance": [],
+_LINEAR_ONLY_PLANT = {"gain_scale": 1.0, "noise_std": 0.0, "input_disturbance": (),
                       "delay": 0}
+
+#: ``[mpc]`` keys the NMPC / RTI controller does not use, with their default.
+_LINEAR_ONLY_MPC = {"formulation": "auto", "solver": "auto"}
 
 
 @dataclass(frozen=True)
 class MpcScenario:
-    """A validated MPC scenario: ``table -> key -> value`` and a name.
+    """A validated MPC scenario: one typed table per field, and a name.
 
     Parameters
     ----------
-    values : dict
-        The validated tables (:data:`SCHEMA`, defaults filled in).
+    beam, gains, reference, actuators, mpc, constraints, plant, controller, estimator
+        The tables (:mod:`mbopt.jobs.mpc.tables`), each validated on construction.
     name : str
         Label, usually the file name.
     """
 
-    values: dict[str, dict[str, Any]]
+    beam: Beam
+    gains: Gains
+    reference: Reference
+    actuators: Actuators
+    mpc: Mpc
+    constraints: Constraints
+    plant: Plant
+    controller: Controller
+    estimator: Estimator
     name: str = "scenario"
 
     def __post_init__(self) -> None:
-        v = self.values
-        if set(v) != set(SCHEMA):
-            raise ConfigError(f"MpcScenario needs the tables {sorted(SCHEMA)}, got {sorted(v)}")
-        c = v["constraints"]
-        if c["positions"] and not c["y_lower"] < c["y_upper"]:
-            raise ConfigError(f"constraints.y_lower must be < constraints.y_upper, got "
-                              f"{c['y_lower']} and {c['y_upper']}")
-        a = v["actuators"]
-        nu = sum(len(a[k]) for k in ("forces", "torques", "force_patterns", "torque_patterns"))
-        if nu == 0:
-            raise ConfigError("actuators: give at least one of forces, torques, "
-                              "force_patterns, torque_patterns")
-        if len(v["mpc"]["u_max"]) not in (1, nu):
+        for table, cls in TABLES.items():
+            if not isinstance(getattr(self, table), cls):
+                raise ConfigError(f"MpcScenario.{table} must be a {cls.__name__}, got "
+                                  f"{type(getattr(self, table)).__name__}")
+        nu = self.actuators.count
+        if len(self.mpc.u_max) not in (1, nu):
             raise ConfigError(f"mpc.u_max must be one number or {nu} numbers (one per "
-                              f"actuator), got {len(v['mpc']['u_max'])}")
-        dist = v["plant"]["input_disturbance"]
+                              f"actuator), got {len(self.mpc.u_max)}")
+        dist = self.plant.input_disturbance
         if dist and len(dist) != nu:
             raise ConfigError(f"plant.input_disturbance must have {nu} entries (one per "
                               f"actuator), got {len(dist)}")
-        pm = v["plant"]["modes"]
-        if pm and pm < v["beam"]["modes"]:
+        pm = self.plant.modes
+        if pm and pm < self.beam.modes:
             raise ConfigError(f"plant.modes must be 0 or >= beam.modes = "
-                              f"{v['beam']['modes']}, got {pm}")
-        ctl, est = v["controller"], v["estimator"]
-        if est["kind"] != "state" and not est["sensors"]:
-            raise ConfigError(f"estimator.sensors must not be empty for estimator.kind = "
-                              f"{est['kind']!r} (expected at least one position in [0, 1], "
-                              f"got [])")
-        if ctl["kind"] != "linear":
-            self._check_nonlinear(ctl)
-        elif est["kind"] != "state" and v["plant"]["noise_std"] > 0:
+                              f"{self.beam.modes}, got {pm}")
+        kind, est = self.controller.kind, self.estimator.kind
+        if kind != "linear":
+            self._check_nonlinear(kind)
+        elif est != "state" and self.plant.noise_std > 0:
             raise ConfigError(f"plant.noise_std is the state-feedback noise; with "
-                              f"estimator.kind = {est['kind']!r} the measurement noise is "
+                              f"estimator.kind = {est!r} the measurement noise is "
                               f"estimator.noise_std (expected plant.noise_std = 0.0, got "
-                              f"{v['plant']['noise_std']})")
+                              f"{self.plant.noise_std})")
+        elif self.mpc.solver == "pdas" and (self.mpc.du_max or self.constraints.positions):
+            raise ConfigError(f"solver 'pdas' solves QPs with input bounds only (expected "
+                              f"mpc.du_max = 0 and no constraints.positions, got du_max = "
+                              f"{self.mpc.du_max}, positions = "
+                              f"{list(self.constraints.positions)}); use solver = \"daqp\" "
+                              f"(or \"auto\")")
 
-    def _check_nonlinear(self, ctl: dict[str, Any]) -> None:
-        v = self.values
-        if ctl["substeps"] % 2:
-            raise ConfigError(f"controller.substeps must be even (Simpson's rule), got "
-                              f"{ctl['substeps']}")
-        for name in ("alpha3_bounds", "alpha4_bounds"):
-            lo, hi = ctl[name]
-            if not hi > lo:
-                raise ConfigError(f"controller.{name} must satisfy lo < hi, got [{lo}, {hi}]")
-        for j, name in enumerate(("alpha3_bounds", "alpha4_bounds")):
-            lo, hi = ctl[name]
-            a = ctl["alpha_nominal"][j]
-            if not lo <= a <= hi:
-                raise ConfigError(f"controller.alpha_nominal[{j}] must lie in "
-                                  f"controller.{name} = [{lo}, {hi}], got {a}")
+    def _check_nonlinear(self, kind: str) -> None:
         for key, neutral in _LINEAR_ONLY_PLANT.items():
-            if _plain(v["plant"][key]) != neutral:
+            if getattr(self.plant, key) != neutral:
                 raise ConfigError(f"plant.{key} is not supported by controller.kind = "
-                                  f"{ctl['kind']!r} (expected {neutral!r}, got "
-                                  f"{v['plant'][key]!r})")
-        if v["constraints"]["positions"]:
+                                  f"{kind!r} (expected {neutral!r}, got "
+                                  f"{getattr(self.plant, key)!r})")
+        for key, default in _LINEAR_ONLY_MPC.items():
+            if getattr(self.mpc, key) != default:
+                raise ConfigError(f"mpc.{key} is the linear MPC's QP and is not used by "
+                                  f"controller.kind = {kind!r} (expected {default!r}, got "
+                                  f"{getattr(self.mpc, key)!r}; its QP solver is "
+                                  f"controller.qp)")
+        if self.constraints.positions:
             raise ConfigError(f"constraints.positions is not supported by controller.kind "
-                              f"= {ctl['kind']!r} (expected [], got "
-                              f"{list(v['constraints']['positions'])})")
+                              f"= {kind!r} (expected [], got "
+                              f"{list(self.constraints.positions)})")
 
     def input_bound(self) -> NDArray[np.float64]:
         """The input bound ``u_max`` per input.
@@ -277,54 +215,34 @@ class MpcScenario:
         ndarray, shape (nu,)
             ``mpc.u_max`` repeated for every input when it is one number.
         """
-        a = self.values["actuators"]
-        nu = sum(len(a[k]) for k in ("forces", "torques", "force_patterns",
-                                     "torque_patterns"))
-        u = np.asarray(self.values["mpc"]["u_max"], dtype=float)
-        return np.full(nu, u[0]) if u.size == 1 else u.copy()
+        u = np.asarray(self.mpc.u_max, dtype=float)
+        return np.full(self.actuators.count, u[0]) if u.size == 1 else u.copy()
 
-    def __getitem__(self, table: str) -> dict[str, Any]:
-        """One table.
-
-        Parameters
-        ----------
-        table : str
-            Table name.
+    def document(self) -> dict[str, dict[str, Any]]:
+        """The scenario as a parsed TOML document (every key; lists, not tuples).
 
         Returns
         -------
         dict
-            Its keys.
+            ``table -> key -> value``: :func:`mpc_scenario_from_dict` of it (after
+            :func:`mbopt.jobs.registry.apply_overrides`, say) is an equal scenario.
         """
-        return self.values[table]
-
-    def with_steps(self, steps: int | None = None, backend: str | None = None) -> MpcScenario:
-        """A copy with ``mpc.steps`` and/or ``mpc.backend`` replaced.
-
-        Parameters
-        ----------
-        steps : int, optional
-            Closed-loop steps.
-        backend : str, optional
-            Backend name.
-
-        Returns
-        -------
-        MpcScenario
-            The new scenario (validated).
-        """
-        mpc = dict(self.values["mpc"])
-        if steps is not None:
-            mpc["steps"] = steps
-        if backend is not None:
-            mpc["backend"] = backend
-        raw = {k: dict(t) for k, t in self.values.items()}
-        raw["mpc"] = mpc
-        return mpc_scenario_from_dict(raw, name=self.name)
+        return {t: getattr(self, t).as_dict() for t in TABLES}
 
 
-def _plain(x: Any) -> Any:
-    return list(x) if isinstance(x, tuple) else x
+def _old_backend(data: dict[str, Any]) -> None:
+    mpc = data.get("mpc")
+    if not isinstance(mpc, dict) or "backend" not in mpc:
+        return
+    old = mpc["backend"]
+    try:
+        form, solver = parse_backend_name(str(old))
+        hint = f'formulation = "{form}" and solver = "{solver}"'
+    except ConfigError:
+        hint = 'formulation = "auto" and solver = "auto"'
+    raise ConfigError(f"mpc.backend is no longer a key: the QP's formulation and its solver "
+                      f"are two keys (for backend = {old!r} write {hint} in [mpc]; "
+                      f"--set mpc.formulation=... mpc.solver=...)")
 
 
 def mpc_scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> MpcScenario:
@@ -345,11 +263,13 @@ def mpc_scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> M
     Raises
     ------
     ConfigError
-        Naming the offending ``table.key``.
+        Naming the offending ``table.key`` (``mpc.backend``: the keys that replace it).
     """
-    plain = {t: {k: _plain(x) for k, x in tab.items()}
+    _old_backend(data)
+    plain = {t: {k: list(x) if isinstance(x, tuple) else x for k, x in tab.items()}
              if isinstance(tab, dict) else tab for t, tab in data.items()}
-    return MpcScenario(values=validate(plain, SCHEMA, what="MPC scenario"), name=name)
+    v = validate(plain, SCHEMA, what="MPC scenario")
+    return MpcScenario(**{t: cls(**v[t]) for t, cls in TABLES.items()}, name=name)
 
 
 def load_mpc_scenario(path: str | Path) -> MpcScenario:
