@@ -365,9 +365,9 @@ def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--steps", type=click.IntRange(min=1, max=1_000_000),
               help="Closed-loop steps (default: the scenario's mpc.steps).")
-@click.option("--formulation", type=click.Choice(["auto", "sparse", "condensed"]),
-              help="QP formulation of the linear MPC (default: the scenario's "
-                   "mpc.formulation, auto: the fastest measured for the problem).")
+@click.option("--formulation", help="QP formulation of the linear MPC (default: the "
+                                    "scenario's mpc.formulation): sparse, condensed, or "
+                                    "auto (the fastest measured for the problem).")
 @click.option("--solver", help="QP solver of the linear MPC (default: the scenario's "
                                "mpc.solver): sparse: osqp, casadi-osqp, qpoases, daqp, "
                                "proxqp; condensed: daqp, qpoases, pdas (input bounds "

@@ -71,7 +71,7 @@ def test_slope_fit_against_exact_power_law():
 def test_scenario_for_validates_and_keeps_the_base():
     base = bench.load_mpc_scenario(bench.BASE)
     sc = bench.scenario_for(base, horizon=7, modes=3, steps=4)
-    assert (sc["mpc"]["horizon"], sc["beam"]["modes"], sc["mpc"]["steps"]) == (7, 3, 4)
-    assert (base["mpc"]["horizon"], base["beam"]["modes"]) == (20, 2)
+    assert (sc.mpc.horizon, sc.beam.modes, sc.mpc.steps) == (7, 3, 4)
+    assert (base.mpc.horizon, base.beam.modes) == (20, 2)
     with pytest.raises(bench.ConfigError, match="horizon"):
         bench.scenario_for(base, horizon=0, modes=2, steps=3)

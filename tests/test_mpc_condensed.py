@@ -20,6 +20,7 @@ from mbopt.mpc.backends import OsqpBackend
 from mbopt.mpc.box_qp import solve_box_qp
 from mbopt.mpc.closed_loop import run_closed_loop
 from mbopt.mpc.condensed import condense
+from mbopt.mpc.formulation import parse_backend_name
 
 GAINS = {"alpha3": 100.0, "alpha4": 1.0, "alpha_w": 10.0, "alpha_psi": 10.0}
 FORCES = tuple(Actuator("force", position=x) for x in (0.0, 0.5, 1.0))
@@ -33,7 +34,9 @@ def _plant(n=2):
 def _mpc(pl, backend, **settings):
     c = FieldCost(pl, input_weight=1e-3)
     s = MpcSettings(**{"horizon": 20, "u_lower": -0.02, "u_upper": 0.02, **settings})
-    return ModelAMpc(pl.discretise(0.1), c.Q, c.R, s, backend=backend, eps=1e-9), c
+    qp = (dict(zip(("formulation", "solver"), parse_backend_name(backend), strict=True))
+          if isinstance(backend, str) else {"solver": backend})
+    return ModelAMpc(pl.discretise(0.1), c.Q, c.R, s, eps=1e-9, **qp), c
 
 
 def _cvxpy_first_input(mpc, z0, u_prev):
@@ -123,8 +126,9 @@ def test_warm_started_active_set_equals_the_sparse_qp_closed_loop():
     sparse QP on OSQP at 1e-9 (1e-8 relative on J: both exact to their tolerance), and
     the shifted previous active set is right in most steps (median one linear solve)."""
     for name in ("benchmark_n2", "benchmark_n8"):
-        ref = run_mpc(f"problems/mpc/{name}.toml", steps=40, backend="osqp").to_dict()
-        r = run_mpc(f"problems/mpc/{name}.toml", steps=40)
+        ref = run_mpc(f"problems/mpc/{name}.toml", overrides={
+            "mpc.steps": 40, "mpc.formulation": "sparse", "mpc.solver": "osqp"}).to_dict()
+        r = run_mpc(f"problems/mpc/{name}.toml", overrides={"mpc.steps": 40})
         assert r.to_dict()["backend"] == "condensed-pdas"
         assert r.to_dict()["closed_loop_cost"] == pytest.approx(ref["closed_loop_cost"],
                                                                  rel=1e-8)
@@ -188,10 +192,10 @@ def test_box_qp_against_cvxpy_from_cold_and_from_a_wrong_guess():
 
 
 def test_warm_started_backend_refuses_constraint_rows():
-    """condensed-pdas handles input bounds only: a rate bound is a clear error naming the
-    backend to use instead."""
+    """The pdas solver handles input bounds only: a rate bound is a clear error naming the
+    solver to use instead."""
     pl = _plant()
-    with pytest.raises(ConfigError, match=r"input bounds only.*condensed-daqp"):
+    with pytest.raises(ConfigError, match=r"input bounds only.*solver = \"daqp\""):
         _mpc(pl, "condensed-pdas", du_max=0.004)
 
 
@@ -203,7 +207,9 @@ def test_deflection_bound_scenario_solves_every_step_and_holds_the_bound():
     1e-9 (the exact penalty is above the multipliers, so the slack is zero)."""
     J = {}
     for be in ("condensed-qpoases", "condensed-daqp"):
-        r = run_mpc("problems/mpc/deflection_bound.toml", steps=60, backend=be)
+        form, solver = parse_backend_name(be)
+        r = run_mpc("problems/mpc/deflection_bound.toml", overrides={
+            "mpc.steps": 60, "mpc.formulation": form, "mpc.solver": solver})
         d = r.to_dict()
         assert d["failed_steps"] == 0, be
         assert np.abs(r.loop.outputs).max() <= 0.009 + 1e-9
@@ -222,16 +228,16 @@ def test_one_input_bound_per_actuator():
     ConfigError naming the expected count."""
     from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 
-    raw = {k: dict(v) for k, v in load_mpc_scenario(
-        "problems/mpc/benchmark_n2.toml").values.items()}
+    raw = load_mpc_scenario("problems/mpc/benchmark_n2.toml").document()
     raw["mpc"]["u_max"] = [0.02, 0.005, 0.02]
     sc = mpc_scenario_from_dict(raw, name="per_input")
     assert sc.input_bound().tolist() == [0.02, 0.005, 0.02]
-    r = run_mpc(sc, steps=30)
+    r = run_mpc(sc, overrides={"mpc.steps": 30})
     u = np.abs(r.loop.u).max(axis=0)
     assert u[1] == pytest.approx(0.005, abs=1e-12)
     assert u[0] == pytest.approx(0.02, abs=1e-12)
-    ref = run_mpc(sc, steps=30, backend="osqp").to_dict()["closed_loop_cost"]
+    ref = run_mpc(sc, overrides={"mpc.steps": 30, "mpc.formulation": "sparse",
+                              "mpc.solver": "osqp"}).to_dict()["closed_loop_cost"]
     assert r.to_dict()["closed_loop_cost"] == pytest.approx(ref, rel=1e-8)
     raw["mpc"]["u_max"] = [0.02, 0.01]
     with pytest.raises(ConfigError, match=r"mpc\.u_max must be one number or 3 numbers"):

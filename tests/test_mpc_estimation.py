@@ -178,7 +178,7 @@ def test_bad_estimator_input_is_config_error() -> None:
         OutputFeedback(kind="mhe", sensors=())
     # the MHE is an option of the NMPC / RTI loop too (tests/test_nmpc_estimation.py)
     assert mpc_scenario_from_dict({"controller": {"kind": "rti"}, "estimator": {
-        "kind": "mhe"}})["estimator"]["kind"] == "mhe"
+        "kind": "mhe"}}).estimator.kind == "mhe"
     with pytest.raises(ConfigError, match=r"expected plant\.noise_std = 0\.0, got 0\.001"):
         mpc_scenario_from_dict({"plant": {"noise_std": 1e-3},
                                 "estimator": {"kind": "kalman"}})
@@ -190,8 +190,8 @@ def test_bad_estimator_input_is_config_error() -> None:
 
 def test_scenario_file_runs_and_matches_the_schema() -> None:
     sc = load_mpc_scenario(PROBLEMS / "output_feedback.toml")
-    assert sc["estimator"]["kind"] == "kalman"
-    res = run_mpc(sc, steps=10)
+    assert sc.estimator.kind == "kalman"
+    res = run_mpc(sc, overrides={"mpc.steps": 10})
     d = res.to_dict()
     assert d["estimator"] == "kalman" and d["estimator_median_s"] > 0
     # 10 steps of noise 1e-4 on 10 outputs: the error is the noise's size, well
@@ -202,8 +202,7 @@ def test_scenario_file_runs_and_matches_the_schema() -> None:
     jsonschema.validate(json.loads(json.dumps(doc)), schema,
                         cls=jsonschema.Draft202012Validator)
     # the MHE variant through the scenario
-    mh = run_mpc(mpc_scenario_from_dict({**{k: dict(v) for k, v in sc.values.items()},
-                                         "estimator": {**sc["estimator"], "kind": "mhe",
-                                                       "window": 5}}), steps=10)
+    mh = run_mpc(sc, overrides={"estimator.kind": "mhe", "estimator.window": 5,
+                                "mpc.steps": 10})
     assert mh.to_dict()["estimator"] == "mhe"
     assert mh.to_dict()["estimation_rms"] == pytest.approx(d["estimation_rms"], rel=0.3)

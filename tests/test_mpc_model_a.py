@@ -23,6 +23,7 @@ from mbopt.mpc import (
 )
 from mbopt.mpc.backends import OsqpBackend, QpOutcome
 from mbopt.mpc.closed_loop import plot_closed_loop, run_closed_loop
+from mbopt.mpc.formulation import parse_backend_name
 from mbopt.profiles.profile import Profile
 
 GAINS = {"alpha3": 100.0, "alpha4": 1.0, "alpha_w": 10.0, "alpha_psi": 10.0}
@@ -37,7 +38,9 @@ def _plant(n=2, **model_options):
 def _mpc(pl, *, backend="osqp", eps=1e-9, **settings):
     c = FieldCost(pl, input_weight=1e-3)
     s = MpcSettings(**{"horizon": 20, "u_lower": -0.02, "u_upper": 0.02, **settings})
-    return ModelAMpc(pl.discretise(0.1), c.Q, c.R, s, backend=backend, eps=eps), c
+    qp = (dict(zip(("formulation", "solver"), parse_backend_name(backend), strict=True))
+          if isinstance(backend, str) else {"solver": backend})
+    return ModelAMpc(pl.discretise(0.1), c.Q, c.R, s, eps=eps, **qp), c
 
 
 @pytest.mark.timeout(240)
@@ -262,7 +265,7 @@ def test_failed_step_applies_the_previous_plan_shifted():
     c = FieldCost(pl)
     be = _FailingBackend({5, 6})
     mpc = ModelAMpc(pl.discretise(0.1), c.Q, c.R, MpcSettings(horizon=20, u_lower=-0.02,
-                                                               u_upper=0.02), backend=be)
+                                                               u_upper=0.02), solver=be)
     seen = {}
     orig = mpc.plan
 
@@ -279,7 +282,7 @@ def test_failed_step_applies_the_previous_plan_shifted():
     assert isinstance(be.solve(*mpc.bounds(r.z[0])), QpOutcome)
     # every step failing: no plan to fall back on, the input stays zero
     dead = ModelAMpc(pl.discretise(0.1), c.Q, c.R, MpcSettings(horizon=5),
-                     backend=_FailingBackend(range(100)))
+                     solver=_FailingBackend(range(100)))
     r2 = run_closed_loop(dead, pl, cost=c, steps=3)
     assert r2.failed_steps == 3 and not r2.u.any()
 
@@ -291,12 +294,13 @@ def test_harness_with_mismatch_delay_noise_and_scenario_errors(tmp_path):
     pl = _plant()
     assert np.abs(pl.projection_to(pl) - np.eye(pl.nz)).max() < 1e-12
     sc = load_mpc_scenario("problems/mpc/benchmark_n2.toml")
-    raw = {k: dict(v) for k, v in sc.values.items()}
+    raw = sc.document()
     raw["plant"].update(modes=4, gain_scale=1.1, delay=1, noise_std=1e-5,
                         input_disturbance=[0.001, 0.0, 0.0])
     raw["constraints"].update(positions=[0.5], y_lower=-0.02, y_upper=0.02)
-    raw["mpc"].update(eps=1e-6, backend="osqp")  # the condensed-pdas default has no rows
-    res = run_mpc(mpc_scenario_from_dict(raw, name="mismatch"), steps=20)
+    # the file's pdas solver takes no rows: the sparse QP on OSQP
+    raw["mpc"].update(eps=1e-6, formulation="sparse", solver="osqp")
+    res = run_mpc(mpc_scenario_from_dict(raw, name="mismatch"), overrides={"mpc.steps": 20})
     d = res.to_dict()
     assert d["plant_modes"] == 4 and d["steps"] == 20 and d["failed_steps"] == 0
     assert np.isfinite(d["closed_loop_cost"]) and d["per_step_max_s"] >= d["per_step_median_s"]
@@ -305,8 +309,15 @@ def test_harness_with_mismatch_delay_noise_and_scenario_errors(tmp_path):
     assert out.stat().st_size > 1000
     with pytest.raises(ConfigError, match=r"mpc\.horizon"):
         mpc_scenario_from_dict({"mpc": {"horizon": 0}})
-    with pytest.raises(ConfigError, match=r"mpc\.backend"):
-        mpc_scenario_from_dict({"mpc": {"backend": "nope"}})
+    with pytest.raises(ConfigError, match=r"mpc\.solver"):
+        mpc_scenario_from_dict({"mpc": {"solver": "nope"}})
+    # the former one-name key: refused, with the two keys to write instead
+    with pytest.raises(ConfigError, match=r'mpc\.backend.*formulation = "condensed" and '
+                                          r'solver = "qpoases"'):
+        mpc_scenario_from_dict({"mpc": {"backend": "condensed-qpoases"}})
+    with pytest.raises(ConfigError, match=r"does not solve the sparse QP.*condensed: daqp, "
+                                          r"qpoases, pdas"):
+        mpc_scenario_from_dict({"mpc": {"formulation": "sparse", "solver": "pdas"}})
     with pytest.raises(ConfigError, match="unknown key"):
         mpc_scenario_from_dict({"mpc": {"horizont": 3}})
     with pytest.raises(ConfigError, match="input_disturbance"):

@@ -76,9 +76,8 @@ def test_cli_json_matches_schema_and_library(name: str, backend: str) -> None:
 @pytest.mark.timeout(60)
 def test_rti_follows_nmpc_from_the_scenarios(tmp_path: Path) -> None:
     nm = run_mpc(PROBLEMS / "nmpc_stiffness.toml")
-    sc = mpc_scenario_from_dict({**{k: dict(v) for k, v in
-                                    load_mpc_scenario(PROBLEMS / "nmpc_stiffness.toml")
-                                    .values.items()},
+    sc = mpc_scenario_from_dict({**load_mpc_scenario(PROBLEMS / "nmpc_stiffness.toml")
+                                 .document(),
                                  "controller": {"kind": "rti", "horizon": 4, "substeps": 2}})
     rt = run_mpc(sc)
     assert isinstance(nm, NonlinearMpcResult) and isinstance(rt, NonlinearMpcResult)
@@ -93,7 +92,7 @@ def test_rti_follows_nmpc_from_the_scenarios(tmp_path: Path) -> None:
 
 def test_linear_default_unchanged() -> None:
     sc = load_mpc_scenario(PROBLEMS / "benchmark_n2.toml")
-    assert sc["controller"]["kind"] == "linear"
+    assert sc.controller.kind == "linear"
     res = run_mpc(sc)
     assert isinstance(res, MpcResult)
     # independent implementation's J = 0.039121 (problems/mpc/benchmark_n2.toml), 5 digits

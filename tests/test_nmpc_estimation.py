@@ -34,7 +34,7 @@ RTI = ROOT / "problems" / "mpc" / "rti_stiffness.toml"
 
 def _scenario(**tables: dict[str, Any]) -> MpcScenario:
     sc = load_mpc_scenario(RTI)
-    raw = {k: dict(t) for k, t in sc.values.items()}
+    raw = sc.document()
     for name, keys in tables.items():
         raw[name].update(keys)
     return mpc_scenario_from_dict(raw, name=sc.name)

@@ -214,7 +214,7 @@ def test_short_names_and_the_mpc_package() -> None:
     assert type(reconstruct.load(ROOT / "problems/reconstruct/static.toml",
                                  {"reconstruct.terms": 6})).__name__ == "ReconstructScenario"
     sc = mpc.load(ROOT / "problems/mpc/benchmark_n2.toml", {"mpc.steps": 3})
-    assert sc["mpc"]["steps"] == 3 and type(sc) is JOBS["mpc"].scenario_type
+    assert sc.mpc.steps == 3 and type(sc) is JOBS["mpc"].scenario_type
 
 
 def test_import_mbopt_stays_cheap() -> None:

@@ -11,7 +11,7 @@ from mbopt.jobs.mpc.run import run_mpc
 from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.jobs.study import load_study, read_results, run_study
 from mbopt.jobs.study.scenario import OPTIONS, study_from_dict
-from mbopt.mpc.backends import BACKENDS
+from mbopt.mpc.formulation import FORMULATIONS, all_solvers
 
 ROOT = Path(__file__).resolve().parents[1]
 N2 = ROOT / "problems/mpc/benchmark_n2.toml"
@@ -19,9 +19,9 @@ N2 = ROOT / "problems/mpc/benchmark_n2.toml"
 
 def _direct(path: Path, table: str, key: str, value: object, steps: int) -> dict:
     """The same point run without the study runner (second method)."""
-    v = {t: dict(x) for t, x in load_mpc_scenario(path).values.items()}
+    v = load_mpc_scenario(path).document()
     v[table][key] = value
-    return run_mpc(mpc_scenario_from_dict(v), steps=steps).to_dict()
+    return run_mpc(mpc_scenario_from_dict(v), overrides={"mpc.steps": steps}).to_dict()
 
 
 @pytest.mark.timeout(120)
@@ -67,9 +67,12 @@ def test_bad_mpc_study_is_refused_before_running(tmp_path: Path) -> None:
         study_from_dict({"study": base, "vary": {"mpc.horizn": [2, 4]}})
     with pytest.raises(ConfigError, match="horizon"):
         study_from_dict({"study": base, "vary": {"mpc.horizon": [2, 0]}})
-    with pytest.raises(ConfigError, match="backend"):
-        study_from_dict({"study": {**base, "options": {"backend": "gurobi"}},
+    with pytest.raises(ConfigError, match="solver"):
+        study_from_dict({"study": {**base, "options": {"solver": "gurobi"}},
                          "vary": {"mpc.horizon": [2]}})
-    # the study's backend choices are the MPC's (kept literal to avoid importing the QP
-    # backends when a study file is read)
-    assert set(OPTIONS["mpc"]["backend"].choices or ()) == set(BACKENDS)
+    with pytest.raises(ConfigError, match="backend"):  # the former one-name option
+        study_from_dict({"study": {**base, "options": {"backend": "osqp"}},
+                         "vary": {"mpc.horizon": [2]}})
+    # the study's choices are the scenario's keys'
+    assert set(OPTIONS["mpc"]["solver"].choices or ()) == set(all_solvers())
+    assert set(OPTIONS["mpc"]["formulation"].choices or ()) == set(FORMULATIONS)

@@ -24,7 +24,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mbopt.jobs.mpc.run import build, run_mpc
+from mbopt.jobs.mpc.build import build
+from mbopt.jobs.mpc.run import run_mpc
 from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,7 +87,7 @@ def _plant_cost_by_ode(scenario_path: Path, u: np.ndarray) -> float:
     """J of the scenario's plant under the held inputs ``u``, by solve_ivp (no expm)."""
     sc = load_mpc_scenario(scenario_path)
     b = build(sc)
-    pl, dt = b.plant, sc["mpc"]["dt"]
+    pl, dt = b.plant, sc.mpc.dt
     z = pl.initial_state()
     J = 0.0
     for uk in u:
@@ -132,13 +133,13 @@ def test_costs_by_a_second_method() -> None:
     assert _plant_cost_by_ode(LAYOUT, res.loop.u) == pytest.approx(d["closed_loop_cost"],
                                                                    rel=1e-9)
     # the passive cost of section 4 (0.0515648, 6 digits) by the same integration
-    steps = load_mpc_scenario(LAYOUT)["mpc"]["steps"]
+    steps = load_mpc_scenario(LAYOUT).mpc.steps
     J0 = _plant_cost_by_ode(LAYOUT, np.zeros((steps, 3)))
     assert pytest.approx(0.0515648, abs=1e-7) == J0
     # the horizon study: the page quotes J = 0.0490676 for N = 20 and N = 40 with the
     # stage terminal weight (P = Q); the infinite-horizon terminal weight (DARE), a
     # different route to the long-horizon limit, gives the same to the 6 digits quoted
-    raw = {k: dict(v) for k, v in load_mpc_scenario(LAYOUT).values.items()}
+    raw = load_mpc_scenario(LAYOUT).document()
     raw["mpc"]["terminal"] = "dare"
     J_dare = run_mpc(mpc_scenario_from_dict(raw)).to_dict()["closed_loop_cost"]
     assert J_dare == pytest.approx(J_LAYOUT, rel=1e-6)
@@ -174,17 +175,16 @@ def test_cli_commands_of_the_page(tmp_path: Path) -> None:
         ("ok", 200, 0, 182, 1.0, "condensed-pdas", 20, 2)
     assert d["inputs"] == ["torque@0.25", "torque@0.75", "force_pattern[sin(pi*x)]"]
     assert d["solver_statuses"] == ["pdas: solved"]
-    # section 5: the forgotten backend is bad input: exit 2, one line on stderr, the
+    # section 5: the forgotten solver is bad input: exit 2, one line on stderr, the
     # line the page shows
-    proc = _cli(str(CONSTRAINED.relative_to(ROOT)), "--backend", "condensed-pdas")
+    proc = _cli(str(CONSTRAINED.relative_to(ROOT)), "--solver", "pdas")
     assert proc.returncode == 2
     assert proc.stdout == ""
     err = proc.stderr.strip()
     assert len(proc.stderr.splitlines()) == 1
-    assert err.startswith("mbopt: error: backend 'condensed-pdas' solves QPs with input "
-                          "bounds only")
+    assert err.startswith("mbopt: error: solver 'pdas' solves QPs with input bounds only")
     assert f"\n{err}\n$ echo $?\n2\n" in text
-    # section 5: the constrained file itself, with the backend it names; qpOASES's
+    # section 5: the constrained file itself, with the solver it names; qpOASES's
     # licence banner goes to the debug log, so stdout is the one result line
     proc = _cli(str(CONSTRAINED.relative_to(ROOT)))
     assert proc.returncode == 0, proc.stderr
@@ -199,16 +199,17 @@ def test_cli_commands_of_the_page(tmp_path: Path) -> None:
 
 def test_scenarios_are_what_the_page_says() -> None:
     lay, con = load_mpc_scenario(LAYOUT), load_mpc_scenario(CONSTRAINED)
-    assert lay["actuators"] == {"forces": (), "torques": (0.25, 0.75),
-                                "force_patterns": ("sin(pi*x)",), "torque_patterns": ()}
-    assert (lay["mpc"]["backend"], lay["mpc"]["u_max"], lay["mpc"]["horizon"],
-            lay["mpc"]["steps"], lay["mpc"]["du_max"]) == ("condensed-pdas", (0.02,), 20, 200, 0.0)
-    assert lay["constraints"]["positions"] == ()
+    assert lay.actuators.as_dict() == {"forces": [], "torques": [0.25, 0.75],
+                                       "force_patterns": ["sin(pi*x)"], "torque_patterns": []}
+    assert (lay.mpc.formulation, lay.mpc.solver, lay.mpc.u_max, lay.mpc.horizon,
+            lay.mpc.steps, lay.mpc.du_max) == ("condensed", "pdas", (0.02,), 20, 200, 0.0)
+    assert lay.constraints.positions == ()
     # the constrained file is the layout file plus the marked changes, nothing else
-    changed = {(t, k) for t in lay.values for k in lay[t] if lay[t][k] != con[t][k]}
-    assert changed == {("mpc", "du_max"), ("mpc", "backend"), ("constraints", "positions"),
+    ld, cd = lay.document(), con.document()
+    changed = {(t, k) for t in ld for k in ld[t] if ld[t][k] != cd[t][k]}
+    assert changed == {("mpc", "du_max"), ("mpc", "solver"), ("constraints", "positions"),
                        ("constraints", "y_lower"), ("constraints", "y_upper"),
                        ("constraints", "penalty")}
-    assert (con["mpc"]["du_max"], con["mpc"]["backend"], con["constraints"]["positions"],
-            con["constraints"]["y_upper"], con["constraints"]["penalty"]) == \
-        (0.004, "condensed-qpoases", (0.5,), 0.0087, 10.0)
+    assert (con.mpc.du_max, con.mpc.formulation, con.mpc.solver, con.constraints.positions,
+            con.constraints.y_upper, con.constraints.penalty) == \
+        (0.004, "condensed", "qpoases", (0.5,), 0.0087, 10.0)

@@ -26,9 +26,28 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from mbopt.jobs.mpc.run import build, run_mpc
+from mbopt.jobs.mpc.build import build
+from mbopt.jobs.mpc.run import run_mpc
 from mbopt.jobs.mpc.scenario import load_mpc_scenario
 from mbopt.mpc.backends import BACKENDS
+from mbopt.mpc.formulation import parse_backend_name
+
+
+def backend_overrides(name: str) -> dict[str, str]:
+    """The scenario overrides of a combination's label (``"condensed-pdas"``).
+
+    Parameters
+    ----------
+    name : str
+        A label of :data:`mbopt.mpc.backends.BACKENDS`.
+
+    Returns
+    -------
+    dict
+        ``{"mpc.formulation": ..., "mpc.solver": ...}``.
+    """
+    form, solver = parse_backend_name(name)
+    return {"mpc.formulation": form, "mpc.solver": solver}
 
 
 def minimal_osqp(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, z0: np.ndarray,
@@ -174,12 +193,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     sc = load_mpc_scenario(f"problems/mpc/benchmark_n{args.modes}.toml")
     b = build(sc)
     d = b.controller.plant
-    mp = sc["mpc"]
+    mp = sc.mpc
     ref = minimal_osqp(d.A, d.B, b.controller.Q, b.controller.R, b.model.initial_state(),
-                       N=mp["horizon"], umax=sc.input_bound(), steps=args.steps,
-                       eps=mp["eps"])
+                       N=mp.horizon, umax=sc.input_bound(), steps=args.steps,
+                       eps=mp.eps)
     out: dict[str, Any] = {"minimal_osqp": ref}
-    print(f"model A MPC, n = {args.modes}, N = {mp['horizon']}, {args.steps} steps")
+    print(f"model A MPC, n = {args.modes}, N = {mp.horizon}, {args.steps} steps")
     print("ratio: median step / the minimal OSQP QP's; do-mpc x: do-mpc's median step / "
           "this one's")
     print(f"{'backend':18s} {'median ms':>10s} {'max ms':>10s} {'ratio':>7s} "
@@ -187,8 +206,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print(f"{'minimal OSQP':18s} {1e3 * ref['median_s']:10.3f} {1e3 * ref['max_s']:10.2f} "
           f"{1.0:7.2f} {'':>8s} {ref['cost']:12.7g}    0")
     dm = None if args.no_do_mpc else do_mpc_loop(
-        d.A, d.B, b.controller.Q, b.controller.R, b.model.initial_state(), N=mp["horizon"],
-        umax=sc.input_bound(), steps=args.steps, dt=mp["dt"])
+        d.A, d.B, b.controller.Q, b.controller.R, b.model.initial_state(), N=mp.horizon,
+        umax=sc.input_bound(), steps=args.steps, dt=mp.dt)
     if dm is not None:
         out["do_mpc"] = {**dm, "ratio": dm["median_s"] / ref["median_s"]}
         print(f"{'do-mpc (Ipopt)':18s} {1e3 * dm['median_s']:10.3f} {1e3 * dm['max_s']:10.2f} "
@@ -196,7 +215,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for name in args.backends.split(","):
         if name not in BACKENDS:
             raise SystemExit(f"unknown backend {name!r}; choose from {', '.join(BACKENDS)}")
-        r = run_mpc(sc, steps=args.steps, backend=name).to_dict()
+        r = run_mpc(sc, overrides={"mpc.steps": args.steps,
+                                   **backend_overrides(name)}).to_dict()
         ratio = r["per_step_median_s"] / ref["median_s"]
         speedup = dm["median_s"] / r["per_step_median_s"] if dm is not None else float("nan")
         out[name] = {**{k: r[k] for k in ("per_step_median_s", "per_step_max_s",

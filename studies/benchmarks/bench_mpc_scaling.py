@@ -46,10 +46,12 @@ import numpy as np
 
 from mbopt.errors import ConfigError
 from mbopt.io.atomic import atomic_write_text, check_output, save_figure
-from mbopt.jobs.mpc.run import build, run_mpc
+from mbopt.jobs.mpc.build import build
+from mbopt.jobs.mpc.run import run_mpc, with_overrides
 from mbopt.jobs.mpc.scenario import MpcScenario, load_mpc_scenario, mpc_scenario_from_dict
+from mbopt.jobs.registry import apply_overrides
 from mbopt.mpc.backends import BACKENDS
-from studies.benchmarks.bench_mpc_a import minimal_osqp
+from studies.benchmarks.bench_mpc_a import backend_overrides, minimal_osqp
 
 __all__ = ["COST_RTOL", "FIELDS", "PEER", "fit_slopes", "grid_points", "main",
            "measure_backend", "measure_peer", "plot_scaling", "read_table", "scenario_for",
@@ -103,11 +105,10 @@ def scenario_for(base: MpcScenario, *, horizon: int, modes: int, steps: int) -> 
     MpcScenario
         A new validated scenario named ``<base>_N<horizon>_n<modes>``.
     """
-    raw = {table: dict(keys) for table, keys in base.values.items()}
-    raw["beam"]["modes"] = modes
-    raw["mpc"]["horizon"] = horizon
-    raw["mpc"]["steps"] = steps
-    return mpc_scenario_from_dict(raw, name=f"{base.name}_N{horizon}_n{modes}")
+    return mpc_scenario_from_dict(
+        apply_overrides(base.document(), {"beam.modes": modes, "mpc.horizon": horizon,
+                                          "mpc.steps": steps}),
+        name=f"{base.name}_N{horizon}_n{modes}")
 
 
 def grid_points(horizons: list[int], modes: list[int], *, grid: str,
@@ -166,20 +167,20 @@ def measure_peer(sc: MpcScenario) -> dict[str, Any]:
     dict
         A table row (:data:`FIELDS`) for :data:`PEER`.
     """
-    mp = sc["mpc"]
+    mp = sc.mpc
     t0 = time.perf_counter()
-    b = build(sc, backend="osqp")
+    b = build(with_overrides(sc, backend_overrides("osqp")))
     d, c = b.controller.plant, b.controller
-    r = minimal_osqp(d.A, d.B, c.Q, c.R, b.model.initial_state(), N=mp["horizon"],
-                     umax=sc.input_bound(), steps=mp["steps"], eps=mp["eps"])
+    r = minimal_osqp(d.A, d.B, c.Q, c.R, b.model.initial_state(), N=mp.horizon,
+                     umax=sc.input_bound(), steps=mp.steps, eps=mp.eps)
     wall = time.perf_counter() - t0
     nz, nu = d.B.shape
     med = 1e3 * r["median_s"]
-    return _row(backend=PEER, horizon=mp["horizon"], modes=sc["beam"]["modes"],
-                steps=mp["steps"], status="ok", median_ms=med, max_ms=1e3 * r["max_s"],
+    return _row(backend=PEER, horizon=mp.horizon, modes=sc.beam.modes,
+                steps=mp.steps, status="ok", median_ms=med, max_ms=1e3 * r["max_s"],
                 wall_s=wall, peer_median_ms=med, ratio=1.0, cost=r["cost"],
                 peer_cost=r["cost"], cost_rel_diff=0.0, failed_steps=0,
-                variables=(mp["horizon"] + 1) * nz + mp["horizon"] * nu, note="")
+                variables=(mp.horizon + 1) * nz + mp.horizon * nu, note="")
 
 
 def measure_backend(sc: MpcScenario, backend: str, peer: dict[str, Any], *,
@@ -191,7 +192,8 @@ def measure_backend(sc: MpcScenario, backend: str, peer: dict[str, Any], *,
     sc : MpcScenario
         The point.
     backend : str
-        A name of :data:`mbopt.mpc.backends.BACKENDS`.
+        A combination's label of :data:`mbopt.mpc.backends.BACKENDS`
+        (:func:`backend_overrides`).
     peer : dict
         The peer's row at the same point (:func:`measure_peer`).
     budget : float
@@ -202,9 +204,9 @@ def measure_backend(sc: MpcScenario, backend: str, peer: dict[str, Any], *,
     dict
         A table row (:data:`FIELDS`).
     """
-    mp = sc["mpc"]
-    base = {"backend": backend, "horizon": mp["horizon"], "modes": sc["beam"]["modes"],
-            "steps": mp["steps"], "variables": peer["variables"], "budget_s": budget,
+    mp = sc.mpc
+    base = {"backend": backend, "horizon": mp.horizon, "modes": sc.beam.modes,
+            "steps": mp.steps, "variables": peer["variables"], "budget_s": budget,
             "peer_median_ms": peer["median_ms"], "peer_cost": peer["cost"]}
     t0 = time.perf_counter()
 
@@ -214,11 +216,11 @@ def measure_backend(sc: MpcScenario, backend: str, peer: dict[str, Any], *,
             raise _OverBudgetError(k + 1, el)
 
     try:
-        res = run_mpc(sc, backend=backend, callback=check)
+        res = run_mpc(sc, overrides=backend_overrides(backend), callback=check)
     except _OverBudgetError as exc:
         return _row(**base, status="skipped", wall_s=exc.elapsed,
                     note=f"over the {budget:g} s budget after {exc.steps} of "
-                         f"{mp['steps']} steps")
+                         f"{mp.steps} steps")
     wall = time.perf_counter() - t0
     r = res.to_dict()
     med = 1e3 * r["per_step_median_s"]
