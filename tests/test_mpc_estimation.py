@@ -18,7 +18,8 @@ from mbopt.estimation.mhe import MovingHorizonEstimator
 from mbopt.estimation.mhe_linear import LinearMhe
 from mbopt.estimation.output_feedback import LinearOutputFeedback as OutputFeedback
 from mbopt.estimation.output_feedback import ModalEstimator, modal_estimator, state_scale
-from mbopt.jobs.mpc.run import MpcBuild, build, run_mpc
+from mbopt.jobs.mpc.build import MpcBuild, build
+from mbopt.jobs.mpc.run import run_mpc
 from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.mpc.closed_loop import ClosedLoopResult, run_closed_loop
 

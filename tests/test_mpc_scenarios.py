@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 
 from mbopt.errors import ConfigError
-from mbopt.jobs.mpc.run import MpcResult, NonlinearMpcResult, run_mpc
+from mbopt.jobs.mpc.result import MpcResult, NonlinearMpcResult
+from mbopt.jobs.mpc.run import run_mpc
 from mbopt.jobs.mpc.scenario import load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc.nmpc import NmpcProblem, NonlinearMpc

@@ -18,7 +18,9 @@ from mbopt.errors import ConfigError
 from mbopt.estimation.kalman import KalmanFilter, sensor_matrix
 from mbopt.estimation.mhe import MovingHorizonEstimator
 from mbopt.estimation.mhe_linear import TimeVaryingMhe
-from mbopt.jobs.mpc.run import NonlinearMpcResult, build_nonlinear, run_mpc
+from mbopt.jobs.mpc.build import build_nonlinear
+from mbopt.jobs.mpc.result import NonlinearMpcResult
+from mbopt.jobs.mpc.run import run_mpc
 from mbopt.jobs.mpc.scenario import MpcScenario, load_mpc_scenario, mpc_scenario_from_dict
 from mbopt.jobs.report import envelope
 from mbopt.mpc.nonlinear_loop import (

@@ -1,7 +1,8 @@
 """Feedback laws and controllers for the reduced-order models.
 
-The names are imported lazily, so that importing the path-following law does not
-pay for the MPC's QP solvers (OSQP, cvxpy).
+The names are imported lazily, so that importing one law does not pay for the others'
+dependencies. Model-predictive control lives in :mod:`mbopt.mpc` (on any linear model:
+:mod:`mbopt.mpc.tracking`; cvxpy as a second method: :mod:`mbopt.mpc.cvxpy_qp`).
 """
 
 from __future__ import annotations
@@ -9,14 +10,12 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__all__ = ["LinearMPC", "MpcSolution", "PathFollowing", "PathFollowingResult"]
+__all__ = ["PathFollowing", "PathFollowingResult"]
 
-_LAZY = {"LinearMPC": "mbopt.control.mpc", "MpcSolution": "mbopt.control.mpc",
-         "PathFollowing": "mbopt.control.passivity",
+_LAZY = {"PathFollowing": "mbopt.control.passivity",
          "PathFollowingResult": "mbopt.control.passivity"}
 
 if TYPE_CHECKING:  # pragma: no cover
-    from mbopt.control.mpc import LinearMPC, MpcSolution
     from mbopt.control.passivity import PathFollowing, PathFollowingResult
 
 
