@@ -27,7 +27,6 @@ stiffnesses, the nonlinear MPC's output feedback): one banded factorisation per 
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import count
 from mbopt.errors import ConfigError
-from mbopt.ocp.ipopt import IPOPT_SUCCESS_WARM
+from mbopt.ocp.ipopt import IPOPT_SUCCESS_WARM, run_nlpsol
 
 __all__ = [
     "MheEstimate",
@@ -336,12 +335,9 @@ class MovingHorizonEstimator:
         lbx = np.r_[np.full(nzx, -np.inf), self._p_lo]
         ubx = np.r_[np.full(nzx, np.inf), self._p_hi]
         solver = self._solvers[n]
-        t0 = time.perf_counter()
-        sol = solver(x0=guess, p=d, lbx=lbx, ubx=ubx)
-        wall = time.perf_counter() - t0
-        st = solver.stats()
+        sol, st, status, wall = run_nlpsol(solver, x0=guess, p=d, lbx=lbx, ubx=ubx)
         z = np.asarray(sol["x"]).ravel()
-        return (z[:nzx].reshape(n + 1, self.nx), z[nzx:], str(st.get("return_status")),
+        return (z[:nzx].reshape(n + 1, self.nx), z[nzx:], status,
                 int(st.get("iter_count", -1)), wall)
 
     def step(self, y: ArrayLike, u: ArrayLike | None) -> MheEstimate:

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from dataclasses import replace
 from typing import Any
 
@@ -57,7 +56,7 @@ from mbopt.mpc.head_force_result import (
     MpcStep,
     executed_objective,
 )
-from mbopt.ocp.ipopt import IPOPT_SUCCESS
+from mbopt.ocp.ipopt import IPOPT_SUCCESS, run_nlpsol
 
 __all__ = ["BUDGET_RULES", "MPC_SCHEMA", "HeadForceHorizon", "HeadForceMpc",
            "passivity_under_disturbance"]
@@ -244,11 +243,7 @@ class HeadForceMpc:
             if z is not None and self.warm_start and lam_g is not None:
                 args.update(lam_g0=lam_g, lam_x0=lam_x)
                 solver = self.warm
-            t_start = time.perf_counter()
-            sol = solver(**args)
-            wall = time.perf_counter() - t_start
-            st = solver.stats()
-            status = str(st.get("return_status", "unknown"))
+            sol, st, status, wall = run_nlpsol(solver, **args)
             zs = np.asarray(sol["x"]).ravel()
             ok = status in IPOPT_SUCCESS and bool(np.all(np.isfinite(zs)))
             if ok:

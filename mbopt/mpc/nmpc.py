@@ -32,7 +32,6 @@ The problem's definition (:class:`NmpcProblem`, :func:`shooting_interval`,
 from __future__ import annotations
 
 import logging
-import time
 from typing import Any
 
 import casadi as ca
@@ -366,12 +365,8 @@ class NonlinearMpc:
         args: dict[str, Any] = {"x0": z0, "lbx": nlp.lbx, "ubx": nlp.ubx,
                                 "lbg": nlp.lbg, "ubg": nlp.ubg, "p": p}
         if warm and lam_g is not None and lam_x is not None:
-            # run_nlpsol takes no multipliers: time the warm-started call here
-            t_start = time.perf_counter()
-            sol = self.solver(**args, lam_g0=ca.DM(lam_g), lam_x0=ca.DM(lam_x))
-            wall = time.perf_counter() - t_start
-            st = self.solver.stats()
-            status = str(st.get("return_status", "unknown"))
+            sol, st, status, wall = run_nlpsol(self.solver, **args, lam_g0=ca.DM(lam_g),
+                                               lam_x0=ca.DM(lam_x))
         else:
             sol, st, status, wall = run_nlpsol(self.cold_solver, **args)
         return ({k: np.asarray(v).ravel() for k, v in sol.items()}, status,

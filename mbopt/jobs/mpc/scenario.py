@@ -240,9 +240,8 @@ def _old_backend(data: dict[str, Any]) -> None:
         hint = f'formulation = "{form}" and solver = "{solver}"'
     except ConfigError:
         hint = 'formulation = "auto" and solver = "auto"'
-    raise ConfigError(f"mpc.backend is no longer a key: the QP's formulation and its solver "
-                      f"are two keys (for backend = {old!r} write {hint} in [mpc]; "
-                      f"--set mpc.formulation=... mpc.solver=...)")
+    raise ConfigError(f"mpc.backend was replaced by two keys, mpc.formulation and "
+                      f"mpc.solver: for backend = {old!r} write {hint} in [mpc]")
 
 
 def mpc_scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> MpcScenario:
