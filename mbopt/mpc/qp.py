@@ -195,6 +195,8 @@ class ModelAMpc:
     eps : float
         Tolerance passed to a solver made by name.
 
+    Notes
+    -----
     After construction ``formulation`` and ``solver`` hold the resolved names
     (``solver`` the object when one was given).
     """

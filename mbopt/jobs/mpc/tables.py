@@ -4,6 +4,7 @@ file and one frozen dataclass per table, each validated against it in ``__post_i
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, fields
 from typing import Any, Literal
 
@@ -105,6 +106,30 @@ SCHEMA: Schema = {
 
 
 
+_TYPES = {"float": "float", "int": "int", "str": "str", "bool": "bool",
+          "floats": "tuple of float", "strs": "tuple of str",
+          "float_or_choice": "float or str"}
+
+
+def _documented(cls: type[Any]) -> type[Any]:
+    """Append a numpydoc ``Parameters`` section built from the table's schema (one
+    source for the keys' meaning, range and default)."""
+    lines = ["", "", "Parameters", "----------"]
+    for name, key in SCHEMA[cls._table].items():
+        lines.append(f"{name} : {_TYPES.get(key.kind, key.kind)}")
+        what = [key.doc] if key.doc else []
+        if key.choices:
+            what.append("one of " + ", ".join(repr(c) for c in key.choices))
+        if key.minimum is not None or key.maximum is not None:
+            what.append(f"in [{key.minimum if key.minimum is not None else '-inf'}, "
+                        f"{key.maximum if key.maximum is not None else 'inf'}]")
+        what.append(f"default {key.default!r}")
+        text = "; ".join(what)
+        lines.append("    " + text[:1].upper() + text[1:] + ".")
+    cls.__doc__ = inspect.cleandoc(cls.__doc__ or "") + "\n".join(lines) + "\n"
+    return cls
+
+
 class _Table:
     """Validates every field against ``SCHEMA[_table]`` and stores the checked value."""
 
@@ -134,6 +159,7 @@ class _Table:
                 else getattr(self, f.name) for f in fields(self)}  # type: ignore[arg-type]
 
 
+@_documented
 @dataclass(frozen=True)
 class Beam(_Table):
     """``[beam]``: the controller's model (:data:`SCHEMA`)."""
@@ -148,6 +174,7 @@ class Beam(_Table):
     _table = "beam"
 
 
+@_documented
 @dataclass(frozen=True)
 class Gains(_Table):
     """``[gains]``: stiffnesses and damping (:data:`SCHEMA`)."""
@@ -160,6 +187,7 @@ class Gains(_Table):
     _table = "gains"
 
 
+@_documented
 @dataclass(frozen=True)
 class Reference(_Table):
     """``[reference]``: ``eta(x, t)`` (:data:`SCHEMA`)."""
@@ -171,6 +199,7 @@ class Reference(_Table):
     _table = "reference"
 
 
+@_documented
 @dataclass(frozen=True)
 class Actuators(_Table):
     """``[actuators]`` (:data:`SCHEMA`)."""
@@ -193,6 +222,7 @@ class Actuators(_Table):
                 + len(self.torque_patterns))
 
 
+@_documented
 @dataclass(frozen=True)
 class Mpc(_Table):
     """``[mpc]``: the linear MPC (:data:`SCHEMA`); ``formulation`` and ``solver`` are
@@ -214,6 +244,7 @@ class Mpc(_Table):
         check_qp(self.formulation, self.solver)
 
 
+@_documented
 @dataclass(frozen=True)
 class Constraints(_Table):
     """``[constraints]``: soft deflection bounds (:data:`SCHEMA`)."""
@@ -230,6 +261,7 @@ class Constraints(_Table):
                               f"{self.y_lower} and {self.y_upper}")
 
 
+@_documented
 @dataclass(frozen=True)
 class Plant(_Table):
     """``[plant]``: the simulated plant (:data:`SCHEMA`)."""
@@ -243,6 +275,7 @@ class Plant(_Table):
     _table = "plant"
 
 
+@_documented
 @dataclass(frozen=True)
 class Controller(_Table):
     """``[controller]``: linear MPC, NMPC or RTI (:data:`SCHEMA`)."""
@@ -279,6 +312,7 @@ class Controller(_Table):
                                   f"controller.{name} = [{lo}, {hi}], got {a}")
 
 
+@_documented
 @dataclass(frozen=True)
 class Estimator(_Table):
     """``[estimator]``: state or output feedback (:data:`SCHEMA`)."""
