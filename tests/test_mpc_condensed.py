@@ -242,3 +242,27 @@ def test_one_input_bound_per_actuator():
     raw["mpc"]["u_max"] = [0.02, 0.01]
     with pytest.raises(ConfigError, match=r"mpc\.u_max must be one number or 3 numbers"):
         mpc_scenario_from_dict(raw)
+
+
+def test_auto_picks_the_measured_fastest_combination():
+    """formulation = solver = "auto" (what a file naming neither gets) is the benchmark's
+    fast path: the condensed QP on pdas with input bounds only, on daqp with rate or output
+    bounds; the sparse QP on OSQP only for long horizons on small models (the crossing of
+    docs/reports/mpc_scaling.csv); a named solver takes the formulation it has. An
+    NMPC/RTI scenario refuses the linear MPC's QP keys."""
+    from mbopt.jobs.mpc.build import build
+    from mbopt.jobs.mpc.scenario import mpc_scenario_from_dict
+
+    def label(**mpc):
+        return build(mpc_scenario_from_dict({"mpc": mpc})).controller.name
+
+    assert label() == "condensed-pdas"
+    assert label(du_max=0.004) == "condensed-daqp"
+    assert label(horizon=120) == "osqp"  # 10 states: the sparse QP wins at long N
+    assert label(solver="qpoases") == "condensed-qpoases"
+    assert label(solver="proxqp") == "casadi-proxqp"
+    assert label(formulation="sparse") == "osqp"
+    assert build(mpc_scenario_from_dict({"beam": {"modes": 8}, "mpc": {"horizon": 120}})
+                 ).controller.name == "condensed-pdas"  # 34 states: condensed stays faster
+    with pytest.raises(ConfigError, match=r"mpc\.solver is the linear MPC's QP"):
+        mpc_scenario_from_dict({"controller": {"kind": "nmpc"}, "mpc": {"solver": "osqp"}})
