@@ -365,13 +365,10 @@ def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None) -> None:
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--steps", type=click.IntRange(min=1, max=1_000_000),
               help="Closed-loop steps (default: the scenario's mpc.steps).")
-@click.option("--formulation", help="QP formulation of the linear MPC (default: the "
-                                    "scenario's mpc.formulation): sparse, condensed, or "
-                                    "auto (the fastest measured for the problem).")
-@click.option("--solver", help="QP solver of the linear MPC (default: the scenario's "
-                               "mpc.solver): sparse: osqp, casadi-osqp, qpoases, daqp, "
-                               "proxqp; condensed: daqp, qpoases, pdas (input bounds "
-                               "only); auto.")
+@click.option("--formulation", help="Linear MPC's QP (default: mpc.formulation): sparse, "
+                                    "condensed, auto (the fastest measured).")
+@click.option("--solver", help="Its solver (default: mpc.solver): sparse: osqp, casadi-osqp, "
+                               "qpoases, daqp, proxqp; condensed: daqp, qpoases, pdas; auto.")
 @_set_option
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--plot", help="Write a figure of the closed loop (.png, .pdf or .svg).")
@@ -385,10 +382,9 @@ def mpc(scenario: str, steps: int | None, formulation: str | None, solver: str |
 
     with JobContext("mpc", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
-        # the options are overrides, after the --set ones (the registry's one path)
         opts = {"mpc.steps": steps, "mpc.formulation": formulation, "mpc.solver": solver}
-        overrides = {**parse_set(sets), **{k: v for k, v in opts.items() if v is not None}}
-        sc = registry_job("mpc").load(scenario, overrides=overrides)
+        sc = registry_job("mpc").load(scenario, overrides={  # options after --set
+            **parse_set(sets), **{k: v for k, v in opts.items() if v is not None}})
         job.accepted()
         with progress("MPC", total=float(sc.mpc.steps)) as advance:
             res = registry_job("mpc").run(sc, callback=lambda k: advance(k + 1))
