@@ -59,8 +59,8 @@ def _load(job: str, path: str | Path | None, sets: Sequence[str], *,
           default: Any = None) -> Any:
     """The job's scenario from its file and ``--set`` overrides (the registry's loader);
     ``default`` when there is neither a file nor an override."""
+    from mbopt.jobs.overrides import parse_set
     from mbopt.jobs.registry import job as registry_job
-    from mbopt.jobs.registry import parse_set
 
     spec = registry_job(job)
     overrides = parse_set(sets)
@@ -342,8 +342,8 @@ def mpc(scenario: str, steps: int | None, formulation: str | None, solver: str |
     """Model-A MPC of a scenario: linear MPC with actuators, or NMPC/RTI of the leg
     stiffnesses ([controller] kind)."""
     from mbopt._progress import progress
+    from mbopt.jobs.overrides import parse_set
     from mbopt.jobs.registry import job as registry_job
-    from mbopt.jobs.registry import parse_set
 
     with JobContext("mpc", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)

@@ -17,7 +17,8 @@ from click.testing import CliRunner
 import mbopt
 from mbopt.cli import cli
 from mbopt.errors import ConfigError
-from mbopt.jobs.registry import JOBS, STUDY_JOBS, apply_overrides, infer_job, parse_set
+from mbopt.jobs.overrides import apply_overrides, parse_set
+from mbopt.jobs.registry import JOBS, STUDY_JOBS, infer_job
 
 ROOT = Path(__file__).resolve().parents[1]
 ENVELOPE = ("mbopt_version", "command", "status", "solver_status")

@@ -12,6 +12,7 @@ from typing import Any
 
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, dotted_keys
+from mbopt.jobs.overrides import apply_overrides
 
 __all__ = ["Job"]
 
@@ -147,8 +148,6 @@ class Job:
         if self.constructor is None:
             raise ConfigError(f"job {self.name!r} has no scenario document; build its "
                               f"scenario ({self.scenario.split(':')[1]}) directly")
-        from mbopt.jobs.registry import apply_overrides
-
         doc = apply_overrides(data, overrides or {}, known=self.known_keys())
         return _resolve(self.constructor)(doc, name=name, base=Path(base))
 

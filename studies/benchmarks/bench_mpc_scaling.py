@@ -49,7 +49,7 @@ from mbopt.io.atomic import atomic_write_text, check_output, save_figure
 from mbopt.jobs.mpc.build import build
 from mbopt.jobs.mpc.run import run_mpc, with_overrides
 from mbopt.jobs.mpc.scenario import MpcScenario, load_mpc_scenario, mpc_scenario_from_dict
-from mbopt.jobs.registry import apply_overrides
+from mbopt.jobs.overrides import apply_overrides
 from mbopt.mpc.backends import BACKENDS
 from studies.benchmarks.bench_mpc_a import backend_overrides, minimal_osqp
 

@@ -83,7 +83,7 @@ def _run_nonlinear(sc: MpcScenario, callback: Any) -> NonlinearMpcResult:
 def with_overrides(scenario: MpcScenario | str | Path,
                    overrides: Mapping[str, Any] | None = None) -> MpcScenario:
     """A scenario (or its file) with dotted-key overrides, through the registry's one
-    override path (:func:`mbopt.jobs.registry.apply_overrides`, then validation).
+    override path (:func:`mbopt.jobs.overrides.apply_overrides`, then validation).
 
     Parameters
     ----------

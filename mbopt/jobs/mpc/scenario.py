@@ -93,7 +93,7 @@ for the formulation and the solver) is refused with the two keys to write instea
 
 The scenario is typed: one frozen dataclass per table (:mod:`mbopt.jobs.mpc.tables`),
 read as ``sc.mpc.steps``. Overrides (``--set``, the CLI's options, a study's points)
-are applied to the document by :func:`mbopt.jobs.registry.apply_overrides` before it
+are applied to the document by :func:`mbopt.jobs.overrides.apply_overrides` before it
 is validated; :meth:`MpcScenario.document` gives a scenario's document back.
 """
 
@@ -225,7 +225,7 @@ class MpcScenario:
         -------
         dict
             ``table -> key -> value``: :func:`mpc_scenario_from_dict` of it (after
-            :func:`mbopt.jobs.registry.apply_overrides`, say) is an equal scenario.
+            :func:`mbopt.jobs.overrides.apply_overrides`, say) is an equal scenario.
         """
         return {t: getattr(self, t).as_dict() for t in TABLES}
 

@@ -60,7 +60,8 @@ from typing import Any
 from mbopt.errors import ConfigError
 from mbopt.io.schema import REQUIRED, Key, Schema, validate, validate_value
 from mbopt.io.toml import read_toml
-from mbopt.jobs.registry import STUDY_JOBS, apply_overrides
+from mbopt.jobs.overrides import apply_overrides
+from mbopt.jobs.registry import STUDY_JOBS
 from mbopt.jobs.registry import job as registry_job
 from mbopt.jobs.study._checks import (
     SIMULATE_KEYS,
