@@ -51,9 +51,12 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
         if multistart is not None and not 0 <= multistart <= 100:
             raise ConfigError(f"--multistart must be in [0, 100], got {multistart}")
         job.accepted()
-        out = registry_job("identify").run(ex, data=meas, method=method, profile=do_profile,
-                                           multistart=multistart,
-                                           estimate_initial_state=estimate_x0)
+        from mbopt._progress import solver_progress
+
+        with solver_progress(f"identify {ex.name}"):
+            out = registry_job("identify").run(ex, data=meas, method=method,
+                                               profile=do_profile, multistart=multistart,
+                                               estimate_initial_state=estimate_x0)
         res, prob = out.result, out.problem
         if plot_path is not None:
             from mbopt.plotting import plot_identification
@@ -182,7 +185,11 @@ def design_experiment(experiment_path: str | None, sensors: int, criterion: str,
                               "experiment is designed)")
         ex = _load("design-experiment", experiment_path, sets) if experiment_path else None
         job.accepted()
-        res = registry_job("design-experiment").run(ex, sensors=sensors, criterion=criterion)
+        from mbopt._progress import solver_progress
+
+        with solver_progress("design-experiment"):
+            res = registry_job("design-experiment").run(ex, sensors=sensors,
+                                                        criterion=criterion)
         if out is not None:
             write_designed_experiment(res, out)
         if job.emit(res.to_dict()):

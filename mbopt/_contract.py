@@ -235,6 +235,67 @@ def _native_to_log(fd_expected: int, name: str) -> Iterator[None]:
         sink.close()
 
 
+class _CasadiToLog:
+    """``sys.stderr`` with CasADi's report of a caught Ctrl-C taken out (to the log).
+
+    CasADi writes its warnings through Python's ``sys.stderr``; on Ctrl-C inside
+    Ipopt it warns ``KeyboardInterruptException`` before the solve returns, and the
+    interrupt is then reported once by the contract. A line that starts like a CasADi
+    message is held until it is complete; the interrupt warning goes to the log at
+    debug level (``-vv``), everything else passes through unchanged.
+    """
+
+    PREFIX = "CasADi - "
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+        self._pending = ""
+
+    def write(self, text: str) -> int:
+        """Write, holding a possible CasADi line until its end."""
+        self._pending += text
+        while self._pending:
+            head = self._pending[:len(self.PREFIX)]
+            if not self.PREFIX.startswith(head) and not self._pending.startswith(self.PREFIX):
+                # not CasADi's: pass it on up to its end (the next line may be)
+                end = self._pending.find("\n")
+                cut = len(self._pending) if end < 0 else end + 1
+                self._stream.write(self._pending[:cut])
+                self._pending = self._pending[cut:]
+                continue
+            end = self._pending.find("\n")
+            if end < 0:
+                break  # an incomplete line that may be CasADi's
+            line, self._pending = self._pending[:end], self._pending[end + 1:]
+            if line.startswith(self.PREFIX) and "KeyboardInterrupt" in line:
+                log.debug("casadi: %s", line)
+            else:
+                self._stream.write(line + "\n")
+        return len(text)
+
+    def flush(self) -> None:
+        """Write out what is held, and flush."""
+        if self._pending:
+            self._stream.write(self._pending)
+            self._pending = ""
+        self._stream.flush()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _casadi_interrupt_to_log() -> Iterator[None]:
+    stream = sys.stderr
+    sys.stderr = _CasadiToLog(stream)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        with contextlib.suppress(OSError, ValueError):
+            sys.stderr.flush()
+        sys.stderr = stream
+
+
 def run_cli(group: click.Group, argv: Sequence[str] | None) -> None:
     """Run a click group under the exit-code contract.
 
@@ -246,9 +307,11 @@ def run_cli(group: click.Group, argv: Sequence[str] | None) -> None:
         Arguments (default ``sys.argv[1:]``).
     """
     def go() -> Any:
-        with _native_to_log(2, "stderr"), _native_to_log(1, "stdout"):
-            return group.main(args=list(argv) if argv is not None else None,
-                              prog_name="mbopt", standalone_mode=False)
+        args = list(sys.argv[1:] if argv is None else argv)
+        # not group.main: on Ctrl-C it prints a blank line before re-raising
+        with _native_to_log(2, "stderr"), _native_to_log(1, "stdout"), \
+                _casadi_interrupt_to_log(), group.make_context("mbopt", args) as ctx:
+            return group.invoke(ctx)
 
     _contract(go)
 
@@ -264,4 +327,8 @@ def run_main(main: Callable[..., Any], argv: Sequence[str] | None = None) -> Non
         Arguments (default ``sys.argv[1:]``).
     """
     args = list(sys.argv[1:] if argv is None else argv)
-    _contract(lambda: main(args))
+    def go() -> Any:
+        with _casadi_interrupt_to_log():
+            return main(args)
+
+    _contract(go)

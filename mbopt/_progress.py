@@ -8,9 +8,10 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from typing import TypeVar
+from typing import Any, TypeVar
 
-__all__ = ["PROGRESS_ENV", "progress", "steps", "warn_failed_steps", "wrote"]
+__all__ = ["PROGRESS_ENV", "PROGRESS_EVERY_ENV", "progress", "solver_progress", "steps",
+           "warn_failed_steps", "wrote"]
 
 T = TypeVar("T")
 
@@ -21,6 +22,18 @@ PROGRESS_ENV = "MBOPT_PROGRESS"
 #: Plain-line mode: the first line after this many seconds, then one per interval.
 LINE_FIRST_S = 15.0
 LINE_EVERY_S = 30.0
+#: Environment variable overriding both intervals of the plain lines (seconds >= 0;
+#: ``0``: a line at every update).
+PROGRESS_EVERY_ENV = "MBOPT_PROGRESS_EVERY"
+
+
+def _line_times() -> tuple[float, float]:
+    raw = os.environ.get(PROGRESS_EVERY_ENV, "").strip()
+    try:
+        every = float(raw)
+    except ValueError:
+        return LINE_FIRST_S, LINE_EVERY_S
+    return (every, every) if every >= 0 else (LINE_FIRST_S, LINE_EVERY_S)
 
 
 def _mode() -> str:
@@ -41,13 +54,14 @@ class _Lines:
     def __init__(self, description: str, total: float) -> None:
         self.description, self.total = description, total
         self.t0 = time.monotonic()
-        self.next = self.t0 + LINE_FIRST_S
+        self.first, self.every = _line_times()
+        self.next = self.t0 + self.first
 
     def __call__(self, done: float, note: str | None = None) -> None:
         now = time.monotonic()
         if now < self.next:
             return
-        self.next = now + LINE_EVERY_S
+        self.next = now + self.every
         el = now - self.t0
         frac = done / self.total if self.total > 0 else 0.0
         part = (f"{100 * frac:.0f}%" if self.total == 1.0
@@ -66,7 +80,8 @@ def progress(description: str, *, total: float = 1.0) -> Iterator[Callable[[floa
     The display is chosen by the environment variable ``MBOPT_PROGRESS``: ``auto`` (the
     default: a bar when stderr is a terminal, else a line after 15 s and every 30 s
     with the fraction done, the time elapsed and an estimate of the time left),
-    ``bar``, ``lines`` or ``off``.
+    ``bar``, ``lines`` or ``off``; ``MBOPT_PROGRESS_EVERY=SECONDS`` sets both
+    intervals of the lines.
 
     Parameters
     ----------
@@ -104,6 +119,78 @@ def progress(description: str, *, total: float = 1.0) -> Iterator[Callable[[floa
     with Progress(*cols, console=console, transient=True) as bar:
         task = bar.add_task(description, total=total)
         yield lambda done: bar.update(task, completed=done)
+
+
+class _Iterations:
+    """Ipopt's iterations as a display note: solves so far, the iteration, objective,
+    constraint violation and the stage (:func:`mbopt.ocp._watch.stage`)."""
+
+    def __init__(self, description: str, show: Callable[[str], None], *,
+                 lines: bool) -> None:
+        self.description, self.show, self.lines = description, show, lines
+        self.solves = 0
+        self.t0 = time.monotonic()
+        first, self.every = _line_times()
+        self.next = self.t0 + first if lines else 0.0
+
+    def __call__(self, it: Any) -> None:
+        from mbopt.ocp._watch import current_stage
+
+        if it.iteration == 0:
+            self.solves += 1
+        now = time.monotonic()
+        if now < self.next:
+            return
+        self.next = now + (self.every if self.lines else 0.1)
+        where = current_stage()
+        self.show(f"{where + ': ' if where else ''}solve {max(self.solves, 1)}, iteration "
+                  f"{it.iteration}, objective {it.objective:.6g}, constraint violation "
+                  f"{it.violation:.1e}, {_clock(now - self.t0)} elapsed")
+
+
+@contextlib.contextmanager
+def solver_progress(description: str) -> Iterator[None]:
+    """Progress of the Ipopt solves inside the block, as iterations so far (no total).
+
+    Every solve through :func:`mbopt.ocp.ipopt.run_nlpsol` in this thread reports its
+    iterations here: a spinner with the stage, the solve count, the iteration, the
+    objective and the constraint violation on a terminal; plain lines in a log (the
+    intervals of :func:`progress`); nothing with ``MBOPT_PROGRESS=off``.
+
+    Parameters
+    ----------
+    description : str
+        What is running.
+
+    Yields
+    ------
+    None
+    """
+    from mbopt.ocp._watch import reporting
+
+    mode = _mode()
+    if mode == "off":
+        yield
+        return
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    if mode == "lines" or (mode == "auto" and not console.is_terminal):
+        def line(note: str) -> None:
+            print(f"mbopt: {description}: {note}", file=sys.stderr, flush=True)
+
+        with reporting(_Iterations(description, line, lines=True)):
+            yield
+        return
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"),
+                  TextColumn("{task.fields[note]}"), TimeElapsedColumn(), console=console,
+                  transient=True) as bar:
+        task = bar.add_task(description, total=None, note="")
+        with reporting(_Iterations(description, lambda note: bar.update(task, note=note),
+                                   lines=False)):
+            yield
 
 
 def steps(items: Iterable[T], description: str, *, total: int | None = None) -> Iterator[T]:

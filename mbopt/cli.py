@@ -197,7 +197,10 @@ def schedule(scenario: str, transcription: str, sets: tuple[str, ...], as_json: 
         plot_path = _plot_path(plot, scenario)
         pb = _load("schedule", scenario, sets)
         job.accepted()
-        res = registry_job("schedule").run(pb, method=transcription)
+        from mbopt._progress import solver_progress
+
+        with solver_progress("schedule"):
+            res = registry_job("schedule").run(pb, method=transcription)
         if plot_path is not None:
             from mbopt.plotting import plot_schedule
 
@@ -236,7 +239,10 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
             _codesign_b(job, pb, pareto=pareto, plot_path=plot_path)
             return
         job.accepted()
-        res = registry_job("codesign").run(pb, pareto=pareto)
+        from mbopt._progress import solver_progress
+
+        with solver_progress("codesign model A"):
+            res = registry_job("codesign").run(pb, pareto=pareto)
         if plot_path is not None:
             from mbopt.jobs.codesign.plot import plot_codesign
 
@@ -267,7 +273,10 @@ def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None
         raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
                           "file's [codesign] table sets its effort front")
     job.accepted()
-    res = registry_job("codesign").run(pb)
+    from mbopt._progress import solver_progress
+
+    with solver_progress("codesign model B"):
+        res = registry_job("codesign").run(pb)
     d = res.to_dict()
     if job.emit(d):
         return

@@ -39,7 +39,7 @@ from mbopt._validate import choice, count
 from mbopt.errors import ConfigError, SolverError
 from mbopt.identification.experiment_design import ExperimentDesign
 from mbopt.identification.fisher import FisherModel
-from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt, run_nlpsol
+from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt, make_nlpsol, run_nlpsol
 
 __all__ = ["CRITERIA", "DesignOptimum", "better", "criterion_value", "optimise_design",
            "relative_information"]
@@ -216,7 +216,7 @@ class _Builder:
         z = [x] + ([u] if self.optimise_input else []) + ([t] if criterion == "E" else [])
         nlp = {"x": ca.vertcat(*z), "f": f, "g": ca.vertcat(*g)}
         opts = Ipopt(max_iter=max_iter, tol=1e-10).options()
-        sol = ca.nlpsol(f"design_{criterion}", "ipopt", nlp, opts)  # type: ignore[arg-type]
+        sol = make_nlpsol(f"design_{criterion}", nlp, opts)
         lbg = [min_spacing] * nsp + [1e-300 if criterion != "E" else 0.0] * (len(g) - nsp)
         ubg = [math.inf] * len(g)
         return sol, lbg, ubg

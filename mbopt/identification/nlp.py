@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 
 from mbopt.errors import ConfigError
-from mbopt.ocp.ipopt import Ipopt
+from mbopt.ocp.ipopt import Ipopt, make_nlpsol
 
 if TYPE_CHECKING:
     from mbopt.identification.problem import SensorProblem
@@ -71,7 +71,7 @@ def build_nlp_solver(problem: SensorProblem, transcription: str) -> tuple[Any, i
         r = problem.residual(th, problem._y, problem._sc)
         nlp = {"x": u, "f": 0.5 * ca.sumsqr(r) + ridge,
                "p": ca.vertcat(problem._y, problem._sc)}
-        solver = ca.nlpsol("identify_ss", "ipopt", nlp, opts)  # type: ignore[arg-type]
+        solver = make_nlpsol("identify_ss", nlp, opts)
         out = (solver, 0)
     elif transcription == "multiple_shooting":
         nx = problem.model.nx  # type: ignore[union-attr]
@@ -86,7 +86,7 @@ def build_nlp_solver(problem: SensorProblem, transcription: str) -> tuple[Any, i
         r = residual(th, S, problem._y, problem._sc)
         nlp = {"x": ca.vertcat(u, ca.vec(S)), "f": 0.5 * ca.sumsqr(r) + ridge,
                "g": defects(th, S), "p": ca.vertcat(problem._y, problem._sc)}
-        solver = ca.nlpsol("identify_ms", "ipopt", nlp, opts)  # type: ignore[arg-type]
+        solver = make_nlpsol("identify_ms", nlp, opts)
         out = (solver, nx * N)
     else:
         raise ConfigError(f"transcription must be 'multiple_shooting' or "

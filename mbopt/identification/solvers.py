@@ -3,15 +3,11 @@
 
 Each returns a dict with ``theta``, ``status``, ``success``, ``iterations`` and
 ``nfev`` (Ipopt also ``z``, the full NLP solution). A Ctrl-C during an Ipopt solve
-raises ``KeyboardInterrupt`` (CasADi would otherwise report it as a status).
+raises ``KeyboardInterrupt`` (:func:`~mbopt.ocp.ipopt.run_nlpsol`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import signal
-import threading
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -27,52 +23,6 @@ __all__: list[str] = []
 def _rss(problem: SensorProblem, theta: NDArray[np.float64]) -> float:
     r = problem.r(theta)
     return float(r @ r)
-
-
-@contextlib.contextmanager
-def _sigint_seen() -> Iterator[list[int] | None]:
-    """Record a Ctrl-C (SIGINT) that arrives during a solve.
-
-    CasADi checks for interrupts while Ipopt runs; the Python handler then raises
-    ``KeyboardInterrupt`` inside CasADi, which ends the solve with the status
-    ``NonIpopt_Exception_Thrown`` (or ``User_Requested_Stop``) and does not re-raise
-    it.  This context wraps the handler that is installed (normally Python's own) so
-    that the interrupt is also recorded, and the caller raises ``KeyboardInterrupt``
-    again.  Signal handlers exist only in the main thread: elsewhere it yields
-    ``None`` and the status alone tells.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield None
-        return
-    seen: list[int] = []
-    previous = signal.getsignal(signal.SIGINT)
-
-    def handler(signum: int, frame: Any) -> None:
-        seen.append(signum)
-        if callable(previous):
-            previous(signum, frame)
-        elif previous != signal.SIG_IGN:
-            raise KeyboardInterrupt
-
-    signal.signal(signal.SIGINT, handler)
-    try:
-        yield seen
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-def _check_interrupt(status: str, seen: list[int] | None) -> None:
-    """Raise ``KeyboardInterrupt`` if the solve ended because of a Ctrl-C.
-
-    A recorded SIGINT always counts.  ``User_Requested_Stop`` can only come from the
-    interrupt check (no intermediate callback is installed), so it counts too.
-    ``NonIpopt_Exception_Thrown`` is also what an exception inside an evaluation gives;
-    it counts only with a recorded SIGINT.  Outside the main thread Python runs no
-    signal handlers, so CasADi's interrupt check never fires there and that status is
-    a genuine failure.
-    """
-    if seen or status == "User_Requested_Stop":
-        raise KeyboardInterrupt(f"interrupted during an Ipopt solve (status {status})")
 
 
 def _solve_ipopt(problem: SensorProblem, x0: NDArray[np.float64], transcription: str,
@@ -92,18 +42,8 @@ def _solve_ipopt(problem: SensorProblem, x0: NDArray[np.float64], transcription:
         fixed[fix[0]] = fix[1]
         lbx[fix[0]] = ubx[fix[0]] = z0[fix[0]] = problem.to_nlp(fixed)[fix[0]]
     g_bounds: dict[str, Any] = {"lbg": 0.0, "ubg": 0.0} if ns else {}
-    with _sigint_seen() as seen:
-        try:
-            sol, st, status, _ = run_nlpsol(solver, x0=z0, lbx=lbx, ubx=ubx,
-                                            p=problem.pvec, **g_bounds)
-        except RuntimeError as exc:
-            # a Ctrl-C can also come back from the call as a RuntimeError naming
-            # KeyboardInterrupt (CasADi's Function::call, seen in a CI run), not as a
-            # solver status
-            if seen or "KeyboardInterrupt" in str(exc):
-                raise KeyboardInterrupt("interrupted during an Ipopt solve") from exc
-            raise
-    _check_interrupt(status, seen)
+    sol, st, status, _ = run_nlpsol(solver, x0=z0, lbx=lbx, ubx=ubx, p=problem.pvec,
+                                    **g_bounds)
     z = np.asarray(sol["x"]).ravel()
     # Ipopt keeps its iterates inside the bounds (bound_relax_factor = 0); from_nlp's
     # clip only removes the rounding of exp(log(bound))

@@ -16,6 +16,7 @@ from mbopt.errors import SolverError
 from mbopt.identification.multistart import Minimum
 from mbopt.identification.problem import SensorProblem
 from mbopt.identification.solvers import _rss, _solve_ipopt
+from mbopt.ocp._watch import stage
 
 __all__ = ["CHI2_1_95", "COND_WARN", "ON_BOUND_RTOL", "REL_SE_WARN", "profile_intervals"]
 
@@ -190,20 +191,21 @@ def profile_intervals(problem: SensorProblem, theta: NDArray[np.float64], z: NDA
     ci = np.full((len(theta), 2), np.nan)
     for i in range(getattr(problem, "n_params", len(theta))):
         step0 = stderr[i] if math.isfinite(stderr[i]) and stderr[i] > 0 else 0.1 * abs(theta[i])
-        for side, sgn in ((0, -1.0), (1, 1.0)):
-            bound = problem.lower[i] if sgn < 0 else problem.upper[i]
-            prev_v, warm, step = float(theta[i]), z, float(step0)
-            for _ in range(max_steps):
-                v = prev_v + sgn * step
-                if (v - bound) * sgn >= 0:
-                    v = float(bound)
-                e, warm_new = excess(i, v, warm)
-                if e > 0:
-                    def g(vv: float, _i: int = i, _w: NDArray[np.float64] = warm) -> float:
-                        return excess(_i, vv, _w)[0]
-                    ci[i, side] = brentq(g, prev_v, v, xtol=1e-6 * max(abs(v), 1e-3))
-                    break
-                if v == bound:
-                    break
-                prev_v, warm, step = v, warm_new, 2 * step
+        with stage(f"profile of {problem.names[i]}"):
+            for side, sgn in ((0, -1.0), (1, 1.0)):
+                bound = problem.lower[i] if sgn < 0 else problem.upper[i]
+                prev_v, warm, step = float(theta[i]), z, float(step0)
+                for _ in range(max_steps):
+                    v = prev_v + sgn * step
+                    if (v - bound) * sgn >= 0:
+                        v = float(bound)
+                    e, warm_new = excess(i, v, warm)
+                    if e > 0:
+                        def g(vv: float, _i: int = i, _w: NDArray[np.float64] = warm) -> float:
+                            return excess(_i, vv, _w)[0]
+                        ci[i, side] = brentq(g, prev_v, v, xtol=1e-6 * max(abs(v), 1e-3))
+                        break
+                    if v == bound:
+                        break
+                    prev_v, warm, step = v, warm_new, 2 * step
     return ci

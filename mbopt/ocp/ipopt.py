@@ -21,12 +21,20 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import choice, count, positive
 from mbopt.errors import ConfigError, SolverError
+from mbopt.ocp._watch import (
+    Iteration,
+    IterationTap,
+    ambient_hook,
+    raise_if_interrupted,
+    sigint_seen,
+    watching,
+)
 from mbopt.ocp.nlp import TranscribedNLP
 from mbopt.ocp.problem import OptimalControlProblem
 from mbopt.ocp.result import OcpResult
 
 __all__ = ["IPOPT_SUCCESS", "IPOPT_SUCCESS_WARM", "Ipopt", "OcpSolver", "Transcription",
-           "run_nlpsol", "solve_ocp"]
+           "make_nlpsol", "run_nlpsol", "solve_ocp"]
 
 log = logging.getLogger(__name__)
 
@@ -120,13 +128,16 @@ Guess = (tuple[NDArray[np.float64], NDArray[np.float64]]
 
 
 def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any = None,
-               ubg: Any = None, p: ArrayLike = (), lam_x0: Any = None, lam_g0: Any = None
+               ubg: Any = None, p: ArrayLike = (), lam_x0: Any = None, lam_g0: Any = None,
+               progress: Callable[[Iteration], None] | None = None
                ) -> tuple[dict[str, Any], dict[str, Any], str, float]:
-    """Call a built ``casadi.nlpsol`` once and time it.
+    """Call a built ``casadi.nlpsol`` once and time it; a Ctrl-C raises.
 
     Every Ipopt solve of the package goes through here (the solver is built once by
-    its caller and may be called many times), so the return status is read one way
-    and compared with :data:`IPOPT_SUCCESS`.
+    its caller, with :func:`make_nlpsol`, and may be called many times), so the return
+    status is read one way and compared with :data:`IPOPT_SUCCESS`, and a Ctrl-C
+    during the solve (which CasADi reports as a status or a ``RuntimeError``) is raised
+    as :class:`KeyboardInterrupt` again.
 
     Parameters
     ----------
@@ -141,11 +152,21 @@ def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any = N
         Parameter values (passed only when there are any).
     lam_x0, lam_g0 : array_like, optional
         Multipliers of the bounds and constraints to start from (a warm start).
+    progress : callable, optional
+        Called with an :class:`~mbopt.ocp._watch.Iteration` (iteration, objective,
+        constraint violation, elapsed time) after each Ipopt iteration; only solvers
+        built by :func:`make_nlpsol` report iterations. Default: the hook of
+        :func:`mbopt.ocp._watch.reporting` (the CLI's progress display), if any.
 
     Returns
     -------
     sol, stats, status, wall
         The solution, Ipopt's statistics, its return status and the wall time.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        On Ctrl-C during the solve.
     """
     args: dict[str, Any] = {"x0": x0, "lbx": lbx, "ubx": ubx}
     for key, val in (("lbg", lbg), ("ubg", ubg), ("lam_x0", lam_x0), ("lam_g0", lam_g0)):
@@ -154,10 +175,47 @@ def run_nlpsol(nlpsol: ca.Function, *, x0: Any, lbx: Any, ubx: Any, lbg: Any = N
     if np.size(p):
         args["p"] = p
     t0 = time.perf_counter()
-    sol = nlpsol(**args)
+    hook = progress if progress is not None else ambient_hook()
+    with sigint_seen() as seen, watching(hook, lbg, ubg):
+        try:
+            sol = nlpsol(**args)
+        except RuntimeError as exc:
+            # a Ctrl-C can also come back as a RuntimeError naming KeyboardInterrupt
+            # (CasADi's Function::call), not as a solver status
+            if seen or "KeyboardInterrupt" in str(exc):
+                raise KeyboardInterrupt("interrupted during an Ipopt solve") from exc
+            raise
     wall = time.perf_counter() - t0
     st = nlpsol.stats()
-    return sol, st, str(st.get("return_status", "unknown")), wall
+    status = str(st.get("return_status", "unknown"))
+    raise_if_interrupted(status, seen)
+    return sol, st, status, wall
+
+
+def make_nlpsol(name: str, nlp: dict[str, Any], options: dict[str, Any]) -> Any:
+    """Construct an Ipopt ``casadi.nlpsol`` that can report its iterations.
+
+    Parameters
+    ----------
+    name : str
+        The solver's name (made a valid identifier).
+    nlp : dict
+        ``x``, ``f``, optionally ``g`` and ``p``.
+    options : dict
+        Plugin options (e.g. :meth:`Ipopt.options`).
+
+    Returns
+    -------
+    casadi.Function
+        The solver; pass it to :func:`run_nlpsol`.
+    """
+    label = re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_")
+    label = label if label[:1].isalpha() else f"nlp_{label}"
+    sizes = [int(ca.MX(nlp[k]).numel()) if k in nlp else 0 for k in ("x", "g", "p")]
+    tap = IterationTap(*sizes)
+    solver: Any = ca.nlpsol(label, "ipopt", nlp, {**options, "iteration_callback": tap})
+    solver.iteration_tap = tap  # CasADi keeps no Python reference to the callback
+    return solver
 
 
 def build_nlpsol(name: str, method: str, nlp: dict[str, Any], options: Ipopt) -> Any:
@@ -180,8 +238,8 @@ def build_nlpsol(name: str, method: str, nlp: dict[str, Any], options: Ipopt) ->
         The solver.
     """
     label = re.sub(r"[^A-Za-z0-9]+", "_", f"{name}_{method}").strip("_")
-    return ca.nlpsol(label if label[:1].isalpha() else f"ocp_{label}", "ipopt", nlp,
-                     options.options())  # type: ignore[arg-type]
+    return make_nlpsol(label if label[:1].isalpha() else f"ocp_{label}", nlp,
+                       options.options())
 
 
 def trajectory_guess(problem: OptimalControlProblem, guess: Any

@@ -37,7 +37,7 @@ from mbopt.jobs.codesign.blocks import (
     gains_expr,
 )
 from mbopt.jobs.codesign.scenario import CodesignProblem
-from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt
+from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt, make_nlpsol, run_nlpsol
 from mbopt.ocp.multi import aggregate
 
 __all__ = ["CERTIFICATE_SLACK", "NLP_PARAMETERS", "CodesignNlp", "ldl_pivots",
@@ -312,9 +312,8 @@ class CodesignNlp:
         # the first steps from leaving the certified region far behind
         opts["ipopt.mu_init"] = 1e-4
         opts["ipopt.theta_max_fact"] = 10.0
-        self.solver = ca.nlpsol("codesign", "ipopt",
-                                {"x": z, "f": f, "g": ca.vertcat(*gs), "p": P},
-                                opts)  # type: ignore[arg-type]
+        self.solver = make_nlpsol("codesign", {"x": z, "f": f, "g": ca.vertcat(*gs),
+                                               "p": P}, opts)
 
     def parameters(self, w_track: float, w_stiff: float, *, margin: float | None = None,
                    omega_star: float | None = None, alpha_w: float | None = None,
@@ -376,9 +375,7 @@ class CodesignNlp:
                                 "lbg": self.lbg, "ubg": ubg, "p": p}
         if warm is not None:
             args.update(x0=warm["x"], lam_x0=warm["lam_x"], lam_g0=warm["lam_g"])
-        sol = self.solver(**args)
-        st = self.solver.stats()
-        status = str(st.get("return_status", "unknown"))
+        sol, st, status, _ = run_nlpsol(self.solver, **args)
         gv = np.asarray(sol["g"]).ravel()
         viol = np.maximum(np.maximum(self.lbg - gv, gv - ubg), 0.0)
         by_group = {k: float(viol[s].max(initial=0.0)) for k, s in self.groups.items()}

@@ -26,6 +26,7 @@ from mbopt.jobs.codesign_locomotion.problems import (
     with_leg_stiffness,
 )
 from mbopt.jobs.report import STATUSES
+from mbopt.ocp._watch import stage
 from mbopt.ocp.collocation import Collocation
 from mbopt.ocp.ipopt import Ipopt, OcpSolver
 from mbopt.ocp.problem import geometric_mesh
@@ -277,13 +278,16 @@ def run_codesign_locomotion(problem: Any, *, progress: Any = None
         progress(0.05)
     head = gains = None
     if s["head_force"]["enabled"]:
-        head = _head_force_stage(problem, fl, mesh, base, t_all, (X, U), method, solver)
+        with stage("head-force and stiffness"):
+            head = _head_force_stage(problem, fl, mesh, base, t_all, (X, U), method,
+                                     solver)
         log.info("head-force co-design: alpha3 = %.4g", head["design"]["alpha3"])
     if progress is not None:
         progress(0.5)
     if s["gains"]["enabled"]:
-        gains = _gains_stage(problem, fl, mesh, t_all, (X, np.zeros((len(mesh) - 1, 1))),
-                             method, solver)
+        with stage("path-following gains"):
+            gains = _gains_stage(problem, fl, mesh, t_all,
+                                 (X, np.zeros((len(mesh) - 1, 1))), method, solver)
         log.info("gain co-design: %s", gains["design"])
     if progress is not None:
         progress(1.0)

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import itertools
 import logging
-import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,7 +35,14 @@ from numpy.typing import NDArray
 from mbopt.errors import ConfigError, SolverError
 from mbopt.jobs.schedule.exact import interval_function, rollout
 from mbopt.jobs.schedule.scenario import ScheduleProblem
-from mbopt.ocp.ipopt import IPOPT_SUCCESS, Ipopt, Transcription, solve_ocp
+from mbopt.ocp.ipopt import (
+    IPOPT_SUCCESS,
+    Ipopt,
+    Transcription,
+    make_nlpsol,
+    run_nlpsol,
+    solve_ocp,
+)
 from mbopt.ocp.nlp import expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem
 
@@ -230,7 +236,7 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
     objective = ca.sum2(out[1])
     z = ca.vertcat(ca.vec(S), ca.vec(A))
     nlp = {"x": z, "f": objective, "g": ca.vertcat(gap, rate)}
-    solver = ca.nlpsol("schedule", "ipopt", nlp, ipopt.options())  # type: ignore[arg-type]
+    solver = make_nlpsol("schedule", nlp, ipopt.options())
     ng = gap.shape[0]
     r = np.tile([problem.alpha3_rate * h, problem.alpha4_rate * h], max(N - 1, 0))
     lbg = np.r_[np.zeros(ng), -r]
@@ -238,11 +244,7 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
     lbx = np.r_[np.full(m.nx * N, -np.inf), np.tile([lo3, lo4], N)]
     ubx = np.r_[np.full(m.nx * N, np.inf), np.tile([hi3, hi4], N)]
     z0 = np.r_[X0[1:].T.ravel(order="F"), ctrl0.T.ravel(order="F")]
-    t_start = time.perf_counter()
-    sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    wall = time.perf_counter() - t_start
-    st = solver.stats()
-    status = str(st.get("return_status", "unknown"))
+    sol, st, status, wall = run_nlpsol(solver, x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     zs = np.asarray(sol["x"]).ravel()
     # Ipopt relaxes bounds by 1e-8 relative (bound_relax_factor): project back
     ctrl = np.clip(zs[m.nx * N:].reshape(N, 2), [lo3, lo4], [hi3, hi4])
