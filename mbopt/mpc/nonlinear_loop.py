@@ -42,6 +42,7 @@ from mbopt.estimation.loop import (
 )
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.mpc.nmpc import ControlStep, HorizonNlp, NonlinearMpc
+from mbopt.ocp._watch import raise_if_interrupted, sigint_seen
 
 __all__ = ["LOOP_ESTIMATORS", "ClosedLoopResult", "Controller", "KalmanLoopEstimator",
            "LoopEstimator", "MheLoopEstimator", "OutputFeedback", "controller_state_indices",
@@ -285,7 +286,9 @@ def simulate_closed_loop(controller: Controller, *, steps: int,
             te = time.perf_counter() - te
         else:
             xc = x[idx]
-        c = controller.step(xc, t0)
+        with sigint_seen() as seen:  # a Ctrl-C ends the run, not just this step
+            c = controller.step(xc, t0)
+        raise_if_interrupted(c.solver_status, seen)
         U = plant_m.loads(pb.profile, t0 + (pb.h / M) * np.arange(M + 1)).T
         xf_, r = step_p(x, c.alpha, U)
         x = np.asarray(xf_).ravel()
