@@ -79,11 +79,53 @@ def _print_table(table: Any) -> None:
     con.print(table)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+_VERBOSE_HELP = "Log progress (-v info, -vv debug)."
+
+
+def _more_verbose(ctx: click.Context, param: click.Parameter, value: int) -> int:
+    """``-v`` after a command: counts with the group's (``mbopt -v modes -v`` is -vv)."""
+    if value:
+        meta = ctx.find_root().meta
+        meta["mbopt.verbose"] = meta.get("mbopt.verbose", 0) + value
+        logging.getLogger().setLevel(logging.WARNING - 10 * min(meta["mbopt.verbose"], 2))
+    return value
+
+
+def verbose_option(fn: Any) -> Any:
+    """The ``-v/--verbose`` option of every command, with the group's meaning.
+
+    Parameters
+    ----------
+    fn : callable or click.Command
+        What to decorate.
+
+    Returns
+    -------
+    callable or click.Command
+        With the option (its value is not passed on).
+    """
+    return click.option("-v", "--verbose", count=True, expose_value=False,
+                        callback=_more_verbose, help=_VERBOSE_HELP)(fn)
+
+
+class _Group(click.Group):
+    """A group whose every command (and sub-group) also takes ``-v`` after its name."""
+
+    group_class = type  # sub-groups are _Group too
+
+    def add_command(self, cmd: click.Command, name: str | None = None) -> None:
+        if not any(p.name == "verbose" for p in cmd.params):
+            verbose_option(cmd)
+        super().add_command(cmd, name)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="mbopt")
-@click.option("-v", "--verbose", count=True, help="Log progress (-v info, -vv debug).")
-def cli(verbose: int) -> None:
+@click.option("-v", "--verbose", count=True, help=_VERBOSE_HELP)
+@click.pass_context
+def cli(ctx: click.Context, verbose: int) -> None:
     """mbopt: models of a millipede-inspired Timoshenko-beam robot."""
+    ctx.meta["mbopt.verbose"] = verbose
     level = logging.WARNING - 10 * min(verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
 

@@ -145,3 +145,28 @@ def test_modes_all_lists_every_root_with_its_rigid_share():
     assert got[:5] == [(9.9279, "rigid"), (9.9968, "elastic"), (10.0, "rigid"),
                        (10.8841, "elastic"), (12.7627, "elastic")]
     assert roots[2]["rigid_share"] == pytest.approx(1.0, abs=1e-12)
+
+
+def test_verbose_is_accepted_after_the_command_too():
+    """``-v`` means the same before and after the command (and counts with it); every
+    command takes it."""
+    before = run("-v", "design-experiment")
+    after = run("design-experiment", "-v")
+    assert before.returncode == after.returncode == 0, (before.stderr, after.stderr)
+    assert "INFO mbopt.jobs.design_experiment.run" in before.stderr
+    assert "INFO" in after.stderr and after.stderr == before.stderr
+    both = run("-v", "design-experiment", "-v")
+    assert "DEBUG" in both.stderr
+    quiet = run("design-experiment")
+    assert "INFO" not in quiet.stderr
+    from mbopt.cli import cli
+
+    def commands(group, path=()):
+        for name, cmd in group.commands.items():
+            yield (*path, name), cmd
+            if hasattr(cmd, "commands"):
+                yield from commands(cmd, (*path, name))
+
+    for name, cmd in commands(cli):
+        opts = [o for p in cmd.params for o in getattr(p, "opts", [])]
+        assert opts.count("-v") == 1 and opts.count("--verbose") == 1, name
