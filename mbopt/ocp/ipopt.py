@@ -29,6 +29,7 @@ from mbopt.ocp._watch import (
     sigint_seen,
     watching,
 )
+from mbopt.ocp.bounds import check_bounds
 from mbopt.ocp.nlp import TranscribedNLP
 from mbopt.ocp.problem import OptimalControlProblem
 from mbopt.ocp.result import OcpResult
@@ -270,9 +271,12 @@ def trajectory_guess(problem: OptimalControlProblem, guess: Any
 
 def solve_checked(nlpsol: ca.Function, *, name: str, method: str, x0: Any, lbx: Any,
                   ubx: Any, lbg: Any, ubg: Any, p: NDArray[np.float64],
-                  violations: Callable[[NDArray[np.float64]], dict[str, float]]
+                  violations: Callable[[NDArray[np.float64]], dict[str, float]],
+                  tol: float = 1e-8, groups: dict[str, slice] | None = None
                   ) -> tuple[dict[str, Any], dict[str, Any], str, float, dict[str, float]]:
-    """Call a built solver (:func:`run_nlpsol`), log it, and raise unless it converged.
+    """Call a built solver (:func:`run_nlpsol`), log it, and raise unless it converged
+    and meets its inequality bounds relative to their size
+    (:func:`mbopt.ocp.bounds.check_bounds`).
 
     Parameters
     ----------
@@ -286,6 +290,10 @@ def solve_checked(nlpsol: ca.Function, *, name: str, method: str, x0: Any, lbx: 
         Parameter values (passed only when there are any).
     violations : callable
         Constraint values -> largest violation per constraint group.
+    tol : float
+        Ipopt's ``tol`` (sets the relative tolerance of the bound check).
+    groups : dict, optional
+        Constraint group name -> slice of ``g`` (names the violated constraint).
 
     Returns
     -------
@@ -296,7 +304,10 @@ def solve_checked(nlpsol: ca.Function, *, name: str, method: str, x0: Any, lbx: 
     ------
     SolverError
         If Ipopt's status is not in :data:`IPOPT_SUCCESS`; the message names the status
-        and the constraint group with the largest violation.
+        and the constraint group with the largest violation. With status
+        ``constraint_violated`` if an inequality bound is exceeded by more than
+        ``100 tol`` of its size plus ``1e-4 tol`` (the constraint, value and bound in
+        the message).
     """
     sol, st, status, wall = run_nlpsol(nlpsol, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
                                        p=p)
@@ -308,6 +319,8 @@ def solve_checked(nlpsol: ca.Function, *, name: str, method: str, x0: Any, lbx: 
         raise SolverError(f"{name} ({method}) failed: {status}; largest violation "
                           f"{viol.get(worst, 0.0):.2e} in {worst} constraints",
                           status=status)
+    check_bounds(np.asarray(sol["g"]).ravel(), lbg, ubg, tol=tol, what=f"{name} ({method})",
+                 groups=groups)
     return sol, st, status, wall, viol
 
 
@@ -393,7 +406,8 @@ class OcpSolver:
             else np.zeros(0)
         sol, st, status, wall, viol = solve_checked(
             self.nlpsol, name=problem.name, method=method.name, x0=z0, lbx=tr.lbx,
-            ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, p=w, violations=tr.violations)
+            ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, p=w, violations=tr.violations,
+            tol=self.options.tol, groups=tr.groups)
         zs = np.asarray(sol["x"]).ravel()
         X, U = tr.unpack(zs)
         # Ipopt relaxes bounds by 1e-8 relative (bound_relax_factor): project the

@@ -367,7 +367,8 @@ class MultiScenarioSolver:
         sol, st, status, wall, viol = solve_checked(
             self.nlpsol, name=pb.name, method=self.method.name, x0=zv, lbx=self.lbx,
             ubx=self.ubx, lbg=self.lbg, ubg=self.ubg,
-            p=w if self.n_parameters else np.zeros(0), violations=self._violations)
+            p=w if self.n_parameters else np.zeros(0), violations=self._violations,
+            tol=self.options.tol)
         zs = np.asarray(sol["x"]).ravel()
         nz_all = sum(tr.nlp["x"].shape[0] - d.size for tr in self.parts)
         dv = np.clip(zs[nz_all:nz_all + d.size], d.lower, d.upper)
