@@ -252,32 +252,37 @@ class _CasadiToLog:
         self._pending = ""
 
     def write(self, text: str) -> int:
-        """Write, holding a possible CasADi line until its end."""
-        self._pending += text
-        while self._pending:
-            head = self._pending[:len(self.PREFIX)]
-            if not self.PREFIX.startswith(head) and not self._pending.startswith(self.PREFIX):
-                # not CasADi's: pass it on up to its end (the next line may be)
-                end = self._pending.find("\n")
-                cut = len(self._pending) if end < 0 else end + 1
-                self._stream.write(self._pending[:cut])
-                self._pending = self._pending[cut:]
-                continue
-            end = self._pending.find("\n")
-            if end < 0:
-                break  # an incomplete line that may be CasADi's
-            line, self._pending = self._pending[:end], self._pending[end + 1:]
-            if line.startswith(self.PREFIX) and "KeyboardInterrupt" in line:
-                log.debug("casadi: %s", line)
-            else:
-                self._stream.write(line + "\n")
+        """Write, holding a possible CasADi line until its end.
+
+        The state is updated before anything is written, so that a Ctrl-C inside the
+        write cannot make a later flush write text twice.
+        """
+        data, self._pending = self._pending + text, ""
+        out: list[str] = []
+        while data:
+            end = data.find("\n")
+            if data.startswith(self.PREFIX) or self.PREFIX.startswith(data[:len(self.PREFIX)]):
+                if end < 0:
+                    self._pending = data  # an incomplete line that may be CasADi's
+                    break
+                line, data = data[:end], data[end + 1:]
+                if line.startswith(self.PREFIX) and "KeyboardInterrupt" in line:
+                    log.debug("casadi: %s", line)
+                else:
+                    out.append(line + "\n")
+            else:  # not CasADi's: pass it on up to its end (the next line may be)
+                cut = len(data) if end < 0 else end + 1
+                out.append(data[:cut])
+                data = data[cut:]
+        if out:
+            self._stream.write("".join(out))
         return len(text)
 
     def flush(self) -> None:
         """Write out what is held, and flush."""
-        if self._pending:
-            self._stream.write(self._pending)
-            self._pending = ""
+        held, self._pending = self._pending, ""
+        if held:
+            self._stream.write(held)
         self._stream.flush()
 
     def __getattr__(self, name: str) -> Any:

@@ -68,8 +68,9 @@ class _Lines:
                 else f"{done:g}/{self.total:g}")
         left = (f", about {_clock(el * (1 - frac) / frac)} left" if 0 < frac < 1 else "")
         extra = f", {note}" if note else ""
-        print(f"mbopt: {self.description}: {part}{extra}, {_clock(el)} elapsed{left}",
-              file=sys.stderr, flush=True)
+        # one write: a Ctrl-C cannot leave the line without its end
+        print(f"mbopt: {self.description}: {part}{extra}, {_clock(el)} elapsed{left}\n",
+              end="", file=sys.stderr, flush=True)
 
 
 @contextlib.contextmanager
@@ -177,7 +178,7 @@ def solver_progress(description: str) -> Iterator[None]:
     console = Console(stderr=True)
     if mode == "lines" or (mode == "auto" and not console.is_terminal):
         def line(note: str) -> None:
-            print(f"mbopt: {description}: {note}", file=sys.stderr, flush=True)
+            print(f"mbopt: {description}: {note}\n", end="", file=sys.stderr, flush=True)
 
         with reporting(_Iterations(description, line, lines=True)):
             yield

@@ -59,13 +59,16 @@ def test_check_bounds_is_relative_and_skips_equalities() -> None:
 
 
 def test_follow_optimal_with_a_tiny_effort_budget_is_exit_3() -> None:
-    """The outside report: ``effort_budget = 1e-12`` ended "ok" with effort 1e-8."""
+    """The outside report: ``effort_budget = 1e-12`` ended "ok" with effort 1e-8 (here
+    that budget ends at the iteration limit; 1e-6 on a shorter path converges to an
+    effort 1e-8 over it, 1e-2 relative)."""
     r = subprocess.run([sys.executable, "-m", "mbopt", "follow",
                         "problems/locomotion/a3_20_v0.03.toml", "--controller", "optimal",
-                        "--set", "optimal.effort_budget=1e-12", "--json"],
+                        "--set", "path.s_end=3", "--set", "optimal.effort_budget=1e-6",
+                        "--json"],
                        capture_output=True, text=True, cwd=ROOT, timeout=900)
     assert r.returncode == 3, r.stderr
     d = json.loads(r.stdout)
     assert d["status"] == "failed" and d["solver_status"] == CONSTRAINT_VIOLATED
     line, = r.stderr.strip().splitlines()
-    assert "constraint_violated" in line and "integral bounds" in line and "1e-12" in line
+    assert "constraint_violated" in line and "integral bounds" in line and "1e-06" in line

@@ -93,7 +93,7 @@ def _check_interrupt(args: list[str], marker: str, tmp: Path) -> None:
             break
     assert rc == 130, (rc, err[-20:])
     rest = [x for x in err if not _is_progress(x)]
-    assert rest == [INTERRUPTED], err[-20:]
+    assert rest == [INTERRUPTED], "\n".join(repr(x) for x in err[-6:])
     assert err[-1] == INTERRUPTED
 
 

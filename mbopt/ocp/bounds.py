@@ -6,12 +6,15 @@ the (scaled) violation is below ``tol``, and Ipopt relaxes every bound by
 from unit size can then be "met" by orders of magnitude: an effort budget of 1e-12
 solved to an effort of 1e-8. :func:`check_bounds` holds every inequality bound to
 
-    g <= b + rtol |b| + atol,    rtol = 100 tol,    atol = 1e-4 tol
+    g <= b + rtol |b| + atol,    rtol = max(100 tol, 10 bound_relax_factor),
+                                 atol = 1e-4 tol
 
 (1e-6 and 1e-12 with the default ``tol = 1e-8``). The factor 100 is Ipopt's
 ``nlp_scaling_max_gradient``: the gradient-based scaling may divide a constraint by up
 to 100, so a scaled violation of ``tol`` is an unscaled one of up to ``100 tol`` on a
-unit-size constraint, which scales with the bound. The absolute floor, ``1e-4 tol``
+unit-size constraint, which scales with the bound. A tighter ``tol`` cannot demand
+less than Ipopt's own relaxation of bounds of size one and more (1e-8 relative), hence
+the second term. The absolute floor, ``1e-4 tol``
 (``tol`` times Ipopt's default ``constr_viol_tol`` of 1e-4), only absorbs rounding;
 it is far below Ipopt's own absolute limit (``constr_viol_tol``). A bound of exactly
 zero states no size (``int (u^2 - e) dt <= 0``: the size is that of the terms), so it
@@ -28,10 +31,14 @@ from numpy.typing import ArrayLike
 
 from mbopt.errors import SolverError
 
-__all__ = ["CONSTRAINT_VIOLATED", "bound_tolerance", "check_bounds"]
+__all__ = ["BOUND_RELAX_FACTOR", "CONSTRAINT_VIOLATED", "bound_tolerance", "check_bounds"]
 
 #: The :class:`~mbopt.errors.SolverError` status of a bound not met relative to its size.
 CONSTRAINT_VIOLATED = "constraint_violated"
+
+
+#: Ipopt's default ``bound_relax_factor``.
+BOUND_RELAX_FACTOR = 1e-8
 
 
 def bound_tolerance(tol: float) -> tuple[float, float]:
@@ -45,9 +52,10 @@ def bound_tolerance(tol: float) -> tuple[float, float]:
     Returns
     -------
     rtol, atol : float
-        ``100 tol`` and ``1e-4 tol`` (a zero bound gets ``rtol`` absolute).
+        ``max(100 tol, 10 bound_relax_factor)`` and ``1e-4 tol`` (a zero bound gets
+        ``rtol`` absolute).
     """
-    return 100.0 * tol, 1e-4 * tol
+    return max(100.0 * tol, 10.0 * BOUND_RELAX_FACTOR), 1e-4 * tol
 
 
 def check_bounds(g: ArrayLike, lbg: ArrayLike, ubg: ArrayLike, *, tol: float, what: str,

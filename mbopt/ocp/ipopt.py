@@ -306,7 +306,8 @@ def solve_checked(nlpsol: ca.Function, *, name: str, method: str, x0: Any, lbx: 
         If Ipopt's status is not in :data:`IPOPT_SUCCESS`; the message names the status
         and the constraint group with the largest violation. With status
         ``constraint_violated`` if an inequality bound is exceeded by more than
-        ``100 tol`` of its size plus ``1e-4 tol`` (the constraint, value and bound in
+        ``100 tol`` of its size plus ``1e-4 tol``
+        (:func:`mbopt.ocp.bounds.bound_tolerance`; the constraint, value and bound in
         the message).
     """
     sol, st, status, wall = run_nlpsol(nlpsol, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,

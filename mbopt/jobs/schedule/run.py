@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from mbopt.errors import ConfigError, SolverError
 from mbopt.jobs.schedule.exact import interval_function, rollout
 from mbopt.jobs.schedule.scenario import ScheduleProblem
+from mbopt.ocp.bounds import check_bounds
 from mbopt.ocp.ipopt import (
     IPOPT_SUCCESS,
     Ipopt,
@@ -254,6 +255,8 @@ def solve_schedule(problem: ScheduleProblem, *, max_iter: int = 200,
         raise SolverError(f"schedule OCP failed: {status}; largest constraint violation "
                           f"{viol:.2e}; try more intervals or looser rate limits",
                           status=status)
+    check_bounds(g, lbg, ubg, tol=ipopt.tol, what="schedule OCP",
+                 groups={"continuity": slice(0, ng), "rate limit": slice(ng, g.size)})
     X, cost_val = rollout(step, x_init, ctrl, loads)  # re-simulate the optimum
     return ScheduleResult(t=np.r_[t0, problem.t_end], alpha3=ctrl[:, 0], alpha4=ctrl[:, 1],
                           tracking_cost=cost_val, baseline_tracking_cost=base_cost,
