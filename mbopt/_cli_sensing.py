@@ -6,6 +6,7 @@ from __future__ import annotations
 import click
 
 from mbopt._contract import JobContext
+from mbopt._progress import solver_progress
 from mbopt.cli import _finite, _load, _plot_path, _print_table, _set_option, cli
 from mbopt.errors import ConfigError
 
@@ -51,8 +52,6 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
         if multistart is not None and not 0 <= multistart <= 100:
             raise ConfigError(f"--multistart must be in [0, 100], got {multistart}")
         job.accepted()
-        from mbopt._progress import solver_progress
-
         with solver_progress(f"identify {ex.name}"):
             out = registry_job("identify").run(ex, data=meas, method=method,
                                                profile=do_profile, multistart=multistart,
@@ -185,8 +184,6 @@ def design_experiment(experiment_path: str | None, sensors: int, criterion: str,
                               "experiment is designed)")
         ex = _load("design-experiment", experiment_path, sets) if experiment_path else None
         job.accepted()
-        from mbopt._progress import solver_progress
-
         with solver_progress("design-experiment"):
             res = registry_job("design-experiment").run(ex, sensors=sensors,
                                                         criterion=criterion)

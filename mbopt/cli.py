@@ -25,7 +25,9 @@ import click
 import numpy as np
 
 from mbopt import __version__
+from mbopt._cli_verbose import VerboseGroup, group_verbose_option
 from mbopt._contract import JobContext, run_cli
+from mbopt._progress import solver_progress
 from mbopt.errors import ConfigError
 
 __all__ = ["cli", "main"]
@@ -79,55 +81,11 @@ def _print_table(table: Any) -> None:
     con.print(table)
 
 
-_VERBOSE_HELP = "Log progress (-v info, -vv debug)."
-
-
-def _more_verbose(ctx: click.Context, param: click.Parameter, value: int) -> int:
-    """``-v`` after a command: counts with the group's (``mbopt -v modes -v`` is -vv)."""
-    if value:
-        meta = ctx.find_root().meta
-        meta["mbopt.verbose"] = meta.get("mbopt.verbose", 0) + value
-        logging.getLogger().setLevel(logging.WARNING - 10 * min(meta["mbopt.verbose"], 2))
-    return value
-
-
-def verbose_option(fn: Any) -> Any:
-    """The ``-v/--verbose`` option of every command, with the group's meaning.
-
-    Parameters
-    ----------
-    fn : callable or click.Command
-        What to decorate.
-
-    Returns
-    -------
-    callable or click.Command
-        With the option (its value is not passed on).
-    """
-    return click.option("-v", "--verbose", count=True, expose_value=False,
-                        callback=_more_verbose, help=_VERBOSE_HELP)(fn)
-
-
-class _Group(click.Group):
-    """A group whose every command (and sub-group) also takes ``-v`` after its name."""
-
-    group_class = type  # sub-groups are _Group too
-
-    def add_command(self, cmd: click.Command, name: str | None = None) -> None:
-        if not any(p.name == "verbose" for p in cmd.params):
-            verbose_option(cmd)
-        super().add_command(cmd, name)
-
-
-@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=VerboseGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="mbopt")
-@click.option("-v", "--verbose", count=True, help=_VERBOSE_HELP)
-@click.pass_context
-def cli(ctx: click.Context, verbose: int) -> None:
+@group_verbose_option
+def cli() -> None:
     """mbopt: models of a millipede-inspired Timoshenko-beam robot."""
-    ctx.meta["mbopt.verbose"] = verbose
-    level = logging.WARNING - 10 * min(verbose, 2)
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
 
 
 @cli.command()
@@ -239,8 +197,6 @@ def schedule(scenario: str, transcription: str, sets: tuple[str, ...], as_json: 
         plot_path = _plot_path(plot, scenario)
         pb = _load("schedule", scenario, sets)
         job.accepted()
-        from mbopt._progress import solver_progress
-
         with solver_progress("schedule"):
             res = registry_job("schedule").run(pb, method=transcription)
         if plot_path is not None:
@@ -281,8 +237,6 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
             _codesign_b(job, pb, pareto=pareto, plot_path=plot_path)
             return
         job.accepted()
-        from mbopt._progress import solver_progress
-
         with solver_progress("codesign model A"):
             res = registry_job("codesign").run(pb, pareto=pareto)
         if plot_path is not None:
@@ -315,8 +269,6 @@ def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None
         raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
                           "file's [codesign] table sets its effort front")
     job.accepted()
-    from mbopt._progress import solver_progress
-
     with solver_progress("codesign model B"):
         res = registry_job("codesign").run(pb)
     d = res.to_dict()
@@ -529,8 +481,7 @@ def study_report(study_dir: str, out_file: str | None, as_json: bool) -> None:
                    f"{len(rep.figures)} figures)")
 
 
-# the sensing commands (identify, simulate-sensor, design-experiment, reconstruct)
-from mbopt import _cli_sensing  # noqa: E402,F401  (registers them on the group)
+from mbopt import _cli_sensing  # noqa: E402,F401  (registers identify, ... on the group)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
