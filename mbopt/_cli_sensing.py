@@ -7,6 +7,7 @@ import click
 
 from mbopt._cli_outputs import Outputs, emit, out_option
 from mbopt._contract import JobContext
+from mbopt._progress import solver_progress
 from mbopt.cli import _finite, _load, _plot_path, _print_table, _set_option, cli
 from mbopt.errors import ConfigError
 
@@ -54,9 +55,10 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
         if multistart is not None and not 0 <= multistart <= 100:
             raise ConfigError(f"--multistart must be in [0, 100], got {multistart}")
         job.accepted()
-        out = registry_job("identify").run(ex, data=meas, method=method, profile=do_profile,
-                                           multistart=multistart,
-                                           estimate_initial_state=estimate_x0)
+        with solver_progress(f"identify {ex.name}"):
+            out = registry_job("identify").run(ex, data=meas, method=method,
+                                               profile=do_profile, multistart=multistart,
+                                               estimate_initial_state=estimate_x0)
         res, prob = out.result, out.problem
         if plot_path is not None:
             from mbopt.plotting import plot_identification
@@ -185,7 +187,9 @@ def design_experiment(experiment_path: str | None, sensors: int, criterion: str,
                               "experiment is designed)")
         ex = _load("design-experiment", experiment_path, sets) if experiment_path else None
         job.accepted()
-        res = registry_job("design-experiment").run(ex, sensors=sensors, criterion=criterion)
+        with solver_progress("design-experiment"):
+            res = registry_job("design-experiment").run(ex, sensors=sensors,
+                                                        criterion=criterion)
         if out is not None:
             write_designed_experiment(res, out)
         if job.emit(res.to_dict()):

@@ -11,6 +11,7 @@ import numpy as np
 
 from mbopt._cli_outputs import Outputs, emit
 from mbopt._contract import JobContext
+from mbopt._progress import solver_progress
 from mbopt.errors import ConfigError
 
 __all__: list[str] = []
@@ -24,7 +25,8 @@ def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None
         raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
                           "file's [codesign] table sets its effort front")
     job.accepted()
-    res = registry_job("codesign").run(pb)
+    with solver_progress("codesign model B"):
+        res = registry_job("codesign").run(pb)
     d = res.to_dict()
     if emit(job, res, d, outputs):
         return

@@ -235,6 +235,72 @@ def _native_to_log(fd_expected: int, name: str) -> Iterator[None]:
         sink.close()
 
 
+class _CasadiToLog:
+    """``sys.stderr`` with CasADi's report of a caught Ctrl-C taken out (to the log).
+
+    CasADi writes its warnings through Python's ``sys.stderr``; on Ctrl-C inside
+    Ipopt it warns ``KeyboardInterruptException`` before the solve returns, and the
+    interrupt is then reported once by the contract. A line that starts like a CasADi
+    message is held until it is complete; the interrupt warning goes to the log at
+    debug level (``-vv``), everything else passes through unchanged.
+    """
+
+    PREFIX = "CasADi - "
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+        self._pending = ""
+
+    def write(self, text: str) -> int:
+        """Write, holding a possible CasADi line until its end.
+
+        The state is updated before anything is written, so that a Ctrl-C inside the
+        write cannot make a later flush write text twice.
+        """
+        data, self._pending = self._pending + text, ""
+        out: list[str] = []
+        while data:
+            end = data.find("\n")
+            if data.startswith(self.PREFIX) or self.PREFIX.startswith(data[:len(self.PREFIX)]):
+                if end < 0:
+                    self._pending = data  # an incomplete line that may be CasADi's
+                    break
+                line, data = data[:end], data[end + 1:]
+                if line.startswith(self.PREFIX) and "KeyboardInterrupt" in line:
+                    log.debug("casadi: %s", line)
+                else:
+                    out.append(line + "\n")
+            else:  # not CasADi's: pass it on up to its end (the next line may be)
+                cut = len(data) if end < 0 else end + 1
+                out.append(data[:cut])
+                data = data[cut:]
+        if out:
+            self._stream.write("".join(out))
+        return len(text)
+
+    def flush(self) -> None:
+        """Write out what is held, and flush."""
+        held, self._pending = self._pending, ""
+        if held:
+            self._stream.write(held)
+        self._stream.flush()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _casadi_interrupt_to_log() -> Iterator[None]:
+    stream = sys.stderr
+    sys.stderr = _CasadiToLog(stream)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        with contextlib.suppress(OSError, ValueError):
+            sys.stderr.flush()
+        sys.stderr = stream
+
+
 def run_cli(group: click.Group, argv: Sequence[str] | None) -> None:
     """Run a click group under the exit-code contract.
 
@@ -246,9 +312,11 @@ def run_cli(group: click.Group, argv: Sequence[str] | None) -> None:
         Arguments (default ``sys.argv[1:]``).
     """
     def go() -> Any:
-        with _native_to_log(2, "stderr"), _native_to_log(1, "stdout"):
-            return group.main(args=list(argv) if argv is not None else None,
-                              prog_name="mbopt", standalone_mode=False)
+        args = list(sys.argv[1:] if argv is None else argv)
+        # not group.main: on Ctrl-C it prints a blank line before re-raising
+        with _native_to_log(2, "stderr"), _native_to_log(1, "stdout"), \
+                _casadi_interrupt_to_log(), group.make_context("mbopt", args) as ctx:
+            return group.invoke(ctx)
 
     _contract(go)
 
@@ -264,4 +332,8 @@ def run_main(main: Callable[..., Any], argv: Sequence[str] | None = None) -> Non
         Arguments (default ``sys.argv[1:]``).
     """
     args = list(sys.argv[1:] if argv is None else argv)
-    _contract(lambda: main(args))
+    def go() -> Any:
+        with _casadi_interrupt_to_log():
+            return main(args)
+
+    _contract(go)

@@ -26,7 +26,9 @@ import click
 from mbopt import __version__
 from mbopt._cli_outputs import Outputs, emit, out_option
 from mbopt._cli_variants import _codesign_b, _follow_mpc
+from mbopt._cli_verbose import VerboseGroup, group_verbose_option
 from mbopt._contract import JobContext, run_cli
+from mbopt._progress import solver_progress
 from mbopt.errors import ConfigError
 
 __all__ = ["cli", "main"]
@@ -80,13 +82,11 @@ def _print_table(table: Any) -> None:
     con.print(table)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=VerboseGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="mbopt")
-@click.option("-v", "--verbose", count=True, help="Log progress (-v info, -vv debug).")
-def cli(verbose: int) -> None:
+@group_verbose_option
+def cli() -> None:
     """mbopt: models of a millipede-inspired Timoshenko-beam robot."""
-    level = logging.WARNING - 10 * min(verbose, 2)
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
 
 
 @cli.command()
@@ -200,7 +200,8 @@ def schedule(scenario: str, transcription: str, sets: tuple[str, ...], as_json: 
         plot_path = _plot_path(plot, scenario)
         pb = _load("schedule", scenario, sets)
         job.accepted()
-        res = registry_job("schedule").run(pb, method=transcription)
+        with solver_progress("schedule"):
+            res = registry_job("schedule").run(pb, method=transcription)
         if plot_path is not None:
             from mbopt.plotting import plot_schedule
 
@@ -240,7 +241,8 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
             _codesign_b(job, pb, pareto=pareto, plot_path=plot_path, outputs=outputs)
             return
         job.accepted()
-        res = registry_job("codesign").run(pb, pareto=pareto)
+        with solver_progress("codesign model A"):
+            res = registry_job("codesign").run(pb, pareto=pareto)
         if plot_path is not None:
             from mbopt.jobs.codesign.plot import plot_codesign
 
@@ -445,8 +447,7 @@ def study_report(study_dir: str, out_file: str | None, as_json: bool) -> None:
                    f"{len(rep.figures)} figures)")
 
 
-# the sensing commands (identify, simulate-sensor, design-experiment, reconstruct)
-from mbopt import _cli_sensing  # noqa: E402,F401  (registers them on the group)
+from mbopt import _cli_sensing  # noqa: E402,F401  (registers identify, ... on the group)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
