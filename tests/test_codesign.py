@@ -66,7 +66,11 @@ def test_the_certificate_residual_vanishes_for_a_stable_design_only(model):
     A = np.asarray(_system_matrix(pb)([300.0, 50.0]))
     P = scipy.linalg.solve_continuous_lyapunov((A + 0.1 * np.eye(8)).T, -np.eye(8))
     L = np.linalg.cholesky(P)
-    assert np.abs(lyapunov_residual(A, L, 0.1)).max() < 1e-8
+    # a backward-stable Lyapunov solve (Bartels-Stewart) leaves a residual of order
+    # n eps |A| |P| (here 8 x 5e-9; measured 2.8e-8 on one BLAS, < 1e-8 on another):
+    # 10 n eps |A| |P| allows the constant
+    bound = 10 * 8 * np.finfo(float).eps * np.linalg.norm(A, 2) * np.linalg.norm(P, 2)
+    assert np.abs(lyapunov_residual(A, L, 0.1)).max() < bound
     # alpha3 = 10, alpha4 = 50 (unstable): the Lyapunov solution is not positive definite
     A = np.asarray(_system_matrix(pb)([10.0, 50.0]))
     assert spectral_abscissa(pb, 10.0, 50.0) > 0

@@ -224,9 +224,15 @@ def assemble(problem: OptimalControlProblem, *, X: ca.MX, U: ca.MX, extra: ca.MX
         k += len(idx)
     m = problem.n_integrals
     if m:
-        gs.append(ca.sum2(Q[1:, :]))
+        # each row divided by its bound's size: Ipopt then meets an integral bound
+        # relative to it (its tolerances are absolute), so a small budget such as 1e-6
+        # is met to 1e-8 of itself, not to 1e-8 absolute (the bound check of the
+        # solution, mbopt.ocp.bounds, is relative)
+        ub = np.asarray(problem.integral_upper, dtype=float)
+        size = np.where(np.isfinite(ub) & (ub != 0.0), np.abs(ub), 1.0)
+        gs.append(ca.sum2(Q[1:, :]) / ca.DM(size))
         lbg.append(np.full(m, -np.inf))
-        ubg.append(problem.integral_upper)
+        ubg.append(ub / size)
         groups["integral bounds"] = slice(k, k + m)
         k += m
     n_extra = extra.shape[0]
