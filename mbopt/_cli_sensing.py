@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import click
 
+from mbopt._cli_common import _finite, _load, _plot_path, _print_table, _set_option, cli
 from mbopt._cli_outputs import Outputs, emit, out_option
 from mbopt._contract import JobContext
 from mbopt._progress import solver_progress
-from mbopt.cli import _finite, _load, _plot_path, _print_table, _set_option, cli
 from mbopt.errors import ConfigError
 
 __all__: list[str] = []

@@ -16,17 +16,17 @@ after the input was accepted.
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import click
 
-from mbopt import __version__
+from mbopt import (
+    _cli_sensing,  # noqa: F401  (registers identify, ... on the group)
+)
+from mbopt._cli_common import _finite, _load, _plot_path, _print_table, _set_option, cli
 from mbopt._cli_outputs import Outputs, emit, out_option
 from mbopt._cli_variants import _codesign_b, _follow_mpc
-from mbopt._cli_verbose import VerboseGroup, group_verbose_option
 from mbopt._contract import JobContext, run_cli
 from mbopt._progress import solver_progress
 from mbopt.errors import ConfigError
@@ -34,60 +34,6 @@ from mbopt.errors import ConfigError
 __all__ = ["cli", "main"]
 
 log = logging.getLogger(__name__)
-
-FIGURES = (".png", ".pdf", ".svg")
-
-
-def _finite(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        raise click.BadParameter(f"must be finite, got {value}")
-    return value
-
-
-def _plot_path(plot: str | None, *inputs: str | None) -> Path | None:
-    from mbopt.io.atomic import check_output
-
-    return None if plot is None else check_output(plot, option="--plot", suffixes=FIGURES,
-                                                  inputs=inputs)
-
-
-def _set_option(fn: Any) -> Any:
-    return click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
-                        help="Override a dotted key of the file (repeatable; the value is "
-                             "TOML: --set gains.alpha3=10 --set profile.kind='\"valley\"').")(fn)
-
-
-def _load(job: str, path: str | Path | None, sets: Sequence[str], *,
-          default: Any = None) -> Any:
-    """The job's scenario from its file and ``--set`` overrides (the registry's loader);
-    ``default`` when there is neither a file nor an override."""
-    from mbopt.jobs.overrides import parse_set
-    from mbopt.jobs.registry import job as registry_job
-
-    spec = registry_job(job)
-    overrides = parse_set(sets)
-    if path is not None:
-        return spec.load(path, overrides=overrides)
-    if not overrides and default is not None:
-        return default()
-    return spec.from_dict({}, overrides=overrides, name="defaults")
-
-
-def _print_table(table: Any) -> None:
-    from rich.console import Console
-
-    con = Console()
-    if not con.is_terminal:  # piped: as wide as the table needs, no wrapping
-        con = Console(width=max(160, con.width), soft_wrap=True)
-    con.print(table)
-
-
-@click.group(cls=VerboseGroup, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, prog_name="mbopt")
-@group_verbose_option
-def cli() -> None:
-    """mbopt: models of a millipede-inspired Timoshenko-beam robot."""
-
 
 @cli.command()
 @click.option("--alpha1", type=float, default=0.1, show_default=True, callback=_finite,
@@ -447,7 +393,6 @@ def study_report(study_dir: str, out_file: str | None, as_json: bool) -> None:
                    f"{len(rep.figures)} figures)")
 
 
-from mbopt import _cli_sensing  # noqa: E402,F401  (registers identify, ... on the group)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
