@@ -136,7 +136,9 @@ class WindowEstimator:
     x_scale : array_like, optional
         Typical magnitude of each state (default 1).
     max_iter : int
-        Gauss-Newton iterations per sample.
+        Levenberg-Marquardt iterations per sample (default 200: the sample after an
+        abrupt change of the substrate took 51 to 100 in a noise-free run, depending
+        on the last digits of the model; a settled window takes a few).
     tol : float
         Convergence: the step (in scaled unknowns) below ``tol (1 + |z|)``, or the
         relative cost decrease below ``tol**2``.
@@ -144,7 +146,7 @@ class WindowEstimator:
 
     def __init__(self, matrices: ca.Function, C: ArrayLike, *, window: int, R: ArrayLike,
                  P0: ArrayLike, Pp: ArrayLike, p_bounds: tuple[ArrayLike, ArrayLike],
-                 x_scale: ArrayLike = 1.0, max_iter: int = 50, tol: float = 1e-10) -> None:
+                 x_scale: ArrayLike = 1.0, max_iter: int = 200, tol: float = 1e-10) -> None:
         self.N = count("window", window, minimum=2, maximum=2000)
         self.max_iter = count("max_iter", max_iter, minimum=1, maximum=10_000)
         self.tol = positive("tol", tol)
@@ -278,8 +280,13 @@ class WindowEstimator:
                     return z, True, it
             else:
                 mu *= 4.0
-                if mu > 1e10:  # no decrease along the gradient: stationary to roundoff
-                    return z, False, it
+                if mu > 1e10:  # no decrease even along the gradient: stationary to
+                    # roundoff. Converged if first-order optimal to roundoff of J'r
+                    # (|J'r| <= sqrt(eps) |J| |r|: the gradient a perturbation of the
+                    # data at machine precision produces), else stuck
+                    gn = float(np.abs(J.T @ r).max())
+                    scale = float(np.linalg.norm(J)) * float(np.linalg.norm(r))
+                    return z, gn <= np.sqrt(np.finfo(float).eps) * scale, it
         return z, False, self.max_iter
 
     def step(self, y: ArrayLike, u_prev: ArrayLike | None) -> tuple[NDArray[np.float64],
@@ -336,7 +343,7 @@ def track_substrate(experiment: Experiment | None = None, *,
                     t_end: float, dt: float = 1.0, sensors: ArrayLike = (0.5, 0.75),
                     period: float = 20.0, noise: float = 0.01, window: int = 20,
                     walk: float = 0.05, seed: int = 0, noise_floor: float = NOISE_FLOOR,
-                    settle_after: float | None = None, max_iter: int = 50) -> OnlineResult:
+                    settle_after: float | None = None, max_iter: int = 200) -> OnlineResult:
     """Simulate a substrate that changes at ``change_time`` and estimate it online.
 
     The body (the experiment's beam, legs, damping and load shape) is loaded by a
@@ -373,7 +380,9 @@ def track_substrate(experiment: Experiment | None = None, *,
         Time after the change from which the settled error is reported (default
         three windows).
     max_iter : int
-        Gauss-Newton iterations per sample.
+        Levenberg-Marquardt iterations per sample (default 200: the sample after an
+        abrupt change of the substrate took 51 to 100 in a noise-free run, depending
+        on the last digits of the model; a settled window takes a few).
 
     Returns
     -------
