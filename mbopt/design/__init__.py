@@ -1,0 +1,1 @@
+"""Distributed leg design of model A: segment matrices, exact costs, certificates."""
