@@ -1,0 +1,425 @@
+"""The distributed leg design problem: exact cost, exact margin, design-only NLP.
+
+::
+
+    minimise   J(c) + rho_s int alpha3^2 + alpha4^2 dx + mu int (alpha^(d))^2 dx
+    over       c = (alpha3 coefficients, alpha4 coefficients), lower <= c <= upper
+    subject to Re lambda_i(A(c)) <= -margin  (the m rightmost eigenvalues)
+
+``J`` is the exact tracking cost of :mod:`mbopt.design.exact_cost` (from rest, over
+``[0, T]``), the margin the exact abscissa constraint of :mod:`mbopt.design.certificate`.
+The NLP's variables are the design only (no trajectory); Ipopt gets the exact gradient
+of the CasADi graph (built once, on the first :meth:`DesignProblem.solve`) and an
+L-BFGS Hessian. The smoothness term is ``mu h^(1 - 2d) sum (Delta^d c)^2`` (``h`` the
+piece length), a discretisation of ``mu int (alpha^(d))^2 dx`` that does not change
+meaning with ``K``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mbopt.design.certificate import AbscissaConstraint, abscissa
+from mbopt.design.exact_cost import ExactCost
+from mbopt.design.matrices import DesignSystem, SegmentMatrices, resolved_rank
+from mbopt.design.segments import SegmentDesign
+from mbopt.design.simulate import simulated_cost
+from mbopt.errors import ConfigError
+from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.profiles.profile import Profile
+
+__all__ = ["DesignProblem", "DesignResult"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """A solved distributed design.
+
+    Parameters
+    ----------
+    names : tuple of str
+        Design variable names.
+    x : ndarray
+        The design vector.
+    objective : float
+        Its objective by :meth:`DesignProblem.evaluate` (``inf``: misses the margin).
+    evaluations : int
+        Objective evaluations by the solver.
+    gradient_evaluations : int
+        Gradient evaluations by the solver.
+    iterations : int
+        Solver iterations.
+    wall_s : float
+        Wall time of the solve (the NLP built on the first solve included).
+    certified : bool
+        Whether numpy's eigenvalues of ``A(x)`` meet the margin.
+    abscissa : float
+        ``max Re lambda(A(x))`` (numpy).
+    status : str
+        The solver's return status.
+    """
+
+    names: tuple[str, ...]
+    x: NDArray[np.float64]
+    objective: float
+    evaluations: int
+    gradient_evaluations: int
+    iterations: int
+    wall_s: float
+    certified: bool
+    abscissa: float
+    status: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (JSON-ready).
+
+        Returns
+        -------
+        dict
+            Every field, the design as a list.
+        """
+        return {"names": list(self.names), "x": [float(v) for v in self.x],
+                "objective": float(self.objective), "evaluations": self.evaluations,
+                "gradient_evaluations": self.gradient_evaluations,
+                "iterations": self.iterations, "wall_s": self.wall_s,
+                "certified": self.certified, "abscissa": self.abscissa,
+                "status": self.status}
+
+
+@dataclass(frozen=True)
+class DesignProblem:
+    """Leg stiffness fields of model A chosen by optimisation.
+
+    Parameters
+    ----------
+    model : ShapeTrackingModel
+        Model A (beam and modes; the gains come from the design and ``damping``).
+    design : SegmentDesign
+        Design basis, bounds, start, prices, smoothness.
+    profile : Profile
+        Substrate profile.
+    t_end : float
+        Horizon.
+    damping : tuple of float
+        ``(alpha_w, alpha_psi, omega_star)``.
+    weight_psi : float
+        ``rho`` of the rotation tracking error.
+    weight_terminal : float
+        Weight of ``|e(T)|^2``.
+    margin : float or None
+        Required margin: spectral abscissa ``<= -margin`` (``None``: none).
+    samples : int
+        Profile samples of a time-varying profile.
+    eigenvalues : int
+        Rightmost eigenvalues constrained.
+    hessian : {"exact", "limited-memory"}
+        Ipopt's Hessian: the objective's exact Hessian (through the resolved design
+        directions, :meth:`reduced_basis`; the eigenvalue constraints' curvature left
+        out) or L-BFGS.
+    max_iter : int
+        Ipopt iterations.
+    tol : float
+        Ipopt's tolerance (on the objective scaled by its start value).
+
+    Attributes
+    ----------
+    names : tuple of str
+        Design variable names.
+    resolved : tuple of int
+        Independent combinations of the ``alpha3`` and ``alpha4`` coefficients that
+        the modes resolve (:func:`mbopt.design.matrices.resolved_rank`).
+    """
+
+    model: ShapeTrackingModel
+    design: SegmentDesign
+    profile: Profile
+    t_end: float = 50.0
+    damping: tuple[float, float, float] = (10.0, 10.0, 0.5)
+    weight_psi: float = 0.0
+    weight_terminal: float = 0.0
+    margin: float | None = None
+    samples: int = 200
+    eigenvalues: int = 3
+    hessian: str = "exact"
+    max_iter: int = 500
+    tol: float = 1e-10
+    names: tuple[str, ...] = field(init=False)
+    resolved: tuple[int, int] = field(init=False)
+    system: DesignSystem = field(init=False, repr=False)
+    cost: ExactCost = field(init=False, repr=False)
+    _f: ca.Function = field(init=False, repr=False)
+    _G: NDArray[np.float64] = field(init=False, repr=False)
+    _g: NDArray[np.float64] = field(init=False, repr=False)
+    _D: NDArray[np.float64] = field(init=False, repr=False)
+    _cache: dict[str, Any] = field(init=False, repr=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.design, SegmentDesign):
+            raise ConfigError(f"design must be a SegmentDesign, got {type(self.design)}")
+        if self.margin is not None and not (math.isfinite(self.margin) and
+                                            self.margin >= 0):
+            raise ConfigError(f"margin must be finite and >= 0, got {self.margin}")
+        if self.hessian not in ("limited-memory", "exact"):
+            raise ConfigError(f"hessian must be 'limited-memory' or 'exact', got "
+                              f"{self.hessian!r}")
+        if not 1 <= self.eigenvalues <= 20:
+            raise ConfigError(f"eigenvalues must be in [1, 20], got {self.eigenvalues}")
+        d = self.design
+        mats = SegmentMatrices(model=self.model, design=d)
+        r3, r4 = resolved_rank(mats, self.profile)
+        if d.segments > min(r3, r4) and d.smoothness == 0:
+            raise ConfigError(
+                f"design.segments = {d.segments} is more than the {self.model.n}-mode basis "
+                f"resolves: the legs enter model A only through {r3} independent "
+                f"combinations of the alpha3 coefficients and {r4} of alpha4 (rank of the "
+                f"segment matrices); use segments <= {min(r3, r4)}, more beam modes, or a "
+                f"smoothness penalty (design.smoothness > 0) to fix the rest")
+        system = DesignSystem(mats, self.damping)
+        cost = ExactCost(system=system, profile=self.profile, t_end=float(self.t_end),
+                         weight_psi=self.weight_psi, weight_terminal=self.weight_terminal,
+                         design_bound=d.upper, samples=self.samples)
+        G, g = d.gram()
+        Dm = d.difference_matrix()
+        h = 1.0 / (d.breakpoints.size - 1)
+        object.__setattr__(self, "names", d.names)
+        object.__setattr__(self, "resolved", (r3, r4))
+        object.__setattr__(self, "system", system)
+        object.__setattr__(self, "cost", cost)
+        object.__setattr__(self, "_f", cost.function())
+        object.__setattr__(self, "_G", G)
+        object.__setattr__(self, "_g", g)
+        object.__setattr__(self, "_D", Dm * math.sqrt(h ** (1 - 2 * d.smoothness_order)))
+
+    # ------------------------------------------------------------------ API
+    @property
+    def lower(self) -> NDArray[np.float64]:
+        """Lower bounds of the design vector (a copy)."""
+        return self.design.lower.copy()
+
+    @property
+    def upper(self) -> NDArray[np.float64]:
+        """Upper bounds of the design vector (a copy)."""
+        return self.design.upper.copy()
+
+    @property
+    def start(self) -> NDArray[np.float64]:
+        """Start of the design vector (a copy)."""
+        return self.design.start.copy()
+
+    def _check(self, x: ArrayLike) -> NDArray[np.float64]:
+        xv = np.array(x, dtype=float).ravel()
+        if xv.shape != (self.design.size,):
+            raise ConfigError(f"x must have {self.design.size} entries {self.names[:2]}..., "
+                              f"got {xv.size}")
+        return xv
+
+    def regularisation(self, x: ArrayLike) -> float:
+        """Stiffness price plus smoothness penalty of a design.
+
+        Parameters
+        ----------
+        x : array_like
+            Design vector.
+
+        Returns
+        -------
+        float
+        """
+        xv = self._check(x)
+        k = self.design.segments
+        c3, c4 = xv[:k], xv[k:]
+        d = self.design
+        if d.price_form == "quadratic":
+            price = c3 @ self._G @ c3 + c4 @ self._G @ c4
+        else:
+            price = self._g @ (c3 + c4)
+        smooth = float(np.sum((self._D @ c3) ** 2) + np.sum((self._D @ c4) ** 2))
+        return float(d.price * price + d.smoothness * smooth)
+
+    def margin_met(self, x: ArrayLike) -> tuple[bool, float]:
+        """Whether a design meets the margin, by numpy's eigenvalues.
+
+        Parameters
+        ----------
+        x : array_like
+            Design vector.
+
+        Returns
+        -------
+        met : bool
+        abscissa : float
+        """
+        a = abscissa(self.system.A(self._check(x)))
+        lim = 0.0 if self.margin is None else -self.margin
+        return bool(a <= lim if self.margin is not None else a < 0), a
+
+    def evaluate(self, x: ArrayLike) -> float:
+        """The objective of a design (exact, no derivatives).
+
+        Parameters
+        ----------
+        x : array_like
+            Design vector.
+
+        Returns
+        -------
+        float
+            Tracking cost plus price plus smoothness; ``inf`` outside the bounds or
+            when the design misses the margin (or is unstable without one).
+        """
+        xv = self._check(x)
+        if not np.all(np.isfinite(xv)) or np.any(xv < self.design.lower) or np.any(
+                xv > self.design.upper):
+            return float("inf")
+        if not self.margin_met(xv)[0]:
+            return float("inf")
+        val = float(self._f(xv)) + self.regularisation(xv)
+        return val if math.isfinite(val) else float("inf")
+
+    def simulate_objective(self, x: ArrayLike) -> float:
+        """The same objective by an independent time simulation.
+
+        Parameters
+        ----------
+        x : array_like
+            Design vector.
+
+        Returns
+        -------
+        float
+            :func:`mbopt.design.simulate.simulated_cost` plus price and smoothness
+            (``inf`` where :meth:`evaluate` is).
+        """
+        xv = self._check(x)
+        if not math.isfinite(self.evaluate(xv)):
+            return float("inf")
+        return simulated_cost(self.system, self.profile, xv, t_end=float(self.t_end),
+                              weight_psi=self.weight_psi,
+                              weight_terminal=self.weight_terminal) + self.regularisation(xv)
+
+    # ------------------------------------------------------------------ NLP
+    def _solver(self) -> tuple[ca.Function, AbscissaConstraint | None]:
+        if "solver" in self._cache:
+            return self._cache["solver"], self._cache["constraint"]
+        nc = self.design.size
+        c = ca.MX.sym("c", nc)
+        scale = ca.MX.sym("scale")
+        k = self.design.segments
+        d = self.design
+        G, D = ca.DM(self._G), ca.DM(self._D)
+        c3, c4 = c[:k], c[k:]
+        price = (ca.bilin(G, c3, c3) + ca.bilin(G, c4, c4) if d.price_form == "quadratic"
+                 else ca.dot(ca.DM(self._g), c3 + c4))
+        smooth = ca.sumsqr(ca.mtimes(D, c3)) + ca.sumsqr(ca.mtimes(D, c4))
+        obj = (self._f(c) + d.price * price + d.smoothness * smooth) / scale
+        con = AbscissaConstraint(self.system, self.eigenvalues) if self.margin is not None \
+            else None
+        ng = self.eigenvalues if con is not None else 0
+        nlp = {"x": c, "p": scale, "f": obj, "g": con(c) if con is not None else ca.MX()}
+        opts: dict[str, Any] = {
+            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": self.max_iter, "ipopt.tol": self.tol,
+            "ipopt.acceptable_tol": 1e-8, "ipopt.mu_strategy": "adaptive"}
+        if self.hessian == "exact":
+            opts["hess_lag"] = self._hess_lag(scale, ng)
+        else:
+            opts["ipopt.hessian_approximation"] = "limited-memory"
+        solver = ca.nlpsol("design", "ipopt", nlp, opts)
+        self._cache["solver"], self._cache["constraint"] = solver, con
+        return solver, con
+
+    def reduced_basis(self) -> NDArray[np.float64]:
+        """Orthonormal basis ``V`` of the design directions the model sees.
+
+        ``A(c)`` and the forcing depend on ``c`` only through ``V^T c``: ``V`` spans the
+        row space of the stacked maps ``[LA; Lf]`` (singular values above ``1e-13``
+        of the largest, so the discarded part changes ``A`` by rounding only).
+
+        Returns
+        -------
+        ndarray, shape (2 K, r)
+        """
+        if "V" not in self._cache:
+            L = np.concatenate([self.system.LA, self.cost._Lf.reshape(
+                -1, self.design.size)], axis=0)
+            _, sv, Vt = np.linalg.svd(L, full_matrices=False)
+            r = int(np.sum(sv > 1e-13 * sv[0]))
+            self._cache["V"] = Vt[:r].T.copy()
+        return np.asarray(self._cache["V"])
+
+    def _hess_lag(self, scale: ca.MX, ng: int) -> ca.Function:
+        """Hessian of the objective, exact: ``V H(y) V^T`` plus the quadratic terms.
+
+        The eigenvalue constraints' curvature is left out (they have first derivatives
+        only); it matters only where the margin is active.
+        """
+        V = self.reduced_basis()
+        d = self.design
+        k = d.segments
+        y = ca.MX.sym("y", V.shape[1])
+        Hy = ca.Function("Hy", [y], [ca.hessian(self._f(ca.mtimes(ca.DM(V), y)), y)[0]])
+        Hq = np.zeros((d.size, d.size))
+        blk = 2.0 * d.smoothness * (self._D.T @ self._D)
+        if d.price_form == "quadratic":
+            blk = blk + 2.0 * d.price * self._G
+        Hq[:k, :k] = blk
+        Hq[k:, k:] = blk
+        x = ca.MX.sym("x", d.size)
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", ng)
+        Vd = ca.DM(V)
+        H = ca.mtimes([Vd, Hy(ca.mtimes(Vd.T, x)), Vd.T]) + ca.DM(Hq)
+        H = ca.triu(lam_f * H / scale)
+        return ca.Function("nlp_hess_l", [x, scale, lam_f, lam_g], [H],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+
+    def solve(self, *, start: ArrayLike | None = None) -> DesignResult:
+        """Solve the design NLP.
+
+        Parameters
+        ----------
+        start : array_like, optional
+            Start design (default :attr:`start`).
+
+        Returns
+        -------
+        DesignResult
+            The design, its objective by :meth:`evaluate`, counts, time and whether
+            numpy's eigenvalues certify the margin.
+        """
+        t0 = time.perf_counter()
+        x0 = self.start if start is None else self._check(start)
+        solver, con = self._solver()
+        j0 = float(self._f(x0)) + self.regularisation(x0)
+        scale = j0 if math.isfinite(j0) and j0 > 0 else 1.0
+        args: dict[str, Any] = {"x0": x0, "p": scale, "lbx": self.design.lower,
+                                "ubx": self.design.upper}
+        if con is not None and self.margin is not None:
+            backoff = 2e-8 * max(1.0, self.margin)
+            args["ubg"] = np.full(self.eigenvalues, -self.margin - backoff)
+            args["lbg"] = -np.inf
+        sol = solver(**args)
+        st = solver.stats()
+        x = np.clip(np.asarray(sol["x"]).ravel(), self.design.lower, self.design.upper)
+        met, a = self.margin_met(x)
+        obj = self.evaluate(x)
+        wall = time.perf_counter() - t0
+        res = DesignResult(names=self.names, x=x, objective=obj,
+                           evaluations=int(st.get("n_call_nlp_f", 0)),
+                           gradient_evaluations=int(st.get("n_call_nlp_grad_f", 0)),
+                           iterations=int(st.get("iter_count", 0)), wall_s=wall,
+                           certified=bool(met and math.isfinite(obj)), abscissa=a,
+                           status=str(st.get("return_status", "")))
+        log.info("design solved: %s, objective %.6g, abscissa %.4g, %.2f s", res.status,
+                 obj, a, wall)
+        return res
