@@ -1,1 +1,12 @@
-"""Distributed leg design of model A: segment matrices, exact costs, certificates."""
+"""Distributed leg design of model A: segment matrices, exact costs, exact margins.
+
+The numerical core of co-design at scale: :class:`SegmentDesign` (leg stiffness fields
+on ``K`` segments), :class:`DesignProblem` (exact tracking cost, exact abscissa
+constraint, a design-only Ipopt NLP) and :func:`load` (a design TOML file).
+"""
+
+from mbopt.design.problem import DesignProblem, DesignResult
+from mbopt.design.scenario import load
+from mbopt.design.segments import FieldDesign, SegmentDesign
+
+__all__ = ["DesignProblem", "DesignResult", "FieldDesign", "SegmentDesign", "load"]

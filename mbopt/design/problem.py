@@ -17,6 +17,7 @@ meaning with ``K``.
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import time
@@ -162,6 +163,7 @@ class DesignProblem:
     _g: NDArray[np.float64] = field(init=False, repr=False)
     _D: NDArray[np.float64] = field(init=False, repr=False)
     _cache: dict[str, Any] = field(init=False, repr=False, default_factory=dict)
+    _start: NDArray[np.float64] | None = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         if not isinstance(self.design, SegmentDesign):
@@ -214,7 +216,26 @@ class DesignProblem:
     @property
     def start(self) -> NDArray[np.float64]:
         """Start of the design vector (a copy)."""
-        return self.design.start.copy()
+        return (self.design.start if self._start is None else self._start).copy()
+
+    def with_start(self, x: ArrayLike) -> DesignProblem:
+        """The same problem with another start (matrices and solver shared).
+
+        Parameters
+        ----------
+        x : array_like
+            Start design, inside the bounds.
+
+        Returns
+        -------
+        DesignProblem
+        """
+        xv = self._check(x)
+        if np.any(xv < self.design.lower) or np.any(xv > self.design.upper):
+            raise ConfigError("the start must lie inside the design bounds")
+        new = copy.copy(self)
+        object.__setattr__(new, "_start", xv)
+        return new
 
     def _check(self, x: ArrayLike) -> NDArray[np.float64]:
         xv = np.array(x, dtype=float).ravel()

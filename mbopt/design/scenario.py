@@ -1,0 +1,168 @@
+"""Reading a distributed design problem: the co-design tables plus ``[design]``.
+
+``[beam]``, ``[gains]`` (damping only), ``[profile]`` and ``[codesign]`` are as in the
+co-design files (``problems/design/valley.toml``); of ``[codesign]`` the design reads
+``t_end``, ``alpha3_bounds``, ``alpha4_bounds`` (shared bounds, unless ``[design]``
+gives per-segment ones), ``weight_stiffness`` and ``stiffness_cost`` (the price and
+its form), ``margin``, ``certificate`` and ``weight_psi``; the trajectory keys
+(``intervals``, ``degree``, ``transcription``, ``substeps``) are accepted and unused,
+since the design NLP carries no trajectory. ``[design]`` holds ``segments``,
+``parametrisation``, ``degree``, per-field bounds and start (one number or one per
+segment), ``smoothness``, ``smoothness_order``, ``weight_terminal``, ``samples``,
+``eigenvalues``, ``hessian`` and the ``start`` rule.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mbopt.design.problem import DesignProblem
+from mbopt.design.segments import MAX_SEGMENTS, FieldDesign, SegmentDesign
+from mbopt.errors import ConfigError
+from mbopt.io.schema import Key, Schema, validate
+from mbopt.io.toml import read_toml
+from mbopt.jobs.track.scenario import PROFILE_SCHEMA
+from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
+from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.profiles.profile import Profile
+
+__all__ = ["GRID", "SCHEMA", "load"]
+
+#: The thesis's uniform grid (Tables 4.2, 4.3), for the ``start = "grid"`` rule.
+GRID = ((1.0, 10.0, 100.0), (0.0, 20.0, 50.0))
+
+_GAIN = 1e4
+_bounds = {"minimum": 0.0, "maximum": _GAIN, "scalar": True}
+
+#: The design file.
+SCHEMA: Schema = {
+    "beam": BEAM_SCHEMA,
+    "gains": {k: GAIN_SCHEMA[k] for k in ("alpha_w", "alpha_psi", "omega_star")},
+    "profile": PROFILE_SCHEMA,
+    "codesign": {
+        "t_end": Key("float", 50.0, minimum=0.0, strict=True, maximum=1e4),
+        "intervals": Key("int", 100, minimum=1, maximum=2000, doc="unused here"),
+        "degree": Key("int", 3, minimum=1, maximum=9, doc="unused here"),
+        "alpha3_bounds": Key("floats", (1.0, 100.0), minimum=0.0, maximum=_GAIN,
+                             length=(2,)),
+        "alpha4_bounds": Key("floats", (0.0, 50.0), minimum=0.0, maximum=_GAIN,
+                             length=(2,)),
+        "weight_stiffness": Key("float", 0.0, minimum=0.0, maximum=1e6),
+        "stiffness_cost": Key("str", "quadratic", choices=("quadratic", "linear")),
+        "margin": Key("float", 0.0, minimum=0.0, maximum=1e3),
+        "certificate": Key("bool", True),
+        "weight_psi": Key("float", 0.0, minimum=0.0, maximum=1e6),
+        "transcription": Key("str", "collocation", choices=("collocation", "exact"),
+                             doc="unused here"),
+        "substeps": Key("int", 8, minimum=2, maximum=200, doc="unused here"),
+    },
+    "design": {
+        "segments": Key("int", 1, minimum=1, maximum=MAX_SEGMENTS),
+        "parametrisation": Key("str", "constant", choices=("constant", "bspline")),
+        "degree": Key("int", 3, minimum=1, maximum=5, doc="B-spline degree"),
+        "alpha3_lower": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "alpha3_upper": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "alpha4_lower": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "alpha4_upper": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "alpha3_start": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "alpha4_start": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "start": Key("str", "grid", choices=("grid", "middle", "given"),
+                     doc="grid: the best uniform design of the thesis grid"),
+        "smoothness": Key("float", 0.0, minimum=0.0, maximum=1e6),
+        "smoothness_order": Key("int", 2, minimum=1, maximum=2),
+        "weight_terminal": Key("float", 0.0, minimum=0.0, maximum=1e6),
+        "samples": Key("int", 200, minimum=1, maximum=100_000,
+                       doc="profile samples (time-varying profiles)"),
+        "eigenvalues": Key("int", 3, minimum=1, maximum=20),
+        "hessian": Key("str", "exact", choices=("exact", "limited-memory")),
+    },
+}
+
+
+def _profile(prof: dict[str, Any]) -> Profile:
+    if prof["kind"] == "valley":
+        return Profile.valley(amplitude=prof["amplitude"])
+    if prof["kind"] == "valley_sin":
+        return Profile.valley_sin(amplitude=prof["amplitude"], frequency=prof["frequency"])
+    if prof.get("expression") is None:
+        raise ConfigError("profile.kind = 'expression' needs profile.expression")
+    return Profile(prof["expression"], name="expression")
+
+
+def _set(data: dict[str, Any], dotted: str, value: Any) -> None:
+    table, _, key = dotted.partition(".")
+    if not key:
+        raise ConfigError(f"override keys are 'table.key', got {dotted!r}")
+    data.setdefault(table, {})[key] = value
+
+
+def load(path: str | Path, overrides: dict[str, Any] | None = None) -> DesignProblem:
+    """Read a design file into a :class:`DesignProblem`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    overrides : dict, optional
+        ``"table.key" -> value`` applied before validation (``{"design.segments": 32}``).
+
+    Returns
+    -------
+    DesignProblem
+        The problem, its start chosen by ``design.start``.
+    """
+    data = read_toml(path, "design file")
+    for k, v in (overrides or {}).items():
+        _set(data, k, v)
+    v = validate(data, SCHEMA, what=f"design file {str(path)!r}")
+    beam, gains, cd, dz = v["beam"], v["gains"], v["codesign"], v["design"]
+    model = ShapeTrackingModel(alpha1=beam["alpha1"], alpha2=beam["alpha2"], n=beam["modes"],
+                               normalization=beam["normalization"],
+                               antisymmetric=beam["antisymmetric"],
+                               variant=beam["variant"])
+    ws = model.omega1 if gains["omega_star"] == "fundamental" else gains["omega_star"]
+    k = dz["segments"]
+
+    def bound(name: str, i: int) -> Any:
+        val = dz[name]
+        return cd[f"{name[:6]}_bounds"][i] if val is None else (
+            val[0] if len(val) == 1 else np.asarray(val))
+
+    def field(name: str) -> FieldDesign:
+        st = dz[f"{name}_start"]
+        return FieldDesign(name, k, bound(f"{name}_lower", 0), bound(f"{name}_upper", 1),
+                           None if st is None else (st[0] if len(st) == 1 else
+                                                    np.asarray(st)))
+
+    design = SegmentDesign(segments=k, alpha3=field("alpha3"), alpha4=field("alpha4"),
+                           parametrisation=dz["parametrisation"], degree=dz["degree"],
+                           price=cd["weight_stiffness"], price_form=cd["stiffness_cost"],
+                           smoothness=dz["smoothness"],
+                           smoothness_order=dz["smoothness_order"])
+    problem = DesignProblem(
+        model=model, design=design, profile=_profile(v["profile"]), t_end=cd["t_end"],
+        damping=(gains["alpha_w"], gains["alpha_psi"], ws), weight_psi=cd["weight_psi"],
+        weight_terminal=dz["weight_terminal"],
+        margin=cd["margin"] if cd["certificate"] else None, samples=dz["samples"],
+        eigenvalues=dz["eigenvalues"], hessian=dz["hessian"])
+    if dz["start"] == "grid":
+        return _grid_start(problem)
+    if dz["start"] == "middle":
+        return problem.with_start((design.lower + design.upper) / 2)
+    return problem
+
+
+def _grid_start(problem: DesignProblem) -> DesignProblem:
+    """Start from the best uniform design of the thesis grid (clipped to the bounds)."""
+    d = problem.design
+    best, xbest = float("inf"), (d.lower + d.upper) / 2
+    for a3 in GRID[0]:
+        for a4 in GRID[1]:
+            x = np.clip(d.uniform(a3, a4), d.lower, d.upper)
+            val = problem.evaluate(x)
+            if val < best:
+                best, xbest = val, x
+    return problem.with_start(xbest)
