@@ -15,6 +15,7 @@ independently: :func:`abscissa` with numpy's ``eigvals``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import casadi as ca
@@ -82,10 +83,11 @@ def rightmost(system: DesignSystem, c: NDArray[np.float64], count: int) -> tuple
 
 
 class _Jac(ca.Callback):  # type: ignore[misc]
-    def __init__(self, name: str, owner: AbscissaConstraint, opts: dict[str, Any]) -> None:
+    def __init__(self, name: str, owner: AbscissaConstraint,
+                 opts: Mapping[str, Any]) -> None:
         ca.Callback.__init__(self)
         self._o = owner
-        self.construct(name, opts)
+        self.construct(name, dict(opts))
 
     def get_n_in(self) -> int:
         return 2
@@ -100,7 +102,7 @@ class _Jac(ca.Callback):  # type: ignore[misc]
     def get_sparsity_out(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense(self._o.count, self._o.nc)
 
-    def eval(self, arg: list[ca.DM]) -> list[ca.DM]:
+    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
         return [ca.DM(self._o.evaluate(np.asarray(arg[0]).ravel())[1])]
 
 
@@ -192,7 +194,7 @@ class AbscissaConstraint(ca.Callback):  # type: ignore[misc]
         """
         return ca.Sparsity.dense(self.count, 1)
 
-    def eval(self, arg: list[ca.DM]) -> list[ca.DM]:
+    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
         """Real parts at the design.
 
         Parameters
@@ -215,8 +217,8 @@ class AbscissaConstraint(ca.Callback):  # type: ignore[misc]
         """
         return True
 
-    def get_jacobian(self, name: str, inames: list[str], onames: list[str],
-                     opts: dict[str, Any]) -> ca.Function:
+    def get_jacobian(self, name: str, inames: Sequence[str], onames: Sequence[str],
+                     opts: Mapping[str, Any]) -> ca.Function:
         """The Jacobian function (kept alive on the instance).
 
         Parameters

@@ -159,29 +159,34 @@ class ExactCost:
         object.__setattr__(self, "_ref", ref)
 
     # ------------------------------------------------------------------ helpers
-    def _augmented(self, A: NDArray[np.float64] | ca.MX, f: NDArray[np.float64] | ca.MX,
-                   lib: str) -> NDArray[np.float64] | ca.MX:
+    def _aug_np(self, A: NDArray[np.float64],
+                f: NDArray[np.float64] | None) -> NDArray[np.float64]:
+        nx = self.system.nx
+        if f is not None:
+            return np.block([[A, f.reshape(nx, 1)], [np.zeros((1, nx + 1))]])
+        E = self._shift()
+        E[:nx, :nx] = A
+        return E
+
+    def _aug_ca(self, A: ca.MX, f: ca.MX | None) -> ca.MX:
+        nx = self.system.nx
+        if f is not None:
+            return ca.vertcat(ca.horzcat(A, f), ca.MX(1, nx + 1))
+        nw = nx + 4 * self.system.B1.shape[1]
+        return ca.vertcat(ca.horzcat(A, ca.MX(nx, nw - nx)), ca.MX(nw - nx, nw)) + \
+            ca.DM(self._shift())
+
+    def _shift(self) -> NDArray[np.float64]:
+        """Constant part of the sampled case's augmented matrix: ``x' += v``, ``v' =
+        v_dot``, ``r' = r_dot``."""
         nx = self.system.nx
         nq = self.system.B1.shape[1]
-        if lib == "np":
-            if self.profile.time_varying:
-                nw = nx + 4 * nq
-                Ah = np.zeros((nw, nw))
-                Ah[:nx, :nx] = A
-                Ah[nq:nx, nx:nx + nq] = np.eye(nq)
-                Ah[nx:nx + nq, nx + nq:nx + 2 * nq] = np.eye(nq)
-                Ah[nx + 2 * nq:nx + 3 * nq, nx + 3 * nq:] = np.eye(nq)
-                return Ah
-            return np.block([[A, np.asarray(f).reshape(nx, 1)], [np.zeros((1, nx + 1))]])
-        if self.profile.time_varying:
-            nw = nx + 4 * nq
-            E = np.zeros((nw, nw))
-            E[nq:nx, nx:nx + nq] = np.eye(nq)
-            E[nx:nx + nq, nx + nq:nx + 2 * nq] = np.eye(nq)
-            E[nx + 2 * nq:nx + 3 * nq, nx + 3 * nq:] = np.eye(nq)
-            return ca.vertcat(ca.horzcat(A, ca.MX(nx, nw - nx)), ca.MX(nw - nx, nw)) + \
-                ca.DM(E)
-        return ca.vertcat(ca.horzcat(A, f), ca.MX(1, nx + 1))
+        nw = nx + 4 * nq
+        E = np.zeros((nw, nw))
+        E[nq:nx, nx:nx + nq] = np.eye(nq)
+        E[nx:nx + nq, nx + nq:nx + 2 * nq] = np.eye(nq)
+        E[nx + 2 * nq:nx + 3 * nq, nx + 3 * nq:] = np.eye(nq)
+        return E
 
     def _q(self) -> NDArray[np.float64]:
         return np.asarray(self._Ce.T @ self._Ce)
@@ -203,14 +208,13 @@ class ExactCost:
         cv = np.asarray(c, dtype=float).ravel()
         A = self.system.A(cv)
         Q = self._q()
-        nz = Q.shape[0]
         with np.errstate(over="ignore", invalid="ignore"):
             if self.profile.time_varying:
-                Ah = self._augmented(A, None, "np")  # type: ignore[arg-type]
+                Ah = self._aug_np(A, None)
                 Phi, G = _gramian_np(Ah, Q, self.t_end / self.samples, self.squarings)
                 val = self._sampled_numeric(cv, Phi, G)
             else:
-                Ah = self._augmented(A, self._Lf[0] @ cv, "np")
+                Ah = self._aug_np(A, self._Lf[0] @ cv)
                 Phi, G = _gramian_np(Ah, Q, self.t_end, self.squarings)
                 val = float(G[-1, -1])
                 if self.weight_terminal:
@@ -252,11 +256,11 @@ class ExactCost:
         Q = ca.DM(self._q())
         nz = Q.shape[0]
         if self.profile.time_varying:
-            Ah = self._augmented(A, None, "ca")  # type: ignore[arg-type]
+            Ah = self._aug_ca(A, None)
             Phi, G = _gramian_ca(Ah, Q, self.t_end / self.samples, self.squarings)
             J = self._sampled_symbolic(c, Phi, G)
         else:
-            Ah = self._augmented(A, ca.mtimes(ca.DM(self._Lf[0]), c), "ca")
+            Ah = self._aug_ca(A, ca.mtimes(ca.DM(self._Lf[0]), c))
             Phi, G = _gramian_ca(Ah, Q, self.t_end, self.squarings)
             J = G[nz - 1, nz - 1]
             if self.weight_terminal:
@@ -268,7 +272,7 @@ class ExactCost:
         nx = self.system.nx
         h = self.t_end / self.samples
         x = ca.MX(nx, 1)
-        total = 0
+        total = ca.MX(0)
         P = Phi[:nx, :]
         for j in range(self.samples):
             vj = ca.mtimes(ca.DM(self._Lf[j]), c)

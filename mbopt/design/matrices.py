@@ -40,6 +40,7 @@ be below ``tol``), as :func:`mbopt.beam.galerkin.galerkin_matrices` does.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -62,7 +63,7 @@ def _nodes(bp: NDArray[np.float64], panels: int, order: int) -> tuple[
         NDArray[np.float64], NDArray[np.float64]]:
     t, wt = np.polynomial.legendre.leggauss(order)
     edges = np.concatenate([np.linspace(a, b, panels + 1)[:-1] for a, b in
-                            zip(bp[:-1], bp[1:], strict=True)] + [bp[-1:]])
+                            itertools.pairwise(bp)] + [bp[-1:]])
     h = np.diff(edges)
     x = ((edges[:-1, None] + edges[1:, None]) / 2 + h[:, None] / 2 * t).ravel()
     w = (h[:, None] / 2 * wt).ravel()
