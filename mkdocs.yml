@@ -27,6 +27,7 @@ nav:
   - Co-design: codesign.md
   - "Co-design: model B": codesign-locomotion.md
   - "Benchmarks: co-design": benchmarks-codesign.md
+  - "Co-design at scale": design-at-scale.md
   - "MPC of model A": mpc.md
   - "Nonlinear MPC and estimators": nmpc.md
   - "MPC of model B: head forces": mpc-model-b.md
