@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from mbopt.design.matrices import DesignSystem
 from mbopt.errors import ConfigError
-from mbopt.numerics.expm import expm_taylor
+from mbopt.numerics.expm import TAYLOR_DEGREE
 from mbopt.profiles.profile import Profile
 
 __all__ = ["ExactCost"]
@@ -61,12 +61,26 @@ def _gramian_np(Ah: NDArray[np.float64], Q: NDArray[np.float64], h: float,
 
 
 def _gramian_ca(Ah: ca.MX, Q: ca.DM, h: float, s: int) -> tuple[ca.MX, ca.MX]:
-    """Symbolic :func:`_gramian_np` (degree-16 Taylor, ``||H h / 2^s||_1 <= 1/2``)."""
+    """Symbolic :func:`_gramian_np` (degree-16 Taylor, ``||H h / 2^s||_1 <= 1/2``).
+
+    The Taylor polynomial of the block-triangular ``H = [[-Ah^T, Q], [0, Ah]]`` is
+    evaluated by blocks: with ``T = [[X, Y], [0, Z]]`` Horner's step ``T <- I + H T / k``
+    is ``Y <- (-Ah^T Y + Q Z) / k``, ``Z <- I + Ah Z / k``; ``X = e^{-Ah^T h}`` is never
+    needed, so one step costs 3 products of size ``nz`` instead of one of ``2 nz``
+    (8 of ``nz``).
+    """
     nz = Q.shape[0]
-    H = ca.vertcat(ca.horzcat(-Ah.T, Q), ca.horzcat(ca.MX(nz, nz), Ah)) * (h / 2.0**s)
-    E = expm_taylor(H, 0)
-    Phi = E[nz:, nz:]
-    G = ca.mtimes(Phi.T, E[:nz, nz:])
+    tau = h / 2.0**s
+    A = Ah * tau
+    Qt = Q * tau
+    eye = ca.MX.eye(nz)
+    Y = ca.MX(nz, nz)
+    Z = eye
+    for k in range(TAYLOR_DEGREE, 0, -1):
+        Y = (ca.mtimes(Qt, Z) - ca.mtimes(A.T, Y)) / k
+        Z = eye + ca.mtimes(A, Z) / k
+    Phi = Z
+    G = ca.mtimes(Phi.T, Y)
     for _ in range(s):
         G = G + ca.mtimes([Phi.T, G, Phi])
         Phi = ca.mtimes(Phi, Phi)
