@@ -51,11 +51,11 @@ RTOL = 1e-4
 log = logging.getLogger(__name__)
 
 
-class _Reached(Exception):
+class _ReachedError(Exception):
     """Raised inside a peer's objective to stop it at the target."""
 
 
-class _Budget(Exception):
+class _BudgetError(Exception):
     """Raised inside a peer's objective when its budget is spent."""
 
 
@@ -73,13 +73,13 @@ class Counter:
 
     def __call__(self, x: Any) -> float:
         if self.n >= self.budget_evals or time.perf_counter() - self.t0 > self.budget_s:
-            raise _Budget
+            raise _BudgetError
         v = self.problem.evaluate(np.asarray(x, dtype=float))
         self.n += 1
         self.best = min(self.best, v)
         if v <= self.target * (1 + RTOL):
             self.reached_s, self.reached_n = time.perf_counter() - self.t0, self.n
-            raise _Reached
+            raise _ReachedError
         return 1e30 if (self.finite and not math.isfinite(v)) else v
 
     def row(self) -> dict[str, Any]:
@@ -183,7 +183,7 @@ def run_one(k: int, *, budget_s: float, budget_evals: int) -> dict[str, Any]:
         c = Counter(problem, target, budget_s, budget_evals, finite=finite)
         try:
             fun(problem, c)
-        except (_Reached, _Budget):
+        except (_ReachedError, _BudgetError):
             pass
         except ImportError as exc:  # cma / pymoo are in the bench extra only
             rows[name] = {"skipped": f"not installed: {exc.name}", "reached": False,
