@@ -18,8 +18,6 @@ The job is also reachable here, like the other jobs' short names (``mbopt.track`
 ``mbopt.run(scenario)``) and ``mbopt.mpc.job``, the registry's entry.
 """
 
-from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 from mbopt.mpc.actuators import Actuator
@@ -29,81 +27,21 @@ from mbopt.mpc.qp import ModelAMpc, MpcSettings, Plan
 from mbopt.mpc.reference import Reference
 
 __all__ = ["Actuator", "DiscretePlant", "FieldCost", "ModelAMpc", "ModelAPlant",
-           "MpcSettings", "Plan", "Reference", "from_dict", "job", "load", "point_outputs", "run"]
+           "MpcSettings", "Plan", "Reference", "from_dict", "job", "load", "point_outputs",
+           "run"]
 
 
-def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Any:
-    """Read an ``mbopt mpc`` scenario file.
-
-    Parameters
-    ----------
-    path : str or Path
-        The TOML file.
-    overrides : mapping, optional
-        Dotted keys replacing values of the file (``{"mpc.steps": 10}``).
-
-    Returns
-    -------
-    MpcScenario
-        The scenario.
-    """
-    from mbopt.jobs.registry import job
-
-    return job("mpc").load(path, overrides=overrides)
-
-
-def from_dict(data: Mapping[str, Any], *, overrides: Mapping[str, Any] | None = None,
-              name: str = "scenario") -> Any:
-    """Build an ``mbopt mpc`` scenario from a parsed document.
-
-    Parameters
-    ----------
-    data : mapping
-        The tables of the scenario file.
-    overrides : mapping, optional
-        Dotted keys replacing values.
-    name : str
-        Label.
-
-    Returns
-    -------
-    MpcScenario
-        The scenario.
-    """
-    from mbopt.jobs.registry import job
-
-    return job("mpc").from_dict(data, overrides=overrides, name=name)
-
-
-def run(scenario: Any, **options: Any) -> Any:
-    """Run an ``mbopt mpc`` scenario (:func:`mbopt.jobs.mpc.run.run_mpc`).
-
-    Parameters
-    ----------
-    scenario : MpcScenario
-        The scenario (:func:`load`).
-    **options : Any
-        The job's options (``steps``, ``formulation``, ``solver``: overrides of the
-        scenario's ``mpc`` keys; ``callback``).
-
-    Returns
-    -------
-    MpcResult or NonlinearMpcResult
-        The closed-loop result; its ``to_dict()`` is ``mbopt mpc --json``.
-
-    Raises
-    ------
-    SolverError
-        If every step failed or the closed loop diverged.
-    """
-    from mbopt.jobs.registry import job
-
-    return job("mpc").run(scenario, **options)
+#: The ``mbopt mpc`` job's entry points, taken from the jobs registry when first
+#: used (:class:`mbopt.jobs.job.Job`: ``load(path, overrides=None)``,
+#: ``from_dict(data, overrides=None, name=...)``, ``run(scenario, **options)``; ``job``
+#: is the entry itself). Imported lazily: the library does not load the jobs layer.
+_JOB_NAMES = ("from_dict", "job", "load", "run")
 
 
 def __getattr__(name: str) -> Any:
-    if name == "job":  # the registry's entry of the mbopt mpc job (imported lazily)
+    if name in _JOB_NAMES:
         from mbopt.jobs.registry import job as _job
 
-        return _job("mpc")
-    raise AttributeError(f"module 'mbopt.mpc' has no attribute {name!r}")
+        entry = _job("mpc")
+        return entry if name == "job" else getattr(entry, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -11,8 +11,6 @@ overrides=None)``, ``from_dict(data)`` and ``run(scenario, data=csv)``
 (:mod:`mbopt.jobs.registry`).
 """
 
-from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 from mbopt.reconstruct.basis import ProfileBasis
@@ -20,69 +18,21 @@ from mbopt.reconstruct.moving import reconstruct_moving
 from mbopt.reconstruct.problem import Reconstruction
 from mbopt.reconstruct.static import forward_map, reconstruct_static
 
-__all__ = ["ProfileBasis", "Reconstruction", "forward_map", "from_dict", "load",
+__all__ = ["ProfileBasis", "Reconstruction", "forward_map", "from_dict", "job", "load",
            "reconstruct_moving", "reconstruct_static", "run"]
 
 
-def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Any:
-    """Read an ``mbopt reconstruct`` scenario file.
-
-    Parameters
-    ----------
-    path : str or Path
-        The TOML file.
-    overrides : mapping, optional
-        Dotted keys replacing values of the file (``{"reconstruct.terms": 6}``).
-
-    Returns
-    -------
-    ReconstructScenario
-        The scenario.
-    """
-    from mbopt.jobs.registry import job
-
-    return job("reconstruct").load(path, overrides=overrides)
+#: The ``mbopt reconstruct`` job's entry points, taken from the jobs registry when first
+#: used (:class:`mbopt.jobs.job.Job`: ``load(path, overrides=None)``,
+#: ``from_dict(data, overrides=None, name=...)``, ``run(scenario, **options)``; ``job``
+#: is the entry itself). Imported lazily: the library does not load the jobs layer.
+_JOB_NAMES = ("from_dict", "job", "load", "run")
 
 
-def from_dict(data: Mapping[str, Any], *, overrides: Mapping[str, Any] | None = None,
-              name: str = "scenario") -> Any:
-    """Build an ``mbopt reconstruct`` scenario from a parsed document.
+def __getattr__(name: str) -> Any:
+    if name in _JOB_NAMES:
+        from mbopt.jobs.registry import job as _job
 
-    Parameters
-    ----------
-    data : mapping
-        The tables of the scenario file.
-    overrides : mapping, optional
-        Dotted keys replacing values.
-    name : str
-        Label.
-
-    Returns
-    -------
-    ReconstructScenario
-        The scenario.
-    """
-    from mbopt.jobs.registry import job
-
-    return job("reconstruct").from_dict(data, overrides=overrides, name=name)
-
-
-def run(scenario: Any, **options: Any) -> Any:
-    """Reconstruct the profile of an ``mbopt reconstruct`` scenario (as the command does).
-
-    Parameters
-    ----------
-    scenario : ReconstructScenario
-        The scenario.
-    **options
-        ``data``: the measurements (a CSV file).
-
-    Returns
-    -------
-    ReconstructOutcome
-        The result; its ``to_dict()`` is the command's ``--json`` payload.
-    """
-    from mbopt.jobs.registry import job
-
-    return job("reconstruct").run(scenario, **options)
-
+        entry = _job("reconstruct")
+        return entry if name == "job" else getattr(entry, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
