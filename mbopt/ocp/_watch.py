@@ -208,7 +208,20 @@ class IterationTap(ca.Callback):  # type: ignore[misc]
         return ca.Sparsity.dense(1, 1)
 
     def eval(self, arg: Sequence[ca.DM]) -> list[Any]:
-        """Report one iteration to the active hook (if any)."""
+        """Report one iteration to the active hook (if any); ask Ipopt to stop on Ctrl-C.
+
+        A SIGINT that arrives while Ipopt runs is handled at the next Python code,
+        which is usually this callback: its ``KeyboardInterrupt`` is caught here (had it
+        escaped into CasADi, CasADi would print a traceback and a warning on stderr) and
+        the callback returns 1, so Ipopt stops with ``User_Requested_Stop``, which
+        :func:`raise_if_interrupted` turns back into ``KeyboardInterrupt``.
+        """
+        try:
+            return self._report(arg)
+        except KeyboardInterrupt:
+            return [1]
+
+    def _report(self, arg: Sequence[ca.DM]) -> list[Any]:
         hook = _ACTIVE.hook
         if hook is None:
             return [0]
