@@ -43,6 +43,39 @@ def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None
                f"{d['wall_s']:.1f} s)")
 
 
+def _codesign_design(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None,
+                     outputs: Outputs | None) -> None:
+    from mbopt.jobs.registry import job as registry_job
+
+    job.accepted()
+    with solver_progress("codesign design"):
+        res = registry_job("codesign").run(pb, pareto=pareto)
+    if plot_path is not None:
+        from mbopt.design.plot import plot_design
+
+        plot_design(pb, res, plot_path)
+    d = res.to_dict()
+    if emit(job, res, d, outputs):
+        return
+    g, k = d["design"], d["segments"]
+    if k == 1:
+        what = f"alpha3={g['alpha3']:.6g}, alpha4={g['alpha4']:.6g}"
+    else:
+        ob = d["on_bound"]
+        nb = sum(len(v) for f in ob.values() for v in f.values())
+        what = (f"{k} segments: alpha3 in [{min(g['alpha3']):.4g}, {max(g['alpha3']):.4g}], "
+                f"alpha4 in [{min(g['alpha4']):.4g}, {max(g['alpha4']):.4g}], "
+                f"{nb} coefficients on a bound")
+    gb = d["grid_best"]
+    grid = "" if gb is None else (f"; best grid design alpha3={gb['design']['alpha3']:g}, "
+                                  f"alpha4={gb['design']['alpha4']:g}: {gb['cost']:.6g}")
+    click.echo(f"{what}: cost {d['cost']:.6g} (tracking {d['tracking_cost']:.6g}, "
+               f"stiffness {d['stiffness_cost']:.6g}, smoothness "
+               f"{d['smoothness_cost']:.3g}); spectral abscissa "
+               f"{d['spectral_abscissa']:.4g} (certified){grid} ({d['solver_status']}, "
+               f"{d['iterations']} iterations, {d['wall_s']:.2f} s)")
+
+
 def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None,
                 outputs: Outputs | None) -> None:
     from mbopt.jobs.registry import job as registry_job

@@ -26,7 +26,7 @@ from mbopt import (
 )
 from mbopt._cli_common import _finite, _load, _plot_path, _print_table, _set_option, cli
 from mbopt._cli_outputs import Outputs, emit, out_option
-from mbopt._cli_variants import _codesign_b, _follow_mpc
+from mbopt._cli_variants import _codesign_b, _codesign_design, _follow_mpc
 from mbopt._contract import JobContext, run_cli
 from mbopt._progress import solver_progress
 from mbopt.errors import ConfigError
@@ -174,15 +174,20 @@ def schedule(scenario: str, transcription: str, sets: tuple[str, ...], as_json: 
 @out_option
 def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
              sets: tuple[str, ...], outputs: Outputs | None) -> None:
-    """Co-design the legs: model A's stiffnesses (and damping) under a certified margin, or,
-    for a file with ``[codesign] model = "B"``, model B's leg stiffness and path-following
-    gains with the head-force trajectory."""
+    """Co-design the legs: model A's stiffnesses (uniform or on segments along the body,
+    and the damping) under a certified margin, or, for a file with ``[codesign] model =
+    "B"``, model B's leg stiffness and path-following gains with the head-force
+    trajectory."""
+    from mbopt.design.problem import DesignProblem
     from mbopt.jobs.codesign.scenario import CodesignProblem
     from mbopt.jobs.registry import job as registry_job
 
     with JobContext("codesign", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
         pb = _load("codesign", scenario, sets)
+        if isinstance(pb, DesignProblem):
+            _codesign_design(job, pb, pareto=pareto, plot_path=plot_path, outputs=outputs)
+            return
         if not isinstance(pb, CodesignProblem):
             _codesign_b(job, pb, pareto=pareto, plot_path=plot_path, outputs=outputs)
             return

@@ -38,7 +38,7 @@ def test_k1_reproduces_the_codesign_optimum():
 
 def test_solve_k2_certified_and_simulated(k2):
     res = k2.solve()
-    assert res.certified and res.abscissa <= -0.5
+    assert res.certified and res.spectral_abscissa <= -0.5
     assert res.objective < k2.evaluate(k2.start)
     # the solver's optimum is a minimum of evaluate along the coordinates
     for j in range(4):
@@ -55,7 +55,7 @@ def test_solve_k2_certified_and_simulated(k2):
 @pytest.mark.parametrize("margin", [1.0, 3.0, 3.19])
 def test_margins_up_to_the_grid_best_are_certified(margin):
     res = load(VALLEY, {"design.segments": 4, "codesign.margin": margin}).solve()
-    assert res.certified and res.abscissa <= -margin
+    assert res.certified and res.spectral_abscissa <= -margin
 
 
 def test_unresolved_segments_need_smoothness():

@@ -31,70 +31,17 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt.design.certificate import AbscissaConstraint, abscissa
 from mbopt.design.exact_cost import ExactCost
 from mbopt.design.matrices import DesignSystem, SegmentMatrices, resolved_rank
+from mbopt.design.result import DesignResult
 from mbopt.design.segments import SegmentDesign
 from mbopt.design.simulate import simulated_cost
 from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
+from mbopt.ocp.ipopt import make_nlpsol, run_nlpsol
 from mbopt.profiles.profile import Profile
 
 __all__ = ["DesignProblem", "DesignResult"]
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class DesignResult:
-    """A solved distributed design.
-
-    Parameters
-    ----------
-    names : tuple of str
-        Design variable names.
-    x : ndarray
-        The design vector.
-    objective : float
-        Its objective by :meth:`DesignProblem.evaluate` (``inf``: misses the margin).
-    evaluations : int
-        Objective evaluations by the solver.
-    gradient_evaluations : int
-        Gradient evaluations by the solver.
-    iterations : int
-        Solver iterations.
-    wall_s : float
-        Wall time of the solve (the NLP built on the first solve included).
-    certified : bool
-        Whether numpy's eigenvalues of ``A(x)`` meet the margin.
-    abscissa : float
-        ``max Re lambda(A(x))`` (numpy).
-    status : str
-        The solver's return status.
-    """
-
-    names: tuple[str, ...]
-    x: NDArray[np.float64]
-    objective: float
-    evaluations: int
-    gradient_evaluations: int
-    iterations: int
-    wall_s: float
-    certified: bool
-    abscissa: float
-    status: str
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (JSON-ready).
-
-        Returns
-        -------
-        dict
-            Every field, the design as a list.
-        """
-        return {"names": list(self.names), "x": [float(v) for v in self.x],
-                "objective": float(self.objective), "evaluations": self.evaluations,
-                "gradient_evaluations": self.gradient_evaluations,
-                "iterations": self.iterations, "wall_s": self.wall_s,
-                "certified": self.certified, "abscissa": self.abscissa,
-                "status": self.status}
 
 
 @dataclass(frozen=True)
@@ -164,6 +111,7 @@ class DesignProblem:
     _D: NDArray[np.float64] = field(init=False, repr=False)
     _cache: dict[str, Any] = field(init=False, repr=False, default_factory=dict)
     _start: NDArray[np.float64] | None = field(init=False, repr=False, default=None)
+    _baseline: dict[str, Any] | None = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         if not isinstance(self.design, SegmentDesign):
@@ -218,13 +166,17 @@ class DesignProblem:
         """Start of the design vector (a copy)."""
         return (self.design.start if self._start is None else self._start).copy()
 
-    def with_start(self, x: ArrayLike) -> DesignProblem:
+    def with_start(self, x: ArrayLike, *, baseline: dict[str, Any] | None = None
+                   ) -> DesignProblem:
         """The same problem with another start (matrices and solver shared).
 
         Parameters
         ----------
         x : array_like
             Start design, inside the bounds.
+        baseline : dict, optional
+            What the start is (the grid's best uniform design: ``design``, ``cost``,
+            ``spectral_abscissa``), reported as the result's ``grid_best``.
 
         Returns
         -------
@@ -235,6 +187,7 @@ class DesignProblem:
             raise ConfigError("the start must lie inside the design bounds")
         new = copy.copy(self)
         object.__setattr__(new, "_start", xv)
+        object.__setattr__(new, "_baseline", None if baseline is None else dict(baseline))
         return new
 
     def _check(self, x: ArrayLike) -> NDArray[np.float64]:
@@ -256,6 +209,20 @@ class DesignProblem:
         -------
         float
         """
+        return float(sum(self.regularisation_parts(x)))
+
+    def regularisation_parts(self, x: ArrayLike) -> tuple[float, float]:
+        """Stiffness price and smoothness penalty of a design, apart.
+
+        Parameters
+        ----------
+        x : array_like
+            Design vector.
+
+        Returns
+        -------
+        price, smoothness : float
+        """
         xv = self._check(x)
         k = self.design.segments
         c3, c4 = xv[:k], xv[k:]
@@ -265,7 +232,7 @@ class DesignProblem:
         else:
             price = self._g @ (c3 + c4)
         smooth = float(np.sum((self._D @ c3) ** 2) + np.sum((self._D @ c4) ** 2))
-        return float(d.price * price + d.smoothness * smooth)
+        return float(d.price * price), float(d.smoothness * smooth)
 
     def margin_met(self, x: ArrayLike) -> tuple[bool, float]:
         """Whether a design meets the margin, by numpy's eigenvalues.
@@ -329,8 +296,8 @@ class DesignProblem:
                               weight_terminal=self.weight_terminal) + self.regularisation(xv)
 
     # ------------------------------------------------------------------ NLP
-    def _solver(self) -> tuple[ca.Function, AbscissaConstraint | None]:
-        if "solver" in self._cache:
+    def _solver(self, max_iter: int) -> tuple[ca.Function, AbscissaConstraint | None]:
+        if self._cache.get("solver_max_iter") == max_iter:
             return self._cache["solver"], self._cache["constraint"]
         nc = self.design.size
         c = ca.MX.sym("c", nc)
@@ -349,14 +316,15 @@ class DesignProblem:
         nlp = {"x": c, "p": scale, "f": obj, "g": con(c) if con is not None else ca.MX()}
         opts: dict[str, Any] = {
             "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.max_iter": self.max_iter, "ipopt.tol": self.tol,
+            "ipopt.max_iter": max_iter, "ipopt.tol": self.tol,
             "ipopt.acceptable_tol": 1e-8, "ipopt.mu_strategy": "adaptive"}
         if self.hessian == "exact":
             opts["hess_lag"] = self._hess_lag(scale, ng)
         else:
             opts["ipopt.hessian_approximation"] = "limited-memory"
-        solver = ca.nlpsol("design", "ipopt", nlp, opts)
+        solver = make_nlpsol("design", nlp, opts)
         self._cache["solver"], self._cache["constraint"] = solver, con
+        self._cache["solver_max_iter"] = max_iter
         return solver, con
 
     def reduced_basis(self) -> NDArray[np.float64]:
@@ -404,43 +372,68 @@ class DesignProblem:
         return ca.Function("nlp_hess_l", [x, scale, lam_f, lam_g], [H],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
-    def solve(self, *, start: ArrayLike | None = None) -> DesignResult:
+    def solve(self, *, start: ArrayLike | None = None, check: bool = False,
+              max_iter: int | None = None) -> DesignResult:
         """Solve the design NLP.
 
         Parameters
         ----------
         start : array_like, optional
             Start design (default :attr:`start`).
+        check : bool
+            Also simulate the design's tracking cost independently
+            (:meth:`simulate_objective`; the job does, a benchmark need not).
+        max_iter : int, optional
+            Ipopt's iteration limit (default :attr:`max_iter`).
 
         Returns
         -------
         DesignResult
-            The design, its objective by :meth:`evaluate`, counts, time and whether
-            numpy's eigenvalues certify the margin.
+            The design, its objective by :meth:`evaluate`, counts, time, whether
+            numpy's eigenvalues certify the margin, the bound and margin
+            sensitivities.
         """
         t0 = time.perf_counter()
         x0 = self.start if start is None else self._check(start)
-        solver, con = self._solver()
+        its = self.max_iter if max_iter is None else int(max_iter)
+        if its < 1:
+            raise ConfigError(f"max_iter must be >= 1, got {its}")
+        solver, con = self._solver(its)
         j0 = float(self._f(x0)) + self.regularisation(x0)
         scale = j0 if math.isfinite(j0) and j0 > 0 else 1.0
-        args: dict[str, Any] = {"x0": x0, "p": scale, "lbx": self.design.lower,
-                                "ubx": self.design.upper}
+        lbg = ubg = None
         if con is not None and self.margin is not None:
             backoff = 2e-8 * max(1.0, self.margin)
-            args["ubg"] = np.full(self.eigenvalues, -self.margin - backoff)
-            args["lbg"] = -np.inf
-        sol = solver(**args)
-        st = solver.stats()
+            ubg = np.full(self.eigenvalues, -self.margin - backoff)
+            lbg = np.full(self.eigenvalues, -np.inf)
+        sol, st, status, _ = run_nlpsol(solver, x0=x0, lbx=self.design.lower,
+                                        ubx=self.design.upper, lbg=lbg, ubg=ubg, p=[scale])
         x = np.clip(np.asarray(sol["x"]).ravel(), self.design.lower, self.design.upper)
         met, a = self.margin_met(x)
         obj = self.evaluate(x)
+        price, smooth = self.regularisation_parts(x)
+        track = float(self._f(x))
+        ev = np.linalg.eigvals(self.system.A(x)).astype(complex)
+        ev = ev[np.argsort(-ev.real, kind="stable")]
+        lam_g = np.asarray(sol["lam_g"]).ravel() if lbg is not None else np.zeros(0)
+        sim = None
+        if check and math.isfinite(obj):
+            sim = self.simulate_objective(x) - price - smooth
         wall = time.perf_counter() - t0
-        res = DesignResult(names=self.names, x=x, objective=obj,
-                           evaluations=int(st.get("n_call_nlp_f", 0)),
-                           gradient_evaluations=int(st.get("n_call_nlp_grad_f", 0)),
-                           iterations=int(st.get("iter_count", 0)), wall_s=wall,
-                           certified=bool(met and math.isfinite(obj)), abscissa=a,
-                           status=str(st.get("return_status", "")))
+        res = DesignResult(
+            names=self.names, x=x, objective=obj,
+            evaluations=int(st.get("n_call_nlp_f", 0)),
+            gradient_evaluations=int(st.get("n_call_nlp_grad_f", 0)),
+            iterations=int(st.get("iter_count", 0)), wall_s=wall,
+            certified=bool(met and math.isfinite(obj)), spectral_abscissa=a, status=status,
+            segments=self.design.segments, parametrisation=self.design.parametrisation,
+            tracking_cost=track, stiffness_cost=price, smoothness_cost=smooth,
+            margin=self.margin, eigenvalues=ev, lower=self.design.lower,
+            upper=self.design.upper,
+            multipliers=scale * np.asarray(sol["lam_x"]).ravel(),
+            margin_sensitivity=float(scale * np.sum(np.maximum(lam_g, 0.0))),
+            start=x0, start_objective=self.evaluate(x0), grid_best=self._baseline,
+            simulated_tracking_cost=sim)
         log.info("design solved: %s, objective %.6g, abscissa %.4g, %.2f s", res.status,
                  obj, a, wall)
         return res

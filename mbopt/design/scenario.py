@@ -24,12 +24,13 @@ from mbopt.design.segments import MAX_SEGMENTS, FieldDesign, SegmentDesign
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
+from mbopt.jobs.codesign.formulation import FORMULATIONS
 from mbopt.jobs.track.scenario import PROFILE_SCHEMA
 from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.profiles.profile import Profile
 
-__all__ = ["GRID", "SCHEMA", "load"]
+__all__ = ["GRID", "SCHEMA", "design_from_dict", "load"]
 
 #: The thesis's uniform grid (Tables 4.2, 4.3), for the ``start = "grid"`` rule.
 GRID = ((1.0, 10.0, 100.0), (0.0, 20.0, 50.0))
@@ -58,6 +59,8 @@ SCHEMA: Schema = {
         "transcription": Key("str", "collocation", choices=("collocation", "exact"),
                              doc="unused here"),
         "substeps": Key("int", 8, minimum=2, maximum=200, doc="unused here"),
+        "formulation": Key("str", "auto", choices=FORMULATIONS,
+                           doc="design: the NLP over the design only (here)"),
     },
     "design": {
         "segments": Key("int", 1, minimum=1, maximum=MAX_SEGMENTS),
@@ -117,7 +120,25 @@ def load(path: str | Path, overrides: dict[str, Any] | None = None) -> DesignPro
     data = read_toml(path, "design file")
     for k, v in (overrides or {}).items():
         _set(data, k, v)
-    v = validate(data, SCHEMA, what=f"design file {str(path)!r}")
+    return design_from_dict(data, name=Path(path).stem)
+
+
+def design_from_dict(data: dict[str, Any], *, name: str = "design") -> DesignProblem:
+    """Validate a design document and build its :class:`DesignProblem`.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML tables.
+    name : str
+        The scenario's name (for messages).
+
+    Returns
+    -------
+    DesignProblem
+        The problem, its start chosen by ``design.start``.
+    """
+    v = validate(data, SCHEMA, what=f"design file {name!r}")
     beam, gains, cd, dz = v["beam"], v["gains"], v["codesign"], v["design"]
     model = ShapeTrackingModel(alpha1=beam["alpha1"], alpha2=beam["alpha2"], n=beam["modes"],
                                normalization=beam["normalization"],
@@ -158,11 +179,16 @@ def load(path: str | Path, overrides: dict[str, Any] | None = None) -> DesignPro
 def _grid_start(problem: DesignProblem) -> DesignProblem:
     """Start from the best uniform design of the thesis grid (clipped to the bounds)."""
     d = problem.design
-    best, xbest = float("inf"), (d.lower + d.upper) / 2
+    best, xbest, pair = float("inf"), (d.lower + d.upper) / 2, None
     for a3 in GRID[0]:
         for a4 in GRID[1]:
             x = np.clip(d.uniform(a3, a4), d.lower, d.upper)
             val = problem.evaluate(x)
             if val < best:
-                best, xbest = val, x
-    return problem.with_start(xbest)
+                best, xbest, pair = val, x, (a3, a4)
+    if pair is None:
+        return problem.with_start(xbest)
+    baseline = {"design": {"alpha3": float(np.clip(pair[0], d.lower[0], d.upper[0])),
+                           "alpha4": float(xbest[d.segments])},
+                "cost": best, "spectral_abscissa": problem.margin_met(xbest)[1]}
+    return problem.with_start(xbest, baseline=baseline)

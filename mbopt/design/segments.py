@@ -144,7 +144,8 @@ class SegmentDesign:
     Attributes
     ----------
     names : tuple of str
-        ``alpha3[0] ... alpha3[K-1], alpha4[0] ...``.
+        ``alpha3[0] ... alpha3[K-1], alpha4[0] ...`` (``alpha3, alpha4`` for
+        ``K = 1``).
     """
 
     segments: int
@@ -190,7 +191,7 @@ class SegmentDesign:
             raise ConfigError(f"design.smoothness_order must be 1 or 2, got "
                               f"{self.smoothness_order!r}")
         object.__setattr__(self, "segments", int(k))
-        object.__setattr__(self, "names", tuple(
+        object.__setattr__(self, "names", tuple(FIELDS) if k == 1 else tuple(
             f"{f}[{i}]" for f in FIELDS for i in range(int(k))))
 
     # ------------------------------------------------------------------ layout

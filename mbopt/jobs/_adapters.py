@@ -46,11 +46,19 @@ def schedule_from_dict(data: dict[str, Any], *, name: str, base: Path) -> Any:
 
 
 def codesign_from_dict(data: dict[str, Any], *, name: str, base: Path) -> Any:
-    """Model A's co-design, or model B's for ``[codesign] model = "B"``."""
+    """Model A's co-design (the design formulation, :mod:`mbopt.design`, or the
+    trajectory one, :mod:`mbopt.jobs.codesign`: :func:`choose_formulation`), or model
+    B's for ``[codesign] model = "B"``."""
     if _model_b(data):
         from mbopt.jobs.codesign_locomotion.scenario import locomotion_from_dict
 
         return locomotion_from_dict(data, base=base, name=name)
+    from mbopt.jobs.codesign.formulation import choose_formulation
+
+    if choose_formulation(data) == "design":
+        from mbopt.design.scenario import design_from_dict
+
+        return design_from_dict(data, name=name)
     from mbopt.jobs.codesign.scenario import codesign_from_dict as from_dict
 
     return from_dict(data, name=name)
@@ -100,12 +108,15 @@ def modes_schema() -> Any:
 
 
 def codesign_schema() -> Any:
-    """The tables of a co-design file: model A's and model B's (``model = "B"``)."""
+    """The tables of a co-design file: model A's (both formulations) and model B's
+    (``model = "B"``)."""
+    from mbopt.design.scenario import SCHEMA as DS
     from mbopt.jobs.codesign.scenario import SCHEMA as AS
     from mbopt.jobs.codesign_locomotion.scenario import SCHEMA as BS
 
-    return {t: {**AS.get(t, {}), **BS.get(t, {})} for t in [*AS, *(t for t in BS
-                                                                   if t not in AS)]}
+    names = [*AS, *(t for t in DS if t not in AS), *(t for t in BS if t not in AS and
+                                                      t not in DS)]
+    return {t: {**DS.get(t, {}), **AS.get(t, {}), **BS.get(t, {})} for t in names}
 
 
 # ----- the study's per-point checks (cheaper than the constructor where it is costly)
@@ -137,6 +148,17 @@ def check_codesign(d: dict[str, Any]) -> Any:
         from mbopt.jobs.codesign_locomotion.scenario import SCHEMA as BS
 
         return validate(d, BS, what="co-design file")
+    from mbopt.jobs.codesign.formulation import choose_formulation
+
+    if choose_formulation(d) == "design":
+        from mbopt.design.scenario import SCHEMA as DS
+
+        v = validate(d, DS, what="co-design file")
+        for name in ("alpha3_bounds", "alpha4_bounds"):
+            lo, hi = v["codesign"][name]
+            if not hi >= lo:
+                raise ConfigError(f"codesign.{name} is inverted: [{lo}, {hi}]")
+        return v
     from mbopt.jobs.codesign.scenario import SCENARIO_SCHEMA
     from mbopt.jobs.codesign.scenario import SCHEMA as CS
 
@@ -196,8 +218,13 @@ def run_schedule(problem: Any, *, method: str = "collocation", max_iter: int = 2
 
 def run_codesign(problem: Any, *, max_iter: int = 300, pareto: int = 0,
                  progress: Any = None) -> Any:
+    from mbopt.design.problem import DesignProblem
     from mbopt.jobs.codesign_locomotion.scenario import LocomotionCodesign
 
+    if isinstance(problem, DesignProblem):
+        from mbopt.design.run import run_design
+
+        return run_design(problem, max_iter=max_iter, pareto=pareto)
     if isinstance(problem, LocomotionCodesign):
         from mbopt.jobs.codesign_locomotion.run import run_codesign_locomotion
 

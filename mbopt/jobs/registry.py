@@ -211,9 +211,10 @@ def _job_of(scenario: Any) -> Job:
         cls = j.scenario_type
         if isinstance(scenario, cls):
             return j
+    from mbopt.design.problem import DesignProblem
     from mbopt.jobs.codesign_locomotion.scenario import LocomotionCodesign
 
-    if isinstance(scenario, LocomotionCodesign):
+    if isinstance(scenario, (LocomotionCodesign, DesignProblem)):
         return JOBS["codesign"]
     raise ConfigError(f"no job runs a {type(scenario).__name__}; expected a scenario of "
                       f"one of {list(JOBS)}")

@@ -178,7 +178,7 @@ def run_one(k: int, *, budget_s: float, budget_evals: int) -> dict[str, Any]:
         "reached": True, "time_s": res.wall_s, "evaluations": res.evaluations,
         "gradient_evaluations": res.gradient_evaluations, "iterations": res.iterations,
         "best": target, "best_rel_gap": 0.0, "certified": res.certified,
-        "abscissa": res.abscissa, "status": res.status}}
+        "abscissa": res.spectral_abscissa, "status": res.status}}
     for name, (fun, finite) in PEERS.items():
         c = Counter(problem, target, budget_s, budget_evals, finite=finite)
         try:

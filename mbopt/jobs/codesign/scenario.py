@@ -33,6 +33,7 @@ from mbopt._validate import count, nonnegative, positive
 from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
+from mbopt.jobs.codesign.formulation import FORMULATIONS
 from mbopt.jobs.track.scenario import PROFILE_SCHEMA, scenario_from_dict
 from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.models.shape_tracking import ShapeTrackingModel
@@ -89,6 +90,8 @@ SCHEMA: Schema = {
         "transcription": Key("str", "collocation", choices=("collocation", "exact")),
         "substeps": Key("int", 8, minimum=2, maximum=200,
                         doc="exact sub-steps per interval (even)"),
+        "formulation": Key("str", "auto", choices=FORMULATIONS,
+                           doc="trajectory: the NLP carries the trajectory (here)"),
     },
     "schedule": {
         "alpha3_deviation": Key("float", 0.0, minimum=0.0, maximum=MAX_GAIN),
