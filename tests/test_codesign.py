@@ -140,7 +140,7 @@ def test_cli_json_schema_and_exit_codes(tmp_path):
     r = _cli(str(_small(tmp_path, "margin = 100.0")), "--json")  # no design meets it
     assert r.returncode == 3
     d = json.loads(r.stdout)
-    assert d["status"] == "failed" and "stability certificate" in d["error"]
+    assert d["status"] == "failed" and "meets the stability margin 100" in d["error"]
     jsonschema.validate(d, schema, cls=jsonschema.Draft202012Validator)
     bad = tmp_path / "bad.toml"
     bad.write_text("[codesign]\nintervals = 0\n")

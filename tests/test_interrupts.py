@@ -103,7 +103,9 @@ def test_design_experiment_ctrl_c(tmp_path: Path) -> None:
 
 
 def test_codesign_ctrl_c(tmp_path: Path) -> None:
-    _check_interrupt(["codesign", "problems/design/valley.toml", "--pareto", "20"],
+    # the trajectory formulation: the design one solves in a tenth of a second
+    _check_interrupt(["codesign", "problems/design/valley.toml", "--pareto", "20", "--set",
+                      "codesign.formulation=\"trajectory\""],
                      "codesign model A: solve 1, iteration", tmp_path)
 
 

@@ -110,9 +110,9 @@ def test_co_design_documents_round_trip_as_toml() -> None:
 
 @pytest.mark.timeout(240)
 def test_a_codesign_point_is_mbopt_codesign(tmp_path: Path) -> None:
-    from mbopt.jobs.codesign import load_codesign, solve_codesign
+    import mbopt
 
-    small = tmp_path / "valley.toml"  # 20 intervals: a fast NLP, same formulation
+    small = tmp_path / "valley.toml"  # (intervals: read by the trajectory formulation only)
     small.write_text((ROOT / "problems/design/valley.toml").read_text()
                      .replace("intervals = 100", "intervals = 20"))
     st = study_from_dict({"study": {"problem": str(small), "job": "codesign",
@@ -124,12 +124,12 @@ def test_a_codesign_point_is_mbopt_codesign(tmp_path: Path) -> None:
     assert row["status"] == "ok", row["error"]
     edited = tmp_path / "edited.toml"
     edited.write_text(small.read_text().replace("margin = 0.5", "margin = 1.5"))
-    d = solve_codesign(load_codesign(edited)).to_dict()
+    d = mbopt.run(mbopt.load(edited)).to_dict()
     # the same NLP from the same start: the same Ipopt iterates, to the last digit
     assert (row["design.alpha3"], row["design.alpha4"], row["tracking_cost"]) == \
         (d["design"]["alpha3"], d["design"]["alpha4"], d["tracking_cost"])
     # the margin is met, checked with numpy's eigenvalues (the job's own 1e-6 relative
-    # check); at 100 intervals the optimum has 2.76 > 1.5, so it is not active here
+    # check); the optimum has 2.76 > 1.5, so it is not active here
     assert row["spectral_abscissa"] <= -1.5 * (1 - 1e-6)
     assert row["solver_status"] == "Solve_Succeeded"
     with pytest.raises(ConfigError, match="inverted"):

@@ -234,6 +234,26 @@ class DesignProblem:
         smooth = float(np.sum((self._D @ c3) ** 2) + np.sum((self._D @ c4) ** 2))
         return float(d.price * price), float(d.smoothness * smooth)
 
+    def stiffness_measure(self, x: ArrayLike) -> float:
+        """The price's measure without its weight: ``int alpha3^2 + alpha4^2 dx`` (or
+        ``int alpha3 + alpha4 dx`` for the linear price).
+
+        Parameters
+        ----------
+        x : array_like
+            Design vector.
+
+        Returns
+        -------
+        float
+        """
+        xv = self._check(x)
+        k = self.design.segments
+        c3, c4 = xv[:k], xv[k:]
+        if self.design.price_form == "quadratic":
+            return float(c3 @ self._G @ c3 + c4 @ self._G @ c4)
+        return float(self._g @ (c3 + c4))
+
     def margin_met(self, x: ArrayLike) -> tuple[bool, float]:
         """Whether a design meets the margin, by numpy's eigenvalues.
 
@@ -433,6 +453,7 @@ class DesignProblem:
             multipliers=scale * np.asarray(sol["lam_x"]).ravel(),
             margin_sensitivity=float(scale * np.sum(np.maximum(lam_g, 0.0))),
             start=x0, start_objective=self.evaluate(x0), grid_best=self._baseline,
+            stiffness_measure=self.stiffness_measure(x),
             simulated_tracking_cost=sim)
         log.info("design solved: %s, objective %.6g, abscissa %.4g, %.2f s", res.status,
                  obj, a, wall)

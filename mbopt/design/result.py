@@ -81,6 +81,9 @@ class DesignResult(ShortRepr):
         The design the solve started from.
     start_objective : float
         Its objective.
+    stiffness_measure : float
+        The price's measure without its weight (``int alpha3^2 + alpha4^2 dx``, or
+        the linear one): ``d objective* / d rho_s``.
     grid_best : dict or None
         The best uniform design of the thesis grid (``design``, ``cost``,
         ``spectral_abscissa``), when the start rule chose it.
@@ -114,6 +117,7 @@ class DesignResult(ShortRepr):
     margin_sensitivity: float = 0.0
     start: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     start_objective: float = float("nan")
+    stiffness_measure: float = 0.0
     grid_best: dict[str, Any] | None = None
     simulated_tracking_cost: float | None = None
     pareto: list[dict[str, Any]] | None = None
@@ -181,6 +185,13 @@ class DesignResult(ShortRepr):
                                  if self.multipliers.size else 0.0})
         return {"bounds": rows, "margin": float(self.margin_sensitivity)}
 
+    def _sensitivity_dict(self) -> dict[str, Any]:
+        """:meth:`sensitivity` in the co-design contract's form."""
+        sens = self.sensitivity()
+        return {"bounds": {f"{r['name']}_{r['side']}": r["derivative"]
+                           for r in sens["bounds"]},
+                "margin": sens["margin"], "weight_stiffness": float(self.stiffness_measure)}
+
     def with_pareto(self, front: list[dict[str, Any]]) -> DesignResult:
         """The same result with a Pareto front attached.
 
@@ -225,7 +236,7 @@ class DesignResult(ShortRepr):
                 "eigenvalues_checked": True, "certified": self.certified,
                 "stable": bool(self.spectral_abscissa < 0.0), "margin": self.margin,
                 "eigenvalues": [[float(z.real), float(z.imag)] for z in ev],
-                "on_bound": self.on_bound(), "sensitivity": self.sensitivity(),
+                "on_bound": self.on_bound(), "sensitivity": self._sensitivity_dict(),
                 "start": [float(v) for v in self.start],
                 "start_objective": float(self.start_objective),
                 "grid_best": self.grid_best, "pareto": self.pareto,

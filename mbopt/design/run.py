@@ -56,11 +56,13 @@ def run_design(problem: DesignProblem, *, max_iter: int = 300, pareto: int = 0
         log.warning("the start design misses the margin (abscissa %.4g); Ipopt starts "
                     "infeasible", a)
     res = problem.solve(check=True, max_iter=max_iter)
-    if res.status not in IPOPT_SUCCESS or not res.certified:
-        why = "" if res.certified else (
-            f"; the returned design's spectral abscissa {res.spectral_abscissa:.6g} misses "
-            f"the margin {problem.margin}")
-        raise SolverError(f"the design NLP ended {res.status}{why}", status=res.status)
+    if not res.certified:
+        raise SolverError(f"no design found that meets the stability margin "
+                          f"{problem.margin:g}: the design NLP ended {res.status} at a "
+                          f"spectral abscissa of {res.spectral_abscissa:.6g}",
+                          status=res.status)
+    if res.status not in IPOPT_SUCCESS:
+        raise SolverError(f"the design NLP ended {res.status}", status=res.status)
     if pareto:
         from mbopt.design.front import pareto_front
 

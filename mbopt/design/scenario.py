@@ -190,5 +190,6 @@ def _grid_start(problem: DesignProblem) -> DesignProblem:
         return problem.with_start(xbest)
     baseline = {"design": {"alpha3": float(np.clip(pair[0], d.lower[0], d.upper[0])),
                            "alpha4": float(xbest[d.segments])},
-                "cost": best, "spectral_abscissa": problem.margin_met(xbest)[1]}
+                "tracking_cost": best - problem.regularisation(xbest), "cost": best,
+                "spectral_abscissa": problem.margin_met(xbest)[1]}
     return problem.with_start(xbest, baseline=baseline)

@@ -3,8 +3,9 @@
 Run ``python -m studies.benchmarks.bench_design [--segments 2 8 32 128 256]
 [--budget-s 90] [--json PATH] [--quick]``.
 
-For each ``K`` the problem is a shipped file (``K = 2``: ``problems/design/valley.toml``
-with ``design.segments = 2``; otherwise ``problems/design/segments_K<K>.toml``), the
+For each ``K`` the problem is a shipped file read by ``mbopt.codesign.load`` (``K = 2``:
+``problems/design/valley.toml`` as shipped, the two design variables alpha3, alpha4 of
+uniform legs; otherwise ``problems/design/segments_K<K>.toml``, ``2 K`` variables), the
 valley step with margin 0.5. Every method works on the same
 :meth:`mbopt.design.DesignProblem.evaluate` (the exact cost plus price and smoothness,
 ``inf`` outside the bounds or the margin) from the same start (the best uniform design
@@ -43,7 +44,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from mbopt.design import DesignProblem, load
+from mbopt import codesign
+from mbopt.design import DesignProblem
 from mbopt.io.atomic import atomic_write_text
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -149,9 +151,12 @@ PEERS: dict[str, tuple[Callable[[DesignProblem, Counter], None], bool]] = {
 
 
 def _problem(k: int) -> DesignProblem:
-    if k == 2:
-        return load(ROOT / "problems/design/valley.toml", {"design.segments": 2})
-    return load(ROOT / f"problems/design/segments_K{k}.toml")
+    path = ROOT / ("problems/design/valley.toml" if k == 2 else
+                   f"problems/design/segments_K{k}.toml")
+    problem = codesign.load(path)
+    if not isinstance(problem, DesignProblem):
+        raise TypeError(f"{path} is not solved by the design formulation")
+    return problem
 
 
 def run_one(k: int, *, budget_s: float, budget_evals: int) -> dict[str, Any]:

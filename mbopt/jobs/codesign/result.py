@@ -114,7 +114,7 @@ class CodesignResult(ShortRepr):
         design: dict[str, float] = {"alpha3": self.alpha3, "alpha4": self.alpha4}
         if self.alpha_w is not None and self.alpha_psi is not None:
             design.update(alpha_w=self.alpha_w, alpha_psi=self.alpha_psi)
-        return {"design": design,
+        return {"formulation": "trajectory", "design": design,
                 "tracking_cost": self.tracking_cost,
                 "stiffness_cost": self.stiffness_cost,
                 "cost": self.cost,

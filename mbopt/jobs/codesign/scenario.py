@@ -400,6 +400,9 @@ def codesign_from_dict(data: dict[str, Any], *, name: str = "scenario") -> Codes
     model = sc.model()
     cd = dict(v["codesign"])
     certified = cd.pop("certificate")
+    if cd.pop("formulation") == "design":
+        raise ConfigError("codesign.formulation = 'design' is solved by mbopt.design "
+                          "(mbopt.codesign.load), not by the trajectory formulation")
     cd["alpha3_bounds"] = tuple(cd["alpha3_bounds"])
     cd["alpha4_bounds"] = tuple(cd["alpha4_bounds"])
     cd["alpha_w_bounds"] = tuple(cd["alpha_w_bounds"])
