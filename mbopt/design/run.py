@@ -53,7 +53,7 @@ def run_design(problem: DesignProblem, *, max_iter: int = 300, pareto: int = 0
         raise ConfigError(f"pareto must be an integer in [0, 50], got {pareto!r}")
     if not math.isfinite(problem.evaluate(problem.start)):
         _, a = problem.margin_met(problem.start)
-        log.warning("the start design misses the margin (abscissa %.4g); Ipopt starts "
+        log.info("the start design misses the margin (abscissa %.4g); Ipopt starts "
                     "infeasible", a)
     res = problem.solve(check=True, max_iter=max_iter)
     if not res.certified:
