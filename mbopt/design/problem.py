@@ -9,15 +9,17 @@
 ``J`` is the exact tracking cost of :mod:`mbopt.design.exact_cost` (from rest, over
 ``[0, T]``), the margin the exact abscissa constraint of :mod:`mbopt.design.certificate`.
 The NLP's variables are the design only (no trajectory); Ipopt gets the exact gradient
-of the CasADi graph (built once, on the first :meth:`DesignProblem.solve`) and an
-L-BFGS Hessian. The smoothness term is ``mu h^(1 - 2d) sum (Delta^d c)^2`` (``h`` the
-piece length), a discretisation of ``mu int (alpha^(d))^2 dx`` that does not change
-meaning with ``K``.
+of the CasADi graph (built once, on the first :meth:`DesignProblem.solve`, with the
+price ``rho_s`` a parameter, so :meth:`DesignProblem.with_price` shares it) and its
+exact Hessian or L-BFGS. The smoothness term is ``mu h^(1 - 2d) sum (Delta^d c)^2``
+(``h`` the piece length), a discretisation of ``mu int (alpha^(d))^2 dx`` that does
+not change meaning with ``K``.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 import math
 import time
@@ -190,6 +192,24 @@ class DesignProblem:
         object.__setattr__(new, "_baseline", None if baseline is None else dict(baseline))
         return new
 
+    def with_price(self, price: float) -> DesignProblem:
+        """The same problem with another stiffness price ``rho_s`` (solver shared).
+
+        The NLP takes the price as a parameter, so no matrix or graph is rebuilt.
+
+        Parameters
+        ----------
+        price : float
+            ``rho_s >= 0``.
+
+        Returns
+        -------
+        DesignProblem
+        """
+        new = copy.copy(self)
+        object.__setattr__(new, "design", dataclasses.replace(self.design, price=price))
+        return new
+
     def _check(self, x: ArrayLike) -> NDArray[np.float64]:
         xv = np.array(x, dtype=float).ravel()
         if xv.shape != (self.design.size,):
@@ -226,13 +246,29 @@ class DesignProblem:
         xv = self._check(x)
         k = self.design.segments
         c3, c4 = xv[:k], xv[k:]
-        d = self.design
-        if d.price_form == "quadratic":
-            price = c3 @ self._G @ c3 + c4 @ self._G @ c4
-        else:
-            price = self._g @ (c3 + c4)
         smooth = float(np.sum((self._D @ c3) ** 2) + np.sum((self._D @ c4) ** 2))
-        return float(d.price * price), float(d.smoothness * smooth)
+        return float(self.design.price * self.price_measure(xv)), float(
+            self.design.smoothness * smooth)
+
+    def price_measure(self, x: ArrayLike) -> float:
+        """The priced measure without its weight: ``int alpha3^2 + alpha4^2 dx``
+        (``"quadratic"``) or ``int alpha3 + alpha4 dx`` (``"linear"``).
+
+        Parameters
+        ----------
+        x : array_like
+            Design vector.
+
+        Returns
+        -------
+        float
+        """
+        xv = self._check(x)
+        k = self.design.segments
+        c3, c4 = xv[:k], xv[k:]
+        if self.design.price_form == "quadratic":
+            return float(c3 @ self._G @ c3 + c4 @ self._G @ c4)
+        return float(self._g @ (c3 + c4))
 
     def margin_met(self, x: ArrayLike) -> tuple[bool, float]:
         """Whether a design meets the margin, by numpy's eigenvalues.
@@ -301,7 +337,8 @@ class DesignProblem:
             return self._cache["solver"], self._cache["constraint"]
         nc = self.design.size
         c = ca.MX.sym("c", nc)
-        scale = ca.MX.sym("scale")
+        p = ca.MX.sym("p", 2)  # (objective scale, price rho_s): one NLP for every price
+        scale = p[0]
         k = self.design.segments
         d = self.design
         G, D = ca.DM(self._G), ca.DM(self._D)
@@ -309,17 +346,17 @@ class DesignProblem:
         price = (ca.bilin(G, c3, c3) + ca.bilin(G, c4, c4) if d.price_form == "quadratic"
                  else ca.dot(ca.DM(self._g), c3 + c4))
         smooth = ca.sumsqr(ca.mtimes(D, c3)) + ca.sumsqr(ca.mtimes(D, c4))
-        obj = (self._f(c) + d.price * price + d.smoothness * smooth) / scale
+        obj = (self._f(c) + p[1] * price + d.smoothness * smooth) / scale
         con = AbscissaConstraint(self.system, self.eigenvalues) if self.margin is not None \
             else None
         ng = self.eigenvalues if con is not None else 0
-        nlp = {"x": c, "p": scale, "f": obj, "g": con(c) if con is not None else ca.MX()}
+        nlp = {"x": c, "p": p, "f": obj, "g": con(c) if con is not None else ca.MX()}
         opts: dict[str, Any] = {
             "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": max_iter, "ipopt.tol": self.tol,
             "ipopt.acceptable_tol": 1e-8, "ipopt.mu_strategy": "adaptive"}
         if self.hessian == "exact":
-            opts["hess_lag"] = self._hess_lag(scale, ng)
+            opts["hess_lag"] = self._hess_lag(ng)
         else:
             opts["ipopt.hessian_approximation"] = "limited-memory"
         solver = make_nlpsol("design", nlp, opts)
@@ -346,7 +383,7 @@ class DesignProblem:
             self._cache["V"] = Vt[:r].T.copy()
         return np.asarray(self._cache["V"])
 
-    def _hess_lag(self, scale: ca.MX, ng: int) -> ca.Function:
+    def _hess_lag(self, ng: int) -> ca.Function:
         """Hessian of the objective, exact: ``V H(y) V^T`` plus the quadratic terms.
 
         The eigenvalue constraints' curvature is left out (they have first derivatives
@@ -357,19 +394,18 @@ class DesignProblem:
         k = d.segments
         y = ca.MX.sym("y", V.shape[1])
         Hy = ca.Function("Hy", [y], [ca.hessian(self._f(ca.mtimes(ca.DM(V), y)), y)[0]])
-        Hq = np.zeros((d.size, d.size))
-        blk = 2.0 * d.smoothness * (self._D.T @ self._D)
+        Hs, Hp = np.zeros((d.size, d.size)), np.zeros((d.size, d.size))
+        Hs[:k, :k] = Hs[k:, k:] = 2.0 * d.smoothness * (self._D.T @ self._D)
         if d.price_form == "quadratic":
-            blk = blk + 2.0 * d.price * self._G
-        Hq[:k, :k] = blk
-        Hq[k:, k:] = blk
+            Hp[:k, :k] = Hp[k:, k:] = 2.0 * self._G
+        p = ca.MX.sym("p", 2)
         x = ca.MX.sym("x", d.size)
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", ng)
         Vd = ca.DM(V)
-        H = ca.mtimes([Vd, Hy(ca.mtimes(Vd.T, x)), Vd.T]) + ca.DM(Hq)
-        H = ca.triu(lam_f * H / scale)
-        return ca.Function("nlp_hess_l", [x, scale, lam_f, lam_g], [H],
+        H = ca.mtimes([Vd, Hy(ca.mtimes(Vd.T, x)), Vd.T]) + ca.DM(Hs) + p[1] * ca.DM(Hp)
+        H = ca.triu(lam_f * H / p[0])
+        return ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [H],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
     def solve(self, *, start: ArrayLike | None = None, check: bool = False,
@@ -407,7 +443,8 @@ class DesignProblem:
             ubg = np.full(self.eigenvalues, -self.margin - backoff)
             lbg = np.full(self.eigenvalues, -np.inf)
         sol, st, status, _ = run_nlpsol(solver, x0=x0, lbx=self.design.lower,
-                                        ubx=self.design.upper, lbg=lbg, ubg=ubg, p=[scale])
+                                        ubx=self.design.upper, lbg=lbg, ubg=ubg,
+                                        p=[scale, self.design.price])
         x = np.clip(np.asarray(sol["x"]).ravel(), self.design.lower, self.design.upper)
         met, a = self.margin_met(x)
         obj = self.evaluate(x)
