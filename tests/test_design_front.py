@@ -1,6 +1,7 @@
 """What a designer reads: the front, the figure, and an independent check of the
 sensitivities (finite differences of the optimal objective)."""
 
+import itertools
 import json
 import math
 import os
@@ -54,7 +55,7 @@ def test_front_prices_are_log_uniform_around_the_problem_price():
     assert front_prices(free, r0, 3) == pytest.approx(ref * np.array([1e-3, 1.0, 1e3]))
     with pytest.raises(ConfigError, match="integer number of points"):
         front_prices(pb, res, 0)
-    with pytest.raises(ConfigError, match="design.price must be >= 0"):
+    with pytest.raises(ConfigError, match=r"design\.price must be >= 0"):
         pb.with_price(-1.0)
 
 
@@ -83,7 +84,7 @@ def _monotone(front, problem, what):
     start's objective (the scale), so eps uses 10x the larger objective: a warm start
     from the neighbour, at a price 10^1.5 apart, costs at most that much more.
     """
-    for a, b in zip(front, front[1:], strict=False):
+    for a, b in itertools.pairwise(front):
         assert a["price_weight"] < b["price_weight"]
         eps = 2 * 10 * problem.tol * max(a["objective"], b["objective"]) * (
             2 * problem.design.size + problem.eigenvalues)
