@@ -74,6 +74,14 @@ def _codesign_design(job: JobContext, pb: Any, *, pareto: int, plot_path: Path |
                f"{d['smoothness_cost']:.3g}); spectral abscissa "
                f"{d['spectral_abscissa']:.4g} (certified){grid} ({d['solver_status']}, "
                f"{d['iterations']} iterations, {d['wall_s']:.2f} s)")
+    front = d["pareto"] or []
+    if front:
+        ok = sum(bool(p["certified"]) for p in front)
+        click.echo(f"front over rho_s {front[0]['price_weight']:.3g} .. "
+                   f"{front[-1]['price_weight']:.3g}: tracking cost "
+                   f"{front[0]['tracking_cost']:.4g} .. {front[-1]['tracking_cost']:.4g}, "
+                   f"stiffness measure {front[0]['stiffness_measure']:.4g} .. "
+                   f"{front[-1]['stiffness_measure']:.4g} ({ok} of {len(front)} certified)")
 
 
 def _follow_mpc(job: JobContext, sc: Any, plot_path: Path | None,

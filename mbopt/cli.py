@@ -166,10 +166,12 @@ def schedule(scenario: str, transcription: str, sets: tuple[str, ...], as_json: 
 @cli.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-@click.option("--plot", help="Write a figure of the cost over the design box "
-                             "(.png, .pdf or .svg).")
+@click.option("--plot", help="Write a figure (.png, .pdf or .svg): the cost over the design "
+                             "box, or for a design file the designed fields, the front and "
+                             "the bound sensitivities.")
 @click.option("--pareto", type=click.IntRange(0, 50), default=0, show_default=True,
-              help="Points of the tracking-stiffness Pareto front (epsilon-constraint).")
+              help="Points of the tracking-stiffness Pareto front (epsilon-constraint; for "
+                   "a design file, a sweep of the price weight rho_s).")
 @_set_option
 @out_option
 def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,

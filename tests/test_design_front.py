@@ -208,7 +208,7 @@ def test_margin_sensitivity_equals_finite_differences():
     f = _solver(VALLEY, {}, res.x)
     d, tol = _central(lambda m: f({"codesign.margin": m}), 3.0, 3e-3)
     assert abs(d - s) <= tol + pb.tol * res.start_objective, (d, s, tol)
-    assert abs(d - s) <= 1e-4 * s  # and the agreement is tight in fact (3e-8 measured)
+    assert abs(d - s) <= 1e-4 * s  # measured 3e-6: the difference's truncation
 
 
 # ------------------------------------------------------------------ figure and CLI

@@ -161,9 +161,10 @@ def _sensitivity_panel(ax: Any, result: DesignResult) -> None:
     ax.axhline(0.0, color="black", lw=0.6)
     ax.set_xticks(pos if k <= 16 else pos[::max(k // 8, 1)])
     ax.set(xlabel="segment (coefficient index)", ylabel="d objective* / d bound",
-           title=f"bound sensitivities ({int(active.sum())} bounds active)")
+           title=f"bound sensitivities ({int(active.sum())} active "
+                 f"bound{'s' if int(active.sum()) != 1 else ''})")
     m = result.margin
     tight = m is not None and result.spectral_abscissa >= -m - 1e-6 * max(1.0, m)
     ax.text(0.01, 0.97, f"d objective* / d margin = {result.margin_sensitivity:.4g}" if tight
             else "margin not active", transform=ax.transAxes, va="top", fontsize=8)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper center")
