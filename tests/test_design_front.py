@@ -229,11 +229,17 @@ def test_plot_writes_a_png(tmp_path, path, segments, points):
 @pytest.mark.parametrize("path", [K32, VALLEY])
 def test_cli_pareto_and_plot_end_to_end(tmp_path, path):
     fig = tmp_path / "out.png"
+    out = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "mbopt", "codesign", path, "--pareto", "5",
-                        "--plot", str(fig), "--json"], capture_output=True, text=True,
+                        "--plot", str(fig), "--json", "--out", str(out), "--format", "csv"],
+                       capture_output=True, text=True,
                        cwd=ROOT, timeout=300, env={**os.environ, "MBOPT_PROGRESS": "off"})
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert fig.stat().st_size > 10_000
     assert len(d["pareto"]) == 5 and all(p["certified"] for p in d["pareto"])
     assert d["formulation"] == "design" and "on_bound" in d
+    # the study/report hook: the front as a table beside result.json
+    lines = (out / "pareto.csv").read_text().splitlines()
+    assert len(lines) == 6 and lines[0].startswith("price_weight,tracking_cost")
+    assert json.loads((out / "result.json").read_text())["pareto"] == d["pareto"]
