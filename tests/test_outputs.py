@@ -19,8 +19,7 @@ RUNS = {
                "--set", "simulation.samples=31"],
     "identify": ["identify", str(P / "sensing" / "ph76_force.csv"), "--experiment",
                  str(P / "sensing" / "force.toml"), "--no-profile", "--multistart", "0"],
-    "codesign": ["codesign", str(P / "design" / "valley.toml"), "--set",
-                 "codesign.intervals=20", "--pareto", "2"],
+    "codesign": ["codesign", str(P / "design" / "valley.toml"), "--pareto", "2"],
     "mpc": ["mpc", str(P / "mpc" / "tutorial_constrained.toml"), "--set", "mpc.steps=5"],
 }
 
@@ -111,7 +110,9 @@ def test_cross_checks(written):
         ev = read(d / "eigenvalues.csv", "csv")
         assert ev["real"].max() == pytest.approx(js["spectral_abscissa"], rel=1e-12)
         par = read(d / "pareto.csv", "csv")
-        assert list(par["alpha3"]) == [p["design"]["alpha3"] for p in js["pareto"]]
+        assert list(par["alpha3_mean"]) == [p["alpha3_mean"] for p in js["pareto"]]
+        des = read(d / "design.csv", "csv")
+        assert list(des["alpha3"]) == [js["design"]["alpha3"]]
 
 
 def test_out_is_a_file(tmp_path):
