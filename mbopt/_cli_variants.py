@@ -19,14 +19,17 @@ __all__: list[str] = []
 
 def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None,
                 outputs: Outputs | None) -> None:
-    from mbopt.jobs.registry import job as registry_job
+    from mbopt.jobs.codesign_locomotion.resume import CHECKPOINT_NAME
+    from mbopt.jobs.codesign_locomotion.run import run_codesign_locomotion
 
     if pareto or plot_path is not None:
         raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
                           "file's [codesign] table sets its effort front")
     job.accepted()
+    # with --out, each solved part is kept there and a rerun resumes from it
+    ck = None if outputs is None else outputs.directory / CHECKPOINT_NAME
     with solver_progress("codesign model B"):
-        res = registry_job("codesign").run(pb)
+        res = run_codesign_locomotion(pb, checkpoint=ck)
     d = res.to_dict()
     if emit(job, res, d, outputs):
         return

@@ -7,6 +7,7 @@ One short co-design (a 4-unit horizon of the a3_20_v0.03 scenario, 5 scan points
 from __future__ import annotations
 
 import copy
+import json
 from pathlib import Path
 
 import numpy as np
@@ -190,3 +191,120 @@ def test_result_dict(result):
         assert {"design", "tracking_cost", "effort_cost"} <= set(t)
     np.testing.assert_allclose(d["tracking_cost"] + d["effort_cost"] + d["stiffness_cost"],
                                d["cost"], rtol=1e-12)
+
+
+# --- resuming an interrupted run (the checkpoint of mbopt.jobs.codesign_locomotion.resume)
+
+def _numbers(d):
+    """A result's dict without its wall times (a loaded part keeps the first run's)."""
+    if isinstance(d, dict):
+        return {k: _numbers(v) for k, v in d.items() if k != "wall_s"}
+    if isinstance(d, list):
+        return [_numbers(v) for v in d]
+    return d
+
+
+def _keep(path, drop):
+    """Rewrite the checkpoint without the parts whose key contains one of ``drop``."""
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(x for x in lines if not any(k in x for k in drop)))
+
+
+@pytest.fixture(scope="module")
+def full_checkpoint(problem, result, tmp_path_factory):
+    """A checkpoint of the module's problem filled by an interrupted run and its
+    resumption; the resumed result must equal the module's uninterrupted one."""
+    import mbopt.jobs.codesign_locomotion.run as job
+
+    ck = tmp_path_factory.mktemp("resume") / "ck.jsonl"
+    mp = pytest.MonkeyPatch()
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt  # Ctrl-C after the head-force stage
+
+    mp.setattr(job, "_gains_stage", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_codesign_locomotion(problem, checkpoint=ck)
+    mp.undo()
+    keys = [json.loads(x)["key"].split(":", 1)[1] for x in ck.read_text().splitlines()]
+    # the interrupted stage's solved parts were kept: 2 thesis, 5 scan, design, check
+    assert len(keys) == 9 and all(k.startswith("head_force/") for k in keys)
+
+    def not_again(*args, **kwargs):
+        raise AssertionError("the completed head-force stage was solved again")
+
+    mp.setattr(job, "head_force_problem", not_again)
+    try:
+        again = run_codesign_locomotion(problem, checkpoint=ck)
+    finally:
+        mp.undo()
+    return ck, again
+
+
+@pytest.mark.timeout(600)
+def test_resumed_run_equals_the_uninterrupted_one(full_checkpoint, result):
+    again = full_checkpoint[1]
+    # the same numbers (Ipopt is deterministic and a part reads back exactly: floats
+    # in JSON and the warm-start trajectories in .npz round-trip bit for bit)
+    assert _numbers(again.to_dict()) == _numbers(result.to_dict())
+    assert {k: set(v) for k, v in again.tables().items()} == \
+        {k: set(v) for k, v in result.tables().items()}
+
+
+@pytest.mark.timeout(600)
+def test_resume_inside_the_front(problem, result, full_checkpoint, tmp_path, caplog):
+    # lose the last front point: it is solved again from the stored solution of the
+    # point before (its warm start); everything else is loaded
+    import logging
+    import shutil
+
+    ck = tmp_path / "ck.jsonl"
+    shutil.copy(full_checkpoint[0], ck)
+    shutil.copytree(f"{full_checkpoint[0]}.arrays", f"{ck}.arrays")
+    _keep(ck, ["gains/front/1"])
+    with caplog.at_level(logging.WARNING):
+        again = run_codesign_locomotion(problem, checkpoint=ck)
+    assert _numbers(again.to_dict()) == _numbers(result.to_dict())
+    msgs = [r.getMessage() for r in caplog.records]
+    assert any(m.startswith(f"resumed stage head_force from {ck}") for m in msgs), msgs
+    assert any(m.startswith(f"resumed stage gains from {ck}") and "(10 of 11 parts" in m
+               for m in msgs), msgs
+
+
+def test_changed_problem_does_not_reuse_the_checkpoint(problem):
+    from mbopt.jobs.codesign_locomotion.resume import fingerprint
+
+    d = _doc(codesign={"t_end": 4.0, "dt_max": 1.0, "dt_min": 0.05, "growth": 1.3},
+             evidence={"scan_points": 5, "front_weights": [1e-3, 1e-1]})
+    assert fingerprint(locomotion_from_dict(d, base=FILE.parent)) == fingerprint(problem)
+    d["gains"]["weight_effort"] = 2e-2
+    assert fingerprint(locomotion_from_dict(d, base=FILE.parent)) != fingerprint(problem)
+
+
+@pytest.mark.timeout(600)
+def test_cli_out_folder_holds_the_checkpoint(full_checkpoint, result, tmp_path):
+    # mbopt codesign --out DIR resumes from DIR/codesign-checkpoint.jsonl: with every
+    # part there, nothing is solved and the numbers are the library's
+    import shutil
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    out.mkdir()
+    shutil.copy(full_checkpoint[0], out / "codesign-checkpoint.jsonl")
+    shutil.copytree(f"{full_checkpoint[0]}.arrays", out / "codesign-checkpoint.jsonl.arrays")
+    sets = ["codesign.t_end=4.0", "codesign.dt_max=1.0", "codesign.dt_min=0.05",
+            "codesign.growth=1.3", "evidence.scan_points=5",
+            "evidence.front_weights=[1e-3, 1e-1]"]
+    r = subprocess.run([sys.executable, "-m", "mbopt", "codesign", str(FILE), "--json",
+                        "--out", str(out), *[a for s in sets for a in ("--set", s)]],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 2, lines
+    assert lines[0].endswith(f"resumed stage head_force from {out / 'codesign-checkpoint.jsonl'}"
+                             " (9 of 9 parts loaded, not solved)"), lines
+    assert "resumed stage gains" in lines[1]
+    d = json.loads(r.stdout)
+    assert d["cost"] == result.to_dict()["cost"]
+    assert d["gains"]["front"] == _numbers(result.to_dict()["gains"]["front"])

@@ -9,6 +9,8 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,6 +27,7 @@ from mbopt.jobs.codesign_locomotion.problems import (
     stiffness_price,
     with_leg_stiffness,
 )
+from mbopt.jobs.codesign_locomotion.resume import ARRAYS, StageLog
 from mbopt.jobs.report import STATUSES, ShortRepr
 from mbopt.ocp._watch import stage
 from mbopt.ocp.collocation import Collocation
@@ -141,10 +144,10 @@ class LocomotionCodesignResult(ShortRepr):
 
 def _head_force_stage(problem: Any, fl: PathFollowing, mesh: NDArray[np.float64],
                       base: Any, t_all: NDArray[np.float64], guess: tuple[Any, Any],
-                      method: Collocation, solver: Ipopt) -> dict[str, Any]:
+                      method: Collocation, solver: Ipopt, ck: StageLog) -> dict[str, Any]:
     """Head forces with ``alpha3`` designed; fixed-stiffness solves for the thesis's
     values and the scan (one NLP with ``alpha3`` a parameter); the tracked execution of
-    the optimum on the plant."""
+    the optimum on the plant; each solved part kept in ``ck``."""
     sc, s = problem.scenario, problem.settings
     hf, dz = s["head_force"], s["design"]
     opt = sc.optimal
@@ -171,40 +174,60 @@ def _head_force_stage(problem: Any, fl: PathFollowing, mesh: NDArray[np.float64]
                 "cost": track + w_th * orient + rho * eff + js,
                 "solver_status": r.status, "iterations": r.iterations}
 
-    fixed = OcpSolver(head_force_problem(fl, alpha3_bounds=None, **common), method, solver)
-    thesis = [split(fixed.solve(guess, parameter_values={"alpha3": a, "weight_effort": rho}),
-                    float(a)) for a in dz["thesis_alpha3"]]
-    scan = []
-    for a in _scan_values(box, s["evidence"]["scan_points"]):
-        r = fixed.solve(guess, parameter_values={"alpha3": float(a), "weight_effort": rho})
-        scan.append(split(r, float(a)))
-    a_ref = float(np.clip(fl.alpha3, *box))
-    ocp = head_force_problem(fl, alpha3_bounds=box, alpha3_guess=a_ref,
-                             price=stiffness_price(kind, c, 1), **common)
-    r = OcpSolver(ocp, method, solver).solve((*guess, [a_ref]))
-    a3 = float(r.design["alpha3"])
-    out = split(r, a3)
-    out.update(nlp_cost=r.cost, thesis_designs=thesis,
+    built: list[OcpSolver] = []  # the fixed-stiffness NLP, built when first needed
+
+    def fixed(a: float) -> dict[str, Any]:
+        if not built:
+            built.append(OcpSolver(head_force_problem(fl, alpha3_bounds=None, **common),
+                                   method, solver))
+        return split(built[0].solve(guess, parameter_values={"alpha3": a,
+                                                             "weight_effort": rho}), a)
+
+    thesis = [ck.part(f"head_force/thesis/{i}", partial(fixed, float(a)))
+              for i, a in enumerate(dz["thesis_alpha3"])]
+    scan = [ck.part(f"head_force/scan/{i}", partial(fixed, float(a)))
+            for i, a in enumerate(_scan_values(box, s["evidence"]["scan_points"]))]
+
+    def design() -> dict[str, Any]:
+        a_ref = float(np.clip(fl.alpha3, *box))
+        ocp = head_force_problem(fl, alpha3_bounds=box, alpha3_guess=a_ref,
+                                 price=stiffness_price(kind, c, 1), **common)
+        r = OcpSolver(ocp, method, solver).solve((*guess, [a_ref]))
+        d = split(r, float(r.design["alpha3"]))
+        d.update(nlp_cost=r.cost, wall_s=r.wall_s, _arrays={"t": r.t, "x": r.x, "u": r.u})
+        return d
+
+    out = ck.part("head_force/design", design)
+    plan = out.pop(ARRAYS)
+    a3 = float(out["design"]["alpha3"])
+    out.update(thesis_designs=thesis,
                scan=[{"alpha3": p["design"]["alpha3"], "cost": p["cost"]} for p in scan],
                effort_budget=float(budget) if np.isfinite(budget) else None,
-               force_bound=bound.tolist(), wall_s=r.wall_s)
-    # independent check: execute the plan on the plant (mbopt follow's default
-    # execution: feedforward plus the passivity law around the plan), score it
-    run = with_leg_stiffness(fl, a3).track(r.t, r.x, r.u, xi0=sc.xi0, t_eval=t_all)
-    orient = float(simpson(run.orientation_error**2, x=run.t))  # samples: no integral
-    sim_cost = (run.integrated_head_error + w_th * orient + rho * run.effort
-                + out["stiffness_cost"])
-    out["resimulation"] = {"tracking_cost": run.integrated_head_error,
-                           "effort_cost": rho * run.effort, "cost": sim_cost,
-                           "relative_difference": abs(sim_cost - out["cost"]) / out["cost"]}
+               force_bound=bound.tolist())
+
+    def resimulation() -> dict[str, Any]:
+        # independent check: execute the plan on the plant (mbopt follow's default
+        # execution: feedforward plus the passivity law around the plan), score it
+        run = with_leg_stiffness(fl, a3).track(plan["t"], plan["x"], plan["u"],
+                                               xi0=sc.xi0, t_eval=t_all)
+        orient = float(simpson(run.orientation_error**2, x=run.t))  # samples
+        sim_cost = (run.integrated_head_error + w_th * orient + rho * run.effort
+                    + out["stiffness_cost"])
+        return {"tracking_cost": run.integrated_head_error,
+                "effort_cost": rho * run.effort, "cost": sim_cost,
+                "relative_difference": abs(sim_cost - out["cost"]) / out["cost"]}
+
+    out["resimulation"] = ck.part("head_force/resimulation", resimulation)
     return out
 
 
 def _gains_stage(problem: Any, fl: PathFollowing, mesh: NDArray[np.float64],
                  t_all: NDArray[np.float64], guess: tuple[Any, Any], method: Collocation,
-                 solver: Ipopt) -> dict[str, Any]:
+                 solver: Ipopt, ck: StageLog) -> dict[str, Any]:
     """``(alpha3, Lambda, L)`` designed on the closed loop; the thesis's designs, the
-    scan of ``alpha3`` at the optimal gains and the re-simulation are simulated."""
+    scan of ``alpha3`` at the optimal gains and the re-simulation are simulated; each
+    solved part kept in ``ck`` (a front point hands its solution on as the next one's
+    warm start)."""
     sc, s = problem.scenario, problem.settings
     dz, rho = s["design"], s["gains"]["weight_effort"]
     kind, c = dz["stiffness_cost"], dz["stiffness_price"]
@@ -219,50 +242,77 @@ def _gains_stage(problem: Any, fl: PathFollowing, mesh: NDArray[np.float64],
                 "effort": run.effort, "stiffness_cost": js,
                 "cost": run.integrated_head_error + weight * run.effort + js}
 
-    thesis = []
-    for a in dz["thesis_alpha3"]:
-        d = simulated(with_leg_stiffness(fl, float(a)), rho)
-        own = simulated(_own_basis(fl, float(a)), rho)
+    def thesis_design(a: float) -> dict[str, Any]:
+        d = simulated(with_leg_stiffness(fl, a), rho)
+        own = simulated(_own_basis(fl, a), rho)
         d["own_basis"] = {k: own[k] for k in ("tracking_cost", "effort_cost", "cost")}
-        thesis.append(d)
+        return d
+
+    thesis = [ck.part(f"gains/thesis/{i}", partial(thesis_design, float(a)))
+              for i, a in enumerate(dz["thesis_alpha3"])]
     start = np.clip(np.r_[fl.alpha3, np.diag(fl.Lambda), np.diag(fl.L)], box[:, 0], box[:, 1])
-    ocp = closed_loop_problem(fl, mesh=mesh, xi0=sc.xi0, weight_effort=rho, bounds=box,
-                              guess=start, price=stiffness_price(kind, c, len(GAIN_NAMES)))
-    nlp = OcpSolver(ocp, method, solver)
-    r = nlp.solve((*guess, start), parameter_values={"weight_effort": rho})
+    built: list[OcpSolver] = []  # the closed-loop NLP, built when first needed
+
+    def nlp() -> OcpSolver:
+        if not built:
+            ocp = closed_loop_problem(fl, mesh=mesh, xi0=sc.xi0, weight_effort=rho,
+                                      bounds=box, guess=start,
+                                      price=stiffness_price(kind, c, len(GAIN_NAMES)))
+            built.append(OcpSolver(ocp, method, solver))
+        return built[0]
 
     def split(res: OcpResult, weight: float) -> dict[str, Any]:
         v = np.array([res.design[k] for k in GAIN_NAMES])
         eff, track = (float(x) for x in res.integrals)
         js = _price_value(kind, c, float(v[0]))
+        # the next solve's warm start: what an OcpResult guess hands on
+        warm = {"x": res.x, "u": res.u, "design": np.array(list(res.design.values()))}
         return {"design": {"alpha3": float(v[0]), "Lambda": v[1:4].tolist(),
                            "L": v[4:7].tolist()},
                 "tracking_cost": track, "effort_cost": weight * eff, "effort": eff,
                 "stiffness_cost": js, "cost": track + weight * eff + js,
                 "nlp_cost": res.cost, "solver_status": res.status,
-                "iterations": res.iterations, "wall_s": res.wall_s}
+                "iterations": res.iterations, "wall_s": res.wall_s, ARRAYS: warm}
 
-    out = split(r, rho)
-    v = np.array([r.design[k] for k in GAIN_NAMES])
-    sim = simulated(with_leg_stiffness(fl, v[0], Lambda=v[1:4], L=v[4:7]), rho)
-    out["resimulation"] = {k: sim[k] for k in ("tracking_cost", "effort_cost", "cost")}
-    out["resimulation"]["relative_difference"] = abs(sim["cost"] - out["cost"]) / out["cost"]
+    out = ck.part("gains/design", lambda: split(
+        nlp().solve((*guess, start), parameter_values={"weight_effort": rho}), rho))
+    warm = out.pop(ARRAYS)
+    g = out["design"]
+    v = np.r_[g["alpha3"], g["Lambda"], g["L"]]
+
+    def resimulation() -> dict[str, Any]:
+        sim = simulated(with_leg_stiffness(fl, v[0], Lambda=v[1:4], L=v[4:7]), rho)
+        return {**{k: sim[k] for k in ("tracking_cost", "effort_cost", "cost")},
+                "relative_difference": abs(sim["cost"] - out["cost"]) / out["cost"]}
+
+    out["resimulation"] = ck.part("gains/resimulation", resimulation)
     out["thesis_designs"] = thesis
-    out["scan"] = [{"alpha3": float(a), "cost": simulated(
-        with_leg_stiffness(fl, float(a), Lambda=v[1:4], L=v[4:7]), rho)["cost"]}
-        for a in _scan_values(tuple(dz["alpha3_bounds"]), s["evidence"]["scan_points"])]
-    front, warm = [], r
-    for w in s["evidence"]["front_weights"]:
-        warm = nlp.solve(warm, parameter_values={"weight_effort": float(w)})
-        p = split(warm, float(w))
-        front.append({"weight_effort": float(w), "design": p["design"],
-                      "tracking_cost": p["tracking_cost"], "effort": p["effort"],
-                      "solver_status": p["solver_status"]})
+
+    def scan_point(a: float) -> dict[str, Any]:
+        f = with_leg_stiffness(fl, a, Lambda=v[1:4], L=v[4:7])
+        return {"alpha3": a, "cost": simulated(f, rho)["cost"]}
+
+    points = _scan_values(tuple(dz["alpha3_bounds"]), s["evidence"]["scan_points"])
+    out["scan"] = [ck.part(f"gains/scan/{i}", partial(scan_point, float(a)))
+                   for i, a in enumerate(points)]
+    front = []
+    for i, w in enumerate(s["evidence"]["front_weights"]):
+        def point(w: float = float(w), warm: dict[str, Any] = warm) -> dict[str, Any]:
+            p = split(nlp().solve((warm["x"], warm["u"], warm["design"]),
+                                  parameter_values={"weight_effort": w}), w)
+            return {"weight_effort": w, "design": p["design"],
+                    "tracking_cost": p["tracking_cost"], "effort": p["effort"],
+                    "solver_status": p["solver_status"], ARRAYS: p[ARRAYS]}
+
+        p = ck.part(f"gains/front/{i}", point)
+        warm = p.pop(ARRAYS)
+        front.append(p)
     out["front"] = front
     return out
 
 
-def run_codesign_locomotion(problem: Any, *, progress: Any = None
+def run_codesign_locomotion(problem: Any, *, progress: Any = None,
+                            checkpoint: str | Path | None = None
                             ) -> LocomotionCodesignResult:
     """Run the model-B co-design of a
     :class:`~mbopt.jobs.codesign_locomotion.scenario.LocomotionCodesign` problem.
@@ -274,6 +324,14 @@ def run_codesign_locomotion(problem: Any, *, progress: Any = None
         (:func:`~mbopt.jobs.codesign_locomotion.scenario.load_codesign_locomotion`).
     progress : callable, optional
         Called with the fraction of the stages done.
+    checkpoint : str or Path, optional
+        Keep each solved part (thesis design, scan point, co-design NLP,
+        re-simulation, front point) in this log
+        (:mod:`mbopt.jobs.codesign_locomotion.resume`); a rerun of the same validated
+        problem with the same log loads the parts it holds instead of solving them
+        (a warning ``resumed stage ... from PATH`` says so) and returns the same
+        result. ``mbopt codesign --out DIR`` keeps it in
+        ``DIR/codesign-checkpoint.jsonl``.
 
     Returns
     -------
@@ -284,6 +342,8 @@ def run_codesign_locomotion(problem: Any, *, progress: Any = None
     ------
     SolverError
         If Ipopt (status in the error) or an integrator fails.
+    ConfigError
+        If the checkpoint cannot be created or another run holds it.
     """
     t0 = time.perf_counter()
     sc, s = problem.scenario, problem.settings
@@ -297,18 +357,24 @@ def run_codesign_locomotion(problem: Any, *, progress: Any = None
     if progress is not None:
         progress(0.05)
     head = gains = None
-    if s["head_force"]["enabled"]:
-        with stage("head-force and stiffness"):
-            head = _head_force_stage(problem, fl, mesh, base, t_all, (X, U), method,
-                                     solver)
-        log.info("head-force co-design: alpha3 = %.4g", head["design"]["alpha3"])
-    if progress is not None:
-        progress(0.5)
-    if s["gains"]["enabled"]:
-        with stage("path-following gains"):
-            gains = _gains_stage(problem, fl, mesh, t_all,
-                                 (X, np.zeros((len(mesh) - 1, 1))), method, solver)
-        log.info("gain co-design: %s", gains["design"])
+    ck = StageLog(checkpoint, problem)
+    try:
+        if s["head_force"]["enabled"]:
+            with stage("head-force and stiffness"):
+                head = _head_force_stage(problem, fl, mesh, base, t_all, (X, U), method,
+                                         solver, ck)
+            ck.report("head_force")
+            log.info("head-force co-design: alpha3 = %.4g", head["design"]["alpha3"])
+        if progress is not None:
+            progress(0.5)
+        if s["gains"]["enabled"]:
+            with stage("path-following gains"):
+                gains = _gains_stage(problem, fl, mesh, t_all,
+                                     (X, np.zeros((len(mesh) - 1, 1))), method, solver, ck)
+            ck.report("gains")
+            log.info("gain co-design: %s", gains["design"])
+    finally:  # an interruption keeps the parts solved so far
+        ck.close()
     if progress is not None:
         progress(1.0)
     return LocomotionCodesignResult(name=problem.name, t_end=T, head_force=head,
