@@ -266,3 +266,18 @@ def test_auto_picks_the_measured_fastest_combination():
                  ).controller.name == "condensed-pdas"  # 34 states: condensed stays faster
     with pytest.raises(ConfigError, match=r"mpc\.solver is the linear MPC's QP"):
         mpc_scenario_from_dict({"controller": {"kind": "nmpc"}, "mpc": {"solver": "osqp"}})
+
+
+def test_box_qp_failures_are_named():
+    from mbopt.mpc.backends import conic_status
+    from mbopt.mpc.box_qp import solve_box_qp
+
+    H = np.array([[1.0, 0.0], [0.0, 0.0]])  # singular free block
+    r = solve_box_qp(H, np.ones(2), np.full(2, -1.0), np.full(2, 1.0))
+    assert not r.converged and r.status == "singular"
+    H = np.array([[1.0, 0.9], [0.9, 1.0]])
+    r = solve_box_qp(H, np.array([5.0, -5.0]), np.full(2, -1.0), np.full(2, 1.0), max_iter=1)
+    assert not r.converged and r.status == "max_iterations"
+    assert solve_box_qp(H, np.zeros(2), np.full(2, -1.0), np.full(2, 1.0)).status == "solved"
+    assert conic_status("daqp", {"return_status": 0}) == "setup_failed"
+    assert conic_status("daqp", {"return_status": 7}) == "exit_7"

@@ -170,3 +170,19 @@ def test_a_run_whose_every_step_fails_is_one_line_and_exit_3(tmp_path: Path, nam
     assert proc.returncode == 3, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert "MPC steps failed" in proc.stderr
+
+
+@pytest.mark.timeout(180)
+def test_condensed_pdas_failure_status_is_named(tmp_path: Path) -> None:
+    """A failed condensed-pdas step names why: the warm-started active set's failure
+    and DAQP's (the fallback's) exit as a word (before: the string "0")."""
+    text = (PROBLEMS / "benchmark_n2.toml").read_text()
+    assert 'solver = "pdas"' in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("input_weight = 1e-3", "input_weight = 1e-300")
+                   .replace("steps = 200", "steps = 2"))
+    proc = _cli(str(bad), "--json")
+    assert proc.returncode == 3, proc.stderr
+    status = json.loads(proc.stdout)["solver_status"]
+    assert status == "pdas max_iterations, daqp_fallback_failed: setup_failed", status
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr

@@ -32,8 +32,9 @@ from mbopt._validate import positive
 from mbopt.errors import ConfigError
 from mbopt.mpc.formulation import SOLVERS, backend_name, check_qp
 
-__all__ = ["BACKENDS", "CONDENSED_PLUGINS", "CasadiConicBackend", "CondensedBackend",
-           "OsqpBackend", "QpBackend", "QpOutcome", "casadi_output_to_log", "make_backend",
+__all__ = ["BACKENDS", "CONDENSED_PLUGINS", "DAQP_EXIT", "CasadiConicBackend", "CondensedBackend",
+           "OsqpBackend", "QpBackend", "QpOutcome", "casadi_output_to_log", "conic_status",
+           "make_backend",
            "make_conic"]
 
 log = logging.getLogger(__name__)
@@ -242,7 +243,7 @@ class CasadiConicBackend:
             stats = self._solver.stats()
             v = np.asarray(res["x"], dtype=float).ravel()
             ok = bool(stats.get("success", False)) and bool(np.all(np.isfinite(v)))
-            status = str(stats.get("return_status", "unknown"))
+            status = conic_status(self.plugin, stats)
             it = int(stats.get("iter_count", stats.get("n_iter", -1)) or -1)
         except RuntimeError as exc:  # a plugin may raise instead of reporting
             v = np.full(self._H.shape[0], np.nan)
@@ -326,6 +327,41 @@ CONDENSED_PLUGINS: dict[str, dict[str, Any]] = {
     # only, DAQP (cold) when it does not settle
     "pdas": {"daqp": {"eps_prox": 0.0, "iter_limit": 10000, "primal_tol": 1e-10}},
 }
+
+
+#: DAQP's exit flags (its ``constants.h``) by name; CasADi reports ``0`` when DAQP's
+#: set-up failed before it iterated (a Hessian it cannot factor).
+DAQP_EXIT = {2: "soft_optimal", 1: "optimal", 0: "setup_failed", -1: "infeasible",
+             -2: "cycling", -3: "unbounded", -4: "iteration_limit", -5: "nonconvex",
+             -6: "overdetermined_initial_active_set"}
+
+
+def conic_status(plugin: str, stats: dict[str, Any]) -> str:
+    """A conic solve's return status as a name (DAQP reports a number).
+
+    Parameters
+    ----------
+    plugin : str
+        The CasADi conic plugin.
+    stats : dict
+        Its ``stats()``.
+
+    Returns
+    -------
+    str
+        The status name (``"unknown"`` when there is none).
+
+    Examples
+    --------
+    >>> conic_status("daqp", {"return_status": -4})
+    'iteration_limit'
+    >>> conic_status("qpoases", {"return_status": "SUCCESSFUL_RETURN"})
+    'SUCCESSFUL_RETURN'
+    """
+    raw = stats.get("return_status", "unknown")
+    if plugin == "daqp" and isinstance(raw, (int, np.integer)) and not isinstance(raw, bool):
+        return DAQP_EXIT.get(int(raw), f"exit_{int(raw)}")
+    return str(raw)
 
 
 class CondensedBackend:

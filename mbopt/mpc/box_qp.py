@@ -46,6 +46,9 @@ class BoxQpResult:
         Whether the active set settled (then ``x`` is the exact optimum).
     iterations : int
         Linear solves performed.
+    status : str
+        ``"solved"``, ``"singular"`` (the free block of ``H`` could not be factored)
+        or ``"max_iterations"`` (the active set did not settle).
     """
 
     x: NDArray[np.float64]
@@ -53,6 +56,7 @@ class BoxQpResult:
     upper: NDArray[np.bool_]
     converged: bool
     iterations: int
+    status: str = "solved"
 
 
 def solve_box_qp(H: NDArray[np.float64], g: NDArray[np.float64], lo: NDArray[np.float64],
@@ -99,7 +103,8 @@ def solve_box_qp(H: NDArray[np.float64], g: NDArray[np.float64], lo: NDArray[np.
             try:  # plain LAPACK solve: the wrappers' checks cost more than the solve
                 x[iF] = np.linalg.solve(H[iF[:, None], iF], rhs)
             except np.linalg.LinAlgError:
-                return BoxQpResult(x=x, lower=L, upper=U, converged=False, iterations=it)
+                return BoxQpResult(x=x, lower=L, upper=U, converged=False, iterations=it,
+                                   status="singular")
         mu = H @ x + g
         mu[F] = 0.0
         with np.errstate(invalid="ignore"):
@@ -108,4 +113,5 @@ def solve_box_qp(H: NDArray[np.float64], g: NDArray[np.float64], lo: NDArray[np.
         if np.array_equal(L2, L) and np.array_equal(U2, U):
             return BoxQpResult(x=x, lower=L, upper=U, converged=True, iterations=it)
         L, U = L2, U2
-    return BoxQpResult(x=x, lower=L, upper=U, converged=False, iterations=max_iter)
+    return BoxQpResult(x=x, lower=L, upper=U, converged=False, iterations=max_iter,
+                       status="max_iterations")

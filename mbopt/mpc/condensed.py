@@ -41,6 +41,7 @@ from mbopt.mpc.backends import (
     CondensedBackend,
     QpOutcome,
     casadi_output_to_log,
+    conic_status,
     make_conic,
 )
 from mbopt.mpc.box_qp import solve_box_qp
@@ -190,6 +191,8 @@ class CondensedQp:
         self._uba0 = np.concatenate(hi) if hi else np.zeros(0)
         self._out_row = nU if du is not None else 0
         self._pdas = backend.plugin == "pdas"
+        self._conic = backend.conic
+        self._pdas_failure = ""
         if self._pdas and Arow.shape[0]:
             raise ConfigError(f"solver 'pdas' solves QPs with input bounds only (expected no "
                               f"du_max and no output bounds, got {Arow.shape[0]} constraint "
@@ -276,8 +279,10 @@ class CondensedQp:
             out = self._solve_pdas()
             if out is not None:
                 ok, status, it = out
-            else:
+            else:  # the active set did not settle: DAQP from cold
                 ok, status, it = self._solve_conic()
+                if not ok:
+                    status = f"pdas {self._pdas_failure}, daqp_fallback_failed: {status}"
         else:
             ok, status, it = self._solve_conic()
         v = self._x.copy()
@@ -299,6 +304,7 @@ class CondensedQp:
         r = solve_box_qp(self._H, self._g, self._lbx, self._ubx, lower=L, upper=U)
         if not r.converged:
             self.fallbacks += 1
+            self._pdas_failure = r.status
             return None
         self.warm_solved += 1
         self._x[:] = r.x
@@ -337,7 +343,7 @@ class CondensedQp:
             self._eval()
             stats = self._buf.stats()
             ok = bool(stats.get("success", False))
-            status = str(stats.get("return_status", "unknown"))
+            status = conic_status(self._conic, stats)
             it = int(stats.get("iter_count", -1) or -1)
         except RuntimeError as exc:  # a plugin may raise instead of reporting
             return False, f"error: {str(exc).splitlines()[0][:120]}", -1
