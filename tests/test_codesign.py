@@ -192,3 +192,39 @@ def test_the_damping_sensitivity_matches_a_finite_difference_of_optima(short_val
     f = [(q.nlp_tracking_cost + q.stiffness_cost)
          for q in (solve_codesign(replace(pb, alpha_w=pb.alpha_w + e)) for e in (h, -h))]
     assert sens["alpha_w"] == pytest.approx((f[0] - f[1]) / (2 * h), rel=1e-4)
+
+
+def test_memory_estimate_grows_with_every_size():
+    from mbopt.jobs.codesign.memory import estimate_gb
+
+    base = {"intervals": 100, "degree": 3, "states": 8, "scenarios": 1}
+    e0 = estimate_gb(**base)
+    for key in base:
+        assert estimate_gb(**{**base, key: base[key] + 1}) > e0, key
+    # the calibration's envelope: above every measured peak (module docstring), e.g.
+    # 1468 MB at 200 x 9 and 3104 MB at 400 x 9 (first iterations)
+    assert estimate_gb(intervals=200, degree=9, states=8) * 1024 >= 1468
+    assert estimate_gb(intervals=400, degree=9, states=8) > 3.0
+    assert estimate_gb(intervals=100, degree=3, states=8) < 0.5  # the shipped files
+    exact = estimate_gb(**base, transcription="exact")
+    assert exact < e0 and estimate_gb(**{**base, "degree": 9}, transcription="exact") == exact
+
+
+def test_memory_refusal_is_one_line_and_exit_2(tmp_path, monkeypatch):
+    import os
+
+    env = {**os.environ, "MBOPT_MEMORY_LIMIT_GB": "0.08"}
+    r = subprocess.run([sys.executable, "-m", "mbopt", "codesign", str(_small(tmp_path))],
+                       capture_output=True, text=True, cwd=ROOT, timeout=120, env=env)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert "GB of memory" in lines[0] and "0.08 GB available" in lines[0]
+    assert "reduce codesign.intervals or codesign.degree" in lines[0]
+    monkeypatch.setenv("MBOPT_MEMORY_LIMIT_GB", "-1")
+    from mbopt.jobs.codesign.memory import available_gb
+
+    with pytest.raises(ConfigError, match="MBOPT_MEMORY_LIMIT_GB must be a positive"):
+        available_gb()
+    monkeypatch.delenv("MBOPT_MEMORY_LIMIT_GB")
+    assert available_gb()[0] > 0

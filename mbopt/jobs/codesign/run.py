@@ -74,6 +74,7 @@ from mbopt.jobs.codesign.costs import (
     simulated_schedule_cost,
 )
 from mbopt.jobs.codesign.grid import feasible, grid_best, spectral_abscissa, start_design
+from mbopt.jobs.codesign.memory import check_memory
 from mbopt.jobs.codesign.mesh import codesign_mesh
 from mbopt.jobs.codesign.nlp import (
     CERTIFICATE_SLACK,
@@ -247,12 +248,16 @@ def solve_codesign(problem: CodesignProblem, *, max_iter: int = 300,
 
     Raises
     ------
+    ConfigError
+        If the NLP's estimated memory exceeds the available memory
+        (:func:`mbopt.jobs.codesign.memory.check_memory`).
     SolverError
         If no grid design is feasible to start from, if Ipopt fails (status and the
         constraint group with the largest violation), or if the returned design
         violates the margin when checked with numpy.
     """
     t_start = time.perf_counter()
+    check_memory(problem)  # before any NLP is built: refuse what cannot fit
     grid_pb = problem
     if problem.design_damping:
         # the grid and the start use the given damping, projected onto its bounds
