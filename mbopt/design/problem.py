@@ -4,7 +4,7 @@
 
     minimise   J(c) + rho_s int alpha3^2 + alpha4^2 dx + mu int (alpha^(d))^2 dx
     over       c = (alpha3 coefficients, alpha4 coefficients), lower <= c <= upper
-    subject to Re lambda_i(A(c)) <= -margin  (the m rightmost eigenvalues)
+    subject to Re lambda_i(A(c)) <= -margin  (on tracked pairs, mbopt.design.margin)
 
 ``J`` is the exact tracking cost of :mod:`mbopt.design.exact_cost` (from rest, over
 ``[0, T]``), the margin the exact abscissa constraint of :mod:`mbopt.design.certificate`.
@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt.design.certificate import AbscissaConstraint, abscissa
 from mbopt.design.exact_cost import ExactCost
+from mbopt.design.margin import PairedMargin
 from mbopt.design.matrices import DesignSystem, SegmentMatrices, resolved_rank
 from mbopt.design.result import DesignResult
 from mbopt.design.segments import SegmentDesign
@@ -71,7 +72,10 @@ class DesignProblem:
     samples : int
         Profile samples of a time-varying profile.
     eigenvalues : int
-        Rightmost eigenvalues constrained.
+        0 (default): the margin on tracked eigenvalue pairs
+        (:class:`~mbopt.design.margin.PairedMargin`, smooth where eigenvalues meet);
+        ``m >= 1``: on the ``m`` rightmost real parts, sorted
+        (:class:`~mbopt.design.certificate.AbscissaConstraint`).
     hessian : {"exact", "limited-memory"}
         Ipopt's Hessian: the objective's exact Hessian (through the resolved design
         directions, :meth:`reduced_basis`; the eigenvalue constraints' curvature left
@@ -99,7 +103,7 @@ class DesignProblem:
     weight_terminal: float = 0.0
     margin: float | None = None
     samples: int = 200
-    eigenvalues: int = 3
+    eigenvalues: int = 0
     hessian: str = "exact"
     max_iter: int = 500
     tol: float = 1e-10
@@ -124,8 +128,9 @@ class DesignProblem:
         if self.hessian not in ("limited-memory", "exact"):
             raise ConfigError(f"hessian must be 'limited-memory' or 'exact', got "
                               f"{self.hessian!r}")
-        if not 1 <= self.eigenvalues <= 20:
-            raise ConfigError(f"eigenvalues must be in [1, 20], got {self.eigenvalues}")
+        if not 0 <= self.eigenvalues <= 20:
+            raise ConfigError(f"eigenvalues must be in [0, 20] (0: tracked pairs), got "
+                              f"{self.eigenvalues}")
         d = self.design
         mats = SegmentMatrices(model=self.model, design=d)
         r3, r4 = resolved_rank(mats, self.profile)
@@ -332,7 +337,8 @@ class DesignProblem:
                               weight_terminal=self.weight_terminal) + self.regularisation(xv)
 
     # ------------------------------------------------------------------ NLP
-    def _solver(self, max_iter: int) -> tuple[ca.Function, AbscissaConstraint | None]:
+    def _solver(self, max_iter: int) -> tuple[ca.Function,
+                                              AbscissaConstraint | PairedMargin | None]:
         if self._cache.get("solver_max_iter") == max_iter:
             return self._cache["solver"], self._cache["constraint"]
         nc = self.design.size
@@ -347,16 +353,18 @@ class DesignProblem:
                  else ca.dot(ca.DM(self._g), c3 + c4))
         smooth = ca.sumsqr(ca.mtimes(D, c3)) + ca.sumsqr(ca.mtimes(D, c4))
         obj = (self._f(c) + p[1] * price + d.smoothness * smooth) / scale
-        con = AbscissaConstraint(self.system, self.eigenvalues) if self.margin is not None \
-            else None
-        ng = self.eigenvalues if con is not None else 0
+        con: AbscissaConstraint | PairedMargin | None = None
+        if self.margin is not None:
+            con = (PairedMargin(self.system, self.margin) if self.eigenvalues == 0 else
+                   AbscissaConstraint(self.system, self.eigenvalues))
+        ng = con.count if con is not None else 0
         nlp = {"x": c, "p": p, "f": obj, "g": con(c) if con is not None else ca.MX()}
         opts: dict[str, Any] = {
             "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": max_iter, "ipopt.tol": self.tol,
             "ipopt.acceptable_tol": 1e-8, "ipopt.mu_strategy": "adaptive"}
         if self.hessian == "exact":
-            opts["hess_lag"] = self._hess_lag(ng)
+            opts["hess_lag"] = self._hess_lag(ng, con)
         else:
             opts["ipopt.hessian_approximation"] = "limited-memory"
         solver = make_nlpsol("design", nlp, opts)
@@ -383,12 +391,12 @@ class DesignProblem:
             self._cache["V"] = Vt[:r].T.copy()
         return np.asarray(self._cache["V"])
 
-    def _hess_lag(self, ng: int) -> ca.Function:
-        """Hessian of the objective, exact: ``V H(y) V^T`` plus the quadratic terms.
-
-        The eigenvalue constraints' curvature is left out (they have first derivatives
-        only); it matters only where the margin is active.
-        """
+    def _hess_lag(self, ng: int, con: AbscissaConstraint | PairedMargin | None
+                  ) -> ca.Function:
+        """Hessian of the Lagrangian: the objective's exactly (``V H(y) V^T`` plus the
+        quadratic terms) and, for the paired margin, the constraints' curvature
+        (:meth:`PairedMargin.curvature`, differences of exact gradients) weighted by
+        their multipliers; the sorted constraints' curvature is left out."""
         V = self.reduced_basis()
         d = self.design
         k = d.segments
@@ -404,9 +412,23 @@ class DesignProblem:
         lam_g = ca.MX.sym("lam_g", ng)
         Vd = ca.DM(V)
         H = ca.mtimes([Vd, Hy(ca.mtimes(Vd.T, x)), Vd.T]) + ca.DM(Hs) + p[1] * ca.DM(Hp)
-        H = ca.triu(lam_f * H / p[0])
+        H = lam_f * H / p[0]
+        if isinstance(con, PairedMargin):
+            H = H + con.curvature_function()(x, lam_g)
+        H = ca.triu(H)
         return ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [H],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+
+    @staticmethod
+    def _margin_sensitivity(con: AbscissaConstraint | PairedMargin | None, x: NDArray[
+            np.float64], scale: float, lam_g: NDArray[np.float64]) -> float:
+        """``d objective* / d margin`` from the multipliers (0 without a margin)."""
+        if con is None or lam_g.size == 0:
+            return 0.0
+        lam = np.maximum(lam_g, 0.0)
+        if isinstance(con, PairedMargin):
+            return float(scale * lam @ con.margin_derivative(x))
+        return float(scale * np.sum(lam))
 
     def solve(self, *, start: ArrayLike | None = None, check: bool = False,
               max_iter: int | None = None) -> DesignResult:
@@ -440,8 +462,14 @@ class DesignProblem:
         lbg = ubg = None
         if con is not None and self.margin is not None:
             backoff = 2e-8 * max(1.0, self.margin)
-            ubg = np.full(self.eigenvalues, -self.margin - backoff)
-            lbg = np.full(self.eigenvalues, -np.inf)
+            if isinstance(con, PairedMargin):
+                con.reset(x0)
+                # the sums in units of Re lambda, the products (bound 0) by Ipopt's
+                # bound relaxation (1e-8 absolute below 1) twice
+                ubg = np.where(con.is_product, -2e-8, -backoff)
+            else:
+                ubg = np.full(con.count, -self.margin - backoff)
+            lbg = np.full(con.count, -np.inf)
         sol, st, status, _ = run_nlpsol(solver, x0=x0, lbx=self.design.lower,
                                         ubx=self.design.upper, lbg=lbg, ubg=ubg,
                                         p=[scale, self.design.price])
@@ -468,7 +496,7 @@ class DesignProblem:
             margin=self.margin, eigenvalues=ev, lower=self.design.lower,
             upper=self.design.upper,
             multipliers=scale * np.asarray(sol["lam_x"]).ravel(),
-            margin_sensitivity=float(scale * np.sum(np.maximum(lam_g, 0.0))),
+            margin_sensitivity=self._margin_sensitivity(con, x, scale, lam_g),
             start=x0, start_objective=self.evaluate(x0), grid_best=self._baseline,
             stiffness_measure=self.price_measure(x),
             simulated_tracking_cost=sim)

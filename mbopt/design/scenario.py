@@ -79,7 +79,9 @@ SCHEMA: Schema = {
         "weight_terminal": Key("float", 0.0, minimum=0.0, maximum=1e6),
         "samples": Key("int", 200, minimum=1, maximum=100_000,
                        doc="profile samples (time-varying profiles)"),
-        "eigenvalues": Key("int", 3, minimum=1, maximum=20),
+        "eigenvalues": Key("int", 0, minimum=0, maximum=20,
+                           doc="0: the margin on tracked eigenvalue pairs; m: on the m "
+                               "rightmost real parts"),
         "hessian": Key("str", "exact", choices=("exact", "limited-memory")),
     },
 }
