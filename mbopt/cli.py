@@ -179,13 +179,14 @@ def codesign(scenario: str, as_json: bool, plot: str | None, pareto: int,
     "B"``, model B's leg stiffness and path-following gains with the head-force
     trajectory."""
     from mbopt.design.problem import DesignProblem
+    from mbopt.design.robust import RobustDesignProblem
     from mbopt.jobs.codesign.scenario import CodesignProblem
     from mbopt.jobs.registry import job as registry_job
 
     with JobContext("codesign", as_json=as_json) as job:
         plot_path = _plot_path(plot, scenario)
         pb = _load("codesign", scenario, sets)
-        if isinstance(pb, DesignProblem):
+        if isinstance(pb, (DesignProblem, RobustDesignProblem)):
             _codesign_design(job, pb, pareto=pareto, plot_path=plot_path, outputs=outputs)
             return
         if not isinstance(pb, CodesignProblem):

@@ -88,6 +88,11 @@ class DesignResult(ShortRepr):
         The tracking cost by the independent time simulation (``check=True``).
     pareto : list of dict or None
         The front of tracking cost against stiffness price, if asked for.
+    scenarios : list of dict or None
+        A robust design's scenarios (:class:`~mbopt.design.robust.RobustDesignProblem`):
+        ``name``, ``weight``, ``tracking_cost``, ``spectral_abscissa``, ... each.
+    aggregate : str or None
+        How a robust design combines them (``"expected"`` or ``"worst"``).
     """
 
     names: tuple[str, ...]
@@ -117,6 +122,8 @@ class DesignResult(ShortRepr):
     grid_best: dict[str, Any] | None = None
     simulated_tracking_cost: float | None = None
     pareto: list[dict[str, Any]] | None = None
+    scenarios: list[dict[str, Any]] | None = None
+    aggregate: str | None = None
 
     # ------------------------------------------------------------------ views
     @property
@@ -210,7 +217,8 @@ class DesignResult(ShortRepr):
         dict
             ``formulation``, ``design``, ``names``, ``x``, ``objective``, the costs,
             ``spectral_abscissa``, ``certified``, ``eigenvalues``, ``on_bound``,
-            ``sensitivity``, ``grid_best``, ``pareto``, the counts and ``wall_s``.
+            ``sensitivity``, ``grid_best``, ``pareto``, the counts, ``wall_s``,
+            ``scenarios`` and ``aggregate`` (``None`` unless robust).
         """
         ev = np.asarray(self.eigenvalues, dtype=complex)
         return {"formulation": "design", "segments": self.segments,
@@ -231,7 +239,8 @@ class DesignResult(ShortRepr):
                 "grid_best": self.grid_best, "pareto": self.pareto,
                 "solver_status": self.status, "iterations": self.iterations,
                 "evaluations": self.evaluations,
-                "gradient_evaluations": self.gradient_evaluations, "wall_s": self.wall_s}
+                "gradient_evaluations": self.gradient_evaluations, "wall_s": self.wall_s,
+                "scenarios": self.scenarios, "aggregate": self.aggregate}
 
     def tables(self) -> dict[str, dict[str, NDArray[Any]]]:
         """The designed fields, the eigenvalues and the front (``--out``).
@@ -241,8 +250,8 @@ class DesignResult(ShortRepr):
         dict
             ``design`` (one row per segment: ``segment, x_start, x_end, alpha3,
             alpha4``, the piece's ends for piecewise-constant fields, the coefficients'
-            index otherwise), ``eigenvalues`` (``real, imag``) and, with a front,
-            ``pareto``.
+            index otherwise), ``eigenvalues`` (``real, imag``), with a front
+            ``pareto``, for a robust design ``scenarios``.
         """
         k = self.segments
         f = self.fields()
@@ -256,4 +265,6 @@ class DesignResult(ShortRepr):
             del out["design"]["x_start"], out["design"]["x_end"]
         if self.pareto:
             out["pareto"] = records_table(self.pareto)
+        if self.scenarios:
+            out["scenarios"] = records_table(self.scenarios)
         return out

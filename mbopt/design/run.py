@@ -12,6 +12,7 @@ import math
 
 from mbopt.design.problem import DesignProblem
 from mbopt.design.result import DesignResult
+from mbopt.design.robust import RobustDesignProblem
 from mbopt.errors import ConfigError, SolverError
 from mbopt.ocp.ipopt import IPOPT_SUCCESS
 
@@ -20,14 +21,15 @@ __all__ = ["run_design"]
 log = logging.getLogger(__name__)
 
 
-def run_design(problem: DesignProblem, *, max_iter: int = 300, pareto: int = 0
+def run_design(problem: DesignProblem | RobustDesignProblem, *, max_iter: int = 300, pareto: int = 0
                ) -> DesignResult:
     """Solve a design problem as the co-design job does.
 
     Parameters
     ----------
-    problem : DesignProblem
-        The problem (:func:`mbopt.design.scenario.load`).
+    problem : DesignProblem or RobustDesignProblem
+        The problem (:func:`mbopt.design.scenario.load`; robust with ``[[scenario]]``
+        tables).
     max_iter : int
         Ipopt's iteration limit.
     pareto : int
@@ -51,6 +53,9 @@ def run_design(problem: DesignProblem, *, max_iter: int = 300, pareto: int = 0
         raise ConfigError(f"max_iter must be an integer >= 1, got {max_iter!r}")
     if isinstance(pareto, bool) or not isinstance(pareto, int) or not 0 <= pareto <= 50:
         raise ConfigError(f"pareto must be an integer in [0, 50], got {pareto!r}")
+    if pareto and isinstance(problem, RobustDesignProblem):
+        raise ConfigError("--pareto applies to a single-scenario design; a robust design "
+                          "(several [[scenario]] tables) has no front yet")
     if not math.isfinite(problem.evaluate(problem.start)):
         _, a = problem.margin_met(problem.start)
         log.warning("the start design misses the margin (abscissa %.4g); Ipopt starts "

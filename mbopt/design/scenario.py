@@ -9,13 +9,14 @@ its form), ``margin``, ``certificate`` and ``weight_psi``; the trajectory keys
 since the design NLP carries no trajectory. ``[design]`` holds ``segments``,
 ``parametrisation``, ``degree``, per-field bounds and start (one number or one per
 segment), ``smoothness``, ``smoothness_order``, ``weight_terminal``, ``samples``,
-``eigenvalues``, ``hessian`` and the ``start`` rule.
+``eigenvalues``, ``hessian``, the ``start`` rule and, with ``[[scenario]]`` tables
+(a robust design, :mod:`mbopt.design.scenarios`), the ``aggregate``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -29,6 +30,9 @@ from mbopt.jobs.track.scenario import PROFILE_SCHEMA
 from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.models.shape_tracking import ShapeTrackingModel
 from mbopt.profiles.profile import Profile
+
+if TYPE_CHECKING:
+    from mbopt.design.robust import RobustDesignProblem
 
 __all__ = ["GRID", "SCHEMA", "design_from_dict", "load"]
 
@@ -81,6 +85,8 @@ SCHEMA: Schema = {
                        doc="profile samples (time-varying profiles)"),
         "eigenvalues": Key("int", 3, minimum=1, maximum=20),
         "hessian": Key("str", "exact", choices=("exact", "limited-memory")),
+        "aggregate": Key("str", "expected", choices=("expected", "worst"),
+                         doc="with [[scenario]]: weighted mean or worst case"),
     },
 }
 
@@ -102,7 +108,8 @@ def _set(data: dict[str, Any], dotted: str, value: Any) -> None:
     data.setdefault(table, {})[key] = value
 
 
-def load(path: str | Path, overrides: dict[str, Any] | None = None) -> DesignProblem:
+def load(path: str | Path, overrides: dict[str, Any] | None = None
+         ) -> DesignProblem | RobustDesignProblem:
     """Read a design file into a :class:`DesignProblem`.
 
     Parameters
@@ -114,8 +121,9 @@ def load(path: str | Path, overrides: dict[str, Any] | None = None) -> DesignPro
 
     Returns
     -------
-    DesignProblem
-        The problem, its start chosen by ``design.start``.
+    DesignProblem or RobustDesignProblem
+        The problem (robust with ``[[scenario]]`` tables), its start chosen by
+        ``design.start``.
     """
     data = read_toml(path, "design file")
     for k, v in (overrides or {}).items():
@@ -123,7 +131,8 @@ def load(path: str | Path, overrides: dict[str, Any] | None = None) -> DesignPro
     return design_from_dict(data, name=Path(path).stem)
 
 
-def design_from_dict(data: dict[str, Any], *, name: str = "design") -> DesignProblem:
+def design_from_dict(data: dict[str, Any], *, name: str = "design"
+                     ) -> DesignProblem | RobustDesignProblem:
     """Validate a design document and build its :class:`DesignProblem`.
 
     Parameters
@@ -135,9 +144,14 @@ def design_from_dict(data: dict[str, Any], *, name: str = "design") -> DesignPro
 
     Returns
     -------
-    DesignProblem
-        The problem, its start chosen by ``design.start``.
+    DesignProblem or RobustDesignProblem
+        The problem, its start chosen by ``design.start``; robust
+        (:func:`mbopt.design.scenarios.robust_from_dict`) with ``[[scenario]]`` tables.
     """
+    if "scenario" in data:
+        from mbopt.design.scenarios import robust_from_dict
+
+        return robust_from_dict(data, name=name)
     v = validate(data, SCHEMA, what=f"design file {name!r}")
     beam, gains, cd, dz = v["beam"], v["gains"], v["codesign"], v["design"]
     model = ShapeTrackingModel(alpha1=beam["alpha1"], alpha2=beam["alpha2"], n=beam["modes"],
@@ -176,7 +190,10 @@ def design_from_dict(data: dict[str, Any], *, name: str = "design") -> DesignPro
     return problem
 
 
-def _grid_start(problem: DesignProblem) -> DesignProblem:
+_P = TypeVar("_P", "DesignProblem", "RobustDesignProblem")
+
+
+def _grid_start(problem: _P) -> _P:
     """Start from the best uniform design of the thesis grid (clipped to the bounds)."""
     d = problem.design
     best, xbest, pair = float("inf"), (d.lower + d.upper) / 2, None

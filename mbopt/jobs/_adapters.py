@@ -153,6 +153,10 @@ def check_codesign(d: dict[str, Any]) -> Any:
     if choose_formulation(d) == "design":
         from mbopt.design.scenario import SCHEMA as DS
 
+        if "scenario" in d:
+            from mbopt.design.scenarios import split_scenarios
+
+            d = split_scenarios(d)[0]
         v = validate(d, DS, what="co-design file")
         for name in ("alpha3_bounds", "alpha4_bounds"):
             lo, hi = v["codesign"][name]
@@ -219,9 +223,10 @@ def run_schedule(problem: Any, *, method: str = "collocation", max_iter: int = 2
 def run_codesign(problem: Any, *, max_iter: int = 300, pareto: int = 0,
                  progress: Any = None) -> Any:
     from mbopt.design.problem import DesignProblem
+    from mbopt.design.robust import RobustDesignProblem
     from mbopt.jobs.codesign_locomotion.scenario import LocomotionCodesign
 
-    if isinstance(problem, DesignProblem):
+    if isinstance(problem, (DesignProblem, RobustDesignProblem)):
         from mbopt.design.run import run_design
 
         return run_design(problem, max_iter=max_iter, pareto=pareto)

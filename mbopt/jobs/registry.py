@@ -212,9 +212,10 @@ def _job_of(scenario: Any) -> Job:
         if isinstance(scenario, cls):
             return j
     from mbopt.design.problem import DesignProblem
+    from mbopt.design.robust import RobustDesignProblem
     from mbopt.jobs.codesign_locomotion.scenario import LocomotionCodesign
 
-    if isinstance(scenario, (LocomotionCodesign, DesignProblem)):
+    if isinstance(scenario, (LocomotionCodesign, DesignProblem, RobustDesignProblem)):
         return JOBS["codesign"]
     raise ConfigError(f"no job runs a {type(scenario).__name__}; expected a scenario of "
                       f"one of {list(JOBS)}")

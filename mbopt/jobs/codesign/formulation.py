@@ -10,9 +10,12 @@ Two formulations solve model A's co-design:
 ``"trajectory"`` (:mod:`mbopt.jobs.codesign`)
     The whole trajectory is carried by the NLP (Radau collocation or the exact
     interval map, ``transcription``) with the Lyapunov certificate. It alone has the
-    damping as design variables (``design_damping``), several profiles sharing one
-    design (``[[scenario]]``), stiffness schedules (``[schedule]``) and a choice of
-    transcription.
+    damping as design variables (``design_damping``), stiffness schedules
+    (``[schedule]``) and a choice of transcription. ``[[scenario]]`` tables (several
+    profiles sharing one design) are the trajectory formulation's in a file without
+    ``[design]``; beside a ``[design]`` table they make a robust design
+    (:mod:`mbopt.design.scenarios`: profiles, horizons, beams and damping sharing one
+    leg design).
 
 ``formulation = "auto"`` (the default) picks ``"design"`` unless the file asks for
 one of the trajectory formulation's features; the result names the formulation.
@@ -45,11 +48,11 @@ def trajectory_features(data: dict[str, Any]) -> list[str]:
     Returns
     -------
     list of str
-        ``"[[scenario]]"``, ``"[schedule]"``, ``"codesign.design_damping"``, ... (empty:
-        the design formulation can solve it).
+        ``"[[scenario]]"`` (without a ``[design]`` table), ``"[schedule]"``,
+        ``"codesign.design_damping"``, ... (empty: the design formulation can solve it).
     """
-    out = [f"[{t}]" if t != "scenario" else "[[scenario]]" for t in ("scenario", "schedule")
-           if t in data]
+    out = ["[[scenario]]"] if "scenario" in data and "design" not in data else []
+    out += ["[schedule]"] if "schedule" in data else []
     cd = data.get("codesign")
     if isinstance(cd, dict):
         out += [f"codesign.{k}" for k in _TRAJECTORY_KEYS if k in cd and
