@@ -367,7 +367,7 @@ class RobustDesignProblem:
             obj = z[n] + reg / scale
             g = [ca.vertcat(*costs) / scale - z[n], *g]
         else:
-            obj = (sum(float(w) * f for w, f in zip(self._w, costs)) + reg) / scale
+            obj = (sum(float(w) * f for w, f in zip(self._w, costs, strict=True)) + reg) / scale
         opts: dict[str, Any] = {
             "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": max_iter, "ipopt.tol": self.tol,
@@ -426,7 +426,10 @@ class RobustDesignProblem:
             As :meth:`DesignProblem.solve`; ``tracking_cost`` is the aggregate,
             ``spectral_abscissa`` and ``eigenvalues`` are those of the scenario with
             the rightmost eigenvalue, ``scenarios`` lists each scenario's ``name``,
-            ``weight``, ``tracking_cost``, ``spectral_abscissa``, ``certified`` and
+            ``weight``, ``tracking_cost``, ``spectral_abscissa``, ``certified``,
+            ``multiplier`` (``d objective / d J_i``: ``w_i / sum w`` for
+            ``"expected"``, the epigraph multiplier for ``"worst"``, which sum to 1
+            and vanish for scenarios below the worst case) and
             ``simulated_tracking_cost``.
         """
         t0 = time.perf_counter()
@@ -461,11 +464,13 @@ class RobustDesignProblem:
         ev = ev[np.argsort(-ev.real, kind="stable")]
         price, smooth = self.problems[0].regularisation_parts(x)
         obj = self.evaluate(x)
+        mult = lam_g[:len(self.problems)] if worst else self._w
         scen = [{"name": nm, "weight": float(w), "tracking_cost": float(tc),
                  "spectral_abscissa": float(a), "certified": bool(m),
+                 "multiplier": float(mu),
                  "simulated_tracking_cost": None if sims is None else float(sims[i])}
-                for i, (nm, w, tc, (m, a)) in enumerate(zip(
-                    self.scenario_names, self.weights, track, per))]
+                for i, (nm, w, tc, (m, a), mu) in enumerate(zip(
+                    self.scenario_names, self.weights, track, per, mult, strict=True))]
         return DesignResult(
             names=self.names, x=x, objective=obj,
             evaluations=int(st.get("n_call_nlp_f", 0)),
