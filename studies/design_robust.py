@@ -179,11 +179,15 @@ def run(outdir: Path, *, segments: int | None = None, scenarios: int | None = No
         res = pb.solve()
         kind = "single" if isinstance(pb, DesignProblem) else pb.aggregate
         tr, ho = _costs(train, res.x), _costs(held, res.x)
+        reg = train.regularisation(res.x)
         rows.append({"design": label, "kind": kind, "load_s": t_load, "solve_s": res.wall_s,
                      "iterations": res.iterations, "status": res.status,
-                     "objective": res.objective, "train_mean": tr["mean"],
-                     "train_worst": tr["worst"], "heldout_mean": ho["mean"],
-                     "heldout_worst": ho["worst"], "heldout_abscissa": ho["abscissa"],
+                     "objective": res.objective, "regularisation": reg,
+                     "train_mean": tr["mean"], "train_worst": tr["worst"],
+                     "heldout_mean": ho["mean"], "heldout_worst": ho["worst"],
+                     "heldout_mean_objective": ho["mean"] + reg,
+                     "heldout_worst_objective": ho["worst"] + reg,
+                     "heldout_abscissa": ho["abscissa"],
                      "heldout_margin_met": ho["all_met"]})
         print(f"{label}: {res.status}, {res.iterations} it, {res.wall_s:.2f} s, held-out "
               f"mean {ho['mean']:.6g}, worst {ho['worst']:.6g}", file=sys.stderr)
@@ -202,13 +206,22 @@ def _write(outdir: Path, rows: list[dict[str, Any]], up0: str, up1: str, ns: int
     atomic_write_text(outdir / "design_robust.csv", buf.getvalue())
     lines = [f"K = {k}, {ns} training scenarios, 16 held-out. `uptime` at the start: "
              f"`{up0}`; at the end: `{up1}`.", "",
-             "| design | solve s (iterations) | status | train mean | train worst | "
-             "held-out mean | held-out worst | held-out abscissa (margin met) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "Costs in 1e-6. J: exact tracking cost; R: stiffness price plus smoothness.",
+             "",
+             "| design | load s | solve s (iterations) | status | R | train mean J, worst J "
+             "| held-out mean J, worst J | held-out mean J + R | held-out worst J + R "
+             "| held-out abscissa (margin met) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+
+    def u(v: float) -> str:
+        return f"{1e6 * v:.4f}"
+
     for r in rows:
-        lines.append(f"| {r['design']} | {r['solve_s']:.2f} ({r['iterations']}) | "
-                     f"{r['status']} | {r['train_mean']:.5g} | {r['train_worst']:.5g} | "
-                     f"{r['heldout_mean']:.5g} | {r['heldout_worst']:.5g} | "
+        lines.append(f"| {r['design']} | {r['load_s']:.1f} | {r['solve_s']:.2f} "
+                     f"({r['iterations']}) | {r['status']} | {u(r['regularisation'])} | "
+                     f"{u(r['train_mean'])}, {u(r['train_worst'])} | "
+                     f"{u(r['heldout_mean'])}, {u(r['heldout_worst'])} | "
+                     f"{u(r['heldout_mean_objective'])} | {u(r['heldout_worst_objective'])} | "
                      f"{r['heldout_abscissa']:.4g} ({r['heldout_margin_met']}) |")
     atomic_write_text(outdir / "design_robust.md", "\n".join(lines) + "\n")
 

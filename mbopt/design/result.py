@@ -218,7 +218,7 @@ class DesignResult(ShortRepr):
             ``formulation``, ``design``, ``names``, ``x``, ``objective``, the costs,
             ``spectral_abscissa``, ``certified``, ``eigenvalues``, ``on_bound``,
             ``sensitivity``, ``grid_best``, ``pareto``, the counts, ``wall_s``,
-            ``scenarios`` and ``aggregate`` (``None`` unless robust).
+            and, for a robust design, ``scenarios`` and ``aggregate``.
         """
         ev = np.asarray(self.eigenvalues, dtype=complex)
         return {"formulation": "design", "segments": self.segments,
@@ -240,7 +240,8 @@ class DesignResult(ShortRepr):
                 "solver_status": self.status, "iterations": self.iterations,
                 "evaluations": self.evaluations,
                 "gradient_evaluations": self.gradient_evaluations, "wall_s": self.wall_s,
-                "scenarios": self.scenarios, "aggregate": self.aggregate}
+                **({} if self.scenarios is None else {"scenarios": self.scenarios,
+                                                      "aggregate": self.aggregate})}
 
     def tables(self) -> dict[str, dict[str, NDArray[Any]]]:
         """The designed fields, the eigenvalues and the front (``--out``).
