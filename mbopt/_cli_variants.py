@@ -69,6 +69,8 @@ def _codesign_design(job: JobContext, pb: Any, *, pareto: int, plot_path: Path |
     gb = d["grid_best"]
     grid = "" if gb is None else (f"; best grid design alpha3={gb['design']['alpha3']:g}, "
                                   f"alpha4={gb['design']['alpha4']:g}: {gb['cost']:.6g}")
+    if d.get("scenarios"):
+        what += f" ({d['aggregate']} over {len(d['scenarios'])} scenarios)"
     click.echo(f"{what}: cost {d['cost']:.6g} (tracking {d['tracking_cost']:.6g}, "
                f"stiffness {d['stiffness_cost']:.6g}, smoothness "
                f"{d['smoothness_cost']:.3g}); spectral abscissa "

@@ -111,6 +111,9 @@ def test_worst_case_epigraph_is_tight_and_ordered(solved: dict) -> None:
     assert pe.evaluate(re.x) <= pe.evaluate(rw.x) + 1e-8 * re.objective
     # and max >= mean, so the worst-case optimum is above the expected optimum
     assert rw.objective >= re.objective - tol
+    table = rw.tables()["scenarios"]
+    assert list(table["name"]) == ["nominal", "deep", "soft"]
+    np.testing.assert_allclose(table["tracking_cost"], jw, rtol=1e-12)
     # every scenario keeps the margin at both designs
     for r in (re, rw):
         assert all(s["certified"] and s["spectral_abscissa"] <= -0.5 + 1e-9
@@ -156,10 +159,14 @@ def test_bad_input_is_a_config_error() -> None:
         design_from_dict(_doc([{"name": "x", "margin": 1.0}]))  # not a scenario key
 
 
-@pytest.mark.timeout(30)
+@pytest.mark.timeout(60)
 def test_scenario_tables_route_by_design_table() -> None:
+    from mbopt.jobs import registry
+
     doc = _doc(SCENARIOS)
     assert choose_formulation(doc) == "design"
+    pb = registry.job("codesign").from_dict(doc)
+    assert isinstance(pb, RobustDesignProblem) and registry._job_of(pb).name == "codesign"
     del doc["design"]
     assert choose_formulation(doc) == "trajectory"
 
