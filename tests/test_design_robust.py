@@ -204,3 +204,32 @@ def test_cli_json_has_scenarios(tmp_path: Path) -> None:
     assert d["formulation"] == "design" and d["aggregate"] == "worst"
     assert [s["name"] for s in d["scenarios"]] == ["a", "b"]
     assert d["certified"] and d["simulated_tracking_cost"] is not None
+
+
+@pytest.mark.timeout(30)
+def test_shipped_scenarios_are_the_stated_draws() -> None:
+    from studies.design_robust import HELDOUT, TRAIN, _check_files
+
+    _check_files()      # raises SystemExit if a file differs from its seed's draws
+    for path in (TRAIN, HELDOUT):
+        assert choose_formulation(__import__("tomllib").loads(path.read_text())) == "design"
+
+
+@pytest.mark.timeout(180)
+def test_study_writes_its_table(tmp_path: Path) -> None:
+    import csv
+
+    from studies.design_robust import main
+
+    assert main([str(tmp_path), "--segments", "4", "--scenarios", "2"]) == 0
+    rows = list(csv.DictReader((tmp_path / "design_robust.csv").open()))
+    assert [r["kind"] for r in rows] == ["single", "expected", "worst", "worst"]
+    assert all(r["heldout_margin_met"] == "True" for r in rows)
+    # each design is best at what it minimises, on the training scenarios
+    obj = {r["design"]: float(r["regularisation"]) for r in rows}
+    mean = {r["design"]: float(r["train_mean"]) + obj[r["design"]] for r in rows}
+    worst = {r["design"]: float(r["train_worst"]) + obj[r["design"]] for r in rows}
+    e, w = "expected (exact Hessian)", "worst (exact Hessian)"
+    assert mean[e] <= min(mean.values()) * (1 + 1e-8)
+    assert worst[w] <= min(worst.values()) * (1 + 1e-8)
+    assert "uptime" in (tmp_path / "design_robust.md").read_text()
