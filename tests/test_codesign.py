@@ -214,7 +214,8 @@ def test_memory_refusal_is_one_line_and_exit_2(tmp_path, monkeypatch):
     import os
 
     env = {**os.environ, "MBOPT_MEMORY_LIMIT_GB": "0.08"}
-    r = subprocess.run([sys.executable, "-m", "mbopt", "codesign", str(_small(tmp_path))],
+    r = subprocess.run([sys.executable, "-m", "mbopt", "codesign", str(_small(tmp_path)),
+                        "--set", 'codesign.formulation="trajectory"'],  # the collocated NLP
                        capture_output=True, text=True, cwd=ROOT, timeout=120, env=env)
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()

@@ -14,7 +14,7 @@ def test_bench_design_quick(tmp_path):
     out = bench_design.main(["--quick", "--json", str(path)])
     doc = json.loads(path.read_text(encoding="utf-8"))
     run = doc["runs"][0]
-    assert run["K"] == 2 and run["variables"] == 4
+    assert run["K"] == 2 and run["variables"] == 2  # valley.toml: alpha3, alpha4
     me = run["rows"]["mbopt (Ipopt, exact gradient and Hessian)"]
     assert me["certified"] and me["abscissa"] <= -0.5
     assert set(run["rows"]) == {"mbopt (Ipopt, exact gradient and Hessian)",

@@ -161,7 +161,7 @@ class PairedMargin(ca.Callback):  # type: ignore[misc]
         c : ndarray
             Design vector.
         """
-        lam = np.linalg.eigvals(self.system.A(np.asarray(c, dtype=float)))
+        lam = np.linalg.eigvals(self.system.A(np.asarray(c, dtype=float))).astype(complex)
         self._ref, self._pairs, self._singles = pair_spectrum(lam)
         self._cache = None
 

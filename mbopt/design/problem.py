@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 from mbopt.design.certificate import AbscissaConstraint, abscissa
 from mbopt.design.exact_cost import ExactCost
 from mbopt.design.margin import PairedMargin
+from mbopt.design.margin_nlp import margin_bounds, margin_sensitivity
 from mbopt.design.matrices import DesignSystem, SegmentMatrices, resolved_rank
 from mbopt.design.result import DesignResult
 from mbopt.design.segments import SegmentDesign
@@ -419,17 +420,6 @@ class DesignProblem:
         return ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [H],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
-    @staticmethod
-    def _margin_sensitivity(con: AbscissaConstraint | PairedMargin | None, x: NDArray[
-            np.float64], scale: float, lam_g: NDArray[np.float64]) -> float:
-        """``d objective* / d margin`` from the multipliers (0 without a margin)."""
-        if con is None or lam_g.size == 0:
-            return 0.0
-        lam = np.maximum(lam_g, 0.0)
-        if isinstance(con, PairedMargin):
-            return float(scale * lam @ con.margin_derivative(x))
-        return float(scale * np.sum(lam))
-
     def solve(self, *, start: ArrayLike | None = None, check: bool = False,
               max_iter: int | None = None) -> DesignResult:
         """Solve the design NLP.
@@ -461,14 +451,9 @@ class DesignProblem:
         scale = j0 if math.isfinite(j0) and j0 > 0 else 1.0
         lbg = ubg = None
         if con is not None and self.margin is not None:
-            backoff = 2e-8 * max(1.0, self.margin)
             if isinstance(con, PairedMargin):
                 con.reset(x0)
-                # the sums in units of Re lambda, the products (bound 0) by Ipopt's
-                # bound relaxation (1e-8 absolute below 1) twice
-                ubg = np.where(con.is_product, -2e-8, -backoff)
-            else:
-                ubg = np.full(con.count, -self.margin - backoff)
+            ubg = margin_bounds(con, self.margin)
             lbg = np.full(con.count, -np.inf)
         sol, st, status, _ = run_nlpsol(solver, x0=x0, lbx=self.design.lower,
                                         ubx=self.design.upper, lbg=lbg, ubg=ubg,
@@ -496,7 +481,7 @@ class DesignProblem:
             margin=self.margin, eigenvalues=ev, lower=self.design.lower,
             upper=self.design.upper,
             multipliers=scale * np.asarray(sol["lam_x"]).ravel(),
-            margin_sensitivity=self._margin_sensitivity(con, x, scale, lam_g),
+            margin_sensitivity=margin_sensitivity(con, x, scale, lam_g),
             start=x0, start_objective=self.evaluate(x0), grid_best=self._baseline,
             stiffness_measure=self.price_measure(x),
             simulated_tracking_cost=sim)
