@@ -360,6 +360,22 @@ MUTANTS: tuple[Mutant, ...] = (
            "M[i][j] = M[i][j] - f * M[kk][j]", "M[i][j] = M[i][j] + f * M[kk][j]",
            "certificate: the LDL pivots eliminate with the wrong sign (not Sylvester's test)",
            ("tests/test_codesign.py", "tests/test_codesign_extensions.py")),
+    # ------------------------------------------------------------------ design margin
+    Mutant("paired_margin_product_sign", "mbopt/design/margin.py",
+           "g += [0.5 * (sa + sb).real, -(sa * sb).real / q]",
+           "g += [0.5 * (sa + sb).real, (sa * sb).real / q]",
+           "paired margin: the pair's product constraint with the wrong sign",
+           ("tests/test_design_margin.py",)),
+    Mutant("paired_margin_sum_shift", "mbopt/design/margin.py",
+           "sa, sb = lam[a] + m, lam[b] + m\n            g +=",
+           "sa, sb = lam[a] - m, lam[b] - m\n            g +=",
+           "paired margin: eigenvalues shifted by -m instead of +m",
+           ("tests/test_design_margin.py",)),
+    Mutant("paired_margin_no_tracking", "mbopt/design/margin.py",
+           "        order = match(lam, reference)\n        return lam[order], dlam[order]",
+           "        order = np.arange(lam.size)\n        return lam[order], dlam[order]",
+           "paired margin: entries not matched between evaluations (numpy's order)",
+           ("tests/test_design_margin.py",)),
 )
 
 _IGNORE = shutil.ignore_patterns(".git", ".venv", "venv", ".tox", "__pycache__", "*.pyc",
