@@ -199,6 +199,10 @@ def test_cli_json_has_scenarios(tmp_path: Path) -> None:
     assert d["formulation"] == "design" and d["aggregate"] == "worst"
     assert [s["name"] for s in d["scenarios"]] == ["a", "b"]
     assert d["certified"] and d["simulated_tracking_cost"] is not None
+    import jsonschema
+
+    schema = json.loads((ROOT / "docs/schemas/codesign.schema.json").read_text())
+    jsonschema.validate(d, schema, cls=jsonschema.Draft202012Validator)
 
 
 @pytest.mark.timeout(30)
