@@ -20,7 +20,7 @@ __all__: list[str] = []
 def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None,
                 outputs: Outputs | None) -> None:
     from mbopt.jobs.codesign_locomotion.resume import CHECKPOINT_NAME
-    from mbopt.jobs.codesign_locomotion.run import run_codesign_locomotion
+    from mbopt.jobs.registry import job as registry_job
 
     if pareto or plot_path is not None:
         raise ConfigError("--pareto and --plot apply to model-A co-design only; the model-B "
@@ -29,7 +29,7 @@ def _codesign_b(job: JobContext, pb: Any, *, pareto: int, plot_path: Path | None
     # with --out, each solved part is kept there and a rerun resumes from it
     ck = None if outputs is None else outputs.directory / CHECKPOINT_NAME
     with solver_progress("codesign model B"):
-        res = run_codesign_locomotion(pb, checkpoint=ck)
+        res = registry_job("codesign").run(pb, checkpoint=ck)
     d = res.to_dict()
     if emit(job, res, d, outputs):
         return

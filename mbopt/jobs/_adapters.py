@@ -221,7 +221,7 @@ def run_schedule(problem: Any, *, method: str = "collocation", max_iter: int = 2
 
 
 def run_codesign(problem: Any, *, max_iter: int = 300, pareto: int = 0,
-                 progress: Any = None) -> Any:
+                 progress: Any = None, checkpoint: Any = None) -> Any:
     from mbopt.design.problem import DesignProblem
     from mbopt.design.robust import RobustDesignProblem
     from mbopt.jobs.codesign_locomotion.scenario import LocomotionCodesign
@@ -229,6 +229,9 @@ def run_codesign(problem: Any, *, max_iter: int = 300, pareto: int = 0,
     if isinstance(problem, (DesignProblem, RobustDesignProblem)):
         from mbopt.design.run import run_design
 
+        if checkpoint is not None:
+            raise ConfigError("checkpoint applies to model-B co-design only (model A's "
+                              "solve is one NLP)")
         return run_design(problem, max_iter=max_iter, pareto=pareto)
     if isinstance(problem, LocomotionCodesign):
         from mbopt.jobs.codesign_locomotion.run import run_codesign_locomotion
@@ -236,7 +239,10 @@ def run_codesign(problem: Any, *, max_iter: int = 300, pareto: int = 0,
         if pareto:
             raise ConfigError("--pareto applies to model-A co-design only; the model-B "
                               "file's [codesign] table sets its effort front")
-        return run_codesign_locomotion(problem, progress=progress)
+        return run_codesign_locomotion(problem, progress=progress, checkpoint=checkpoint)
+    if checkpoint is not None:
+        raise ConfigError("checkpoint applies to model-B co-design only (model A's solve "
+                          "is one NLP)")
     from mbopt.jobs.codesign.run import solve_codesign
 
     return solve_codesign(problem, max_iter=max_iter, pareto=pareto)
