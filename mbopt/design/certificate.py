@@ -75,7 +75,11 @@ def rightmost(system: DesignSystem, c: NDArray[np.float64], count: int) -> tuple
     for i, j in enumerate(order):
         u, v = U[:, j], V[:, j]
         outer = np.outer(np.conj(u), v).ravel(order="F")
-        jac[i] = (outer @ system.LA / (np.conj(u) @ v)).real
+        # the real part of (outer @ LA) / (u^H v), real and imaginary parts apart (a
+        # complex-by-real product has no BLAS path in numpy)
+        q = np.conj(u) @ v
+        jac[i] = ((outer.real @ system.LA) * q.real + (outer.imag @ system.LA) * q.imag
+                  ) / abs(q) ** 2
     if re.size < count:  # fewer distinct eigenvalues than asked: repeat the last
         re = np.concatenate([re, np.full(count - re.size, re[-1])])
         jac[len(order):] = jac[len(order) - 1]

@@ -68,7 +68,10 @@ def spectrum_derivatives(system: DesignSystem, c: NDArray[np.float64]) -> tuple[
     # column j of LA is vec(dA/dc_j), column-major: u^H dA v = sum_kl conj(u_k) v_l dA_kl
     W = np.einsum("ki,li->ikl", np.conj(U), V).reshape(lam.size, -1, order="F")
     scale = np.einsum("ki,ki->i", np.conj(U), V)
-    return lam, (W @ system.LA) / scale[:, None]
+    # real and imaginary parts apart: numpy's complex-by-real product takes a path
+    # without BLAS, 200 times slower here (17 ms against 0.08 ms for K = 256)
+    LA = system.LA
+    return lam, (W.real @ LA + 1j * (W.imag @ LA)) / scale[:, None]
 
 
 def match(lam: NDArray[np.complex128], reference: NDArray[np.complex128]) -> NDArray[np.intp]:
@@ -248,26 +251,50 @@ class PairedMargin(ca.Callback):  # type: ignore[misc]
         Returns
         -------
         ndarray, shape (nc, nc)
+            Symmetric: ``basis @ curvature_reduced(c, weights) @ basis.T``.
+        """
+        V = self.basis
+        return np.asarray(V @ self.curvature_reduced(c, weights, step=step) @ V.T)
+
+    def curvature_reduced(self, c: NDArray[np.float64], weights: NDArray[np.float64], *,
+                          step: float = 1e-6) -> NDArray[np.float64]:
+        """:meth:`curvature` in the coordinates of :attr:`basis` (``r x r``; the
+        constraints vary only along it).
+
+        Parameters
+        ----------
+        c : ndarray
+            Design vector.
+        weights : ndarray, shape (count,)
+            The constraints' multipliers.
+        step : float
+            Relative step (times ``max(1, |c|_inf)``).
+
+        Returns
+        -------
+        ndarray, shape (r, r)
             Symmetric.
         """
         w = np.asarray(weights, dtype=float).ravel()
+        V = self.basis
         if not np.any(w):
-            return np.zeros((self.nc, self.nc))
+            return np.zeros((V.shape[1], V.shape[1]))
         cv = np.asarray(c, dtype=float).ravel()
         self.evaluate(cv)
         ref = self._ref.copy()  # type: ignore[union-attr]
         h = step * max(1.0, float(np.max(np.abs(cv))))
-        V = self.basis
         Hr = np.zeros((V.shape[1], V.shape[1]))
         for j in range(V.shape[1]):
             grads = [w @ self._values(*self._tracked(cv + sg * h * V[:, j], ref))[1]
                      for sg in (1.0, -1.0)]
             Hr[:, j] = (grads[0] - grads[1]) @ V / (2.0 * h)
-        return np.asarray(V @ (0.5 * (Hr + Hr.T)) @ V.T)
+        return np.asarray(0.5 * (Hr + Hr.T))
 
     def curvature_function(self) -> ca.Function:
-        """``(c, lam_g) -> sum_i lam_g_i d^2 g_i / dc^2`` as a CasADi function (kept
-        alive on the instance).
+        """``(c, lam_g) -> (r x r)``: :meth:`curvature_reduced` as a CasADi function
+        (kept alive on the instance); the full curvature is ``basis H_r basis^T``
+        (left to the caller's graph: a dense ``nc x nc`` matrix through Python cost
+        18 ms per Hessian for ``K = 256``).
 
         Returns
         -------
@@ -408,8 +435,9 @@ class _Curvature(ca.Callback):  # type: ignore[misc]
             self._o.count, 1)
 
     def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self._o.nc, self._o.nc)
+        r = self._o.basis.shape[1]
+        return ca.Sparsity.dense(r, r)
 
     def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
-        return [ca.DM(self._o.curvature(np.asarray(arg[0]).ravel(),
-                                        np.asarray(arg[1]).ravel()))]
+        return [ca.DM(self._o.curvature_reduced(np.asarray(arg[0]).ravel(),
+                                                np.asarray(arg[1]).ravel()))]

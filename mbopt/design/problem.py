@@ -412,10 +412,11 @@ class DesignProblem:
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", ng)
         Vd = ca.DM(V)
-        H = ca.mtimes([Vd, Hy(ca.mtimes(Vd.T, x)), Vd.T]) + ca.DM(Hs) + p[1] * ca.DM(Hp)
-        H = lam_f * H / p[0]
-        if isinstance(con, PairedMargin):
-            H = H + con.curvature_function()(x, lam_g)
+        Hr = lam_f * Hy(ca.mtimes(Vd.T, x)) / p[0]
+        if isinstance(con, PairedMargin):  # its basis lies in V's span: map it into V
+            M = ca.DM(V.T @ con.basis)
+            Hr = Hr + ca.mtimes([M, con.curvature_function()(x, lam_g), M.T])
+        H = ca.mtimes([Vd, Hr, Vd.T]) + lam_f * (ca.DM(Hs) + p[1] * ca.DM(Hp)) / p[0]
         H = ca.triu(H)
         return ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [H],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])

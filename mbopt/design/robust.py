@@ -388,7 +388,9 @@ class RobustDesignProblem:
         curv = ca.MX(n, n)
         for con, _, m in self._constraints():
             if isinstance(con, PairedMargin):
-                curv = curv + con.curvature_function()(x[:n], lam_g[at:at + m])
+                Va = ca.DM(con.basis)
+                curv = curv + ca.mtimes([Va, con.curvature_function()(x[:n],
+                                                                    lam_g[at:at + m]), Va.T])
             at += m
         for i, p in enumerate(self.problems):
             V = ca.DM(p.reduced_basis())
