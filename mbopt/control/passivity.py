@@ -61,8 +61,14 @@ from mbopt.control.quasi_static import CLOSEST_POINT_DERIVATIVES as CLOSEST_POIN
 from mbopt.errors import ConfigError, SolverError
 from mbopt.geometry.curves import PlanarCurve
 from mbopt.models.floating import FloatingFrameModel
+from mbopt.models.legs import piece_nodes
 
-__all__ = ["INTEGRATORS", "PathFollowing", "PathFollowingResult", "Progress"]
+__all__ = ["INTEGRATORS", "LEG_NODES_MIN", "PathFollowing", "PathFollowingResult",
+           "Progress"]
+
+#: Fewest Gauss points on each piece of a per-segment leg field (the projection of the
+#: desired deflection has ``max(LEG_NODES_MIN, ceil(nodes / pieces))`` on each).
+LEG_NODES_MIN = 4
 
 #: Integrators of :meth:`PathFollowing.simulate`, ``replay`` and ``track``.
 INTEGRATORS = ("cvodes", "scipy")
@@ -81,13 +87,16 @@ class PathFollowing(PathPlant):
     speed : float
         ``s*' = v`` (thesis: 0.005 or 0.03).
     alpha3 : float
-        Leg stiffness of the quasi-static morphing (thesis: 20 or 0.5).
+        Leg stiffness of the quasi-static morphing (thesis: 20 or 0.5). With per-segment
+        legs (``model.legs``) it must be their mean, and the field's own ``H(c)`` and
+        ``f_q(c)`` replace ``alpha3 H`` and ``alpha3 f_q`` in eq 5.76.
     Lambda, L : array_like, shape (3, 3)
         Gains (thesis: identity and diag(4, 10, 20)).
     s0 : float
         Start of the target on the path.
     nodes : int
-        Gauss points for the projection of the desired deflection.
+        Gauss points for the projection of the desired deflection (with per-segment
+        legs, ``max(4, ceil(nodes / pieces))`` on each piece of the field).
     variant : {"consistent", "thesis"}
         ``"consistent"``: ``d`` and the target in the fixed frame, exact target
         derivatives (eq 5.75 holds, so eq 5.77 decreases). ``"thesis"``: as printed,
@@ -127,18 +136,34 @@ class PathFollowing(PathPlant):
         g4 = Groups.from_chapter5(m.alpha1, m.alpha2)
         basis = ModalBasis(alpha1=g4.alpha1, alpha2=g4.alpha2, alpha3=m.alpha3, n=m.n,
                            normalization="max")
-        xq, wq = gauss_legendre(panels=1, order=self.nodes)
-        U, W, P = m.shapes
-        n = m.n
-        H = np.zeros((3 * n, 3 * n))
-        for j, Phi in enumerate((U, W, P)):
-            H[j * n:(j + 1) * n, j * n:(j + 1) * n] = (Phi * m.weights) @ Phi.T
         xs = np.linspace(0.0, 1.0, 41)
+        xq, wq, legs = self._legs()
         self._aux.update(x=xq, w=wq, W=basis.W(xq), W1=basis.W([1.0])[:, 0],
-                         A=np.linalg.inv(m.stiffness + self.alpha3 * H), xs=xs,
-                         Ws=basis.W(xs))
+                         A=np.linalg.inv(m.stiffness + legs), xs=xs, Ws=basis.W(xs))
         if self.variant == "consistent":
             self._aux["blocks"] = m.rigid_blocks()
+
+    def _legs(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Nodes and weights of the desired deflection's projection, and the legs'
+        stiffness in eq 5.76: ``alpha3 H`` for uniform legs; for a field, ``H(c)`` and
+        Gauss nodes on each piece of the field, whose weights carry
+        ``alpha3(X1) / alpha3`` (so ``alpha3 f_q`` below is ``f_q(c)``)."""
+        m = self.model
+        n = m.n
+        if m.legs is None or m.leg_matrices is None:
+            xq, wq = gauss_legendre(panels=1, order=self.nodes)
+            H = np.zeros((3 * n, 3 * n))
+            for j, Phi in enumerate(m.shapes):
+                H[j * n:(j + 1) * n, j * n:(j + 1) * n] = (Phi * m.weights) @ Phi.T
+            return xq, wq, self.alpha3 * H
+        legs = m.legs
+        if not np.isclose(self.alpha3, legs.mean, rtol=1e-12, atol=0.0):
+            raise ConfigError(f"alpha3 must be the mean {legs.mean:.12g} of the model's "
+                              f"legs (a per-segment field), got {self.alpha3:.12g}")
+        bp = legs.breakpoints
+        order = max(LEG_NODES_MIN, -(-self.nodes // (bp.size - 1)))
+        xq, wq = piece_nodes(bp, panels=1, order=order)
+        return xq, wq * (legs(xq) / self.alpha3), m.leg_matrices.stiffness()
 
     # ------------------------------------------------------------------ the law
     def _passivity_force(self, Mx: Any, Cx: Any, g: Any, dg: Any, dxd: Any,

@@ -23,6 +23,37 @@ of the deformation amplitudes).
 Chapter 5's groups are used: ``alpha1 = E/(kG)``, ``alpha2 = I/(A l^2)`` (Table 5.1:
 10 and 1e-3); the strain energy is ``1/2 int alpha1 u'^2 + (w' - psi)^2 +
 alpha1 alpha2 psi'^2`` (eqs 5.31, 5.32).
+
+Legs per segment
+----------------
+``alpha3`` enters model B in two places: the modal basis (free-free Timoshenko modes on
+springs ``alpha3``, Table 5.2) and the leg springs of the quasi-static morphing, eq 5.76
+``(K_bar + alpha3 H) q = alpha3 f_q(q^d)``, which is ``dV/dq = 0`` for the strain energy
+plus the legs' potential ``1/2 int alpha3 (u^2 + (w - w_d)^2 + psi^2) dX1`` with the
+desired deflection ``w_d`` of eq 5.63: ``H = int Phi Phi^T dX1`` (block diagonal over
+``Phi = U, W, P``) and ``f_q = (0, int W w_d dX1, 0)``. The rigid equations (eq 5.68,
+``mu_Mx xi'' + mu_Cx xi' = F``) carry the head force only; the legs reach the frame
+through the deformation ``q`` in ``mu_Mx, mu_Cx``, so no rigid term changes.
+
+With a stiffness density ``alpha3(X1) = sum_k c_k phi_k(X1)`` on model A's segment basis
+(``legs``, :class:`mbopt.models.legs.LegField`) the potential is
+``1/2 int alpha3(X1) (u^2 + (w - w_d)^2 + psi^2) dX1`` and eq 5.76 becomes::
+
+    (K_bar + H(c)) q = f_q(c),   H(c) = sum_k c_k H^(k),  H^(k) = int phi_k Phi Phi^T,
+                                 f_q(c) = (0, int alpha3(X1) W w_d dX1, 0)
+
+``H^(k)`` are computed once by exact quadrature on the pieces between breakpoints
+(:class:`mbopt.models.legs.LegMatrices`); ``f_q(c)`` by Gauss quadrature on each piece
+(``w_d`` comes from the path, :class:`mbopt.control.passivity.PathFollowing`). The basis
+sums to 1, so equal coefficients ``c_k = a`` give ``a H`` and ``a f_q``: eq 5.76. The
+modes cannot be those of non-uniform springs (:class:`mbopt.beam.modes.ModalBasis` has
+uniform ones), so the basis stays at the model's ``alpha3``; the follow scenario sets it
+to the field's mean ``int alpha3(X1) dX1`` (the uniform value for uniform legs). The
+Galerkin projection is exact on any basis; the field is carried entirely by ``H(c)`` and
+``f_q(c)``. The legs' coefficients must be resolved by the modes: ``K`` may not exceed
+the rank of ``c -> (H(c), f_q(c) for w_d = 1, X1 - delta, (X1 - delta)^2)``
+(:attr:`mbopt.models.legs.LegMatrices.rank`) unless the field sets
+``allow_unresolved``.
 """
 
 from __future__ import annotations
@@ -38,6 +69,8 @@ from mbopt._validate import choice, count, nonnegative, positive, real
 from mbopt.beam.groups import Groups
 from mbopt.beam.modes import ModalBasis
 from mbopt.beam.quadrature import gauss_legendre
+from mbopt.errors import ConfigError
+from mbopt.models.legs import LegField, LegMatrices
 
 __all__ = ["FloatingFrameModel"]
 
@@ -53,13 +86,17 @@ class FloatingFrameModel:
     alpha2 : float
         Chapter-5 ``I/(A l^2)`` (Table 5.1: 1e-3).
     alpha3 : float
-        Spring stiffness of the modal basis (Table 5.2: 0.5 or 20).
+        Spring stiffness of the modal basis (Table 5.2: 0.5 or 20), and the uniform leg
+        stiffness when ``legs`` is not given.
     n : int
         Modes for each of ``u, w, psi``.
     delta : float
         Position of the rotation centre on the axis (the head is at ``X1 = delta``).
     frame : {"body", "fixed"}
         Components of ``d``: rotating basis (thesis) or fixed basis (consistent).
+    legs : LegField, optional
+        Leg stiffness per segment along the body (default: uniform ``alpha3``). The
+        basis stays at ``alpha3`` (give the field's mean, as the follow scenario does).
 
     Attributes
     ----------
@@ -69,6 +106,10 @@ class FloatingFrameModel:
         ``(z, v) -> mu_C(z, v)`` (Christoffel construction, eq 5.36-5.37).
     dynamics : casadi.Function
         ``(x, tau) -> x'`` with ``x = (z, v)`` and generalised forces ``tau``.
+    modal_basis : ModalBasis
+        The deflection and rotation modes.
+    leg_matrices : LegMatrices or None
+        Each leg coefficient's ``H^(k)`` (``None`` without ``legs``).
     """
 
     alpha1: float = 10.0
@@ -77,6 +118,7 @@ class FloatingFrameModel:
     n: int = 1
     delta: float = 1.0
     frame: Literal["body", "fixed"] = "fixed"
+    legs: LegField | None = None
     mass: ca.Function = field(init=False, repr=False, compare=False)
     coriolis: ca.Function = field(init=False, repr=False, compare=False)
     dynamics: ca.Function = field(init=False, repr=False, compare=False)
@@ -86,6 +128,8 @@ class FloatingFrameModel:
     weights: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     shapes: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     stiffness: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    modal_basis: ModalBasis = field(init=False, repr=False, compare=False)
+    leg_matrices: LegMatrices | None = field(init=False, repr=False, compare=False)
     _mdot: ca.Function = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -95,7 +139,22 @@ class FloatingFrameModel:
         count("n", self.n, minimum=1, maximum=12)
         real("delta", self.delta)
         choice("frame", self.frame, ("body", "fixed"))
+        if self.legs is not None and not isinstance(self.legs, LegField):
+            raise ConfigError(f"legs must be a LegField or None, got "
+                              f"{type(self.legs).__name__}")
         self._build()
+        mats = None
+        if self.legs is not None:
+            mats = LegMatrices(basis=self.modal_basis, legs=self.legs, delta=self.delta)
+            k = self.legs.segments
+            if k > mats.rank and not self.legs.allow_unresolved:
+                raise ConfigError(
+                    f"legs: {k} coefficients are more than the {self.n}-mode basis "
+                    f"resolves: the legs enter eq 5.76 only through {mats.rank} "
+                    f"independent combinations (rank of the segment matrices); use at "
+                    f"most {mats.rank} segments, more beam modes, or legs.allow_unresolved "
+                    f"= true")
+        object.__setattr__(self, "leg_matrices", mats)
 
     @property
     def nz(self) -> int:
@@ -107,6 +166,7 @@ class FloatingFrameModel:
         g4 = Groups.from_chapter5(self.alpha1, self.alpha2)  # chapter-4 groups for the modes
         basis = ModalBasis(alpha1=g4.alpha1, alpha2=g4.alpha2, alpha3=self.alpha3, n=n,
                            normalization="max")
+        object.__setattr__(self, "modal_basis", basis)
         xq, wq = gauss_legendre(panels=max(4, n), order=12)
         st = basis.state(xq)
         W, dW, P, dP = st[:, :, 0], st[:, :, 1], st[:, :, 2], st[:, :, 3]
@@ -206,8 +266,6 @@ class FloatingFrameModel:
         ConfigError
             For ``frame = "body"``.
         """
-        from mbopt.errors import ConfigError
-
         if self.frame != "fixed":
             raise ConfigError("rigid_blocks is derived for frame='fixed'")
         n, w, x = self.n, self.weights, self.nodes - self.delta

@@ -159,6 +159,10 @@ def locomotion_from_dict(data: dict[str, Any], *, base: str | Path = ".",
             scenario = load_follow(path)
         except ConfigError as exc:
             raise ConfigError(f"codesign.scenario ({path.name}): {exc}") from exc
+    if scenario.controller.model.legs is not None:
+        raise ConfigError(f"codesign.scenario: the model-B co-design designs one uniform "
+                          f"alpha3, but {scenario.name!r} has "
+                          f"{scenario.controller.model.legs.segments} leg segments")
     return LocomotionCodesign(scenario=scenario, settings=v, name=name)
 
 

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from mbopt.control.follow_result import PathFollowingResult
 from mbopt.control.optimal import HeadForceOCP
+from mbopt.errors import ConfigError
 from mbopt.io.schema import Schema
 from mbopt.jobs.follow.run import follow_table
 from mbopt.jobs.follow.scenario import FollowScenario
@@ -129,6 +130,9 @@ def run_follow_mpc(scenario: FollowScenario, mpc: Mapping[str, Any] | None = Non
                        degree=scenario.optimal.get("degree", 3))
     plant = fl
     if v["plant_alpha3"] is not None:
+        if fl.model.legs is not None:
+            raise ConfigError(f"mpc.plant_alpha3 replaces uniform legs, but the scenario "
+                              f"has {fl.model.legs.segments} leg segments")
         a3 = v["plant_alpha3"]
         plant = replace(fl, model=replace(fl.model, alpha3=a3), alpha3=a3)
     dist = np.asarray(v["disturbance"], dtype=float)

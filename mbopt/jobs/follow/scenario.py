@@ -4,7 +4,9 @@ Groups are in mbopt's (chapter 4) convention and converted to chapter 5's.
 ``[path] kind = "thesis"`` is eq 5.80; ``[initial] offset`` is added to the target's
 rigid state at ``t = 0`` (``[dx, dy, dtheta]``). The target moves at ``[motion]
 speed``, or at the forward speed ``v = omega r`` of a ``[gait]`` (``omega, radius,
-legs_per_wave, wavelength``; eqs 2.1-2.4), not both. ``[optimal]`` configures
+legs_per_wave, wavelength``; eqs 2.1-2.4), not both. ``[legs] alpha3`` is one number
+(uniform legs) or a list of ``K`` stiffnesses per segment from the tail (``X1 = 0``) to
+the head (:func:`leg_field`, :class:`mbopt.models.legs.LegField`). ``[optimal]`` configures
 ``mbopt follow --controller optimal`` (:class:`mbopt.control.optimal.HeadForceOCP`).
 """
 
@@ -25,9 +27,10 @@ from mbopt.geometry.curves import PlanarCurve
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
 from mbopt.models.floating import FloatingFrameModel
+from mbopt.models.legs import LegField
 from mbopt.mpc.head_force import MPC_SCHEMA
 
-__all__ = ["MAX_SAMPLES", "SCHEMA", "FollowScenario", "load_follow"]
+__all__ = ["MAX_SAMPLES", "SCHEMA", "FollowScenario", "leg_field", "load_follow"]
 
 #: Most output samples a run may ask for.
 MAX_SAMPLES = 100_000
@@ -37,7 +40,12 @@ SCHEMA: Schema = {
     "beam": {"alpha1": Key("float", 0.1, minimum=ALPHA1_RANGE[0], maximum=ALPHA1_RANGE[1]),
              "alpha2": Key("float", 1000.0, minimum=ALPHA2_RANGE[0], maximum=ALPHA2_RANGE[1]),
              "modes": Key("int", 1, minimum=1, maximum=7)},
-    "legs": {"alpha3": Key("float", 20.0, minimum=0.0, strict=True, maximum=1e4)},
+    "legs": {"alpha3": Key("floats", 20.0, minimum=0.0, maximum=1e4, scalar=True,
+                           doc="a number (uniform legs) or one per segment, tail to head"),
+             "segments": Key("int", None, minimum=1, maximum=4096),
+             "parametrisation": Key("str", "constant", choices=("constant", "bspline")),
+             "degree": Key("int", 3, minimum=1, maximum=5),
+             "allow_unresolved": Key("bool", False)},
     "path": {"kind": Key("str", "thesis", choices=("thesis",), doc="eq 5.80"),
              "s_end": Key("float", 15.0, minimum=0.0, strict=True, maximum=1e3)},
     "motion": {"speed": Key("float", None, minimum=1e-4, maximum=10.0),
@@ -119,6 +127,44 @@ class FollowScenario:
         object.__setattr__(self, "mpc", dict(self.mpc))
 
 
+def leg_field(legs: dict[str, Any]) -> LegField | None:
+    """The ``[legs]`` table as a per-segment field, or ``None`` for uniform legs.
+
+    ``alpha3`` is one number (uniform legs, or ``segments`` equal coefficients) or a
+    list of ``K`` coefficients from the tail to the head; ``segments``, if given, must
+    match the list's length. A single value on one segment is today's uniform model.
+
+    Parameters
+    ----------
+    legs : dict
+        The validated ``[legs]`` table.
+
+    Returns
+    -------
+    LegField or None
+        The field (``None``: uniform ``alpha3``).
+
+    Raises
+    ------
+    ConfigError
+        On a length mismatch, no positive stiffness, or more coefficients than the
+        modes resolve (raised by the model).
+    """
+    vals = tuple(float(x) for x in np.atleast_1d(legs["alpha3"]))
+    k = legs["segments"]
+    if k is not None and len(vals) not in (1, k):
+        raise ConfigError(f"legs.alpha3 must have legs.segments = {k} values (or one, "
+                          f"shared), got {len(vals)}")
+    if k is not None and len(vals) == 1:
+        vals = vals * k
+    if len(vals) == 1 and legs["parametrisation"] == "constant":
+        if not vals[0] > 0:
+            raise ConfigError(f"legs.alpha3 must be > 0 (uniform legs), got {vals[0]:g}")
+        return None
+    return LegField(values=vals, parametrisation=legs["parametrisation"],
+                    degree=legs["degree"], allow_unresolved=legs["allow_unresolved"])
+
+
 def scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> FollowScenario:
     """Validate a parsed TOML document into a :class:`FollowScenario`.
 
@@ -138,11 +184,12 @@ def scenario_from_dict(data: dict[str, Any], *, name: str = "scenario") -> Follo
     beam, mot, sim = v["beam"], v["motion"], v["simulation"]
     g = Groups(alpha1=beam["alpha1"], alpha2=beam["alpha2"])
     a1, a2 = g.to_chapter5()
-    a3 = v["legs"]["alpha3"]
+    legs = leg_field(v["legs"])
+    a3 = float(np.atleast_1d(v["legs"]["alpha3"])[0]) if legs is None else legs.mean
     s_end = v["path"]["s_end"]
     variant = v["controller"]["variant"]
     model = FloatingFrameModel(alpha1=a1, alpha2=a2, alpha3=a3, n=beam["modes"],
-                               frame="body" if variant == "thesis" else "fixed")
+                               frame="body" if variant == "thesis" else "fixed", legs=legs)
     if "gait" in data:
         from mbopt.geometry.gait import Gait
 
