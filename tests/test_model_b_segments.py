@@ -18,9 +18,9 @@ import pytest
 from mbopt.control import PathFollowing
 from mbopt.errors import ConfigError
 from mbopt.geometry import PlanarCurve
+from mbopt.io.toml import read_toml
 from mbopt.jobs.follow.run import run_follow
 from mbopt.jobs.follow.scenario import load_follow, scenario_from_dict
-from mbopt.io.toml import read_toml
 from mbopt.models.floating import FloatingFrameModel
 from mbopt.models.legs import LegField
 
@@ -117,8 +117,8 @@ def test_front_half_legs_turn_the_body() -> None:
     lu = FloatingFrameModel(alpha3=a, n=2, legs=uni).leg_matrices
     assert lf is not None and lu is not None
     F, M = lf.frame_resultant(h)
-    assert F == pytest.approx(a * h / 2, rel=1e-12)
-    assert M == pytest.approx(a * h / 8, rel=1e-12) and M > 0
+    assert pytest.approx(a * h / 2, rel=1e-12) == F
+    assert pytest.approx(a * h / 8, rel=1e-12) == M and M > 0
     Fu, Mu = lu.frame_resultant(h)
     assert Fu == pytest.approx(a * h, rel=1e-12) and abs(Mu) < 1e-13
     # a turn of the substrate by phi about the frame origin (the head), w_d = phi (X1 - 1):
