@@ -229,3 +229,18 @@ def test_cli_refuses_bad_legs(tmp_path: Path, case: str) -> None:
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     assert msg in lines[0], lines[0]
+
+
+@pytest.mark.timeout(60)
+def test_uniform_only_jobs_refuse_segments() -> None:
+    """The model-B co-design (one uniform alpha3) and the MPC's ``plant_alpha3`` (a
+    uniform plant stiffness) refuse per-segment legs with a ConfigError."""
+    from mbopt.jobs.codesign_locomotion.scenario import locomotion_from_dict
+    from mbopt.jobs.follow.mpc import run_follow_mpc
+
+    sc = load_follow(LOCO / "segments_K8_v0.03.toml")
+    doc = read_toml(ROOT / "problems" / "design" / "locomotion.toml", "co-design file")
+    with pytest.raises(ConfigError, match="8 leg segments"):
+        locomotion_from_dict(doc, scenario=sc)
+    with pytest.raises(ConfigError, match=r"mpc\.plant_alpha3 replaces uniform legs"):
+        run_follow_mpc(sc, {"plant_alpha3": 10.0})

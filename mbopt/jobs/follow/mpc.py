@@ -120,6 +120,9 @@ def run_follow_mpc(scenario: FollowScenario, mpc: Mapping[str, Any] | None = Non
     opt = {k: val for k, val in scenario.optimal.items()
            if k not in ("transcription", "substeps", "degree", "max_iter")}
     fl = scenario.controller
+    if v["plant_alpha3"] is not None and fl.model.legs is not None:
+        raise ConfigError(f"mpc.plant_alpha3 replaces uniform legs, but the scenario has "
+                          f"{fl.model.legs.segments} leg segments")
     ocp = HeadForceOCP(follow=fl, t_end=scenario.t_end, **opt)
     bound, budget = HeadForceMpc.limits(ocp, scenario.xi0, samples=scenario.samples)
     if v["effort_budget"] is not None:
@@ -130,9 +133,6 @@ def run_follow_mpc(scenario: FollowScenario, mpc: Mapping[str, Any] | None = Non
                        degree=scenario.optimal.get("degree", 3))
     plant = fl
     if v["plant_alpha3"] is not None:
-        if fl.model.legs is not None:
-            raise ConfigError(f"mpc.plant_alpha3 replaces uniform legs, but the scenario "
-                              f"has {fl.model.legs.segments} leg segments")
         a3 = v["plant_alpha3"]
         plant = replace(fl, model=replace(fl.model, alpha3=a3), alpha3=a3)
     dist = np.asarray(v["disturbance"], dtype=float)
