@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from mbopt.control.follow_result import PathFollowingResult
 from mbopt.control.optimal import HeadForceOCP
+from mbopt.errors import ConfigError
 from mbopt.io.schema import Schema
 from mbopt.jobs.follow.run import follow_table
 from mbopt.jobs.follow.scenario import FollowScenario
@@ -119,6 +120,9 @@ def run_follow_mpc(scenario: FollowScenario, mpc: Mapping[str, Any] | None = Non
     opt = {k: val for k, val in scenario.optimal.items()
            if k not in ("transcription", "substeps", "degree", "max_iter")}
     fl = scenario.controller
+    if v["plant_alpha3"] is not None and fl.model.legs is not None:
+        raise ConfigError(f"mpc.plant_alpha3 replaces uniform legs, but the scenario has "
+                          f"{fl.model.legs.segments} leg segments")
     ocp = HeadForceOCP(follow=fl, t_end=scenario.t_end, **opt)
     bound, budget = HeadForceMpc.limits(ocp, scenario.xi0, samples=scenario.samples)
     if v["effort_budget"] is not None:
