@@ -28,6 +28,10 @@ The experiment file (read by :func:`mbopt.jobs.identify.scenario.load_experiment
     initial = { }                # start values (default: geometric mean of the bounds)
     multistart = 8               # extra starts: scrambled Sobol points in the log-space of
                                  # the bounds (seeded; 0 = the initial point only)
+    screen = 64                  # rank the initial point and 64 Sobol points by their
+                                 # objective, solve from the best until two solves reach
+                                 # the best minimum (at most 1 + multistart solves);
+                                 # 0 = solve from every start of the multistart
     weighting = "scaled"         # each quantity divided by its max |measurement|; "none"
     transcription = "single_shooting"          # or "multiple_shooting"
     profile = false              # also compute profile-likelihood intervals
@@ -126,7 +130,14 @@ class Experiment:
         Sobol sequence in the log-space of the bounds
         (:func:`mbopt.identification.multistart.start_points`).  The default 8 is twice
         the number that found the best fit on every one of 120 synthetic data sets
-        (docs/theory/model-c.md).
+        (docs/theory/model-c.md).  With a screen, the most local solves.
+    screen : int
+        Number of Sobol points (after the initial point) whose objective ranks the
+        starts (:func:`mbopt.identification.multistart.screen_points`): the local
+        solves start from the best ranked, in order, and stop when two of them reach
+        the best minimum found, or after ``1 + multistart`` solves.  0: solve from
+        every start of the multistart (the exhaustive search).  Ignored when
+        ``multistart`` is 0 (one solve, from the initial point).
     weighting : str
         ``"scaled"`` or ``"none"``.
     transcription : str
@@ -173,6 +184,7 @@ class Experiment:
     unknowns: tuple[str, ...] = ("beta1", "beta2", "beta_mu")
     initial: dict[str, float] = field(default_factory=dict)
     multistart: int = 8
+    screen: int = 64
     weighting: str = "scaled"
     transcription: str = "single_shooting"
     profile: bool = False
@@ -238,6 +250,7 @@ class Experiment:
             init[k] = val
         object.__setattr__(self, "initial", init)
         count("identify.multistart", self.multistart, minimum=0, maximum=100)
+        count("identify.screen", self.screen, minimum=0, maximum=4096)
         choice("identify.weighting", self.weighting, ("scaled", "none"))
         choice("identify.transcription", self.transcription,
                ("multiple_shooting", "single_shooting"))

@@ -40,7 +40,13 @@ import numpy as np
 from mbopt.errors import ConfigError, SolverError
 from mbopt.identification.data import Measurements
 from mbopt.identification.experiment import Experiment
-from mbopt.identification.multistart import cluster_minima, start_points
+from mbopt.identification.multistart import (
+    cluster_minima,
+    rank_points,
+    same_minimum,
+    screen_points,
+    start_points,
+)
 from mbopt.identification.problem import SensorProblem
 from mbopt.identification.result import IdentificationResult
 from mbopt.identification.solvers import (
@@ -126,16 +132,25 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
                           f"{prob.experiment.estimate_initial_state}; build it with the "
                           "experiment's setting")
     kp = prob.n_params
-    x0s = start_points(experiment, prob.names[:kp], prob.lower[:kp], prob.upper[:kp], seed)
+    screening = experiment.screen > 0 and experiment.multistart > 0
+    make = screen_points if screening else start_points
+    x0s = make(experiment, prob.names[:kp], prob.lower[:kp], prob.upper[:kp], seed)
     if len(prob.names) > kp:  # the initial state starts at rest
         x0s = np.hstack([x0s, np.zeros((x0s.shape[0], len(prob.names) - kp))])
     if method == "ipopt":
         prob.nlp_solver(experiment.transcription)  # one-off build, not part of wall_s
     t0 = time.perf_counter()
+    n_solves = len(x0s)
+    if screening:
+        x0s = x0s[rank_points(prob.objectives(x0s), x0s, prob.lower[:kp],
+                               prob.upper[:kp])]
+        n_solves = 1 + experiment.multistart
+    same = same_minimum(prob)
     sols: list[dict[str, Any]] = []
     last_fail: dict[str, Any] = {}
-    iters = nfev = 0
-    for x0 in x0s:
+    iters = nfev = solved = 0
+    for x0 in x0s[:n_solves]:
+        solved += 1
         if method == "ipopt":
             out = _solve_ipopt(prob, x0, experiment.transcription)
         elif method == "nelder-mead":
@@ -146,17 +161,22 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
         nfev += out["nfev"]
         if out["success"]:
             out["objective"] = 0.5 * _rss(prob, out["theta"])
+            out["solve"] = solved
             sols.append(out)
+            if screening and _confirmed(sols, same):
+                break
         else:
             last_fail = out
     wall = time.perf_counter() - t0
     if not sols:
         raise SolverError(
-            f"{method} did not converge from {len(x0s)} start(s): {last_fail['status']}; try "
+            f"{method} did not converge from {solved} start(s): {last_fail['status']}; try "
             "a larger identify.max_iter, wider identify.bounds, or another --method",
             status=str(last_fail["status"]))
     best = min(sols, key=lambda o: o["objective"])
     minima = cluster_minima(prob, sols)
+    found_by = min(o["solve"] for o in sols if same(o["objective"], o["theta"],
+                                                    minima[0].objective, minima[0].theta))
     theta = best["theta"]
     cov = _covariance(prob, theta, lvl)
     warns = _warnings(prob, theta, cov["stderr"], cov["condition"])
@@ -180,6 +200,14 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
         correlation=cov["correlation"], residual_rms=cov["rms"], sigma=cov["sigma"],
         condition=cov["condition"], iterations=iters, nfev=nfev, status=best["status"],
         success=True, wall_s=wall, warnings=warns,
-        profile_ci95=pci if lvl == 0.95 else None, starts=len(x0s),
+        profile_ci95=pci if lvl == 0.95 else None, starts=solved,
         objective=float(best["objective"]), converged=len(sols), minima=tuple(minima),
-        level=lvl, ci=cov["ci"], profile_ci=pci, n_params=kp, physical=physical)
+        level=lvl, ci=cov["ci"], profile_ci=pci, n_params=kp, physical=physical,
+        screened=len(x0s) if screening else 0, found_by=found_by)
+
+
+def _confirmed(sols: list[dict[str, Any]], same: Any) -> bool:
+    """Whether two of the converged solves reached the best minimum found so far."""
+    best = min(sols, key=lambda o: o["objective"])
+    return sum(1 for o in sols if same(o["objective"], o["theta"], best["objective"],
+                                       best["theta"])) >= 2

@@ -91,6 +91,7 @@ class SensorProblem:
     residual: ca.Function = field(init=False)
     jacobian: ca.Function = field(init=False)
     _solvers: dict[str, Any] = field(init=False, default_factory=dict)
+    _objectives: dict[int, Any] = field(init=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         ex = self.experiment
@@ -227,6 +228,33 @@ class SensorProblem:
             ``dr/dtheta``.
         """
         return np.asarray(self.jacobian(theta, self.yvec, self.scale))
+
+    def objectives(self, thetas: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The objective ``R = 1/2 ||r||^2`` of the current data at many points at once.
+
+        One CasADi function ``theta -> R`` (no derivatives), built from
+        :attr:`residual` on first use and mapped over the points (cached by their
+        number), so a screen of many points costs a few residual evaluations' time.
+
+        Parameters
+        ----------
+        thetas : ndarray, shape (n, k)
+            The points, one per row.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            ``R`` at each (NaN where the simulation is not finite).
+        """
+        pts = np.asarray(thetas, dtype=float)
+        n = pts.shape[0]
+        if n not in self._objectives:
+            th = ca.MX.sym("theta", len(self.names))
+            y, sc = ca.MX.sym("y", self.yvec.size), ca.MX.sym("scale", 2)
+            f = 0.5 * ca.sumsqr(self.residual(th, y, sc))
+            self._objectives[n] = ca.Function("objective", [th, y, sc], [f]).map(n)
+        out = np.asarray(self._objectives[n](pts.T, self.yvec, self.scale)).ravel()
+        return np.where(np.isfinite(out), out, np.nan)
 
     # ------------------------------------------------------------------ building blocks
     def _full_parameters(self, theta: ca.MX) -> ca.MX:

@@ -60,14 +60,15 @@ class IdentificationResult:
     profile_ci95 : ndarray or None
         Profile-likelihood 95 % intervals (NaN where unbounded within the bounds).
     starts : int
-        Number of starting points tried.
+        Number of local solves (starting points tried).
     objective : float
         The objective ``R = 1/2 ||r||^2`` at the estimate (the best of all starts).
     converged : int
         Starts whose solve converged.
     minima : tuple of Minimum
         The distinct minima the converged starts reached, best first (clustered with
-        :data:`MINIMUM_RTOL` and :data:`MINIMUM_LOG_TOL`).
+        :data:`MINIMUM_RTOL` and :data:`MINIMUM_LOG_TOL`); ``Minimum.starts`` counts the
+        solves that reached each.
     level : float
         Confidence level of :attr:`ci` and :attr:`profile_ci`.
     ci : ndarray or None
@@ -80,6 +81,12 @@ class IdentificationResult:
     physical : dict or None
         Physical substrate parameters (SI experiments,
         :meth:`mbopt.identification.units.PhysicalProperties.substrate`).
+    screened : int
+        Points whose objective ranked the starts (the initial point and
+        ``identify.screen`` Sobol points); 0: no screen, every start was solved.
+    found_by : int
+        The local solve (1-based, in the order they ran) that first reached the
+        winning minimum.
     """
 
     method: str
@@ -107,6 +114,8 @@ class IdentificationResult:
     profile_ci: NDArray[np.float64] | None = None
     n_params: int | None = None
     physical: dict[str, Any] | None = None
+    screened: int = 0
+    found_by: int = 1
 
     @property
     def interval(self) -> NDArray[np.float64]:
@@ -130,9 +139,12 @@ class IdentificationResult:
         -------
         dict
             ``estimates, stderr, ci95, residual_rms, iterations, status, method,
-            wall_s`` and more; the globalisation as ``starts, converged_starts,
-            distinct_minima, objective`` (the best), ``minima`` (each distinct
-            minimum's objective, estimates and number of starts, best first) and
+            wall_s`` and more; the globalisation as ``screened`` (points ranked by
+            their objective, 0 without a screen), ``solved`` (= ``starts``, the local
+            solves), ``converged_starts, distinct_minima, objective`` (the best),
+            ``basin`` (the winning minimum: its index in ``minima``, objective, the
+            solves that reached it and the first of them), ``minima`` (each distinct
+            minimum's objective, estimates and number of solves, best first) and
             ``minimum_tolerance`` (the clustering tolerances).
         """
 
@@ -159,7 +171,13 @@ class IdentificationResult:
             "converged_starts": self.converged,
             "distinct_minima": len(self.minima),
             "objective": fl(self.objective),
+            "screened": self.screened,
+            "solved": self.starts,
+            "basin": {"index": 0, "objective": fl(self.objective),
+                      "solves": self.minima[0].starts if self.minima else self.converged,
+                      "found_by_solve": self.found_by},
             "minima": [{"objective": fl(m.objective), "starts": m.starts,
+                        "solves": m.starts,
                         "estimates": {k: float(v) for k, v in zip(self.names, m.theta,
                                                                   strict=True)}}
                        for m in self.minima],

@@ -74,6 +74,7 @@ SCHEMA: Schema = {
         "unknowns": Key("strs", None, choices=ESTIMABLE, length=(1, 2, 3, 4, 5)),
         "initial": Key("float_table", None, minimum=-1e6, maximum=1e6, choices=ESTIMABLE),
         "multistart": Key("int", None, minimum=0, maximum=100),
+        "screen": Key("int", None, minimum=0, maximum=4096),
         "weighting": Key("str", None, choices=("scaled", "none")),
         "transcription": Key("str", None, choices=("multiple_shooting", "single_shooting")),
         "profile": Key("bool", None),
