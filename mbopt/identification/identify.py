@@ -9,9 +9,14 @@ so they minimise the same weighted residual ``R = 1/2 ||r(theta)||^2``:
   finite-difference Jacobians, single shooting.
 
 Globalisation: the residual has several local minima on weakly informative data
-(often on faces of the bound box), so every method is started from the initial point
-and from ``multistart`` further points of a scrambled Sobol sequence in the log-space
-of the bounds (seeded, so deterministic), and the best converged solution wins.  The
+(often on faces of the bound box).  By default (``screen`` > 0) the objective alone
+(one mapped CasADi function, no derivatives) is evaluated at the initial point and at
+``screen`` points of a scrambled Sobol sequence in the log-space of the bounds (seeded,
+so deterministic); the local solves start from the best of distinct regions, in order,
+and stop once at least :data:`~mbopt.identification.multistart.SCREEN_MIN_SOLVES` ran
+and two reached the best minimum found, or after ``1 + multistart`` solves.  With
+``screen = 0`` every method is started from the initial point and from ``multistart``
+further Sobol points (the exhaustive search).  The best converged solution wins.  The
 converged solutions are clustered into distinct minima
 (:func:`mbopt.identification.multistart.cluster_minima`), which the result reports.
 The pieces: :mod:`~mbopt.identification.multistart` (starts, minima),
@@ -41,6 +46,7 @@ from mbopt.errors import ConfigError, SolverError
 from mbopt.identification.data import Measurements
 from mbopt.identification.experiment import Experiment
 from mbopt.identification.multistart import (
+    SCREEN_MIN_SOLVES,
     cluster_minima,
     rank_points,
     same_minimum,
@@ -75,9 +81,10 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
              estimate_initial_state: bool | None = None) -> IdentificationResult:
     """Estimate the unknowns of ``experiment`` from ``data``.
 
-    Every method starts from the initial point and from ``experiment.multistart``
-    points of a space-filling design (:func:`start_points`); the best converged
-    solution is the estimate, and the distinct minima found are reported.
+    The starts are ranked by a screen of ``experiment.screen`` points (the default) or
+    are the initial point and ``experiment.multistart`` points of a space-filling
+    design (``screen = 0``; :func:`start_points`); the best converged solution is the
+    estimate, and the distinct minima found are reported.
 
     Parameters
     ----------
@@ -163,7 +170,7 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
             out["objective"] = 0.5 * _rss(prob, out["theta"])
             out["solve"] = solved
             sols.append(out)
-            if screening and _confirmed(sols, same):
+            if screening and solved >= SCREEN_MIN_SOLVES and _confirmed(sols, same):
                 break
         else:
             last_fail = out

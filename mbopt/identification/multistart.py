@@ -1,8 +1,10 @@
 """The multistart of the identification: start points and the distinct minima reached.
 
 Every method is started from the initial point and from a space-filling design of
-further points (:func:`start_points`); the converged solutions are clustered into
-distinct minima (:class:`Minimum`, :data:`MINIMUM_RTOL`, :data:`MINIMUM_LOG_TOL`).
+further points (:func:`start_points`), or, with a screen (the default), from the best
+of a larger design ranked by the objective alone (:func:`screen_points`,
+:func:`rank_points`); the converged solutions are clustered into distinct minima
+(:class:`Minimum`, :func:`same_minimum`, :data:`MINIMUM_RTOL`, :data:`MINIMUM_LOG_TOL`).
 """
 
 from __future__ import annotations
@@ -19,8 +21,8 @@ from scipy.stats import qmc
 from mbopt.identification.experiment import Experiment
 from mbopt.identification.problem import SensorProblem
 
-__all__ = ["MINIMUM_ATOL", "MINIMUM_LOG_TOL", "MINIMUM_RTOL", "SCREEN_SPACING", "Minimum",
-           "cluster_minima", "rank_points", "same_minimum", "screen_points", "start_points"]
+__all__ = ["MINIMUM_ATOL", "MINIMUM_LOG_TOL", "MINIMUM_RTOL", "SCREEN_MIN_SOLVES",
+           "SCREEN_SPACING", "Minimum", "cluster_minima", "rank_points", "same_minimum", "screen_points", "start_points"]
 
 #: two converged starts are the same minimum when their objectives agree to this
 #: relative tolerance (or to MINIMUM_ATOL times the objective of the zero model,
@@ -34,6 +36,10 @@ MINIMUM_LOG_TOL = 1e-3
 #: the screen's starts are this far apart (max-norm, normalised log-space of the bounds):
 #: about the spacing of 64 Sobol points in 3 dimensions (64 ** (-1/3) = 0.25)
 SCREEN_SPACING = 0.25
+#: ... and the screen solves from at least this many of them: two solves reaching the
+#: same minimum cannot tell it from a rival whose basin is as large (seen: two minima
+#: 2e-6 apart, each with a third of the box; the first two starts fell into the worse)
+SCREEN_MIN_SOLVES = 3
 
 @dataclass(frozen=True)
 class Minimum:
@@ -156,7 +162,7 @@ def rank_points(objectives: NDArray[np.float64], points: NDArray[np.float64],
     lo = np.log(np.where(lower > 0, lower, np.minimum(1e-3, upper / 1e3)))
     c = (np.log(np.maximum(points[:, :kp], np.exp(lo))) - lo) / (np.log(upper) - lo)
     taken: list[int] = []
-    for i in ranked:
+    for i in ranked[np.isfinite(f[ranked])]:
         if all(np.max(np.abs(c[i] - c[j])) > spacing for j in taken):
             taken.append(int(i))
     rest = [int(i) for i in ranked if int(i) not in set(taken)]
