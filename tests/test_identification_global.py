@@ -88,11 +88,17 @@ def test_default_finds_the_best_fit(models, kind, truth, noise, seed, single_fai
     f_ref = min(float(de.fun), 0.5 * float(pol.fun @ pol.fun))
     assert res.objective <= f_ref * (1 + OBJ_RTOL)
 
-    out = res.to_dict()
-    assert out["starts"] == 1 + ex.multistart == 9
+    # the default screens 65 points and stops after 3 to 9 solves; the exhaustive search
+    # (screen = 0) solves from all 9 starts and must not do better
+    assert res.screened == 65 and 3 <= res.starts <= 9
+    full = identify(replace(ex, screen=0), d, problem=prob)
+    assert res.objective <= full.objective * (1 + OBJ_RTOL)
+    out = full.to_dict()
+    assert out["screened"] == 0
+    assert out["starts"] == out["solved"] == 1 + ex.multistart == 9
     assert out["converged_starts"] == 9
     assert out["distinct_minima"] >= 2 and len(out["minima"]) == out["distinct_minima"]
-    assert out["objective"] == res.objective == out["minima"][0]["objective"]
+    assert out["objective"] == full.objective == out["minima"][0]["objective"]
     objs = [m["objective"] for m in out["minima"]]
     assert objs == sorted(objs) and sum(m["starts"] for m in out["minima"]) == 9
     assert out["minimum_tolerance"] == {"objective_rtol": MINIMUM_RTOL,
@@ -331,7 +337,7 @@ def test_user_requested_stop_is_keyboard_interrupt(small, when):
     """Ipopt's status after a Ctrl-C is a KeyboardInterrupt, not a dropped start or a
     missing interval."""
     ex, d, prob = small
-    ex = replace(ex, multistart=3)
+    ex = replace(ex, multistart=3, screen=0)  # every start solved: the calls are counted
 
     def status(kw, n):
         if when == "multistart":

@@ -22,7 +22,8 @@ from mbopt.identification.experiment import Experiment
 from mbopt.identification.problem import SensorProblem
 
 __all__ = ["MINIMUM_ATOL", "MINIMUM_LOG_TOL", "MINIMUM_RTOL", "SCREEN_MIN_SOLVES",
-           "SCREEN_SPACING", "Minimum", "cluster_minima", "rank_points", "same_minimum", "screen_points", "start_points"]
+           "SCREEN_SPACING", "Minimum", "cluster_minima", "rank_points", "same_minimum",
+           "screen_points", "start_points"]
 
 #: two converged starts are the same minimum when their objectives agree to this
 #: relative tolerance (or to MINIMUM_ATOL times the objective of the zero model,
