@@ -33,9 +33,8 @@ from mbopt.errors import ConfigError
 from mbopt.mpc.formulation import SOLVERS, backend_name, check_qp
 
 __all__ = ["BACKENDS", "CONDENSED_PLUGINS", "DAQP_EXIT", "CasadiConicBackend", "CondensedBackend",
-           "OsqpBackend", "QpBackend", "QpOutcome", "casadi_output_to_log", "conic_status",
-           "make_backend",
-           "make_conic"]
+           "OsqpBackend", "QpBackend", "QpOutcome", "StructuredBackend",
+           "casadi_output_to_log", "conic_status", "make_backend", "make_conic"]
 
 log = logging.getLogger(__name__)
 
@@ -43,8 +42,10 @@ log = logging.getLogger(__name__)
 #: :func:`mbopt.mpc.formulation.backend_name`): ``osqp`` and ``casadi-<plugin>`` solve the
 #: sparse QP; ``condensed-<plugin>`` solve the condensed QP (:mod:`mbopt.mpc.condensed`,
 #: the states eliminated) with a dense active-set solver.
-#: HPIPM is not among them: CasADi's interface needs the variables ordered stage by
-#: stage (``x0, u0, x1, ...``) with its structure options, which this QP's layout is not.
+#: ``riccati`` solves the sparse QP with input bounds only by a Riccati recursion
+#: (:mod:`mbopt.mpc.riccati`). HPIPM is not among them: measured through
+#: ``casadi.conic`` it was slower than the condensed QP at ``N = 20`` and did not reach
+#: ``1e-10`` (``docs/mpc.md``).
 BACKENDS: tuple[str, ...] = tuple(backend_name(f, s) for f, names in SOLVERS.items()
                                   for s in names)
 
@@ -390,6 +391,26 @@ class CondensedBackend:
         self.options = {"error_on_fail": False, **CONDENSED_PLUGINS[plugin], **(options or {})}
 
 
+class StructuredBackend:
+    """The Riccati-structured solver of the sparse QP with input bounds only
+    (:class:`~mbopt.mpc.riccati.RiccatiBoxQp`, built by the controller).
+
+    Parameters
+    ----------
+    max_iter : int
+        Riccati recursions per step before the OSQP fallback.
+    """
+
+    formulation = "sparse"
+    name = "riccati"
+    plugin = "riccati"
+
+    def __init__(self, *, max_iter: int = 10) -> None:
+        if int(max_iter) < 1:
+            raise ConfigError(f"max_iter must be >= 1, got {max_iter}")
+        self.max_iter = int(max_iter)
+
+
 def make_backend(formulation: str, solver: str, *, eps: float = 1e-6) -> Any:
     """The solver of one formulation (neither ``"auto"``: see
     :func:`mbopt.mpc.formulation.choose_qp`).
@@ -405,8 +426,9 @@ def make_backend(formulation: str, solver: str, *, eps: float = 1e-6) -> Any:
 
     Returns
     -------
-    QpBackend or CondensedBackend
-        A new, not yet set up, solver (a :class:`CondensedBackend` for the condensed QP).
+    QpBackend or CondensedBackend or StructuredBackend
+        A new, not yet set up, solver (a :class:`CondensedBackend` for the condensed QP,
+        a :class:`StructuredBackend` for ``riccati``).
 
     Raises
     ------
@@ -421,6 +443,8 @@ def make_backend(formulation: str, solver: str, *, eps: float = 1e-6) -> Any:
         return CondensedBackend(solver)
     if solver == "osqp":
         return OsqpBackend(eps=eps)
+    if solver == "riccati":
+        return StructuredBackend()
     plugin = solver.removeprefix("casadi-")
     opts: dict[str, Any] = {}
     if plugin == "osqp":

@@ -6,23 +6,24 @@ predicted states as variables, ``"condensed"`` eliminates them
 (:mod:`mbopt.mpc.condensed`). Each takes its own solvers (:data:`SOLVERS`):
 
 - sparse: ``osqp`` (OSQP's own interface, warm-started), ``casadi-osqp`` (OSQP through
-  ``casadi.conic``), ``qpoases``, ``daqp``, ``proxqp`` (through ``casadi.conic``);
+  ``casadi.conic``), ``qpoases``, ``daqp``, ``proxqp`` (through ``casadi.conic``),
+  ``riccati`` (input bounds only: the warm-started active set of
+  :mod:`mbopt.mpc.riccati` on a Riccati recursion, linear in ``N``);
 - condensed: ``daqp``, ``qpoases`` (dense active set, KKT-checked) and ``pdas`` (the
   warm-started box-constrained active set of :mod:`mbopt.mpc.box_qp`, input bounds
   only).
 
-``"auto"`` (the default of both keys) picks the fastest combination the scaling
-benchmark measured (``docs/reports/mpc_scaling.csv``, ``docs/mpc.md``, "Step time
-against the horizon and the mode count"), :func:`choose_qp`:
+``"auto"`` (the default of both keys) picks the fastest combination the benchmarks
+measured (``studies/benchmarks/bench_mpc_horizon.py``, ``docs/mpc.md``, "Step time
+against the horizon"), :func:`choose_qp`, and states why (:func:`choose_qp_reason`):
 
-- the sparse QP on ``osqp`` for long horizons (``N > 100``) on small models (fewer
-  than 20 states): at ``N = 200`` with two modes (10 states) ``osqp`` takes 31 ms a
-  step against 223 ms for ``condensed-pdas``, while with eight modes (34 states)
-  ``condensed-pdas`` stays faster (68 ms against 395 ms);
-- otherwise the condensed QP: on ``pdas`` when the only constraints are input bounds
-  (0.3 to 1.0 ms a step at ``N <= 20``, 10 to 200 times the sparse QP on OSQP), on
-  ``daqp`` when there are rate or output bounds (the active-set solvers solve every
-  step of ``problems/mpc/deflection_bound.toml``; OSQP fails 91 of 200).
+- input bounds only: ``condensed-pdas`` while the condensed QP is small
+  (``N nu <= STRUCTURED_INPUTS``), else ``riccati``, whose step grows linearly in ``N``
+  while the condensed QP's grows as ``N^2`` to ``N^3``;
+- rate or output bounds: the sparse QP on ``osqp`` for long horizons (``N > 100``) on
+  small models (fewer than 20 states), otherwise the condensed QP on ``daqp`` (the
+  active-set solvers solve every step of ``problems/mpc/deflection_bound.toml``; OSQP
+  fails 91 of 200).
 
 A solver named with ``formulation = "auto"`` gets the condensed formulation when it
 has one (the dense active-set solvers are slow on the sparse QP: 84 ms against 0.9 ms
@@ -33,6 +34,8 @@ Examples
 >>> choose_qp("auto", "auto", horizon=20, states=10, box_only=True)
 ('condensed', 'pdas')
 >>> choose_qp("auto", "auto", horizon=200, states=10, box_only=True)
+('sparse', 'riccati')
+>>> choose_qp("auto", "auto", horizon=200, states=10, box_only=False)
 ('sparse', 'osqp')
 >>> choose_qp("auto", "qpoases", horizon=20, states=10, box_only=False)
 ('condensed', 'qpoases')
@@ -44,19 +47,25 @@ from __future__ import annotations
 
 from mbopt.errors import ConfigError
 
-__all__ = ["FORMULATIONS", "LONG_HORIZON", "SMALL_MODEL_STATES", "SOLVERS", "all_solvers",
-           "backend_name", "check_qp", "choose_qp", "parse_backend_name"]
+__all__ = ["FORMULATIONS", "LONG_HORIZON", "SMALL_MODEL_STATES", "SOLVERS",
+           "STRUCTURED_INPUTS", "all_solvers", "backend_name", "check_qp", "choose_qp",
+           "choose_qp_reason", "parse_backend_name"]
 
 #: ``[mpc] formulation`` values.
 FORMULATIONS: tuple[str, ...] = ("auto", "sparse", "condensed")
 
 #: The solvers of each formulation.
 SOLVERS: dict[str, tuple[str, ...]] = {
-    "sparse": ("osqp", "casadi-osqp", "qpoases", "daqp", "proxqp"),
+    "sparse": ("osqp", "casadi-osqp", "qpoases", "daqp", "proxqp", "riccati"),
     "condensed": ("daqp", "qpoases", "pdas"),
 }
 
-#: Horizons above this go to the sparse QP on OSQP under ``"auto"`` (small models).
+#: Under ``"auto"`` with input bounds only, ``N nu`` above this goes to ``riccati``
+#: (``condensed-pdas`` at or below it; the crossing measured in ``docs/mpc.md``).
+STRUCTURED_INPUTS = 90
+
+#: Horizons above this go to the sparse QP on OSQP under ``"auto"`` (small models, rate
+#: or output bounds).
 LONG_HORIZON = 100
 
 #: Models with fewer states than this count as small for :data:`LONG_HORIZON`.
@@ -109,7 +118,7 @@ def check_qp(formulation: str, solver: str) -> None:
 
 
 def choose_qp(formulation: str, solver: str, *, horizon: int, states: int,
-              box_only: bool) -> tuple[str, str]:
+              box_only: bool, inputs: int = 3) -> tuple[str, str]:
     """Resolve ``"auto"`` (the rule of the module docstring).
 
     Parameters
@@ -122,6 +131,8 @@ def choose_qp(formulation: str, solver: str, *, horizon: int, states: int,
         States of the prediction model (``nz``, exosystem included).
     box_only : bool
         Whether the only constraints are input bounds (no rate, no output bounds).
+    inputs : int
+        Inputs ``nu`` (the benchmark's three by default).
 
     Returns
     -------
@@ -133,17 +144,75 @@ def choose_qp(formulation: str, solver: str, *, horizon: int, states: int,
     ConfigError
         From :func:`check_qp`.
     """
+    form, solv, _ = choose_qp_reason(formulation, solver, horizon=horizon, states=states,
+                                     box_only=box_only, inputs=inputs)
+    return form, solv
+
+
+def choose_qp_reason(formulation: str, solver: str, *, horizon: int, states: int,
+                     box_only: bool, inputs: int = 3) -> tuple[str, str, str]:
+    """:func:`choose_qp` with the reason of the choice (the result's ``backend_reason``).
+
+    Parameters
+    ----------
+    formulation, solver : str
+        The scenario's keys (``"auto"`` or a name).
+    horizon : int
+        ``N``.
+    states : int
+        States of the prediction model.
+    box_only : bool
+        Whether the only constraints are input bounds.
+    inputs : int
+        Inputs ``nu``.
+
+    Returns
+    -------
+    tuple of str
+        ``(formulation, solver, reason)``.
+
+    Raises
+    ------
+    ConfigError
+        From :func:`check_qp`, or for ``riccati`` with rate or output bounds.
+
+    Examples
+    --------
+    >>> choose_qp_reason("auto", "auto", horizon=500, states=10, box_only=True)[2]
+    'auto: input bounds only and N nu = 1500 > 90: riccati (step linear in N)'
+    """
     check_qp(formulation, solver)
+    if solver == "riccati" and not box_only:
+        raise ConfigError("solver 'riccati' solves QPs with input bounds only (expected no "
+                          "rate bound and no output bounds); use solver = \"auto\"")
+    N, nnu = int(horizon), int(horizon) * int(inputs)
+    if formulation != "auto" and solver != "auto":
+        return formulation, solver, "named in the scenario"
+    if formulation == "auto" and solver != "auto":
+        form = "condensed" if solver in SOLVERS["condensed"] else "sparse"
+        return form, solver, f"solver {solver!r} named; {form} is its formulation"
+    if box_only and formulation == "auto":
+        if nnu <= STRUCTURED_INPUTS:
+            return ("condensed", "pdas", f"auto: input bounds only and N nu = {nnu} <= "
+                    f"{STRUCTURED_INPUTS}: condensed-pdas (small dense QP)")
+        return ("sparse", "riccati", f"auto: input bounds only and N nu = {nnu} > "
+                f"{STRUCTURED_INPUTS}: riccati (step linear in N)")
     if formulation == "auto":
-        if solver != "auto":
-            formulation = "condensed" if solver in SOLVERS["condensed"] else "sparse"
-        elif horizon > LONG_HORIZON and states < SMALL_MODEL_STATES:
-            formulation = "sparse"
+        if N > LONG_HORIZON and states < SMALL_MODEL_STATES:
+            formulation, why = "sparse", (f"N = {N} > {LONG_HORIZON} and {states} < "
+                                          f"{SMALL_MODEL_STATES} states")
         else:
-            formulation = "condensed"
-    if solver == "auto":
-        solver = "osqp" if formulation == "sparse" else ("pdas" if box_only else "daqp")
-    return formulation, solver
+            formulation, why = "condensed", (f"N = {N} <= {LONG_HORIZON} or {states} >= "
+                                             f"{SMALL_MODEL_STATES} states")
+    else:
+        why = f"formulation {formulation!r} named"
+    if formulation == "sparse":
+        if box_only:
+            return "sparse", "riccati", f"auto: {why}, input bounds only: riccati"
+        return "sparse", "osqp", f"auto: {why}: sparse QP on osqp"
+    if box_only:
+        return "condensed", "pdas", f"auto: {why}, input bounds only: condensed-pdas"
+    return "condensed", "daqp", f"auto: {why}, rate or output bounds: condensed-daqp"
 
 
 def backend_name(formulation: str, solver: str) -> str:
@@ -163,7 +232,7 @@ def backend_name(formulation: str, solver: str) -> str:
     check_qp(formulation, solver)
     if formulation == "condensed":
         return f"condensed-{solver}"
-    return solver if solver in ("osqp", "casadi-osqp") else f"casadi-{solver}"
+    return solver if solver in ("osqp", "casadi-osqp", "riccati") else f"casadi-{solver}"
 
 
 def parse_backend_name(name: str) -> tuple[str, str]:

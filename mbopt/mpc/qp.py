@@ -31,10 +31,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from mbopt._validate import choice, count, positive
 from mbopt.errors import ConfigError
-from mbopt.mpc.backends import make_backend
+from mbopt.mpc.backends import StructuredBackend, make_backend
 from mbopt.mpc.condensed import CondensedQp
-from mbopt.mpc.formulation import choose_qp
+from mbopt.mpc.formulation import choose_qp_reason
 from mbopt.mpc.plant import DiscretePlant
+from mbopt.mpc.riccati import RiccatiBoxQp
 
 __all__ = ["ModelAMpc", "MpcSettings", "Plan", "terminal_dare"]
 
@@ -223,8 +224,9 @@ class ModelAMpc:
         s = self.settings
         if isinstance(self.solver, str):
             box_only = s.du_max is None and s.output_C is None
-            form, solver = choose_qp(self.formulation, self.solver, horizon=s.horizon,
-                                     states=nz, box_only=box_only)
+            form, solver, reason = choose_qp_reason(
+                self.formulation, self.solver, horizon=s.horizon, states=nz,
+                box_only=box_only, inputs=nu)
             be = make_backend(form, solver, eps=self.eps)
         else:
             be = self.solver
@@ -234,7 +236,9 @@ class ModelAMpc:
                                   f"formulation = {self.formulation!r} (expected "
                                   f"{form!r} or 'auto')")
             solver = be
+            reason = "solver object given"
         object.__setattr__(self, "formulation", form)
+        self._qp["reason"] = reason
         object.__setattr__(self, "solver", solver)
         self._qp["backend"] = be
         self._build()
@@ -248,6 +252,12 @@ class ModelAMpc:
     def name(self) -> str:
         """The combination's label (:func:`~mbopt.mpc.formulation.backend_name`)."""
         return str(self.backend.name)
+
+    @property
+    def backend_reason(self) -> str:
+        """Why this formulation and solver (``"auto"``: the measured rule of
+        :func:`~mbopt.mpc.formulation.choose_qp_reason`)."""
+        return str(self._qp["reason"])
 
     @property
     def P(self) -> NDArray[np.float64]:
@@ -314,6 +324,15 @@ class ModelAMpc:
                 self.backend, A=np.asarray(pl.A, dtype=float),
                 B=np.asarray(pl.B, dtype=float), Q=self.Q, R=self.R, P=P, horizon=N,
                 ulo=ulo, uhi=uhi, du=du_vec, C=C, ylo=ylo, yhi=yhi, rho=s.soft_penalty)
+        elif isinstance(self.backend, StructuredBackend):
+            if s.du_max is not None or nc:
+                raise ConfigError(f"solver 'riccati' solves QPs with input bounds only "
+                                  f"(expected no du_max and no output bounds, got du_max = "
+                                  f"{s.du_max}, {nc} output rows)")
+            self._qp["condensed"] = RiccatiBoxQp(
+                A=np.asarray(pl.A, dtype=float), B=np.asarray(pl.B, dtype=float), Q=self.Q,
+                R=self.R, P=P, horizon=N, ulo=ulo, uhi=uhi, sparse_qp=(H, g, A, lb, ub),
+                max_iter=self.backend.max_iter)
         else:
             self.backend.setup(H, g, A, lb, ub)
         self._qp.update(N=N, nz=nz, nu=nu, nc=nc, nZ=nZ, nU=nU, nv=nv, lb=lb, ub=ub,
@@ -379,7 +398,7 @@ class ModelAMpc:
         t0 = time.perf_counter()
         q = self._qp
         N, nz, nu, nc, nZ, nU = q["N"], q["nz"], q["nu"], q["nc"], q["nZ"], q["nU"]
-        cond: CondensedQp | None = q.get("condensed")
+        cond: CondensedQp | RiccatiBoxQp | None = q.get("condensed")
         if cond is not None:
             z = _state(z0, nz)
             up = np.zeros(nu) if u_prev is None else np.array(u_prev, float).ravel()

@@ -91,7 +91,8 @@ class MpcResult(ShortRepr):
         -------
         dict
             ``per_step_median_s, per_step_max_s, closed_loop_cost,
-            max_constraint_violation, failed_steps, backend, status`` and context;
+            max_constraint_violation, failed_steps, backend, status`` and context
+            (``backend_reason``: why that formulation and solver);
             ``estimator``, ``estimation_rms`` (RMS over the steps of the norm of the
             modal state's estimation error against the plant's state projected on the
             controller's model) and ``estimator_median_s``.
@@ -103,6 +104,7 @@ class MpcResult(ShortRepr):
         active = int(np.sum(np.any(np.abs(lp.u) >= umax[None, :] * (1 - 1e-6), axis=1)))
         return {
             **lp.to_dict(),
+            "backend_reason": self.build.controller.backend_reason,
             "status": self.status,
             "scenario": sc.name,
             "modes": sc.beam.modes,
@@ -228,6 +230,9 @@ class NonlinearMpcResult(ShortRepr):
             "failed_steps": lp.n_failed,
             "iterations_median": float(np.median(lp.iterations)),
             "backend": "ipopt" if sc.controller.kind == "nmpc" else lp.controller,
+            "backend_reason": (f"controller.kind = {sc.controller.kind!r}"
+                               + ("" if sc.controller.kind == "nmpc"
+                                  else f", controller.qp = {sc.controller.qp!r}")),
             "status": self.status,
             "controller": sc.controller.kind,
             "estimator": est,

@@ -35,8 +35,9 @@ Every key is optional; the defaults are the benchmark (``problems/mpc/benchmark_
     terminal = "stage"          # or "dare"
     formulation = "auto"        # the QP: "sparse", "condensed" or "auto"
     solver = "auto"             # its solver: sparse: osqp, casadi-osqp, qpoases, daqp,
-                                # proxqp; condensed: daqp, qpoases, pdas (input bounds
-                                # only); "auto": the fastest measured for the problem
+                                # proxqp, riccati (input bounds only); condensed: daqp,
+                                # qpoases, pdas (input bounds only); "auto": the fastest
+                                # measured for the problem
                                 # (mbopt.mpc.formulation.choose_qp)
     eps = 1e-9
 
@@ -183,8 +184,9 @@ class MpcScenario:
                               f"estimator.kind = {est!r} the measurement noise is "
                               f"estimator.noise_std (expected plant.noise_std = 0.0, got "
                               f"{self.plant.noise_std})")
-        elif self.mpc.solver == "pdas" and (self.mpc.du_max or self.constraints.positions):
-            raise ConfigError(f"solver 'pdas' solves QPs with input bounds only (expected "
+        elif self.mpc.solver in ("pdas", "riccati") and (self.mpc.du_max
+                                                         or self.constraints.positions):
+            raise ConfigError(f"solver {self.mpc.solver!r} solves QPs with input bounds only (expected "
                               f"mpc.du_max = 0 and no constraints.positions, got du_max = "
                               f"{self.mpc.du_max}, positions = "
                               f"{list(self.constraints.positions)}); use solver = \"daqp\" "
