@@ -18,8 +18,13 @@ measured (``studies/benchmarks/bench_mpc_horizon.py``, ``docs/mpc.md``, "Step ti
 against the horizon"), :func:`choose_qp`, and states why (:func:`choose_qp_reason`):
 
 - input bounds only: ``condensed-pdas`` while the condensed QP is small
-  (``N nu <= STRUCTURED_INPUTS``), else ``riccati``, whose step grows linearly in ``N``
-  while the condensed QP's grows as ``N^2`` to ``N^3``;
+  (``N nu <= STRUCTURED_INPUTS_SMALL`` = 300 on models with fewer than 20 states,
+  ``N nu <= STRUCTURED_INPUTS`` = 60 on larger ones), else ``riccati``, whose step grows
+  linearly in ``N`` while the condensed QP's grows as ``N^2`` to ``N^3``. Measured
+  (median ms per step, ``docs/reports/mpc_horizon.csv``): with two modes (10 states)
+  ``condensed-pdas`` 0.8 against 2.1 at ``N = 100``, 195 against 5.6 at ``N = 200``;
+  with eight modes (34 states) 0.2 against 6.4 at ``N = 20``, 146 against 12 at
+  ``N = 50``;
 - rate or output bounds: the sparse QP on ``osqp`` for long horizons (``N > 100``) on
   small models (fewer than 20 states), otherwise the condensed QP on ``daqp`` (the
   active-set solvers solve every step of ``problems/mpc/deflection_bound.toml``; OSQP
@@ -48,8 +53,8 @@ from __future__ import annotations
 from mbopt.errors import ConfigError
 
 __all__ = ["FORMULATIONS", "LONG_HORIZON", "SMALL_MODEL_STATES", "SOLVERS",
-           "STRUCTURED_INPUTS", "all_solvers", "backend_name", "check_qp", "choose_qp",
-           "choose_qp_reason", "parse_backend_name"]
+           "STRUCTURED_INPUTS", "STRUCTURED_INPUTS_SMALL", "all_solvers", "backend_name",
+           "check_qp", "choose_qp", "choose_qp_reason", "parse_backend_name"]
 
 #: ``[mpc] formulation`` values.
 FORMULATIONS: tuple[str, ...] = ("auto", "sparse", "condensed")
@@ -61,8 +66,13 @@ SOLVERS: dict[str, tuple[str, ...]] = {
 }
 
 #: Under ``"auto"`` with input bounds only, ``N nu`` above this goes to ``riccati``
-#: (``condensed-pdas`` at or below it; the crossing measured in ``docs/mpc.md``).
-STRUCTURED_INPUTS = 90
+#: (``condensed-pdas`` at or below it; the crossing measured in ``docs/mpc.md``), on
+#: models with at least :data:`SMALL_MODEL_STATES` states.
+STRUCTURED_INPUTS = 60
+
+#: The same on models with fewer states (the Riccati stage is cheaper relative to the
+#: condensed QP there).
+STRUCTURED_INPUTS_SMALL = 300
 
 #: Horizons above this go to the sparse QP on OSQP under ``"auto"`` (small models, rate
 #: or output bounds).
@@ -179,24 +189,27 @@ def choose_qp_reason(formulation: str, solver: str, *, horizon: int, states: int
     Examples
     --------
     >>> choose_qp_reason("auto", "auto", horizon=500, states=10, box_only=True)[2]
-    'auto: input bounds only and N nu = 1500 > 90: riccati (step linear in N)'
+    'auto: input bounds only, N nu = 1500, 10 states: N nu > 300: riccati (step linear in N)'
     """
     check_qp(formulation, solver)
     if solver == "riccati" and not box_only:
         raise ConfigError("solver 'riccati' solves QPs with input bounds only (expected no "
                           "rate bound and no output bounds); use solver = \"auto\"")
     N, nnu = int(horizon), int(horizon) * int(inputs)
+    small = int(states) < SMALL_MODEL_STATES
+    cap = STRUCTURED_INPUTS_SMALL if small else STRUCTURED_INPUTS
+    size = f"N nu = {nnu}, {states} states"
     if formulation != "auto" and solver != "auto":
         return formulation, solver, "named in the scenario"
     if formulation == "auto" and solver != "auto":
         form = "condensed" if solver in SOLVERS["condensed"] else "sparse"
         return form, solver, f"solver {solver!r} named; {form} is its formulation"
     if box_only and formulation == "auto":
-        if nnu <= STRUCTURED_INPUTS:
-            return ("condensed", "pdas", f"auto: input bounds only and N nu = {nnu} <= "
-                    f"{STRUCTURED_INPUTS}: condensed-pdas (small dense QP)")
-        return ("sparse", "riccati", f"auto: input bounds only and N nu = {nnu} > "
-                f"{STRUCTURED_INPUTS}: riccati (step linear in N)")
+        if nnu <= cap:
+            return ("condensed", "pdas", f"auto: input bounds only, {size}: N nu <= "
+                    f"{cap}: condensed-pdas (small dense QP)")
+        return ("sparse", "riccati", f"auto: input bounds only, {size}: N nu > {cap}: "
+                f"riccati (step linear in N)")
     if formulation == "auto":
         if N > LONG_HORIZON and states < SMALL_MODEL_STATES:
             formulation, why = "sparse", (f"N = {N} > {LONG_HORIZON} and {states} < "

@@ -186,9 +186,10 @@ class MpcScenario:
                               f"{self.plant.noise_std})")
         elif self.mpc.solver in ("pdas", "riccati") and (self.mpc.du_max
                                                          or self.constraints.positions):
-            raise ConfigError(f"solver {self.mpc.solver!r} solves QPs with input bounds only (expected "
-                              f"mpc.du_max = 0 and no constraints.positions, got du_max = "
-                              f"{self.mpc.du_max}, positions = "
+            raise ConfigError(f"solver {self.mpc.solver!r} solves QPs with input bounds "
+                              f"only (expected mpc.du_max = 0 and no "
+                              f"constraints.positions, got du_max = {self.mpc.du_max}, "
+                              f"positions = "
                               f"{list(self.constraints.positions)}); use solver = \"daqp\" "
                               f"(or \"auto\")")
 
