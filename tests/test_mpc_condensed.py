@@ -246,8 +246,9 @@ def test_one_input_bound_per_actuator():
 
 def test_auto_picks_the_measured_fastest_combination():
     """formulation = solver = "auto" (what a file naming neither gets) is the benchmark's
-    fast path: with input bounds only the condensed QP on pdas for small N nu and the
-    Riccati-structured sparse path for long horizons (the crossing of
+    fast path: with input bounds only the condensed QP on pdas up to N nu = 600 (small
+    models; 1500 on larger ones) and the Riccati-structured sparse path beyond (the
+    crossing of
     docs/reports/mpc_horizon.csv); with rate or output bounds the condensed QP on daqp, or
     the sparse QP on OSQP for long horizons on small models; a named solver takes the
     formulation it has. An NMPC/RTI scenario refuses the linear MPC's QP keys."""
@@ -259,16 +260,15 @@ def test_auto_picks_the_measured_fastest_combination():
 
     assert label() == "condensed-pdas"
     assert label(du_max=0.004) == "condensed-daqp"
-    assert label(horizon=120) == "riccati"  # N nu = 360 > 300 (10 states)
+    assert label(horizon=200) == "condensed-pdas"  # N nu = 600 <= 600 (10 states)
+    assert label(horizon=201) == "riccati"  # N nu > 600: the step linear in N wins
     assert label(horizon=120, du_max=0.004) == "osqp"  # rate bound: sparse QP on OSQP
     assert label(solver="qpoases") == "condensed-qpoases"
     assert label(solver="proxqp") == "casadi-proxqp"
     assert label(formulation="sparse") == "riccati"
     assert label(formulation="sparse", du_max=0.004) == "osqp"
-    assert build(mpc_scenario_from_dict({"beam": {"modes": 8}, "mpc": {"horizon": 20}})
-                 ).controller.name == "condensed-pdas"  # N nu = 60 <= 60 (34 states)
-    assert build(mpc_scenario_from_dict({"beam": {"modes": 8}, "mpc": {"horizon": 50}})
-                 ).controller.name == "riccati"  # 12 ms against 146 ms measured
+    assert build(mpc_scenario_from_dict({"beam": {"modes": 8}, "mpc": {"horizon": 201}})
+                 ).controller.name == "condensed-pdas"  # 34 states: condensed up to N nu 1500
     with pytest.raises(ConfigError, match=r"mpc\.solver is the linear MPC's QP"):
         mpc_scenario_from_dict({"controller": {"kind": "nmpc"}, "mpc": {"solver": "osqp"}})
 

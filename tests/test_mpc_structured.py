@@ -84,13 +84,13 @@ def test_riccati_plan_is_a_kkt_point_with_bounds_active() -> None:
 @pytest.mark.timeout(240)
 def test_auto_picks_pdas_for_short_and_riccati_for_long_horizons() -> None:
     """The default (formulation = solver = "auto") is condensed-pdas at N = 20 and the
-    structured path at N = 200, and the result says which and why."""
+    structured path at N = 500, and the result says which and why."""
     short = _run(3, horizon=20, formulation="auto", solver="auto").to_dict()
-    long = _run(3, horizon=200, formulation="auto", solver="auto").to_dict()
+    long = _run(3, horizon=500, formulation="auto", solver="auto").to_dict()
     assert short["backend"] == "condensed-pdas"
     assert long["backend"] == "riccati"
     assert "auto" in short["backend_reason"] and "condensed-pdas" in short["backend_reason"]
-    assert "riccati" in long["backend_reason"] and "600" in long["backend_reason"]
+    assert "riccati" in long["backend_reason"] and "1500" in long["backend_reason"]
     named = _run(2, formulation="condensed", solver="pdas").to_dict()
     assert named["backend_reason"] == "named in the scenario"
     # the rule itself, at its thresholds (small and large models)

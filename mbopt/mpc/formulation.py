@@ -18,13 +18,13 @@ measured (``studies/benchmarks/bench_mpc_horizon.py``, ``docs/mpc.md``, "Step ti
 against the horizon"), :func:`choose_qp`, and states why (:func:`choose_qp_reason`):
 
 - input bounds only: ``condensed-pdas`` while the condensed QP is small
-  (``N nu <= STRUCTURED_INPUTS_SMALL`` = 300 on models with fewer than 20 states,
-  ``N nu <= STRUCTURED_INPUTS`` = 60 on larger ones), else ``riccati``, whose step grows
-  linearly in ``N`` while the condensed QP's grows as ``N^2`` to ``N^3``. Measured
-  (median ms per step, ``docs/reports/mpc_horizon.csv``): with two modes (10 states)
-  ``condensed-pdas`` 0.8 against 2.1 at ``N = 100``, 195 against 5.6 at ``N = 200``;
-  with eight modes (34 states) 0.2 against 6.4 at ``N = 20``, 146 against 12 at
-  ``N = 50``;
+  (``N nu <= STRUCTURED_INPUTS_SMALL`` = 600 on models with fewer than 20 states,
+  ``N nu <= STRUCTURED_INPUTS`` = 1500 on larger ones), else ``riccati``, whose step
+  grows linearly in ``N`` while the condensed QP's grows as ``N^2`` to ``N^3``.
+  Measured with one BLAS thread (median ms per step, ``docs/reports/mpc_horizon.csv``):
+  with two modes (10 states) ``condensed-pdas`` 2.2 against 2.5 for ``riccati`` at
+  ``N = 200`` and 17.5 against 8.1 at ``N = 500``; with eight modes (34 states) 8.5
+  against 30.5 at ``N = 200`` and 68 against 75 at ``N = 500``;
 - rate or output bounds: the sparse QP on ``osqp`` for long horizons (``N > 100``) on
   small models (fewer than 20 states), otherwise the condensed QP on ``daqp`` (the
   active-set solvers solve every step of ``problems/mpc/deflection_bound.toml``; OSQP
@@ -38,7 +38,7 @@ Examples
 --------
 >>> choose_qp("auto", "auto", horizon=20, states=10, box_only=True)
 ('condensed', 'pdas')
->>> choose_qp("auto", "auto", horizon=200, states=10, box_only=True)
+>>> choose_qp("auto", "auto", horizon=500, states=10, box_only=True)
 ('sparse', 'riccati')
 >>> choose_qp("auto", "auto", horizon=200, states=10, box_only=False)
 ('sparse', 'osqp')
@@ -68,11 +68,11 @@ SOLVERS: dict[str, tuple[str, ...]] = {
 #: Under ``"auto"`` with input bounds only, ``N nu`` above this goes to ``riccati``
 #: (``condensed-pdas`` at or below it; the crossing measured in ``docs/mpc.md``), on
 #: models with at least :data:`SMALL_MODEL_STATES` states.
-STRUCTURED_INPUTS = 60
+STRUCTURED_INPUTS = 1500
 
 #: The same on models with fewer states (the Riccati stage is cheaper relative to the
 #: condensed QP there).
-STRUCTURED_INPUTS_SMALL = 300
+STRUCTURED_INPUTS_SMALL = 600
 
 #: Horizons above this go to the sparse QP on OSQP under ``"auto"`` (small models, rate
 #: or output bounds).
@@ -189,7 +189,7 @@ def choose_qp_reason(formulation: str, solver: str, *, horizon: int, states: int
     Examples
     --------
     >>> choose_qp_reason("auto", "auto", horizon=500, states=10, box_only=True)[2]
-    'auto: input bounds only, N nu = 1500, 10 states: N nu > 300: riccati (step linear in N)'
+    'auto: input bounds only, N nu = 1500, 10 states: N nu > 600: riccati (step linear in N)'
     """
     check_qp(formulation, solver)
     if solver == "riccati" and not box_only:

@@ -10,7 +10,9 @@ and ``beam.modes = n``. At each point every backend of :data:`BACKENDS` runs the
 process: ``riccati`` (:mod:`mbopt.mpc.riccati`), ``condensed-pdas``,
 ``condensed-daqp`` and ``osqp`` (the sparse QP, warm-started, at the scenario's
 ``eps = 1e-9``, polished). The time of a step is the median over the steps of the
-whole controller step. The benchmark's condition is an equal closed-loop cost: the
+whole controller step (``q25_ms``: the lower quartile, less sensitive to the
+preemption of a loaded machine, which adds whole scheduler slices of a few ms to a
+step). The benchmark's condition is an equal closed-loop cost: the
 largest relative difference to ``riccati``'s cost at the point is printed and stored.
 
 A backend is skipped at a point when its run there is predicted over ``--budget``
@@ -31,9 +33,18 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mbopt.io.atomic import atomic_write_text
-from mbopt.jobs.mpc.run import run_mpc
-from studies.benchmarks.bench_mpc_a import backend_overrides
+# one BLAS thread (set before numpy is imported; a value set outside is kept): on a
+# shared 2-core machine OpenBLAS's threads contend with the other processes, and the
+# condensed QP's dense solves then vary by two orders of magnitude between runs
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+
+from mbopt.io.atomic import atomic_write_text  # noqa: E402
+from mbopt.jobs.mpc.result import MpcResult  # noqa: E402
+from mbopt.jobs.mpc.run import run_mpc  # noqa: E402
+from studies.benchmarks.bench_mpc_a import backend_overrides  # noqa: E402
 
 __all__ = ["BACKENDS", "FIELDS", "main", "measure", "ratios"]
 
@@ -44,7 +55,7 @@ BASE = Path("problems/mpc/benchmark_n2.toml")
 BACKENDS: tuple[str, ...] = ("riccati", "condensed-pdas", "condensed-daqp", "osqp")
 
 #: Columns of the table.
-FIELDS = ("backend", "horizon", "modes", "steps", "status", "median_ms", "max_ms",
+FIELDS = ("backend", "horizon", "modes", "steps", "status", "median_ms", "q25_ms", "max_ms",
           "setup_s", "cost", "cost_rel_diff", "failed_steps", "iterations_median",
           "load")
 
@@ -66,9 +77,14 @@ def measure(backend: str, *, horizon: int, modes: int, steps: int) -> dict[str, 
     """
     ov: dict[str, Any] = {"mpc.horizon": horizon, "beam.modes": modes, "mpc.steps": steps,
                           **backend_overrides(backend)}
-    d = run_mpc(BASE, overrides=ov).to_dict()
+    res = run_mpc(BASE, overrides=ov)
+    if not isinstance(res, MpcResult):
+        raise TypeError(f"expected a linear MPC result, got {type(res).__name__}")
+    d = res.to_dict()
+    q25 = 1e3 * float(np.percentile(np.asarray(res.loop.solve_time), 25))
     return {"backend": backend, "horizon": horizon, "modes": modes, "steps": steps,
             "status": d["status"], "median_ms": 1e3 * d["per_step_median_s"],
+            "q25_ms": q25,
             "max_ms": 1e3 * d["per_step_max_s"], "setup_s": d["setup_s"],
             "cost": d["closed_loop_cost"], "cost_rel_diff": 0.0,
             "failed_steps": d["failed_steps"], "iterations_median": d["iterations_median"],
@@ -165,15 +181,16 @@ def main(argv: list[str] | None = None) -> int:
             w.writerows(rows)
             a.table.parent.mkdir(parents=True, exist_ok=True)
             atomic_write_text(a.table, buf.getvalue())
-    print(f"{'backend':16s} {'N':>4s} {'n':>2s} {'median ms':>10s} {'max ms':>9s} "
+    print(f"{'backend':16s} {'N':>4s} {'n':>2s} {'median ms':>10s} {'q25 ms':>9s} "
+          f"{'max ms':>9s} "
           f"{'cost rel diff':>13s} {'failed':>6s} {'load':>5s}")
     for r in rows:
         if r["status"] == "skipped":
             print(f"{r['backend']:16s} {r['horizon']:4d} {r['modes']:2d} {'skipped':>10s}")
             continue
         print(f"{r['backend']:16s} {r['horizon']:4d} {r['modes']:2d} {r['median_ms']:10.3f} "
-              f"{r['max_ms']:9.2f} {r['cost_rel_diff']:13.1e} {r['failed_steps']:6d} "
-              f"{r['load']:5.2f}")
+              f"{r['q25_ms']:9.3f} {r['max_ms']:9.2f} {r['cost_rel_diff']:13.1e} "
+              f"{r['failed_steps']:6d} {r['load']:5.2f}")
     worst = max((r["cost_rel_diff"] for r in rows if "cost" in r), default=0.0)
     print(f"max relative closed-loop cost difference to riccati: {worst:.1e}")
     for line in ratios(rows):
