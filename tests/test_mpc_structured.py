@@ -112,3 +112,26 @@ def test_riccati_refuses_rate_and_output_bounds() -> None:
                                "mpc.du_max": 0.004})
     with pytest.raises(ConfigError, match="input bounds only"):
         choose_qp_reason("sparse", "riccati", horizon=20, states=10, box_only=False)
+
+
+@pytest.mark.timeout(180)
+def test_steps_that_do_not_settle_go_to_the_checked_osqp_fallback() -> None:
+    """With one recursion allowed, the steps whose active set changes go to OSQP on the
+    sparse QP (polished at 1e-9, then KKT-checked); the closed loop is the same to
+    OSQP's tolerance, and the fallbacks are counted and named in the status."""
+    from mbopt.mpc.backends import StructuredBackend
+    from mbopt.mpc.closed_loop import run_closed_loop
+    from mbopt.mpc.qp import ModelAMpc
+
+    b = build(with_overrides(BENCH, {"mpc.formulation": "sparse", "mpc.solver": "riccati"}))
+    c = b.controller
+    one = ModelAMpc(c.plant, c.Q, c.R, c.settings, solver=StructuredBackend(max_iter=1))
+    assert one.name == "riccati" and one.backend_reason == "solver object given"
+    ref = run_closed_loop(c, b.model, cost=b.cost, steps=40)
+    lp = run_closed_loop(one, b.model, cost=b.cost, steps=40)
+    solver = one._qp["condensed"]
+    assert solver.fallbacks > 0 and solver.warm_solved > 0
+    assert solver.fallbacks + solver.warm_solved == 40
+    assert lp.failed_steps == 0
+    assert any("osqp_fallback: solved" in s for s in lp.status)
+    assert abs(lp.closed_loop_cost - ref.closed_loop_cost) <= 1e-6 * ref.closed_loop_cost
