@@ -88,7 +88,7 @@ def _mean_fields(problem: DesignProblem, x: NDArray[np.float64]) -> tuple[float,
     """``int alpha3 dx`` and ``int alpha4 dx`` (the body's length is 1)."""
     _, g = problem.design.gram()
     k = problem.design.segments
-    return float(g @ x[:k]), float(g @ x[k:])
+    return float(g @ x[:k]), float(g @ x[k:2 * k])
 
 
 def pareto_front(problem: DesignProblem, result: DesignResult, k: int, *,
@@ -150,4 +150,9 @@ def _row(problem: DesignProblem, price: float, res: DesignResult) -> dict[str, A
             "alpha3_min": float(f["alpha3"].min()), "alpha3_max": float(f["alpha3"].max()),
             "alpha4_min": float(f["alpha4"].min()), "alpha4_max": float(f["alpha4"].max()),
             "on_bound": int(sum(len(v) for fl in res.on_bound().values()
-                                for v in fl.values()))}
+                                for v in fl.values())),
+            **({"damping_cost": float(res.damping_cost),
+                "alpha_w_min": float(f["alpha_w"].min()),
+                "alpha_w_max": float(f["alpha_w"].max()),
+                "alpha_psi_min": float(f["alpha_psi"].min()),
+                "alpha_psi_max": float(f["alpha_psi"].max())} if "alpha_w" in f else {})}

@@ -32,6 +32,32 @@ not mass); the tracking errors keep the whole-body ``F_w - M1 a``,
 sums to 1 (indicators of a partition, or B-splines) and the sums are ``alpha M1``,
 ``alpha K3``, ``alpha F_w``, ``alpha F_psi``: eq 4.8.
 
+Leg damping along the body (``[design] damping = true``)
+--------------------------------------------------------
+The damping terms of eq 4.4b, c are the legs' dashpots: velocity-proportional force
+and couple densities ``-(alpha_w/omega*) w_t`` and ``-(alpha_psi/omega*) psi_t``. With
+dashpots that vary along the body, ``alpha_w(x) = sum_k dw_k phi_k(x)`` and
+``alpha_psi(x) = sum_k dpsi_k phi_k(x)``, the same Galerkin projection (the damping
+term carries no derivative, so no boundary term changes) turns them into::
+
+    (1/omega*) int alpha_w(x) wbar wbar^T dx a'   = (1/omega*) sum_k dw_k M1^(k) a'
+    (1/omega*) int alpha_psi(x) psibar psibar^T dx b' = (1/omega*) sum_k dpsi_k M2^(k) b'
+
+with ``M2^(k) = int phi_k psibar psibar^T`` (computed by the same quadrature as
+``M1^(k)``). So eq 4.8 with designed damping replaces ``(alpha_w/omega*) M1`` by
+``(1/omega*) sum_k dw_k M1^(k)`` and ``(alpha_psi/omega*) M2`` by
+``(1/omega*) sum_k dpsi_k M2^(k)``; for uniform damping the basis sums to 1 and these
+are the model's terms. In first-order form ``x = (a, b, a', b')`` the damping enters
+only the velocity columns: ``a''`` gains ``-(1/omega*) M1^-1 sum_k dw_k M1^(k) a'`` and
+``b''`` gains ``-(1/omega*) (inertia M2)^-1 sum_k dpsi_k M2^(k) b'`` (``inertia`` is
+``alpha1``, or 1 for the ``"lumped"`` variant, as in :class:`ShapeTrackingModel`). This
+is linear in the coefficients, so ``A(c) = A0 + reshape(LA c)`` still holds, with
+``A0`` now the model's ``A`` without legs *and* without damping and ``LA`` extended by
+``2 K`` velocity columns. The forcing does not change: the dashpots act on the beam's
+velocity relative to the ground, which is at rest (the profile is a shape, not a
+motion of the substrate, in eq 4.3), so they add no load and ``Lf(t)`` gets ``2 K``
+zero columns.
+
 Quadrature: every ``phi_k`` is a polynomial on each piece between breakpoints, and
 the mode shapes are smooth, so composite Gauss-Legendre on panels inside the pieces
 converges spectrally; the panels are doubled once and the change is reported (and must
@@ -91,6 +117,9 @@ class SegmentMatrices:
         ``M1^(k)``.
     K3 : ndarray, shape (K, np, np)
         ``K3^(k)``.
+    M2 : ndarray, shape (K, np, np)
+        ``M2^(k) = int phi_k psibar psibar^T`` (the rotation-mode mass over the basis
+        function, for designed damping).
     quadrature_error : float
         Largest change of an entry on doubling the panels, relative to the largest
         whole-body entry.
@@ -102,6 +131,7 @@ class SegmentMatrices:
     order: int = 16
     M1: NDArray[np.float64] = field(init=False, repr=False)
     K3: NDArray[np.float64] = field(init=False, repr=False)
+    M2: NDArray[np.float64] = field(init=False, repr=False)
     quadrature_error: float = field(init=False)
     _x: NDArray[np.float64] = field(init=False, repr=False)
     _wphi: NDArray[np.float64] = field(init=False, repr=False)
@@ -124,9 +154,10 @@ class SegmentMatrices:
                               status="quadrature_not_converged")
         object.__setattr__(self, "M1", fine[0])
         object.__setattr__(self, "K3", fine[1])
+        object.__setattr__(self, "M2", fine[2])
         object.__setattr__(self, "quadrature_error", err)
 
-    def _compute(self, panels: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _compute(self, panels: int) -> tuple[NDArray[np.float64], ...]:
         x, w = _nodes(self.design.breakpoints, panels, self.order)
         st = self.model.basis.state(x)
         ip = self.model._ip
@@ -134,10 +165,11 @@ class SegmentMatrices:
         wphi = self.design.basis(x) * w  # (K, nx_quad)
         M1 = np.einsum("kq,iq,jq->kij", wphi, W, W, optimize=True)
         K3 = np.einsum("kq,iq,jq->kij", wphi, P, dP, optimize=True)
+        M2 = np.einsum("kq,iq,jq->kij", wphi, P, P, optimize=True)
         object.__setattr__(self, "_x", x)
         object.__setattr__(self, "_wphi", wphi)
         object.__setattr__(self, "_st", st)
-        return M1, K3
+        return M1, K3, M2
 
     def projections(self, profile: Profile, t: float) -> tuple[NDArray[np.float64],
                                                                 NDArray[np.float64]]:
@@ -165,7 +197,7 @@ class SegmentMatrices:
 
 
 def resolved_rank(matrices: SegmentMatrices, profile: Profile, *,
-                  tol: float = RANK_TOLERANCE) -> tuple[int, int]:
+                  tol: float = RANK_TOLERANCE) -> tuple[int, ...]:
     """How many independent combinations of each field's coefficients the modes see.
 
     The design enters the model only through ``sum_k c3_k (M1^(k), F_w^(k))`` and
@@ -185,8 +217,9 @@ def resolved_rank(matrices: SegmentMatrices, profile: Profile, *,
 
     Returns
     -------
-    rank3, rank4 : int
-        Resolved combinations of ``alpha3`` and ``alpha4``.
+    tuple of int
+        Resolved combinations of ``alpha3`` and ``alpha4`` (and, for a damped design,
+        of ``alpha_w`` through ``M1^(k)`` and ``alpha_psi`` through ``M2^(k)``).
     """
     k = matrices.design.segments
     cols3, cols4 = [matrices.M1.reshape(k, -1)], [matrices.K3.reshape(k, -1)]
@@ -194,32 +227,38 @@ def resolved_rank(matrices: SegmentMatrices, profile: Profile, *,
         fw, fp = matrices.projections(profile, t)
         cols3.append(fw)
         cols4.append(fp)
+    maps = [cols3, cols4]
+    if matrices.design.damped:
+        maps += [[matrices.M1.reshape(k, -1)], [matrices.M2.reshape(k, -1)]]
     out = []
-    for cols in (cols3, cols4):
+    for cols in maps:
         s = np.linalg.svd(np.concatenate(cols, axis=1), compute_uv=False)
         out.append(int(np.sum(s > tol * s[0])) if s[0] > 0 else 0)
-    return out[0], out[1]
+    return tuple(out)
 
 
 @dataclass(frozen=True)
 class DesignSystem:
     """``x' = A(c) x + f(c, t)``: model A's matrices, affine in the design vector.
 
-    ``A(c) = A0 + reshape(LA c)`` and ``f(c, t) = Lf(t) c`` with ``c = (c3, c4)`` the
-    design vector; ``A0`` is the model's ``A`` without legs, from
-    :meth:`ShapeTrackingModel.state_space`, so the damping and the beam are the model's.
+    ``A(c) = A0 + reshape(LA c)`` and ``f(c, t) = Lf(t) c`` with ``c = (c3, c4)`` (or
+    ``(c3, c4, cw, cpsi)`` for a damped design) the design vector; ``A0`` is the model's
+    ``A`` without legs (and, for a damped design, without damping), from
+    :meth:`ShapeTrackingModel.state_space`, so the beam (and a fixed damping) are the
+    model's. The damping columns follow the module docstring's derivation.
 
     Parameters
     ----------
     matrices : SegmentMatrices
         The segment matrices.
     damping : tuple of float
-        ``(alpha_w, alpha_psi, omega_star)``.
+        ``(alpha_w, alpha_psi, omega_star)`` (for a damped design only ``omega_star``
+        is used: the damping comes from the design vector).
 
     Attributes
     ----------
     A0 : ndarray, shape (nx, nx)
-    LA : ndarray, shape (nx * nx, 2 K)
+    LA : ndarray, shape (nx * nx, F K)
         Column-major ``vec(A(c) - A0) = LA c``.
     B1 : ndarray, shape (nx, nq)
         The model's input matrix for unit legs: ``f = B1 (F_w, F_psi)`` per unit
@@ -238,18 +277,27 @@ class DesignSystem:
             raise ConfigError(f"damping (alpha_w, alpha_psi, omega_star) must be >= 0, >= 0, "
                               f"> 0, got {self.damping}")
         m = self.matrices.model
-        A0, _ = m.state_space([0.0, 0.0, aw, ap, ws])
+        damped = self.matrices.design.damped
+        A0, _ = m.state_space([0.0, 0.0, 0.0, 0.0, ws] if damped else [0.0, 0.0, aw, ap, ws])
         _, B1 = m.state_space([1.0, 1.0, aw, ap, ws])
         nw, nq, nx, k = m.nw, m.nq, m.nx, self.matrices.design.segments
         M1i = np.linalg.inv(m.matrices.M1)
         # the b'' rows of B1 are -M2^-1 / inertia: recover the factor from the model
         Bp = B1[nq + nw:, nw:]
-        LA = np.zeros((nx, nx, 2 * k))
+        nc = self.matrices.design.size
+        LA = np.zeros((nx, nx, nc))
         LA[nq:nq + nw, :nw, :k] = -np.einsum("ij,kjl->ilk", M1i, self.matrices.M1)
-        LA[nq + nw:, nw:nq, k:] = -np.einsum("ij,kjl->ilk", Bp, self.matrices.K3)
+        LA[nq + nw:, nw:nq, k:2 * k] = -np.einsum("ij,kjl->ilk", Bp, self.matrices.K3)
+        if damped:
+            # velocity columns: -(1/omega*) M1^-1 M1^(k) a', -(1/omega*) (inertia M2)^-1
+            # M2^(k) b' (Bp = -(inertia M2)^-1)
+            LA[nq:nq + nw, nq:nq + nw, 2 * k:3 * k] = -np.einsum(
+                "ij,kjl->ilk", M1i, self.matrices.M1) / ws
+            LA[nq + nw:, nq + nw:, 3 * k:] = np.einsum("ij,kjl->ilk", Bp,
+                                                        self.matrices.M2) / ws
         object.__setattr__(self, "damping", (aw, ap, ws))
         object.__setattr__(self, "A0", A0)
-        object.__setattr__(self, "LA", LA.reshape(nx * nx, 2 * k, order="F"))
+        object.__setattr__(self, "LA", LA.reshape(nx * nx, nc, order="F"))
         object.__setattr__(self, "B1", B1)
 
     @property
@@ -269,11 +317,16 @@ class DesignSystem:
 
         Returns
         -------
-        ndarray, shape (nx, 2 K)
+        ndarray, shape (nx, F K)
+            Zero columns for the damping fields (the dashpots add no load).
         """
         fw, fp = self.matrices.projections(profile, t)
         nw = self.matrices.model.nw
-        return np.concatenate([self.B1[:, :nw] @ fw.T, self.B1[:, nw:] @ fp.T], axis=1)
+        d = self.matrices.design
+        cols = [self.B1[:, :nw] @ fw.T, self.B1[:, nw:] @ fp.T]
+        if d.damped:
+            cols.append(np.zeros((self.nx, 2 * d.segments)))
+        return np.concatenate(cols, axis=1)
 
     def reference(self, profile: Profile, t: float) -> NDArray[np.float64]:
         """Whole-body loads ``(F_w, F_psi)`` at ``t`` (the tracking reference).
@@ -297,7 +350,7 @@ class DesignSystem:
 
         Parameters
         ----------
-        c : ndarray, shape (2 K,)
+        c : ndarray, shape (F K,)
             Design vector.
 
         Returns

@@ -22,7 +22,8 @@ from mbopt.io.atomic import FIGURE_SUFFIXES, save_figure
 
 __all__ = ["plot_design"]
 
-_FIELDS = (("alpha3", "tab:blue"), ("alpha4", "tab:orange"))
+_FIELDS = (("alpha3", "tab:blue"), ("alpha4", "tab:orange"), ("alpha_w", "tab:purple"),
+           ("alpha_psi", "tab:brown"))
 
 
 def _peaks(problem: DesignProblem, xs: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -73,18 +74,20 @@ def plot_design(problem: DesignProblem, result: DesignResult, path: str | Path, 
     import matplotlib.pyplot as plt
 
     front = result.pareto
-    fig = plt.figure(figsize=(11, 7.5), layout="constrained")
+    rows = 1 + len(problem.design.field_names) // 2
+    fig = plt.figure(figsize=(11, 3.75 * rows), layout="constrained")
     try:
-        gs = fig.add_gridspec(2, 2)
-        ax3, ax4 = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[0, 1])
+        gs = fig.add_gridspec(rows, 2)
+        axes = tuple(fig.add_subplot(gs[j // 2, j % 2])
+                     for j in range(len(problem.design.field_names)))
         if front:
-            axf, axs = fig.add_subplot(gs[1, 0]), fig.add_subplot(gs[1, 1])
+            axf, axs = fig.add_subplot(gs[-1, 0]), fig.add_subplot(gs[-1, 1])
             _front_panel(axf, front, result, problem.price_measure(result.x),
                          "int alpha3^2 + alpha4^2 dx" if problem.design.price_form ==
                          "quadratic" else "int alpha3 + alpha4 dx")
         else:
-            axs = fig.add_subplot(gs[1, :])
-        _field_panels(problem, result, (ax3, ax4), points)
+            axs = fig.add_subplot(gs[-1, :])
+        _field_panels(problem, result, axes, points)
         _sensitivity_panel(axs, result)
         k = problem.design.segments
         fig.suptitle(f"{k} segment{'s' if k > 1 else ''} ({problem.design.parametrisation}):"
@@ -98,7 +101,7 @@ def plot_design(problem: DesignProblem, result: DesignResult, path: str | Path, 
     return out
 
 
-def _field_panels(problem: DesignProblem, result: DesignResult, axes: tuple[Any, Any],
+def _field_panels(problem: DesignProblem, result: DesignResult, axes: tuple[Any, ...],
                   points: int) -> None:
     d = problem.design
     xs = np.linspace(0.0, 1.0, max(int(points), 2))
@@ -107,13 +110,13 @@ def _field_panels(problem: DesignProblem, result: DesignResult, axes: tuple[Any,
     ob = result.on_bound()
     peaks = _peaks(problem, xs)
     grid = result.grid_best
-    for ax, (name, colour), j in zip(axes, _FIELDS, (0, 1), strict=True):
+    for j, (ax, (name, colour)) in enumerate(zip(axes, _FIELDS, strict=False)):
         lo, hi = d.lower[j * k:(j + 1) * k], d.upper[j * k:(j + 1) * k]
         ax.plot(xs, d.field_values(fields[name], xs), color=colour, lw=2,
                 label=f"designed {name}(x)")
         ax.plot(xs, d.field_values(lo, xs), "k--", lw=0.8, label="bounds")
         ax.plot(xs, d.field_values(hi, xs), "k--", lw=0.8)
-        if grid is not None:
+        if grid is not None and name in grid["design"]:
             ax.axhline(float(grid["design"][name]), color="gray", ls=":", lw=1.5,
                        label=f"uniform grid best ({float(grid['design'][name]):g})")
         for side, bound, mark in (("lower", lo, "v"), ("upper", hi, "^")):
@@ -149,15 +152,16 @@ def _sensitivity_panel(ax: Any, result: DesignResult) -> None:
     der = -np.asarray(result.multipliers, dtype=float) if result.multipliers.size else \
         np.zeros(result.x.size)
     active = np.zeros(result.x.size, dtype=bool)
-    for j, (name, _) in enumerate(_FIELDS):
+    nf = len(result.field_names)
+    for j, (name, _) in enumerate(_FIELDS[:nf]):
         for side in ("lower", "upper"):
             active[[j * k + i for i in result.on_bound().get(name, {}).get(side, [])]] = True
     der = np.where(active, der, 0.0)
     pos = np.arange(k)
-    width = 0.4
-    for j, (name, colour) in enumerate(_FIELDS):
-        ax.bar(pos + (j - 0.5) * width, der[j * k:(j + 1) * k], width, color=colour,
-               label=name)
+    width = 0.8 / nf
+    for j, (name, colour) in enumerate(_FIELDS[:nf]):
+        ax.bar(pos + (j - (nf - 1) / 2) * width, der[j * k:(j + 1) * k], width,
+               color=colour, label=name)
     ax.axhline(0.0, color="black", lw=0.6)
     ax.set_xticks(pos if k <= 16 else pos[::max(k // 8, 1)])
     ax.set(xlabel="segment (coefficient index)", ylabel="d objective* / d bound",

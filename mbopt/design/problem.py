@@ -2,8 +2,9 @@
 
 ::
 
-    minimise   J(c) + rho_s int alpha3^2 + alpha4^2 dx + mu int (alpha^(d))^2 dx
-    over       c = (alpha3 coefficients, alpha4 coefficients), lower <= c <= upper
+    minimise   J(c) + rho_s int alpha3^2 + alpha4^2 dx + rho_d int alpha_w^2 + alpha_psi^2 dx
+               + mu int (alpha^(d))^2 dx
+    over       c = (alpha3, alpha4 [, alpha_w, alpha_psi] coefficients), lower <= c <= upper
     subject to Re lambda_i(A(c)) <= -margin  (on tracked pairs, mbopt.design.margin)
 
 ``J`` is the exact tracking cost of :mod:`mbopt.design.exact_cost` (from rest, over
@@ -36,7 +37,7 @@ from mbopt.design.margin import PairedMargin
 from mbopt.design.margin_nlp import margin_bounds, margin_sensitivity
 from mbopt.design.matrices import DesignSystem, SegmentMatrices, resolved_rank
 from mbopt.design.result import DesignResult
-from mbopt.design.segments import SegmentDesign
+from mbopt.design.segments import SegmentDesign, quadratic_hessians, regularisation_terms
 from mbopt.design.simulate import simulated_cost
 from mbopt.errors import ConfigError
 from mbopt.models.shape_tracking import ShapeTrackingModel
@@ -91,8 +92,9 @@ class DesignProblem:
     names : tuple of str
         Design variable names.
     resolved : tuple of int
-        Independent combinations of the ``alpha3`` and ``alpha4`` coefficients that
-        the modes resolve (:func:`mbopt.design.matrices.resolved_rank`).
+        Independent combinations of each field's coefficients (``alpha3``, ``alpha4``
+        and, for designed damping, ``alpha_w``, ``alpha_psi``) that the modes resolve
+        (:func:`mbopt.design.matrices.resolved_rank`).
     """
 
     model: ShapeTrackingModel
@@ -109,7 +111,7 @@ class DesignProblem:
     max_iter: int = 500
     tol: float = 1e-10
     names: tuple[str, ...] = field(init=False)
-    resolved: tuple[int, int] = field(init=False)
+    resolved: tuple[int, ...] = field(init=False)
     system: DesignSystem = field(init=False, repr=False)
     cost: ExactCost = field(init=False, repr=False)
     _f: ca.Function = field(init=False, repr=False)
@@ -134,14 +136,15 @@ class DesignProblem:
                               f"{self.eigenvalues}")
         d = self.design
         mats = SegmentMatrices(model=self.model, design=d)
-        r3, r4 = resolved_rank(mats, self.profile)
-        if d.segments > min(r3, r4) and d.smoothness == 0:
+        ranks = resolved_rank(mats, self.profile)
+        if d.segments > min(ranks) and d.smoothness == 0:
+            seen = ", ".join(f"{r} of {n}" for r, n in zip(ranks, d.field_names, strict=True))
             raise ConfigError(
                 f"design.segments = {d.segments} is more than the {self.model.n}-mode basis "
-                f"resolves: the legs enter model A only through {r3} independent "
-                f"combinations of the alpha3 coefficients and {r4} of alpha4 (rank of the "
-                f"segment matrices); use segments <= {min(r3, r4)}, more beam modes, or a "
-                f"smoothness penalty (design.smoothness > 0) to fix the rest")
+                f"resolves: the legs enter model A only through {seen} independent "
+                f"combinations of the coefficients (rank of the segment matrices); use "
+                f"segments <= {min(ranks)}, more beam modes, or a smoothness penalty "
+                f"(design.smoothness > 0) to fix the rest")
         system = DesignSystem(mats, self.damping)
         cost = ExactCost(system=system, profile=self.profile, t_end=float(self.t_end),
                          weight_psi=self.weight_psi, weight_terminal=self.weight_terminal,
@@ -150,7 +153,7 @@ class DesignProblem:
         Dm = d.difference_matrix()
         h = 1.0 / (d.breakpoints.size - 1)
         object.__setattr__(self, "names", d.names)
-        object.__setattr__(self, "resolved", (r3, r4))
+        object.__setattr__(self, "resolved", tuple(ranks))
         object.__setattr__(self, "system", system)
         object.__setattr__(self, "cost", cost)
         object.__setattr__(self, "_f", cost.function())
@@ -224,7 +227,7 @@ class DesignProblem:
         return xv
 
     def regularisation(self, x: ArrayLike) -> float:
-        """Stiffness price plus smoothness penalty of a design.
+        """Stiffness price plus damping price plus smoothness penalty of a design.
 
         Parameters
         ----------
@@ -235,10 +238,11 @@ class DesignProblem:
         -------
         float
         """
-        return float(sum(self.regularisation_parts(x)))
+        return float(sum(self.regularisation_parts(x)) + self.damping_cost(x))
 
     def regularisation_parts(self, x: ArrayLike) -> tuple[float, float]:
-        """Stiffness price and smoothness penalty of a design, apart.
+        """Stiffness price and smoothness penalty of a design, apart (the damping price
+        is :meth:`damping_cost`).
 
         Parameters
         ----------
@@ -249,12 +253,25 @@ class DesignProblem:
         -------
         price, smoothness : float
         """
-        xv = self._check(x)
-        k = self.design.segments
-        c3, c4 = xv[:k], xv[k:]
-        smooth = float(np.sum((self._D @ c3) ** 2) + np.sum((self._D @ c4) ** 2))
-        return float(self.design.price * self.price_measure(xv)), float(
-            self.design.smoothness * smooth)
+        stiff, _, smooth = regularisation_terms(self.design, self._check(x), self._G,
+                                                self._g, self._D)
+        return float(self.design.price * stiff), float(self.design.smoothness * smooth)
+
+    def damping_cost(self, x: ArrayLike) -> float:
+        """The damping price ``rho_d int alpha_w^2 + alpha_psi^2 dx`` (0 undamped).
+
+        Parameters
+        ----------
+        x : array_like
+            Design vector.
+
+        Returns
+        -------
+        float
+        """
+        _, damp, _ = regularisation_terms(self.design, self._check(x), self._G, self._g,
+                                          self._D)
+        return float(self.design.damping_price * damp)
 
     def price_measure(self, x: ArrayLike) -> float:
         """The priced measure without its weight: ``int alpha3^2 + alpha4^2 dx``
@@ -269,12 +286,8 @@ class DesignProblem:
         -------
         float
         """
-        xv = self._check(x)
-        k = self.design.segments
-        c3, c4 = xv[:k], xv[k:]
-        if self.design.price_form == "quadratic":
-            return float(c3 @ self._G @ c3 + c4 @ self._G @ c4)
-        return float(self._g @ (c3 + c4))
+        return float(regularisation_terms(self.design, self._check(x), self._G, self._g,
+                                          self._D)[0])
 
     def margin_met(self, x: ArrayLike) -> tuple[bool, float]:
         """Whether a design meets the margin, by numpy's eigenvalues.
@@ -346,14 +359,10 @@ class DesignProblem:
         c = ca.MX.sym("c", nc)
         p = ca.MX.sym("p", 2)  # (objective scale, price rho_s): one NLP for every price
         scale = p[0]
-        k = self.design.segments
         d = self.design
-        G, D = ca.DM(self._G), ca.DM(self._D)
-        c3, c4 = c[:k], c[k:]
-        price = (ca.bilin(G, c3, c3) + ca.bilin(G, c4, c4) if d.price_form == "quadratic"
-                 else ca.dot(ca.DM(self._g), c3 + c4))
-        smooth = ca.sumsqr(ca.mtimes(D, c3)) + ca.sumsqr(ca.mtimes(D, c4))
-        obj = (self._f(c) + p[1] * price + d.smoothness * smooth) / scale
+        price, damp, smooth = regularisation_terms(d, c, self._G, self._g, self._D)
+        obj = (self._f(c) + p[1] * price + d.damping_price * damp + d.smoothness * smooth
+               ) / scale
         con: AbscissaConstraint | PairedMargin | None = None
         if self.margin is not None:
             con = (PairedMargin(self.system, self.margin) if self.eigenvalues == 0 else
@@ -400,13 +409,10 @@ class DesignProblem:
         their multipliers; the sorted constraints' curvature is left out."""
         V = self.reduced_basis()
         d = self.design
-        k = d.segments
         y = ca.MX.sym("y", V.shape[1])
         Hy = ca.Function("Hy", [y], [ca.hessian(self._f(ca.mtimes(ca.DM(V), y)), y)[0]])
-        Hs, Hp = np.zeros((d.size, d.size)), np.zeros((d.size, d.size))
-        Hs[:k, :k] = Hs[k:, k:] = 2.0 * d.smoothness * (self._D.T @ self._D)
-        if d.price_form == "quadratic":
-            Hp[:k, :k] = Hp[k:, k:] = 2.0 * self._G
+        Hp, Hd, Hs = quadratic_hessians(d, self._G, self._D)
+        Hs = d.smoothness * Hs + d.damping_price * Hd
         p = ca.MX.sym("p", 2)
         x = ca.MX.sym("x", d.size)
         lam_f = ca.MX.sym("lam_f")
@@ -462,13 +468,14 @@ class DesignProblem:
         met, a = self.margin_met(x)
         obj = self.evaluate(x)
         price, smooth = self.regularisation_parts(x)
+        damp = self.damping_cost(x)
         track = float(self._f(x))
         ev = np.linalg.eigvals(self.system.A(x)).astype(complex)
         ev = ev[np.argsort(-ev.real, kind="stable")]
         lam_g = np.asarray(sol["lam_g"]).ravel() if lbg is not None else np.zeros(0)
         sim = None
         if check and math.isfinite(obj):
-            sim = self.simulate_objective(x) - price - smooth
+            sim = self.simulate_objective(x) - price - smooth - damp
         wall = time.perf_counter() - t0
         res = DesignResult(
             names=self.names, x=x, objective=obj,
@@ -478,6 +485,7 @@ class DesignProblem:
             certified=bool(met and math.isfinite(obj)), spectral_abscissa=a, status=status,
             segments=self.design.segments, parametrisation=self.design.parametrisation,
             tracking_cost=track, stiffness_cost=price, smoothness_cost=smooth,
+            damping_cost=damp,
             margin=self.margin, eigenvalues=ev, lower=self.design.lower,
             upper=self.design.upper,
             multipliers=scale * np.asarray(sol["lam_x"]).ravel(),

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mbopt.design.segments import ALL_FIELDS
 from mbopt.io.tables import records_table
 from mbopt.jobs.report import ShortRepr
 
@@ -35,7 +36,8 @@ class DesignResult(ShortRepr):
     ----------
     names : tuple of str
         Design variable names (``alpha3``, ``alpha4`` for one segment, else
-        ``alpha3[k]``, ``alpha4[k]``).
+        ``alpha3[k]``, ``alpha4[k]``; then ``alpha_w``, ``alpha_psi`` with designed
+        damping).
     x : ndarray
         The design vector.
     objective : float
@@ -65,6 +67,8 @@ class DesignResult(ShortRepr):
         Its price.
     smoothness_cost : float
         Its smoothness penalty.
+    damping_cost : float
+        Its damping price (designed damping; 0 otherwise).
     margin : float or None
         The required margin.
     eigenvalues : ndarray
@@ -113,6 +117,7 @@ class DesignResult(ShortRepr):
     tracking_cost: float = float("nan")
     stiffness_cost: float = 0.0
     smoothness_cost: float = 0.0
+    damping_cost: float = 0.0
     margin: float | None = None
     eigenvalues: NDArray[np.complex128] = field(
         default_factory=lambda: np.zeros(0, dtype=complex))
@@ -132,8 +137,14 @@ class DesignResult(ShortRepr):
     # ------------------------------------------------------------------ views
     @property
     def cost(self) -> float:
-        """Tracking cost plus stiffness price (the objective without smoothness)."""
-        return float(self.tracking_cost + self.stiffness_cost)
+        """Tracking cost plus stiffness and damping prices (the objective without
+        smoothness)."""
+        return float(self.tracking_cost + self.stiffness_cost + self.damping_cost)
+
+    @property
+    def field_names(self) -> tuple[str, ...]:
+        """The designed fields (``alpha3, alpha4``, then ``alpha_w, alpha_psi``)."""
+        return ALL_FIELDS[:self.x.size // max(self.segments, 1)]
 
     def fields(self) -> dict[str, NDArray[np.float64]]:
         """The coefficients of each field.
@@ -141,10 +152,11 @@ class DesignResult(ShortRepr):
         Returns
         -------
         dict
-            ``{"alpha3": ndarray (K,), "alpha4": ndarray (K,)}`` (copies).
+            ``{"alpha3": ndarray (K,), "alpha4": ndarray (K,)}`` (and ``"alpha_w"``,
+            ``"alpha_psi"`` with designed damping; copies).
         """
         k = self.segments
-        return {"alpha3": self.x[:k].copy(), "alpha4": self.x[k:].copy()}
+        return {n: self.x[j * k:(j + 1) * k].copy() for j, n in enumerate(self.field_names)}
 
     def on_bound(self) -> dict[str, dict[str, list[int]]]:
         """Which coefficients sit on a bound.
@@ -163,7 +175,7 @@ class DesignResult(ShortRepr):
                                                        np.abs(self.upper)))
         lo = np.flatnonzero(self.x - self.lower <= tol)
         hi = np.flatnonzero(self.upper - self.x <= tol)
-        for j, name in enumerate(("alpha3", "alpha4")):
+        for j, name in enumerate(self.field_names):
             out[name] = {"lower": [int(i - j * k) for i in lo if j * k <= i < (j + 1) * k],
                          "upper": [int(i - j * k) for i in hi if j * k <= i < (j + 1) * k]}
         return out
@@ -182,7 +194,7 @@ class DesignResult(ShortRepr):
         rows = []
         ob = self.on_bound()
         k = self.segments
-        for j, name in enumerate(("alpha3", "alpha4")):
+        for j, name in enumerate(self.field_names):
             for side, bound in (("lower", self.lower), ("upper", self.upper)):
                 for i in ob.get(name, {}).get(side, []):
                     idx = j * k + i
@@ -217,7 +229,7 @@ class DesignResult(ShortRepr):
     def _design(self) -> dict[str, Any]:
         f = self.fields()
         if self.segments == 1:
-            return {"alpha3": float(f["alpha3"][0]), "alpha4": float(f["alpha4"][0])}
+            return {n: float(v[0]) for n, v in f.items()}
         return {k: [float(v) for v in arr] for k, arr in f.items()}
 
     def to_dict(self) -> dict[str, Any]:
@@ -240,6 +252,7 @@ class DesignResult(ShortRepr):
                 "simulated_tracking_cost": self.simulated_tracking_cost,
                 "stiffness_cost": float(self.stiffness_cost),
                 "smoothness_cost": float(self.smoothness_cost),
+                "damping_cost": float(self.damping_cost),
                 "spectral_abscissa": float(self.spectral_abscissa),
                 "eigenvalues_checked": True, "certified": self.certified,
                 "stable": bool(self.spectral_abscissa < 0.0), "margin": self.margin,
@@ -261,16 +274,17 @@ class DesignResult(ShortRepr):
         -------
         dict
             ``design`` (one row per segment: ``segment, x_start, x_end, alpha3,
-            alpha4``, the piece's ends for piecewise-constant fields, the coefficients'
-            index otherwise), ``eigenvalues`` (``real, imag``), with a front
-            ``pareto``, for a robust design ``scenarios``.
+            alpha4`` and, with designed damping, ``alpha_w, alpha_psi``; the piece's
+            ends for piecewise-constant fields, the coefficients' index otherwise),
+            ``eigenvalues`` (``real, imag``), with a front ``pareto``, for a robust
+            design ``scenarios``.
         """
         k = self.segments
         f = self.fields()
         edges = np.linspace(0.0, 1.0, k + 1)
         out: dict[str, dict[str, NDArray[Any]]] = {
             "design": {"segment": np.arange(k), "x_start": edges[:-1], "x_end": edges[1:],
-                       "alpha3": f["alpha3"], "alpha4": f["alpha4"]},
+                       **f},
             "eigenvalues": {"real": np.real(self.eigenvalues).copy(),
                             "imag": np.imag(self.eigenvalues).copy()}}
         if self.parametrisation != "constant":

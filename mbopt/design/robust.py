@@ -32,7 +32,7 @@ from mbopt.design.margin import PairedMargin
 from mbopt.design.margin_nlp import margin_bounds, margin_sensitivity, shared_constraints
 from mbopt.design.problem import DesignProblem
 from mbopt.design.result import DesignResult
-from mbopt.design.segments import SegmentDesign
+from mbopt.design.segments import SegmentDesign, quadratic_hessians, regularisation_terms
 from mbopt.design.simulate import simulated_cost
 from mbopt.errors import ConfigError
 from mbopt.ocp.ipopt import make_nlpsol, run_nlpsol
@@ -44,7 +44,7 @@ AGGREGATES = ("expected", "worst")
 
 #: Design attributes every scenario must share (besides names and bounds).
 _SHARED = ("parametrisation", "degree", "price", "price_form", "smoothness",
-           "smoothness_order")
+           "smoothness_order", "damping_price")
 
 
 def _same_design(a: SegmentDesign, b: SegmentDesign) -> str | None:
@@ -324,14 +324,8 @@ class RobustDesignProblem:
     def _quadratic_hessian(self) -> NDArray[np.float64]:
         """Hessian of the price and smoothness terms (constant)."""
         p, d = self.problems[0], self.design
-        k = d.segments
-        blk = 2.0 * d.smoothness * (p._D.T @ p._D)
-        if d.price_form == "quadratic":
-            blk = blk + 2.0 * d.price * p._G
-        Hq = np.zeros((d.size, d.size))
-        Hq[:k, :k] = blk
-        Hq[k:, k:] = blk
-        return Hq
+        Hp, Hd, Hs = quadratic_hessians(d, p._G, p._D)
+        return np.asarray(d.price * Hp + d.damping_price * Hd + d.smoothness * Hs)
 
     def _solver(self, max_iter: int) -> ca.Function:
         if self._cache.get("solver_max_iter") == max_iter:
@@ -342,13 +336,8 @@ class RobustDesignProblem:
         scale = ca.MX.sym("scale")
         base = self.problems[0]
         d = self.design
-        k = d.segments
-        G, D = ca.DM(base._G), ca.DM(base._D)
-        c3, c4 = c[:k], c[k:]
-        price = (ca.bilin(G, c3, c3) + ca.bilin(G, c4, c4) if d.price_form == "quadratic"
-                 else ca.dot(ca.DM(base._g), c3 + c4))
-        reg = d.price * price + d.smoothness * (ca.sumsqr(ca.mtimes(D, c3))
-                                                + ca.sumsqr(ca.mtimes(D, c4)))
+        price, damp, smooth = regularisation_terms(d, c, base._G, base._g, base._D)
+        reg = d.price * price + d.damping_price * damp + d.smoothness * smooth
         costs = [p._f(c) for p in self.problems]
         g = [con(c) for con, _, _ in self._constraints()]
         if worst:
@@ -488,7 +477,8 @@ class RobustDesignProblem:
             spectral_abscissa=max(a for _, a in per), status=status,
             segments=self.design.segments, parametrisation=self.design.parametrisation,
             tracking_cost=self.combine(track), stiffness_cost=price,
-            smoothness_cost=smooth, margin=self.margin, eigenvalues=ev,
+            smoothness_cost=smooth, damping_cost=self.problems[0].damping_cost(x),
+            margin=self.margin, eigenvalues=ev,
             lower=self.design.lower, upper=self.design.upper,
             multipliers=scale * np.asarray(sol["lam_x"]).ravel()[:n],
             margin_sensitivity=self._margin_sensitivity(x, scale, lam_abs),

@@ -11,6 +11,15 @@ since the design NLP carries no trajectory. ``[design]`` holds ``segments``,
 segment), ``smoothness``, ``smoothness_order``, ``weight_terminal``, ``samples``,
 ``eigenvalues``, ``hessian``, the ``start`` rule and, with ``[[scenario]]`` tables
 (a robust design, :mod:`mbopt.design.scenarios`), the ``aggregate``.
+
+``[design] damping = true`` designs the leg damping too: fields ``alpha_w``,
+``alpha_psi`` on the same segments, with ``alpha_w_lower/upper/start`` and
+``alpha_psi_lower/upper/start`` (default bounds ``[codesign] alpha_w_bounds``,
+``alpha_psi_bounds``, themselves defaulting to
+:data:`~mbopt.jobs.codesign.scenario.DAMPING_BOUNDS`; default start the ``[gains]``
+damping moved into the bounds, as the trajectory co-design starts) and the price
+``[codesign] weight_damping int alpha_w^2 + alpha_psi^2 dx``. The ``[gains]`` damping
+is then only the start (``omega_star`` still scales the dashpots).
 """
 
 from __future__ import annotations
@@ -26,6 +35,7 @@ from mbopt.errors import ConfigError
 from mbopt.io.schema import Key, Schema, validate
 from mbopt.io.toml import read_toml
 from mbopt.jobs.codesign.formulation import FORMULATIONS
+from mbopt.jobs.codesign.scenario import DAMPING_BOUNDS
 from mbopt.jobs.track.scenario import PROFILE_SCHEMA
 from mbopt.models.schema import BEAM_SCHEMA, GAIN_SCHEMA
 from mbopt.models.shape_tracking import ShapeTrackingModel
@@ -65,6 +75,13 @@ SCHEMA: Schema = {
         "substeps": Key("int", 8, minimum=2, maximum=200, doc="unused here"),
         "formulation": Key("str", "auto", choices=FORMULATIONS,
                            doc="design: the NLP over the design only (here)"),
+        "design_damping": Key("bool", False, doc="read with [design] damping = true"),
+        "alpha_w_bounds": Key("floats", DAMPING_BOUNDS, minimum=0.0, maximum=_GAIN,
+                              length=(2,)),
+        "alpha_psi_bounds": Key("floats", DAMPING_BOUNDS, minimum=0.0, maximum=_GAIN,
+                                length=(2,)),
+        "weight_damping": Key("float", 0.0, minimum=0.0, maximum=1e6,
+                              doc="price of int alpha_w^2 + alpha_psi^2 dx"),
     },
     "design": {
         "segments": Key("int", 1, minimum=1, maximum=MAX_SEGMENTS),
@@ -76,6 +93,13 @@ SCHEMA: Schema = {
         "alpha4_upper": Key("floats", None, **_bounds),  # type: ignore[arg-type]
         "alpha3_start": Key("floats", None, **_bounds),  # type: ignore[arg-type]
         "alpha4_start": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "damping": Key("bool", False, doc="design the leg damping alpha_w, alpha_psi too"),
+        "alpha_w_lower": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "alpha_w_upper": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "alpha_w_start": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "alpha_psi_lower": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "alpha_psi_upper": Key("floats", None, **_bounds),  # type: ignore[arg-type]
+        "alpha_psi_start": Key("floats", None, **_bounds),  # type: ignore[arg-type]
         "start": Key("str", "grid", choices=("grid", "middle", "given"),
                      doc="grid: the best uniform design of the thesis grid"),
         "smoothness": Key("float", 0.0, minimum=0.0, maximum=1e6),
@@ -163,22 +187,31 @@ def design_from_dict(data: dict[str, Any], *, name: str = "design"
     ws = model.omega1 if gains["omega_star"] == "fundamental" else gains["omega_star"]
     k = dz["segments"]
 
+    def value(val: Any) -> Any:
+        return val[0] if len(val) == 1 else np.asarray(val)
+
     def bound(name: str, i: int) -> Any:
         val = dz[name]
-        return cd[f"{name[:6]}_bounds"][i] if val is None else (
-            val[0] if len(val) == 1 else np.asarray(val))
+        return cd[f"{name.rsplit('_', 1)[0]}_bounds"][i] if val is None else value(val)
 
-    def field(name: str) -> FieldDesign:
-        st = dz[f"{name}_start"]
-        return FieldDesign(name, k, bound(f"{name}_lower", 0), bound(f"{name}_upper", 1),
-                           None if st is None else (st[0] if len(st) == 1 else
-                                                    np.asarray(st)))
+    def field(name: str, default_start: float | None = None) -> FieldDesign:
+        lo, hi, st = bound(f"{name}_lower", 0), bound(f"{name}_upper", 1), dz[f"{name}_start"]
+        if st is None and default_start is not None:  # the fixed damping, into the bounds
+            st = np.clip(default_start, lo, hi)
+        elif st is not None:
+            st = value(st)
+        return FieldDesign(name, k, lo, hi, st)
 
+    damped: dict[str, Any] = {}
+    if dz["damping"]:
+        damped = {"alpha_w": field("alpha_w", gains["alpha_w"]),
+                  "alpha_psi": field("alpha_psi", gains["alpha_psi"]),
+                  "damping_price": cd["weight_damping"]}
     design = SegmentDesign(segments=k, alpha3=field("alpha3"), alpha4=field("alpha4"),
                            parametrisation=dz["parametrisation"], degree=dz["degree"],
                            price=cd["weight_stiffness"], price_form=cd["stiffness_cost"],
                            smoothness=dz["smoothness"],
-                           smoothness_order=dz["smoothness_order"])
+                           smoothness_order=dz["smoothness_order"], **damped)
     problem = DesignProblem(
         model=model, design=design, profile=_profile(v["profile"]), t_end=cd["t_end"],
         damping=(gains["alpha_w"], gains["alpha_psi"], ws), weight_psi=cd["weight_psi"],
@@ -207,8 +240,9 @@ def _grid_start(problem: _P) -> _P:
                 best, xbest, pair = val, x, (a3, a4)
     if pair is None:
         return problem.with_start(xbest)
+    fields = d.split(xbest)
     baseline = {"design": {"alpha3": float(np.clip(pair[0], d.lower[0], d.upper[0])),
-                           "alpha4": float(xbest[d.segments])},
+                           **{n: float(v[0]) for n, v in fields.items() if n != "alpha3"}},
                 "tracking_cost": best - problem.regularisation(xbest), "cost": best,
                 "spectral_abscissa": problem.margin_met(xbest)[1]}
     return problem.with_start(xbest, baseline=baseline)

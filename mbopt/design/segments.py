@@ -1,4 +1,5 @@
-"""Distributed leg design: ``alpha3(x)``, ``alpha4(x)`` on ``K`` segments of the body.
+"""Distributed leg design: ``alpha3(x)``, ``alpha4(x)`` (and, optionally, the leg damping
+``alpha_w(x)``, ``alpha_psi(x)``) on ``K`` segments of the body.
 
 A design field ``alpha(x) = sum_k c_k phi_k(x)`` has ``K`` coefficients ``c_k`` on
 a basis of ``[0, 1]``:
@@ -18,27 +19,36 @@ Prices follow the co-design's stiffness cost, as integrals over the body so that
 uniform design costs what the co-design charges for it:
 ``rho_s int alpha3^2 + alpha4^2 dx`` (``"quadratic"``) or ``rho_s int alpha3 + alpha4
 dx`` (``"linear"``), evaluated exactly on the coefficients (Gram matrix of the basis).
-The smoothness penalty is ``mu sum_k (Delta^d c)_k^2`` with ``d = 1`` or ``2``.
+The smoothness penalty is ``mu sum_k (Delta^d c)_k^2`` with ``d = 1`` or ``2``, on
+every field. Designed damping is priced like the trajectory co-design's
+``weight_damping (alpha_w^2 + alpha_psi^2)``: ``rho_d int alpha_w^2 + alpha_psi^2 dx``
+(:func:`regularisation_terms` assembles the three terms, numerically or in CasADi).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
+import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BSpline
 
 from mbopt.errors import ConfigError
 
-__all__ = ["FIELDS", "MAX_SEGMENTS", "FieldDesign", "SegmentDesign"]
+__all__ = ["ALL_FIELDS", "DAMPING_FIELDS", "FIELDS", "MAX_SEGMENTS", "FieldDesign",
+           "SegmentDesign", "quadratic_hessians", "regularisation_terms"]
 
 #: Largest number of coefficients of one field.
 MAX_SEGMENTS = 4096
 #: The design fields, in the order of the design vector.
 FIELDS: tuple[str, ...] = ("alpha3", "alpha4")
+#: The optional damping fields (``[design] damping = true``), after :data:`FIELDS`.
+DAMPING_FIELDS: tuple[str, ...] = ("alpha_w", "alpha_psi")
+#: Every field a design may have, in the order of the design vector.
+ALL_FIELDS: tuple[str, ...] = FIELDS + DAMPING_FIELDS
 
 Parametrisation = Literal["constant", "bspline"]
 
@@ -68,17 +78,18 @@ def _per_segment(name: str, value: object, k: int) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class FieldDesign:
-    """Bounds and start of one designed field (``alpha3`` or ``alpha4``).
+    """Bounds and start of one designed field (``alpha3``, ``alpha4``, ``alpha_w``,
+    ``alpha_psi``).
 
     Parameters
     ----------
     name : str
-        ``"alpha3"`` or ``"alpha4"``.
+        One of :data:`ALL_FIELDS`.
     segments : int
         Number of coefficients ``K``.
     lower, upper : float or array_like
-        Bounds, shared (one number) or per segment (``K`` numbers); stiffness is
-        non-negative.
+        Bounds, shared (one number) or per segment (``K`` numbers); stiffness and
+        damping are non-negative.
     start : float or array_like, optional
         Start coefficients (default: the middle of the bounds).
     """
@@ -90,8 +101,8 @@ class FieldDesign:
     start: float | NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
-        if self.name not in FIELDS:
-            raise ConfigError(f"field name must be one of {FIELDS}, got {self.name!r}")
+        if self.name not in ALL_FIELDS:
+            raise ConfigError(f"field name must be one of {ALL_FIELDS}, got {self.name!r}")
         k = self.segments
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not \
                 1 <= k <= MAX_SEGMENTS:
@@ -100,7 +111,8 @@ class FieldDesign:
         lo = _per_segment(f"design.{self.name}_lower", self.lower, int(k))
         hi = _per_segment(f"design.{self.name}_upper", self.upper, int(k))
         if np.any(lo < 0):
-            raise ConfigError(f"design.{self.name}_lower must be >= 0 (a leg stiffness), got "
+            what = "a leg stiffness" if self.name in FIELDS else "a leg damping"
+            raise ConfigError(f"design.{self.name}_lower must be >= 0 ({what}), got "
                               f"{float(lo.min())}")
         bad = np.flatnonzero(lo > hi)
         if bad.size:
@@ -120,7 +132,8 @@ class FieldDesign:
 
 @dataclass(frozen=True)
 class SegmentDesign:
-    """The distributed design: ``alpha3(x)``, ``alpha4(x)`` on one segment basis.
+    """The distributed design: ``alpha3(x)``, ``alpha4(x)`` (and optionally ``alpha_w(x)``,
+    ``alpha_psi(x)``) on one segment basis.
 
     Parameters
     ----------
@@ -139,13 +152,17 @@ class SegmentDesign:
     smoothness : float
         ``mu`` of the smoothness penalty (0: none).
     smoothness_order : {1, 2}
-        First or second differences of the coefficients.
+        First or second differences of the coefficients (every field).
+    alpha_w, alpha_psi : FieldDesign, optional
+        The leg damping fields (both or neither): designed damping.
+    damping_price : float
+        ``rho_d`` of the damping price ``rho_d int alpha_w^2 + alpha_psi^2 dx``.
 
     Attributes
     ----------
     names : tuple of str
-        ``alpha3[0] ... alpha3[K-1], alpha4[0] ...`` (``alpha3, alpha4`` for
-        ``K = 1``).
+        ``alpha3[0] ... alpha3[K-1], alpha4[0] ...`` (then ``alpha_w[0] ...``,
+        ``alpha_psi[0] ...`` with damping; the bare field names for ``K = 1``).
     """
 
     segments: int
@@ -157,6 +174,9 @@ class SegmentDesign:
     price_form: str = "quadratic"
     smoothness: float = 0.0
     smoothness_order: int = 2
+    alpha_w: FieldDesign | None = None
+    alpha_psi: FieldDesign | None = None
+    damping_price: float = 0.0
     names: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -176,10 +196,16 @@ class SegmentDesign:
             if k < self.degree + 1:
                 raise ConfigError(f"design.segments must be >= degree + 1 = "
                                   f"{self.degree + 1} for B-splines, got {k}")
-        for f in (self.alpha3, self.alpha4):
-            if not isinstance(f, FieldDesign) or f.segments != k:
-                raise ConfigError(f"design field {getattr(f, 'name', f)!r} must be a "
-                                  f"FieldDesign with {k} segments")
+        if (self.alpha_w is None) != (self.alpha_psi is None):
+            raise ConfigError("design damping needs both fields alpha_w and alpha_psi, got "
+                              f"alpha_w {self.alpha_w is not None}, alpha_psi "
+                              f"{self.alpha_psi is not None}")
+        for want, f in zip(ALL_FIELDS, self.fields, strict=False):
+            if not isinstance(f, FieldDesign) or f.segments != k or f.name != want:
+                raise ConfigError(f"design field {want!r} must be a FieldDesign named "
+                                  f"{want!r} with {k} segments, got {f!r}")
+        if _finite("design.damping_price", self.damping_price) < 0:
+            raise ConfigError(f"design.damping_price must be >= 0, got {self.damping_price}")
         if _finite("design.price", self.price) < 0:
             raise ConfigError(f"design.price must be >= 0, got {self.price}")
         if self.price_form not in ("quadratic", "linear"):
@@ -191,46 +217,87 @@ class SegmentDesign:
             raise ConfigError(f"design.smoothness_order must be 1 or 2, got "
                               f"{self.smoothness_order!r}")
         object.__setattr__(self, "segments", int(k))
-        object.__setattr__(self, "names", tuple(FIELDS) if k == 1 else tuple(
-            f"{f}[{i}]" for f in FIELDS for i in range(int(k))))
+        names = self.field_names
+        object.__setattr__(self, "names", names if k == 1 else tuple(
+            f"{f}[{i}]" for f in names for i in range(int(k))))
 
     # ------------------------------------------------------------------ layout
     @property
+    def damped(self) -> bool:
+        """Whether the leg damping is designed too (fields ``alpha_w``, ``alpha_psi``)."""
+        return self.alpha_w is not None
+
+    @property
+    def fields(self) -> tuple[FieldDesign, ...]:
+        """The designed fields, in the order of the design vector."""
+        extra = (self.alpha_w, self.alpha_psi) if self.alpha_w is not None else ()
+        return (self.alpha3, self.alpha4, *(f for f in extra if f is not None))
+
+    @property
+    def field_names(self) -> tuple[str, ...]:
+        """Names of the designed fields (:data:`FIELDS`, then :data:`DAMPING_FIELDS`)."""
+        return ALL_FIELDS if self.damped else FIELDS
+
+    @property
     def size(self) -> int:
-        """Length ``2 K`` of the design vector ``(alpha3 coefficients, alpha4 ...)``."""
-        return 2 * self.segments
+        """Length ``F K`` of the design vector (``F`` = 2 fields, 4 with damping)."""
+        return len(self.field_names) * self.segments
+
+    def split(self, x: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """One array of ``K`` coefficients per field (copies).
+
+        Parameters
+        ----------
+        x : ndarray, shape (size,)
+            Design vector.
+
+        Returns
+        -------
+        dict
+            ``{field name: ndarray (K,)}`` in the order of the design vector.
+        """
+        xv = np.asarray(x, dtype=float).ravel()
+        k = self.segments
+        return {n: xv[j * k:(j + 1) * k].copy() for j, n in enumerate(self.field_names)}
 
     @property
     def lower(self) -> NDArray[np.float64]:
         """Lower bounds of the design vector."""
-        return np.concatenate([self.alpha3.lower, self.alpha4.lower])
+        return np.concatenate([np.asarray(f.lower) for f in self.fields])
 
     @property
     def upper(self) -> NDArray[np.float64]:
         """Upper bounds of the design vector."""
-        return np.concatenate([self.alpha3.upper, self.alpha4.upper])
+        return np.concatenate([np.asarray(f.upper) for f in self.fields])
 
     @property
     def start(self) -> NDArray[np.float64]:
         """Start of the design vector."""
-        return np.concatenate([np.asarray(self.alpha3.start), np.asarray(self.alpha4.start)])
+        return np.concatenate([np.asarray(f.start) for f in self.fields])
 
-    def uniform(self, alpha3: float, alpha4: float) -> NDArray[np.float64]:
+    def uniform(self, alpha3: float, alpha4: float, alpha_w: float | None = None,
+                alpha_psi: float | None = None) -> NDArray[np.float64]:
         """Design vector of uniform legs.
 
         Parameters
         ----------
         alpha3, alpha4 : float
             Uniform stiffnesses.
+        alpha_w, alpha_psi : float, optional
+            Uniform damping of a damped design (default: the damping fields' start).
 
         Returns
         -------
-        ndarray, shape (2 K,)
-            All coefficients equal (for both parametrisations the field is then
-            uniform).
+        ndarray, shape (size,)
+            All coefficients of a field equal (for both parametrisations the field is
+            then uniform).
         """
         k = self.segments
-        return np.concatenate([np.full(k, float(alpha3)), np.full(k, float(alpha4))])
+        out = [np.full(k, float(alpha3)), np.full(k, float(alpha4))]
+        for val, f in zip((alpha_w, alpha_psi), self.fields[2:], strict=False):
+            out.append(np.asarray(f.start, dtype=float).copy() if val is None else
+                       np.full(k, float(val)))
+        return np.concatenate(out)
 
     # ------------------------------------------------------------------ basis
     @property
@@ -315,3 +382,80 @@ class SegmentDesign:
         for _ in range(self.smoothness_order):
             d = np.diff(d, axis=0)
         return np.asarray(d)
+
+
+def regularisation_terms(design: SegmentDesign, c: NDArray[np.float64] | ca.MX,
+                         G: NDArray[np.float64], g: NDArray[np.float64],
+                         D: NDArray[np.float64]) -> tuple[Any, Any, Any]:
+    """The unweighted price and smoothness measures of a design vector.
+
+    Parameters
+    ----------
+    design : SegmentDesign
+        The design (fields, price form).
+    c : ndarray or casadi.MX
+        Design vector (numeric: floats are returned; symbolic: expressions).
+    G, g : ndarray
+        :meth:`SegmentDesign.gram`.
+    D : ndarray
+        The scaled difference operator of one field.
+
+    Returns
+    -------
+    stiffness, damping, smoothness
+        ``int alpha3^2 + alpha4^2 dx`` (or ``int alpha3 + alpha4 dx`` for a linear
+        price), ``int alpha_w^2 + alpha_psi^2 dx`` (0 without damping) and
+        ``sum_fields |D c_field|^2``.
+    """
+    k = design.segments
+    nf = len(design.field_names)
+    quad: list[Any]
+    lin: Any
+    smooth: Any
+    damp: Any
+    if isinstance(c, (ca.MX, ca.SX)):
+        Gs, gs, Ds = ca.DM(G), ca.DM(g), ca.DM(D)
+        parts = [c[j * k:(j + 1) * k] for j in range(nf)]
+        quad = [ca.bilin(Gs, u, u) for u in parts]
+        lin = ca.dot(gs, parts[0] + parts[1])
+        smooth = sum((ca.sumsqr(ca.mtimes(Ds, u)) for u in parts), ca.MX(0))
+        damp = quad[2] + quad[3] if nf == 4 else ca.MX(0)
+    else:
+        cv = np.asarray(c, dtype=float).ravel()
+        parts_n = [cv[j * k:(j + 1) * k] for j in range(nf)]
+        quad = [float(u @ G @ u) for u in parts_n]
+        lin = float(g @ (parts_n[0] + parts_n[1]))
+        smooth = float(sum(float(np.sum((D @ u) ** 2)) for u in parts_n))
+        damp = quad[2] + quad[3] if nf == 4 else 0.0
+    stiff = quad[0] + quad[1] if design.price_form == "quadratic" else lin
+    return stiff, damp, smooth
+
+
+def quadratic_hessians(design: SegmentDesign, G: NDArray[np.float64],
+                       D: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """Constant Hessians of the three terms of :func:`regularisation_terms`.
+
+    Parameters
+    ----------
+    design : SegmentDesign
+        The design.
+    G : ndarray
+        Gram matrix of the basis.
+    D : ndarray
+        The scaled difference operator of one field.
+
+    Returns
+    -------
+    stiffness, damping, smoothness : ndarray, shape (size, size)
+        Unweighted (the stiffness one is 0 for a linear price).
+    """
+    k, n = design.segments, design.size
+    Hp, Hd, Hs = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    for j in range(len(design.field_names)):
+        sl = slice(j * k, (j + 1) * k)
+        Hs[sl, sl] = 2.0 * (D.T @ D)
+        if j < 2 and design.price_form == "quadratic":
+            Hp[sl, sl] = 2.0 * G
+        elif j >= 2:
+            Hd[sl, sl] = 2.0 * G
+    return Hp, Hd, Hs

@@ -62,7 +62,7 @@ def simulated_cost(system: DesignSystem, profile: Profile, c: NDArray[np.float64
     # leg fields on the quadrature nodes, then the weighted mode shapes
     wq = sm._wphi.sum(axis=0)  # quadrature weights (the basis sums to 1)
     a3 = cv[:k] @ (sm._wphi / np.where(wq > 0, wq, 1.0))
-    a4 = cv[k:] @ (sm._wphi / np.where(wq > 0, wq, 1.0))
+    a4 = cv[k:2 * k] @ (sm._wphi / np.where(wq > 0, wq, 1.0))
     W = sm._st[:, :, 0]
     P = sm._st[m._ip, :, 2]
     Mi = np.linalg.inv(m.matrices.M1)
@@ -72,6 +72,13 @@ def simulated_cost(system: DesignSystem, profile: Profile, c: NDArray[np.float64
     dP = sm._st[m._ip, :, 3]
     Bp = system.B1[nq + nw:, nw:]
     A[nq + nw:, nw:nq] -= Bp @ ((P * (wq * a4)) @ dP.T)
+    if sm.design.damped:
+        # the dashpots from the damping fields themselves (A0 has no damping then)
+        ws = system.damping[2]
+        aw = cv[2 * k:3 * k] @ (sm._wphi / np.where(wq > 0, wq, 1.0))
+        ap = cv[3 * k:] @ (sm._wphi / np.where(wq > 0, wq, 1.0))
+        A[nq:nq + nw, nq:nq + nw] -= Mi @ ((W * (wq * aw)) @ W.T) / ws
+        A[nq + nw:, nq + nw:] += Bp @ ((P * (wq * ap)) @ P.T) / ws
     Fw3 = system.B1[:, :nw] @ (W * (wq * a3))
     Fp4 = system.B1[:, nw:] @ (P * (wq * a4))
     Rw, Rp = W * wq, P * wq

@@ -9,8 +9,10 @@ Two formulations solve model A's co-design:
     default.
 ``"trajectory"`` (:mod:`mbopt.jobs.codesign`)
     The whole trajectory is carried by the NLP (Radau collocation or the exact
-    interval map, ``transcription``) with the Lyapunov certificate. It alone has the
-    damping as design variables (``design_damping``), stiffness schedules
+    interval map, ``transcription``) with the Lyapunov certificate. It alone has
+    uniform damping as design variables without a ``[design]`` table
+    (``design_damping``; with a ``[design]`` table, ``[design] damping = true`` designs
+    the damping per segment in the design formulation), stiffness schedules
     (``[schedule]``) and a choice of transcription. ``[[scenario]]`` tables (several
     profiles sharing one design) are the trajectory formulation's in a file without
     ``[design]``; beside a ``[design]`` table they make a robust design
@@ -36,6 +38,9 @@ FORMULATIONS = ("auto", "design", "trajectory")
 _TRAJECTORY_KEYS = ("design_damping", "alpha_w_bounds", "alpha_psi_bounds",
                     "weight_damping", "aggregate", "transcription", "substeps")
 
+#: ``[codesign]`` keys the design formulation reads too when ``[design] damping = true``.
+_DAMPING_KEYS = ("design_damping", "alpha_w_bounds", "alpha_psi_bounds", "weight_damping")
+
 
 def trajectory_features(data: dict[str, Any]) -> list[str]:
     """The parts of a co-design document only the trajectory formulation has.
@@ -50,13 +55,17 @@ def trajectory_features(data: dict[str, Any]) -> list[str]:
     list of str
         ``"[[scenario]]"`` (without a ``[design]`` table), ``"[schedule]"``,
         ``"codesign.design_damping"``, ... (empty: the design formulation can solve it).
+        With ``[design] damping = true`` the damping keys are the design's.
     """
     out = ["[[scenario]]"] if "scenario" in data and "design" not in data else []
     out += ["[schedule]"] if "schedule" in data else []
     cd = data.get("codesign")
+    dz = data.get("design")
+    damped = isinstance(dz, dict) and dz.get("damping") is True
     if isinstance(cd, dict):
         out += [f"codesign.{k}" for k in _TRAJECTORY_KEYS if k in cd and
-                not (k == "design_damping" and cd[k] is False)]
+                not (k == "design_damping" and cd[k] is False) and
+                not (damped and k in _DAMPING_KEYS)]
     return out
 
 
