@@ -50,7 +50,7 @@ with ``M2^(k) = int phi_k psibar psibar^T`` (computed by the same quadrature as
 are the model's terms. In first-order form ``x = (a, b, a', b')`` the damping enters
 only the velocity columns: ``a''`` gains ``-(1/omega*) M1^-1 sum_k dw_k M1^(k) a'`` and
 ``b''`` gains ``-(1/omega*) (inertia M2)^-1 sum_k dpsi_k M2^(k) b'`` (``inertia`` is
-``alpha1``, or 1 for the ``"lumped"`` variant, as in :class:`ShapeTrackingModel`). This
+``alpha1``, or 1 for the ``"compact"`` variant, as in :class:`ShapeTrackingModel`). This
 is linear in the coefficients, so ``A(c) = A0 + reshape(LA c)`` still holds, with
 ``A0`` now the model's ``A`` without legs *and* without damping and ``LA`` extended by
 ``2 K`` velocity columns. The forcing does not change: the dashpots act on the beam's
