@@ -156,9 +156,10 @@ def test_bounds_and_start_from_the_file() -> None:
     assert pb.lower[4:].tolist() == [2.0, 2.0, 1.0, 1.0]
     assert pb.upper[4:].tolist() == [8.0, 8.0, 20.0, 25.0]
     # the start's damping is the [gains] damping (10) moved into the bounds
-    assert pb.design.alpha_w is not None and pb.design.alpha_w.start.tolist() == [8.0, 8.0]
+    assert pb.design.alpha_w is not None
+    assert np.asarray(pb.design.alpha_w.start).tolist() == [8.0, 8.0]
     assert pb.design.alpha_psi is not None
-    assert pb.design.alpha_psi.start.tolist() == [10.0, 10.0]
+    assert np.asarray(pb.design.alpha_psi.start).tolist() == [10.0, 10.0]
     with pytest.raises(ConfigError, match="alpha_w"):
         SegmentDesign(segments=1, alpha3=FieldDesign("alpha3", 1),
                       alpha4=FieldDesign("alpha4", 1), alpha_w=FieldDesign("alpha_w", 1))
