@@ -196,6 +196,11 @@ class HeadForceOCP:
     effort_margin : float
         The default budget is ``(1 - effort_margin)`` times the passivity effort, which
         leaves room for the tracking feedback.
+    window : float
+        Length of the transient the OCP is solved on; after it the head is held on the
+        path (:mod:`mbopt.control.steady_follow`), so the cost does not grow with the
+        horizon beyond one evaluation per mesh point. ``0``, or a horizon that ends
+        within two intervals of the window, solves the OCP on the whole horizon.
     """
 
     follow: PathFollowing
@@ -211,6 +216,7 @@ class HeadForceOCP:
     newton_steps: int = 6
     execution: str = "tracking"
     effort_margin: float = 1e-3
+    window: float = 60.0
 
     def __post_init__(self) -> None:
         from mbopt._validate import choice, real
@@ -225,6 +231,7 @@ class HeadForceOCP:
             raise ConfigError("the head-force OCP is built on the consistent (fixed-frame) "
                               f"plant, got variant {self.follow.variant!r}")
         positive("t_end", self.t_end)
+        nonnegative("window", self.window)
         positive("dt_max", self.dt_max)
         positive("dt_min", self.dt_min)
         nonnegative("weight_orientation", self.weight_orientation)
@@ -249,8 +256,10 @@ class HeadForceOCP:
                               growth=self.growth)
 
     def problem(self, xi0: NDArray[np.float64], *, force_bound: NDArray[np.float64],
-                budget: float, shared: bool = True, derivatives: str = "implicit"
-                ) -> OptimalControlProblem:
+                budget: float, shared: bool = True, derivatives: str = "implicit",
+                mesh: NDArray[np.float64] | None = None,
+                x_final: NDArray[np.float64] | None = None,
+                dxi0: NDArray[np.float64] | None = None) -> OptimalControlProblem:
         """The OCP from rest at ``xi0``.
 
         Parameters
@@ -267,6 +276,12 @@ class HeadForceOCP:
             that evaluate them each (the earlier formulation, for benchmarks).
         derivatives : {"implicit", "unrolled"}
             Closest-point derivatives (:meth:`PathFollowing.quasi_static`).
+        mesh : ndarray, optional
+            Control mesh (default :attr:`mesh`; the transient window's part of it).
+        x_final : ndarray, optional
+            Final state ``(xi, xi')`` to end on (default free).
+        dxi0 : ndarray, optional
+            Initial rates (default rest).
 
         Returns
         -------
@@ -302,7 +317,9 @@ class HeadForceOCP:
             run = expand_if_possible(ca.Function("cost", [x, F, t], [cost], ["x", "u", "t"],
                                                  ["l"]))
         return OptimalControlProblem(
-            dynamics=dyn, running_cost=run, mesh=self.mesh, x0=np.r_[xi0, 0, 0, 0],
+            dynamics=dyn, running_cost=run, mesh=self.mesh if mesh is None else mesh,
+            x0=np.r_[xi0, np.zeros(3) if dxi0 is None else dxi0], xf_lower=x_final,
+            xf_upper=x_final,
             u_lower=-force_bound, u_upper=force_bound, u_rate=self.force_rate,
             integrals=eff, integral_upper=[budget], name="head_forces")
 
@@ -322,7 +339,8 @@ class HeadForceOCP:
             RK4 steps, because each shooting interval nests 16 evaluations of the
             symbolic closest points against 3 for collocation).
         solver : Ipopt, optional
-            Options.
+            Options (default: Ipopt's adaptive barrier rule, which takes fewer
+            iterations from the passivity warm start).
         samples : int
             Output times of both runs.
         progress : callable, optional
@@ -347,18 +365,27 @@ class HeadForceOCP:
         mesh = self.mesh
         out_t = np.linspace(0.0, self.t_end, count("samples", samples, minimum=2))
         t_all = np.union1d(out_t, mesh)
-        base = fl.simulate(self.t_end, xi0=x0, t_eval=t_all,
-                           progress=_phase(progress, 0.0, _BASELINE))
+        # the baseline as two runs, on the output times (the numbers of ``mbopt follow``)
+        # and on the mesh (the warm start): each is a few CVODES calls (equal steps
+        # share one), where their union, unevenly spaced, restarts CVODES at every time
+        base = fl.simulate(self.t_end, xi0=x0, t_eval=out_t,
+                           progress=_phase(progress, 0.0, _BASELINE / 2))
+        at_mesh = fl.simulate(self.t_end, xi0=x0, t_eval=mesh,
+                              progress=_phase(progress, _BASELINE / 2, _BASELINE))
         bound = self.force_bound if self.force_bound is not None else \
-            np.abs(base.force).max(axis=0)
+            np.maximum(np.abs(base.force).max(axis=0), np.abs(at_mesh.force).max(axis=0))
         budget = float(self.effort_budget if self.effort_budget is not None
                        else (1.0 - self.effort_margin) * base.effort)
-        ocp = self.problem(x0, force_bound=bound, budget=budget)
+        ocp = self.problem(x0, force_bound=bound, budget=budget)  # a few ms: graphs only
         # warm start: the passivity trajectory at the mesh and its interval-mean force
         idx = np.searchsorted(t_all, mesh)
-        Xg, Ug = passivity_guess(base, mesh)
-        log.info("head-force OCP: %d intervals, %s", len(mesh) - 1, method.name)
-        res = solve_ocp(ocp, method, guess=(Xg, Ug), solver=solver)
+        Xg, Ug = passivity_guess(at_mesh, mesh)
+        solver = solver or Ipopt(mu_strategy="adaptive")
+        res = self._windowed(x0, mesh, at_mesh, Xg, Ug, method=method, solver=solver,
+                             bound=bound, budget=budget)
+        if res is None:
+            log.info("head-force OCP: %d intervals, %s", len(mesh) - 1, method.name)
+            res = solve_ocp(ocp, method, guess=(Xg, Ug), solver=solver)
         if progress is not None:
             progress(_SOLVED)
         execute = _phase(progress, _SOLVED, 1.0)
@@ -368,6 +395,79 @@ class HeadForceOCP:
             replay = fl.replay(res.t, res.u, xi0=x0, t_eval=t_all, progress=execute)
         defect = float(np.abs(replay.xi[idx] - res.x[:, :3]).max())
         keep = np.searchsorted(t_all, out_t)
-        return OptimalFollowResult(replay=replay.subset(keep), passivity=base.subset(keep),
+        return OptimalFollowResult(replay=replay.subset(keep), passivity=base,
                                    ocp=res, budget=budget, replay_defect=defect,
                                    execution=self.execution)
+
+    def _windowed(self, x0: NDArray[np.float64], mesh: NDArray[np.float64],
+                  base: PathFollowingResult, Xg: NDArray[np.float64],
+                  Ug: NDArray[np.float64], *, method: Transcription, solver: Ipopt,
+                  bound: NDArray[np.float64], budget: float) -> OcpResult | None:
+        """The OCP on the transient window ending on the turnpike, then the steady
+        tail (:mod:`mbopt.control.steady_follow`); ``None`` when the horizon is within
+        the window or the tail does not meet the bounds (then the whole horizon is
+        solved)."""
+        from dataclasses import replace
+
+        from mbopt.control.steady_follow import steady_tail, turnpike_function
+
+        j = int(np.searchsorted(mesh, self.window - 1e-9 * self.t_end))
+        if self.window <= 0.0 or j >= mesh.size - 2:
+            return None
+        tail = steady_tail(turnpike_function(self.follow, newton_steps=self.newton_steps),
+                           mesh[j:], base.xi[j:])
+        h = np.diff(mesh)
+        if not (np.all(np.abs(tail.u) <= bound) and tail.effort < budget):
+            log.info("the steady tail breaks a force bound or the budget: solving the "
+                     "whole horizon")
+            return None
+        prob = self.problem(x0, force_bound=bound, budget=budget - tail.effort,
+                            mesh=mesh[:j + 1], x_final=tail.x[0])
+        log.info("head-force OCP on the window [0, %g]: %d intervals, %s; steady tail: "
+                 "%d intervals", mesh[j], j, method.name, tail.u.shape[0])
+        res = solve_ocp(prob, method, guess=(Xg[:j + 1], Ug[:j]), solver=solver)
+        X, U = np.r_[res.x, tail.x[1:]], np.r_[res.u, tail.u]
+        iters, wall = res.iterations, res.wall_s
+        # where the turnpike has a kink, the OCP again between turnpike states at the
+        # window's price of effort (the multiplier of its budget): the conditions of
+        # optimality of the whole horizon there, with the budget's term priced in
+        nu = max(float(res.integral_multipliers[0]), 0.0) if res.integral_multipliers.size \
+            else 0.0
+        # the priced problem is built once; each span is the same graphs on its mesh
+        priced = replace(self, weight_effort=self.weight_effort + nu).problem(
+            x0, force_bound=bound, budget=np.inf)
+        tail_cost = self.weight_effort * tail.effort
+        for a, b in tail.spans(pad=self.window / 3.0):
+            ga, gb = a + j, b + j
+            e_ab = float(np.sum(U[ga:gb] ** 2 * h[ga:gb, None]))
+            end = X[gb] if gb < mesh.size - 1 else None
+            local = replace(priced, mesh=mesh[ga:gb + 1], x0=X[ga].copy(), xf_lower=end,
+                            xf_upper=end)
+            log.info("head-force OCP at a kink of the turnpike: [%g, %g], %d intervals",
+                     mesh[ga], mesh[gb], gb - ga)
+            r = solve_ocp(local, method, guess=(X[ga:gb + 1], U[ga:gb]), solver=solver)
+            e_new = float(r.integrals[0])
+            tail_cost += r.cost - nu * e_new - self.weight_effort * e_ab
+            iters, wall = iters + r.iterations, wall + r.wall_s
+            X[ga:gb + 1], U[ga:gb] = r.x, r.u
+        e_tail = float(np.sum(U[j:] ** 2 * h[j:, None]))
+        log.info("steady tail effort %.10g (%.10g before the kinks), price %.3g", e_tail,
+                 tail.effort, nu)
+        if abs(e_tail - tail.effort) > 1e-9 * budget:
+            # the kinks moved the tail's effort: the window again with the rest
+            if not e_tail < budget:
+                return None
+            res = solve_ocp(replace(prob, integral_upper=[budget - e_tail]), method,
+                            guess=res, solver=solver)
+            iters, wall = iters + res.iterations, wall + res.wall_s
+            X[:j + 1], U[:j] = res.x, res.u
+        cost = res.cost + tail_cost
+        if self.force_rate is not None:
+            lim = self.force_rate * (0.5 * (h[:-1] + h[1:]))[:, None]
+            if np.any(np.abs(np.diff(U, axis=0)) > lim * (1.0 + 1e-6) + 1e-12):
+                log.info("the steady tail breaks the rate limit: solving the whole horizon")
+                return None
+        return replace(res, t=mesh.copy(), x=X, u=U, cost=cost, iterations=iters,
+                       wall_s=wall,
+                       integrals=np.array([float(np.sum(U**2 * h[:, None]))]),
+                       method=f"{res.method}+steady")

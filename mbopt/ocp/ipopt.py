@@ -94,6 +94,9 @@ class Ipopt:
     objective_scale : float
         Ipopt's ``obj_scaling_factor``: set it to about ``1 / |cost|`` when the cost is
         far from unit size, so that ``tol`` means what it says.
+    mu_strategy : {"monotone", "adaptive"}
+        Ipopt's barrier update: Fiacco-McCormick decrease (default) or the adaptive
+        rule, which takes fewer iterations from a near-optimal warm start.
     """
 
     max_iter: int = 500
@@ -101,6 +104,7 @@ class Ipopt:
     hessian: Literal["exact", "limited-memory"] = "exact"
     print_level: int = 0
     objective_scale: float = 1.0
+    mu_strategy: Literal["monotone", "adaptive"] = "monotone"
 
     def __post_init__(self) -> None:
         count("max_iter", self.max_iter, minimum=1)
@@ -108,6 +112,7 @@ class Ipopt:
         choice("hessian", self.hessian, ("exact", "limited-memory"))
         count("print_level", self.print_level, minimum=0, maximum=12)
         positive("objective_scale", self.objective_scale)
+        choice("mu_strategy", self.mu_strategy, ("monotone", "adaptive"))
 
     def options(self) -> dict[str, Any]:
         """Options for ``casadi.nlpsol``.
@@ -120,7 +125,8 @@ class Ipopt:
         return {"ipopt.print_level": self.print_level, "print_time": False,
                 "ipopt.sb": "yes", "ipopt.max_iter": self.max_iter, "ipopt.tol": self.tol,
                 "ipopt.hessian_approximation": self.hessian,
-                "ipopt.obj_scaling_factor": self.objective_scale}
+                "ipopt.obj_scaling_factor": self.objective_scale,
+                "ipopt.mu_strategy": self.mu_strategy}
 
 
 #: An initial guess: node states and controls, optionally a design; or a result.
@@ -421,11 +427,14 @@ class OcpSolver:
             design_d = problem.design.as_dict(dv)
         cost, ints, jd = tr.quadratures(zs, *([w] if w.size else []))
         params = problem.parameters.as_dict(w) if problem.parameters is not None else {}
+        ig = tr.groups.get("integral bounds")
+        lam = np.asarray(sol["lam_g"]).ravel()[ig] if ig is not None else np.zeros(0)
         return OcpResult(t=problem.mesh.copy(), x=X, u=U, cost=float(cost),
                          integrals=np.asarray(ints).ravel(), status=status,
                          iterations=int(st.get("iter_count", -1)), wall_s=wall,
                          method=method.name, violations=viol, stats=dict(st),
-                         design=design_d, design_cost=float(jd), parameters=params)
+                         design=design_d, design_cost=float(jd), parameters=params,
+                         integral_multipliers=lam)
 
 
 def solve_ocp(problem: OptimalControlProblem, method: Transcription, *,

@@ -46,6 +46,9 @@ class OcpResult:
         The design cost's part of ``cost``.
     parameters : dict
         Parameter values of this solve by name.
+    integral_multipliers : ndarray
+        Ipopt's multipliers of the bounded integrals (the price of each bound in the
+        objective's units; zero where a bound is inactive).
     """
 
     t: NDArray[np.float64]
@@ -62,6 +65,8 @@ class OcpResult:
     design: dict[str, float] = field(default_factory=dict)
     design_cost: float = 0.0
     parameters: dict[str, float] = field(default_factory=dict)
+    integral_multipliers: NDArray[np.float64] = field(
+        repr=False, default_factory=lambda: np.zeros(0))
 
     def control(self, t: ArrayLike) -> NDArray[np.float64]:
         """Piecewise-constant controls at times ``t`` (right-continuous).

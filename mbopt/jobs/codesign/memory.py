@@ -36,17 +36,15 @@ memory of ``200 x 5`` with the same ``n``).
 from __future__ import annotations
 
 import logging
-import os
 from typing import Any
 
+from mbopt._memory import ENV_LIMIT, available_gb
 from mbopt.errors import ConfigError
 
 __all__ = ["ENV_LIMIT", "available_gb", "check_memory", "estimate_gb", "nlp_variables"]
 
 log = logging.getLogger(__name__)
 
-#: Environment variable that overrides the available memory (GB).
-ENV_LIMIT = "MBOPT_MEMORY_LIMIT_GB"
 _BASE_MB = 150.0
 _QUADRATIC_MB = 5.5e-6
 
@@ -102,43 +100,6 @@ def estimate_gb(*, intervals: int, degree: int, states: int, scenarios: int = 1,
     n = nlp_variables(intervals=intervals, degree=degree, states=states,
                       scenarios=scenarios, transcription=transcription)
     return (_BASE_MB + _QUADRATIC_MB * float(n) ** 2) / 1024.0
-
-
-def available_gb() -> tuple[float, str]:
-    """The memory the co-design may use, and where the number comes from.
-
-    Returns
-    -------
-    float, str
-        GB, and ``"MBOPT_MEMORY_LIMIT_GB"``, ``"MemAvailable"`` (``/proc/meminfo``)
-        or ``"available pages"`` (``os.sysconf``); ``inf`` when none is known.
-
-    Raises
-    ------
-    ConfigError
-        If ``MBOPT_MEMORY_LIMIT_GB`` is not a positive number.
-    """
-    env = os.environ.get(ENV_LIMIT)
-    if env is not None and env.strip():
-        try:
-            value = float(env)
-        except ValueError:
-            value = float("nan")
-        if not value > 0.0:
-            raise ConfigError(f"{ENV_LIMIT} must be a positive number of GB, got {env!r}")
-        return value, ENV_LIMIT
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return float(line.split()[1]) / 1024.0**2, "MemAvailable"
-    except OSError:
-        pass
-    try:
-        pages = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-        return pages / 1024.0**3, "available pages"
-    except (ValueError, OSError, AttributeError):
-        return float("inf"), "unknown"
 
 
 def check_memory(problem: Any) -> float:

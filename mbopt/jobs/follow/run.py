@@ -136,10 +136,16 @@ def run_follow(scenario: FollowScenario, *, controller: str = "passivity",
     if kind not in ("collocation", "multiple-shooting"):
         raise ConfigError("transcription must be 'collocation' or 'multiple-shooting', got "
                           f"{kind!r}")
+    from mbopt.jobs.follow.memory import check_memory
+
+    check_memory(t_end=scenario.t_end, optimal=scenario.optimal, transcription=kind)
     method = Collocation(degree=degree) if kind == "collocation" else \
         MultipleShooting(substeps=substeps)
     ocp = HeadForceOCP(follow=ctl, t_end=scenario.t_end, **opt)
-    out = ocp.solve(scenario.xi0, method=method, solver=Ipopt(max_iter=max_iter),
+    # the adaptive barrier rule: 14-17 iterations from the passivity warm start against
+    # 19-22 for the monotone one, to the same optimum (tests/test_optimal.py)
+    out = ocp.solve(scenario.xi0, method=method,
+                    solver=Ipopt(max_iter=max_iter, mu_strategy="adaptive"),
                     samples=scenario.samples, progress=progress)
     d = out.to_dict()
     status = d.pop("solver_status", None)

@@ -74,6 +74,9 @@ SCHEMA: Schema = {
         "max_iter": Key("int", 500, minimum=1, maximum=100_000),
         "execution": Key("str", "tracking", choices=("tracking", "open-loop")),
         "effort_margin": Key("float", 1e-3, minimum=0.0, maximum=0.5),
+        "window": Key("float", 60.0, minimum=0.0, maximum=1e5,
+                      doc="transient solved by the OCP; the head is held on the path "
+                          "after it (0: the whole horizon)"),
     },
     "mpc": MPC_SCHEMA,
 }
