@@ -41,7 +41,7 @@ from mbopt._validate import count, float_array, nonnegative, positive
 from mbopt.control.passivity import PathFollowing, PathFollowingResult, Progress
 from mbopt.errors import ConfigError
 from mbopt.ocp.collocation import Collocation
-from mbopt.ocp.ipopt import Ipopt, Transcription, solve_ocp
+from mbopt.ocp.ipopt import Ipopt, OcpSolver, Transcription, solve_ocp
 from mbopt.ocp.nlp import expand_if_possible
 from mbopt.ocp.problem import OptimalControlProblem, geometric_mesh
 from mbopt.ocp.result import OcpResult
@@ -425,7 +425,8 @@ class HeadForceOCP:
                             mesh=mesh[:j + 1], x_final=tail.x[0])
         log.info("head-force OCP on the window [0, %g]: %d intervals, %s; steady tail: "
                  "%d intervals", mesh[j], j, method.name, tail.u.shape[0])
-        res = solve_ocp(prob, method, guess=(Xg[:j + 1], Ug[:j]), solver=solver)
+        window = OcpSolver(prob, method, solver)
+        res = window.solve((Xg[:j + 1], Ug[:j]))
         X, U = np.r_[res.x, tail.x[1:]], np.r_[res.u, tail.u]
         iters, wall = res.iterations, res.wall_s
         # where the turnpike has a kink, the OCP again between turnpike states at the
@@ -457,8 +458,12 @@ class HeadForceOCP:
             # the kinks moved the tail's effort: the window again with the rest
             if not e_tail < budget:
                 return None
-            res = solve_ocp(replace(prob, integral_upper=[budget - e_tail]), method,
-                            guess=res, solver=solver)
+            # (the built solver, with the budget's bound moved, from its optimum)
+            tr = window.transcribed
+            ubg = tr.ubg.copy()
+            ubg[tr.groups["integral bounds"]] *= (budget - e_tail) / (budget - tail.effort)
+            window.transcribed = replace(tr, ubg=ubg)
+            res = window.solve(res)
             iters, wall = iters + res.iterations, wall + res.wall_s
             X[:j + 1], U[:j] = res.x, res.u
         cost = res.cost + tail_cost

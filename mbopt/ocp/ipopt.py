@@ -428,7 +428,11 @@ class OcpSolver:
         cost, ints, jd = tr.quadratures(zs, *([w] if w.size else []))
         params = problem.parameters.as_dict(w) if problem.parameters is not None else {}
         ig = tr.groups.get("integral bounds")
-        lam = np.asarray(sol["lam_g"]).ravel()[ig] if ig is not None else np.zeros(0)
+        lam = np.zeros(0)
+        if ig is not None:  # the rows are divided by their bounds' sizes (nlp.assemble)
+            ub = np.asarray(problem.integral_upper, dtype=float)
+            lam = np.asarray(sol["lam_g"]).ravel()[ig] / np.where(
+                np.isfinite(ub) & (ub != 0.0), np.abs(ub), 1.0)
         return OcpResult(t=problem.mesh.copy(), x=X, u=U, cost=float(cost),
                          integrals=np.asarray(ints).ravel(), status=status,
                          iterations=int(st.get("iter_count", -1)), wall_s=wall,
