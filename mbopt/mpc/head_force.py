@@ -145,10 +145,13 @@ class HeadForceMpc:
         force_bound, effort_budget
             ``F_max`` and ``B``.
         """
-        t_all = np.union1d(np.linspace(0.0, ocp.t_end, samples), ocp.mesh)
-        base = ocp.follow.simulate(ocp.t_end, xi0=np.asarray(xi0, dtype=float), t_eval=t_all)
+        x0 = np.asarray(xi0, dtype=float)
+        # the two baseline runs of HeadForceOCP.solve: output times, then the mesh
+        base = ocp.follow.simulate(ocp.t_end, xi0=x0,
+                                   t_eval=np.linspace(0.0, ocp.t_end, samples))
+        at_mesh = ocp.follow.simulate(ocp.t_end, xi0=x0, t_eval=ocp.mesh)
         bound = ocp.force_bound if ocp.force_bound is not None else \
-            np.abs(base.force).max(axis=0)
+            np.maximum(np.abs(base.force).max(axis=0), np.abs(at_mesh.force).max(axis=0))
         budget = float(ocp.effort_budget if ocp.effort_budget is not None
                        else (1.0 - ocp.effort_margin) * base.effort)
         return np.asarray(bound, dtype=float), budget
