@@ -25,6 +25,12 @@ controller's effort on the same scenario, so the optimum has equal or lower effo
 construction; the forces are then replayed open loop on the numerical plant
 (:meth:`PathFollowing.replay`) and scored exactly as the passivity law is. The solver
 starts from the passivity trajectory.
+
+On horizons longer than ``window`` the OCP is solved on the initial transient only,
+ending on the turnpike (the head held on the path, :mod:`mbopt.control.steady_follow`),
+which gives the rest of the mesh; where the turnpike has a kink the OCP is solved again
+between turnpike states at the window's price of effort. The cost then hardly grows
+with the horizon, for the same optimum (``tests/test_optimal_window.py``).
 """
 
 from __future__ import annotations
@@ -376,7 +382,6 @@ class HeadForceOCP:
             np.maximum(np.abs(base.force).max(axis=0), np.abs(at_mesh.force).max(axis=0))
         budget = float(self.effort_budget if self.effort_budget is not None
                        else (1.0 - self.effort_margin) * base.effort)
-        ocp = self.problem(x0, force_bound=bound, budget=budget)  # a few ms: graphs only
         # warm start: the passivity trajectory at the mesh and its interval-mean force
         idx = np.searchsorted(t_all, mesh)
         Xg, Ug = passivity_guess(at_mesh, mesh)
@@ -385,6 +390,7 @@ class HeadForceOCP:
                              bound=bound, budget=budget)
         if res is None:
             log.info("head-force OCP: %d intervals, %s", len(mesh) - 1, method.name)
+            ocp = self.problem(x0, force_bound=bound, budget=budget)
             res = solve_ocp(ocp, method, guess=(Xg, Ug), solver=solver)
         if progress is not None:
             progress(_SOLVED)
