@@ -126,3 +126,16 @@ def test_the_cli_refuses_before_building(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1
     assert "GB of memory" in r.stderr and "optimal.dt_max" in r.stderr
     assert r.stdout.strip() == "" or "max_head_error" not in json.loads(r.stdout or "{}")
+
+
+def test_a_turnpike_that_fails_falls_back_to_the_whole_horizon(monkeypatch, both):
+    import mbopt.control.steady_follow as sf
+    from mbopt.errors import SolverError
+
+    def fail(*args, **kwargs):
+        raise SolverError("the steady following did not converge", status="turnpike_failed")
+
+    monkeypatch.setattr(sf, "steady_tail", fail)
+    res = _solve(24.0)
+    assert res.ocp.method == "collocation-radau-3"
+    assert res.ocp.cost == pytest.approx(both[0].ocp.cost, rel=1e-12)

@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from mbopt._validate import count, float_array, nonnegative, positive
 from mbopt.control.passivity import PathFollowing, PathFollowingResult, Progress
-from mbopt.errors import ConfigError
+from mbopt.errors import ConfigError, SolverError
 from mbopt.ocp.collocation import Collocation
 from mbopt.ocp.ipopt import Ipopt, OcpSolver, Transcription, solve_ocp
 from mbopt.ocp.nlp import expand_if_possible
@@ -420,8 +420,12 @@ class HeadForceOCP:
         j = int(np.searchsorted(mesh, self.window - 1e-9 * self.t_end))
         if self.window <= 0.0 or j >= mesh.size - 2:
             return None
-        tail = steady_tail(turnpike_function(self.follow, newton_steps=self.newton_steps),
-                           mesh[j:], base.xi[j:])
+        try:
+            tail = steady_tail(turnpike_function(self.follow, newton_steps=self.newton_steps),
+                               mesh[j:], base.xi[j:])
+        except SolverError as exc:
+            log.info("%s: solving the whole horizon", exc)
+            return None
         h = np.diff(mesh)
         if not (np.all(np.abs(tail.u) <= bound) and tail.effort < budget):
             log.info("the steady tail breaks a force bound or the budget: solving the "
