@@ -71,7 +71,10 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
         pct = f"{100 * res.level:g}%"
         table = Table(title=f"{ex.name}: {method} ({res.status}, {res.iterations} "
                             f"iterations, {res.wall_s:.3f} s)")
-        for col in ("parameter", "estimate", "std. error", f"{pct} CI (Gauss-Newton)"):
+        kinds = set(res.interval_kind or ("linear",))
+        gn = f"{pct} CI (Gauss-Newton, {kinds.pop()})" if len(kinds) == 1 else \
+            f"{pct} CI (Gauss-Newton)"
+        for col in ("parameter", "estimate", "std. error", gn):
             table.add_column(col, justify="right")
         if res.profile_ci is not None:
             table.add_column(f"{pct} CI (profile)", justify="right")
@@ -86,6 +89,11 @@ def identify(data: str, experiment_path: str | None, method: str, do_profile: bo
                 row.append(f"[{los}, {his}]")
             table.add_row(*row)
         _print_table(table)
+        for name, side in res.at_bound.items():
+            i = res.names.index(name)
+            b = prob.lower[i] if side == "lower" else prob.upper[i]
+            click.echo(f"warning: {name} sits on its {side} bound {b:.4g}: its interval is "
+                       f"one-sided; the covariance of the others holds {name} fixed there")
         if res.physical is not None:
             ph = res.physical
             parts = []

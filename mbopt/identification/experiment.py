@@ -38,6 +38,8 @@ The experiment file (read by :func:`mbopt.jobs.identify.scenario.load_experiment
     max_iter = 500               # iteration limit of each start's solve (Ipopt, Nelder-Mead
                                  # or least-squares iterations alike)
     level = 0.95                 # confidence level of the intervals
+    interval = "log"             # Gauss-Newton intervals of the positive unknowns in
+                                 # log theta (positive, asymmetric); "linear": theta +- q se
     estimate_initial_state = false   # the initial modal state as unknowns too
     [measurement]                # the planned sampling (written by mbopt design-experiment;
     sensors = [0.0, 1.0]         # mbopt simulate-sensor samples it unless told otherwise)
@@ -163,6 +165,11 @@ class Experiment:
     measurement : dict
         The planned sampling of the ``[measurement]`` table (``sensors``, ``with_psi``,
         ``rate``, ``t_end``, ``noise``; any subset), empty if the file has none.
+    interval : {"log", "linear"}
+        How the Gauss-Newton intervals are formed: ``"log"`` (default) forms those of
+        the unknowns with a positive lower bound in ``log theta``,
+        ``theta exp(+- q se / theta)`` (positive, asymmetric), the others as
+        ``theta +- q se``; ``"linear"``: all as ``theta +- q se``.
     """
 
     alpha1: float = 0.1
@@ -196,6 +203,7 @@ class Experiment:
     estimate_initial_state: bool = False
     level: float = 0.95
     measurement: dict[str, Any] = field(default_factory=dict)
+    interval: str = "log"
 
     def __post_init__(self) -> None:
         positive("beam.alpha1", self.alpha1)
@@ -263,6 +271,7 @@ class Experiment:
         lv = real("identify.level", self.level)
         if not 0.0 < lv < 1.0:
             raise ConfigError(f"identify.level must be in (0, 1), got {lv:g}")
+        choice("identify.interval", self.interval, ("log", "linear"))
         object.__setattr__(self, "loads", tuple(self.loads))
         for ld in self.loads:
             if not isinstance(ld, Load):

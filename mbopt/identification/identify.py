@@ -26,12 +26,17 @@ The pieces: :mod:`~mbopt.identification.multistart` (starts, minima),
 
 Uncertainty: the Gauss-Newton covariance ``sigma^2 (J^T J)^-1`` at the
 estimate, with ``sigma^2 = ||r||^2 / (m - k)``, Student-t intervals at the confidence
-``level`` (default 0.95: ``theta +- t_{m-k}((1 + level)/2) se``), the correlation matrix,
-and optionally profile-likelihood intervals (the set where
+``level`` (default 0.95: ``theta +- t_{m-k}((1 + level)/2) se``; with
+``identify.interval = "log"``, the default, those of the positive unknowns are formed in
+``log theta``: ``theta exp(+- t se / theta)``, positive and asymmetric), the correlation
+matrix, and optionally profile-likelihood intervals (the set where
 ``(R_profile - R_min) / sigma^2 <= chi2_1(level) / 2``).  The 95 % Gauss-Newton
 intervals are always reported as ``ci95`` too.  An ill-conditioned
 ``J^T J`` or a relative standard error above 50 % gives an identifiability
-warning rather than confident digits.
+warning rather than confident digits.  A parameter whose estimate sits on a bound
+(:func:`~mbopt.identification.uncertainty.at_bound`) gets a one-sided interval, clipped
+at that bound, and the covariance of the others is that of the reduced Fisher
+information, with it fixed on the bound.
 """
 
 from __future__ import annotations
@@ -185,7 +190,7 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
     found_by = min(o["solve"] for o in sols if same(o["objective"], o["theta"],
                                                     minima[0].objective, minima[0].theta))
     theta = best["theta"]
-    cov = _covariance(prob, theta, lvl)
+    cov = _covariance(prob, theta, lvl, interval=experiment.interval)
     warns = _warnings(prob, theta, cov["stderr"], cov["condition"])
     warns += _rival_minima(prob.names[:kp], minima, cov["s2"], lvl)
     pci = None
@@ -210,7 +215,9 @@ def identify(experiment: Experiment, data: Measurements, *, method: str = "ipopt
         profile_ci95=pci if lvl == 0.95 else None, starts=solved,
         objective=float(best["objective"]), converged=len(sols), minima=tuple(minima),
         level=lvl, ci=cov["ci"], profile_ci=pci, n_params=kp, physical=physical,
-        screened=len(x0s) if screening else 0, found_by=found_by)
+        screened=len(x0s) if screening else 0, found_by=found_by,
+        interval_kind=cov["kinds"], ci95_linear=cov["ci95_linear"],
+        at_bound={prob.names[i]: side for i, side in cov["at_bound"].items()})
 
 
 def _confirmed(sols: list[dict[str, Any]], same: Any) -> bool:

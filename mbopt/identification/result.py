@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -34,7 +34,9 @@ class IdentificationResult:
     stderr : ndarray
         Gauss-Newton standard errors (NaN if ``J^T J`` is singular).
     ci95 : ndarray, shape (k, 2)
-        Student-t 95 % intervals.
+        Student-t 95 % Gauss-Newton intervals, of the kind :attr:`interval_kind` says
+        (log: ``theta exp(+- t se / theta)``; linear: ``theta +- t se``), clipped to the
+        bounds for a parameter in :attr:`at_bound`.
     correlation : ndarray, shape (k, k)
         Correlation matrix of the estimates.
     residual_rms : float
@@ -87,6 +89,16 @@ class IdentificationResult:
     found_by : int
         The local solve (1-based, in the order they ran) that first reached the
         winning minimum.
+    interval_kind : tuple of str
+        Per unknown, ``"log"`` or ``"linear"``: how its Gauss-Newton intervals are formed
+        (``identify.interval``; empty: all linear).
+    ci95_linear : ndarray or None
+        The symmetric 95 % intervals ``theta +- t se`` (clipped like :attr:`ci95`).
+    at_bound : dict
+        Parameter -> ``"lower"`` or ``"upper"``: the estimates on a bound.  Their
+        intervals are one-sided (the bound is an end), their correlations NaN, and the
+        covariance of the other unknowns is that of the reduced Fisher information,
+        with these fixed on their bounds.
     """
 
     method: str
@@ -116,6 +128,9 @@ class IdentificationResult:
     physical: dict[str, Any] | None = None
     screened: int = 0
     found_by: int = 1
+    interval_kind: tuple[str, ...] = ()
+    ci95_linear: NDArray[np.float64] | None = None
+    at_bound: dict[str, str] = field(default_factory=dict)
 
     @property
     def interval(self) -> NDArray[np.float64]:
@@ -145,7 +160,11 @@ class IdentificationResult:
             ``basin`` (the winning minimum: its index in ``minima``, objective, the
             solves that reached it and the first of them), ``minima`` (each distinct
             minimum's objective, estimates and number of solves, best first) and
-            ``minimum_tolerance`` (the clustering tolerances).
+            ``minimum_tolerance`` (the clustering tolerances); ``interval`` (per unknown,
+            ``log`` or ``linear``: how ``ci95`` and ``ci`` are formed), ``ci95_linear``
+            (the symmetric intervals), ``at_bound`` (parameter -> ``lower``/``upper``)
+            and ``covariance`` (``full``, or ``reduced`` with the parameters it holds
+            fixed on their bounds).
         """
 
         def fl(v: float) -> float | None:
@@ -185,6 +204,14 @@ class IdentificationResult:
                                   "objective_atol_of_zero_model": MINIMUM_ATOL,
                                   "log_parameter": MINIMUM_LOG_TOL},
         }
+        kinds = self.interval_kind or ("linear",) * len(self.names)
+        d["interval"] = dict(zip(self.names, kinds, strict=True))
+        if self.ci95_linear is not None:
+            d["ci95_linear"] = {k: [fl(lo), fl(hi)] for k, (lo, hi)
+                                in zip(self.names, self.ci95_linear, strict=True)}
+        d["at_bound"] = dict(self.at_bound)
+        d["covariance"] = {"kind": "reduced" if self.at_bound else "full",
+                           "fixed": sorted(self.at_bound)}
         if self.profile_ci95 is not None:
             d["profile_ci95"] = {k: [fl(lo), fl(hi)] for k, (lo, hi)
                                  in zip(self.names, self.profile_ci95, strict=True)}

@@ -81,6 +81,7 @@ SCHEMA: Schema = {
         "max_iter": Key("int", None, minimum=1, maximum=100_000),
         "level": Key("float", None, minimum=0.0, strict=True, maximum=0.999999),
         "estimate_initial_state": Key("bool", None),
+        "interval": Key("str", None, choices=("log", "linear")),
     },
 }
 _RENAME = {"input.kind": "input_kind"}
