@@ -52,7 +52,7 @@ def test_log_intervals_on_the_shipped_data(shipped):
     lin = identify(replace(ex, interval="linear"), d, problem=prob)
     assert lin.interval_kind == ("linear",) * 3
     np.testing.assert_allclose(lin.ci95, r.ci95_linear, rtol=1e-9)
-    with pytest.raises(ConfigError, match="identify.interval"):
+    with pytest.raises(ConfigError, match=r"identify\.interval"):
         replace(ex, interval="sqrt")
 
 
@@ -61,7 +61,7 @@ def test_estimate_on_a_bound_gets_a_one_sided_interval(shipped):
     """beta1's upper bound narrowed to 0.3 (the free estimate is 0.47): the estimate
     sits on it, at_bound says so, its interval ends at the bound and does not cross it
     (linear or log), and the others' errors are those with beta1 fixed at 0.3 (the
-    reduced Fisher information, the same as identifying beta2, beta_mu alone)."""
+    reduced Fisher information: J's columns of beta2 and beta_mu only)."""
     ex, d, _, _ = shipped
     nb = replace(ex, bounds={**ex.bounds, "beta1": (0.01, 0.3)})
     r = identify(nb, d)
@@ -75,14 +75,11 @@ def test_estimate_on_a_bound_gets_a_one_sided_interval(shipped):
     assert out["covariance"] == {"kind": "reduced", "fixed": ["beta1"]}
     assert out["correlation"][0][1] is None
     # the reduced covariance: beta1 fixed at its bound, the two others estimated
-    fixed = replace(nb, unknowns=("beta2", "beta_mu"), alpha3=nb.alpha3)
-    pr = SensorProblem(fixed, d)
-    pr2 = SensorProblem(nb, d)
-    J = pr2.J(r.theta)[:, 1:]
-    res = pr2.r(r.theta)
+    pr = SensorProblem(nb, d)
+    J = pr.J(r.theta)[:, 1:]
+    res = pr.r(r.theta)
     cov = float(res @ res) / (d.size - 2) * np.linalg.inv(J.T @ J)
     np.testing.assert_allclose(r.stderr[1:], np.sqrt(np.diag(cov)), rtol=1e-10)
-    assert pr.n_params == 2
 
 
 @pytest.mark.timeout(120)

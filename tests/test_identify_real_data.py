@@ -248,14 +248,16 @@ def test_initial_state_only_with_the_option(ex):
 
 def test_level(ex):
     """Gauss-Newton: the 0.9 interval is the 0.95 one shrunk by t(0.95)/t(0.975) (exact
-    arithmetic, 1e-12); profile (one unknown, so the profile is R itself): the 0.9 ends
+    arithmetic, 1e-12; in log theta, where the default intervals are formed); profile
+    (one unknown, so the profile is R itself): the 0.9 ends
     solve 2 dR / s^2 = chi2_1(0.9) (brentq tolerance) and lie inside the 0.95 ones."""
     d = simulate_measurements(ex, **PH76, noise=0.02)
     r = identify(ex, d, level=0.9)
     dof = d.size - 3
     ratio = student_t.ppf(0.95, dof) / student_t.ppf(0.975, dof)
-    half90 = 0.5 * (r.ci[:, 1] - r.ci[:, 0])
-    half95 = 0.5 * (r.ci95[:, 1] - r.ci95[:, 0])
+    assert r.interval_kind == ("log",) * 3
+    half90 = 0.5 * np.log(r.ci[:, 1] / r.ci[:, 0])
+    half95 = 0.5 * np.log(r.ci95[:, 1] / r.ci95[:, 0])
     np.testing.assert_allclose(half90 / half95, ratio, rtol=1e-12)
     assert r.to_dict()["level"] == 0.9
     # beta_mu alone (beta1 = beta2 = 1 fixed, as in the data)

@@ -116,7 +116,7 @@ def _covariance(problem: SensorProblem, theta: NDArray[np.float64],
     r = problem.r(theta)
     J = problem.J(theta)
     m, k = J.shape
-    kp = getattr(problem, "n_params", k)
+    kp: int = getattr(problem, "n_params", None) or k
     scale = np.where(theta != 0, np.abs(theta), 1.0)
     cov, cond, s2, dof = _information(J, r, kp, scale)
     # a singular information (relatively scaled condition above 1e15) has no errors
