@@ -64,7 +64,7 @@ def nlp_variables(*, intervals: int, degree: int, transcription: str = "collocat
     Examples
     --------
     >>> nlp_variables(intervals=222, degree=3)
-    5994
+    6000
     """
     per = degree + 1 if transcription == "collocation" else 1
     return int(intervals) * (per * _NX + _NU) + _NX
