@@ -48,8 +48,16 @@ def problem():
 
 
 @pytest.fixture(scope="module")
-def result(problem):
-    return run_codesign_locomotion(problem)
+def checkpointed(problem, tmp_path_factory):
+    """The module's uninterrupted run, keeping its checkpoint (writing one changes no
+    number: every part goes through the same JSON round trip with or without it)."""
+    ck = tmp_path_factory.mktemp("resume") / "ck.jsonl"
+    return ck, run_codesign_locomotion(problem, checkpoint=ck)
+
+
+@pytest.fixture(scope="module")
+def result(checkpointed):
+    return checkpointed[1]
 
 
 def test_problem_file_loads():
@@ -211,12 +219,20 @@ def _keep(path, drop):
 
 
 @pytest.fixture(scope="module")
-def full_checkpoint(problem, result, tmp_path_factory):
-    """A checkpoint of the module's problem filled by an interrupted run and its
-    resumption; the resumed result must equal the module's uninterrupted one."""
+def full_checkpoint(problem, checkpointed, tmp_path_factory):
+    """A checkpoint interrupted by Ctrl-C after the head-force stage, then resumed with
+    the head-force NLP made to fail if it is built: the resumed result must equal the
+    module's uninterrupted one. The gains stage's NLP and its scan are kept from the
+    full run (the costly parts); its thesis designs, re-simulation and front are
+    solved again."""
+    import shutil
+
     import mbopt.jobs.codesign_locomotion.run as job
 
-    ck = tmp_path_factory.mktemp("resume") / "ck.jsonl"
+    ck = tmp_path_factory.mktemp("interrupted") / "ck.jsonl"
+    shutil.copy(checkpointed[0], ck)
+    shutil.copytree(f"{checkpointed[0]}.arrays", f"{ck}.arrays")
+    _keep(ck, ["gains/"])
     mp = pytest.MonkeyPatch()
 
     def interrupted(*args, **kwargs):
@@ -227,8 +243,13 @@ def full_checkpoint(problem, result, tmp_path_factory):
         run_codesign_locomotion(problem, checkpoint=ck)
     mp.undo()
     keys = [json.loads(x)["key"].split(":", 1)[1] for x in ck.read_text().splitlines()]
-    # the interrupted stage's solved parts were kept: 2 thesis, 5 scan, design, check
+    # the head-force stage's solved parts were kept: 2 thesis, 5 scan, design, check
     assert len(keys) == 9 and all(k.startswith("head_force/") for k in keys)
+    kept = [x for x in checkpointed[0].read_text().splitlines(keepends=True)
+            if ':gains/design"' in x or ':gains/scan/' in x]
+    assert len(kept) == 6, "the full run's checkpoint has the gains NLP and 5 scan points"
+    with ck.open("a") as f:
+        f.writelines(kept)
 
     def not_again(*args, **kwargs):
         raise AssertionError("the completed head-force stage was solved again")

@@ -212,10 +212,11 @@ def test_margin_sensitivity_equals_finite_differences():
 
 
 # ------------------------------------------------------------------ figure and CLI
-@pytest.mark.parametrize(("path", "segments", "points"),
-                         [("problems/design/segments_K8.toml", 8, 3), (VALLEY, 1, 0)])
-def test_plot_writes_a_png(tmp_path, path, segments, points):
-    pb = load(path)
+@pytest.mark.parametrize(("over", "segments", "points"),
+                         [({"design.segments": 8, "design.smoothness": 1e-9}, 8, 3),
+                          ({}, 1, 0)])
+def test_plot_writes_a_png(tmp_path, over, segments, points):
+    pb = load(VALLEY, over)
     res = run_design(pb, pareto=points)
     out = plot_design(pb, res, tmp_path / "d.png")
     assert out == tmp_path / "d.png"

@@ -117,12 +117,15 @@ def test_worst_case_epigraph_is_tight_and_ordered(solved: dict) -> None:
 
 @pytest.mark.timeout(180)
 def test_evaluate_agrees_with_simulation(solved: dict) -> None:
+    # the scenarios' simulations once (the costly part), combined by each aggregate
+    pb, res = solved["expected"]
+    x = 0.5 * (res.x + pb.start)
+    sims = pb.simulated_costs(x)  # simulate_objective(x) is combine(sims) + regularisation
     for agg in ("expected", "worst"):
-        pb, res = solved[agg]
-        x = 0.5 * (res.x + pb.start)
-        ev, sim = pb.evaluate(x), pb.simulate_objective(x)
+        p = solved[agg][0]
+        ev = p.evaluate(x)
         assert np.isfinite(ev)
-        assert sim == pytest.approx(ev, rel=1e-8)
+        assert p.combine(sims) + p.regularisation(x) == pytest.approx(ev, rel=1e-8)
 
 
 @pytest.mark.timeout(60)
