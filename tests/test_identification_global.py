@@ -369,7 +369,9 @@ def test_ctrl_c_propagates(models, profile):
     0.3 s or 0.8 s in)."""
     d = simulate_measurements(FORCE, beta1=0.8, beta2=0.19, beta_mu=3.76, rate=8,
                               noise=0.04, model=models["force"])
-    ex = replace(FORCE, multistart=0 if profile else 30)
+    # screen = 0: all 31 starts are solved (the screened default stops after about 3
+    # solves, which can end before the signal comes)
+    ex = replace(FORCE, multistart=0 if profile else 30, screen=0)
     prob = SensorProblem(ex, d, model=models["force"])
     prob.nlp_solver(ex.transcription)
     timer = threading.Timer(0.8 if profile else 0.3, os.kill, (os.getpid(), signal.SIGINT))
