@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from mbopt.design.matrices import DesignSystem
 
-__all__ = ["AbscissaConstraint", "abscissa", "rightmost"]
+__all__ = ["AbscissaConstraint", "EigenConstraint", "abscissa", "rightmost"]
 
 
 def abscissa(A: NDArray[np.float64]) -> float:
@@ -87,7 +87,7 @@ def rightmost(system: DesignSystem, c: NDArray[np.float64], count: int) -> tuple
 
 
 class _Jac(ca.Callback):  # type: ignore[misc]
-    def __init__(self, name: str, owner: AbscissaConstraint,
+    def __init__(self, name: str, owner: EigenConstraint,
                  opts: Mapping[str, Any]) -> None:
         ca.Callback.__init__(self)
         self._o = owner
@@ -110,31 +110,21 @@ class _Jac(ca.Callback):  # type: ignore[misc]
         return [ca.DM(self._o.evaluate(np.asarray(arg[0]).ravel())[1])]
 
 
-class AbscissaConstraint(ca.Callback):  # type: ignore[misc]
-    """``c -> (Re lambda_1, ..., Re lambda_m)`` as a CasADi function with a Jacobian.
+class EigenConstraint(ca.Callback):  # type: ignore[misc]
+    """Base of the design's margin constraints as CasADi callbacks: ``c -> g(c)`` with
+    the Jacobian of :meth:`evaluate` (its subclasses set ``nc``, ``count`` and
+    ``_jac = None`` before ``construct``, and define ``evaluate(c) -> (g, jac)``)."""
 
-    Parameters
-    ----------
-    system : DesignSystem
-        The design's ``A(c)``.
-    count : int
-        Number of rightmost eigenvalues constrained.
-    """
+    nc: int
+    count: int
+    _jac: _Jac | None
 
-    def __init__(self, system: DesignSystem, count: int = 3) -> None:
+    def __init__(self) -> None:
         ca.Callback.__init__(self)
-        self.system = system
-        self.nc = int(system.LA.shape[1])
-        self.count = int(count)
-        self.calls = 0
-        self._cache: tuple[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]] | None = \
-            None
-        self._jac: _Jac | None = None
-        self.construct("abscissa", {"enable_fd": False})
 
     def evaluate(self, c: NDArray[np.float64]) -> tuple[NDArray[np.float64],
                                                         NDArray[np.float64]]:
-        """Values and Jacobian at ``c`` (cached for the last ``c``).
+        """Values and Jacobian at ``c`` (the subclass's).
 
         Parameters
         ----------
@@ -143,14 +133,9 @@ class AbscissaConstraint(ca.Callback):  # type: ignore[misc]
 
         Returns
         -------
-        re, jac : ndarray
-            See :func:`rightmost`.
+        g, jac : ndarray
         """
-        key = np.asarray(c, dtype=float).tobytes()
-        if self._cache is None or self._cache[0] != key:
-            self.calls += 1
-            self._cache = (key, rightmost(self.system, c, self.count))
-        return self._cache[1]
+        raise NotImplementedError
 
     def get_n_in(self) -> int:
         """One input, the design vector.
@@ -240,3 +225,46 @@ class AbscissaConstraint(ca.Callback):  # type: ignore[misc]
         """
         self._jac = _Jac(name, self, opts)
         return self._jac
+
+
+class AbscissaConstraint(EigenConstraint):
+    """``c -> (Re lambda_1, ..., Re lambda_m)`` as a CasADi function with a Jacobian.
+
+    Parameters
+    ----------
+    system : DesignSystem
+        The design's ``A(c)``.
+    count : int
+        Number of rightmost eigenvalues constrained.
+    """
+
+    def __init__(self, system: DesignSystem, count: int = 3) -> None:
+        EigenConstraint.__init__(self)
+        self.system = system
+        self.nc = int(system.LA.shape[1])
+        self.count = int(count)
+        self.calls = 0
+        self._cache: tuple[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]] | None = \
+            None
+        self._jac: _Jac | None = None
+        self.construct("abscissa", {"enable_fd": False})
+
+    def evaluate(self, c: NDArray[np.float64]) -> tuple[NDArray[np.float64],
+                                                        NDArray[np.float64]]:
+        """Values and Jacobian at ``c`` (cached for the last ``c``).
+
+        Parameters
+        ----------
+        c : ndarray
+            Design vector.
+
+        Returns
+        -------
+        re, jac : ndarray
+            See :func:`rightmost`.
+        """
+        key = np.asarray(c, dtype=float).tobytes()
+        if self._cache is None or self._cache[0] != key:
+            self.calls += 1
+            self._cache = (key, rightmost(self.system, c, self.count))
+        return self._cache[1]

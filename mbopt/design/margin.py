@@ -33,8 +33,7 @@ Every design is still certified independently afterwards by numpy's ``eigvals``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Sequence
 
 import casadi as ca
 import numpy as np
@@ -42,6 +41,7 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
+from mbopt.design.certificate import EigenConstraint
 from mbopt.design.matrices import DesignSystem
 
 __all__ = ["PairedMargin", "match", "pair_spectrum", "spectrum_derivatives"]
@@ -123,7 +123,7 @@ def pair_spectrum(lam: NDArray[np.complex128]) -> tuple[NDArray[np.complex128],
     return ordered, pairs, [ordered.size - 1] if single else []
 
 
-class PairedMargin(ca.Callback):  # type: ignore[misc]
+class PairedMargin(EigenConstraint):
     """``c -> g(c) <= 0``: the margin on tracked eigenvalue pairs (module docstring).
 
     Parameters
@@ -135,7 +135,7 @@ class PairedMargin(ca.Callback):  # type: ignore[misc]
     """
 
     def __init__(self, system: DesignSystem, margin: float) -> None:
-        ca.Callback.__init__(self)
+        EigenConstraint.__init__(self)
         self.system = system
         self.margin = float(margin)
         self.nc = int(system.LA.shape[1])
@@ -149,7 +149,7 @@ class PairedMargin(ca.Callback):  # type: ignore[misc]
         self._singles: list[int] = []
         self._cache: tuple[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]] | None = \
             None
-        self._jac: _Jacobian | None = None
+        self._jac = None
         self._curv: _Curvature | None = None
         _, sv, Vt = np.linalg.svd(system.LA, full_matrices=False)
         self.basis = Vt[:int(np.sum(sv > 1e-13 * sv[0]))].T.copy()
@@ -303,119 +303,6 @@ class PairedMargin(ca.Callback):  # type: ignore[misc]
         if self._curv is None:
             self._curv = _Curvature(self)
         return self._curv
-
-    # ------------------------------------------------------------------ CasADi
-    def get_n_in(self) -> int:
-        """One input, the design vector.
-
-        Returns
-        -------
-        int
-        """
-        return 1
-
-    def get_n_out(self) -> int:
-        """One output, the constraint values.
-
-        Returns
-        -------
-        int
-        """
-        return 1
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        """Dense design vector.
-
-        Parameters
-        ----------
-        i : int
-            Input index.
-
-        Returns
-        -------
-        casadi.Sparsity
-        """
-        return ca.Sparsity.dense(self.nc, 1)
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        """Dense vector of ``count`` values.
-
-        Parameters
-        ----------
-        i : int
-            Output index.
-
-        Returns
-        -------
-        casadi.Sparsity
-        """
-        return ca.Sparsity.dense(self.count, 1)
-
-    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
-        """Values at the design.
-
-        Parameters
-        ----------
-        arg : list of casadi.DM
-            The design vector.
-
-        Returns
-        -------
-        list of casadi.DM
-        """
-        return [ca.DM(self.evaluate(np.asarray(arg[0]).ravel())[0])]
-
-    def has_jacobian(self) -> bool:
-        """The Jacobian is the eigenvector formula.
-
-        Returns
-        -------
-        bool
-        """
-        return True
-
-    def get_jacobian(self, name: str, inames: Sequence[str], onames: Sequence[str],
-                     opts: Mapping[str, Any]) -> ca.Function:
-        """The Jacobian function (kept alive on the instance).
-
-        Parameters
-        ----------
-        name : str
-            Its name.
-        inames, onames : list of str
-            Its input and output names (unused).
-        opts : dict
-            Its options.
-
-        Returns
-        -------
-        casadi.Function
-        """
-        self._jac = _Jacobian(name, self, opts)
-        return self._jac
-
-
-class _Jacobian(ca.Callback):  # type: ignore[misc]
-    def __init__(self, name: str, owner: PairedMargin, opts: Mapping[str, Any]) -> None:
-        ca.Callback.__init__(self)
-        self._o = owner
-        self.construct(name, dict(opts))
-
-    def get_n_in(self) -> int:
-        return 2
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self._o.nc, 1) if i == 0 else ca.Sparsity.dense(
-            self._o.count, 1)
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self._o.count, self._o.nc)
-
-    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
-        return [ca.DM(self._o.evaluate(np.asarray(arg[0]).ravel())[1])]
 
 
 class _Curvature(ca.Callback):  # type: ignore[misc]
